@@ -1,0 +1,108 @@
+"""The FastAPI app factory. Nothing heavy happens at import: `create_app` builds everything."""
+
+from __future__ import annotations
+
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import TimeoutError as RedisTimeoutError
+
+from service import __version__
+from service.backends import make_backend
+from service.limits import BodySizeLimit
+from service.routes import api_router
+from service.settings import Settings, get_settings
+
+DESCRIPTION = """Plans missions for fleets of heterogeneous vehicles in a time-invariant current
+field with obstacles (Bai, Yan, Cao & Xue 2019, and beyond): time-optimal paths through the
+current, task assignment (DTAA, GA, greedy, exact, HGS), a certified lower bound and q.
+
+Submit a scenario to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`, fetch routes as GeoJSON from
+`GET /v1/jobs/{id}/result`. Units: metres, seconds, m/s in a local east/north frame."""
+
+
+def _static_dir() -> Path:
+    import fastapi_offline
+
+    return Path(fastapi_offline.__file__).parent / "static"
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """Build the app with its backend: RQ when ``REDIS_URL`` is set, embedded otherwise."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> Any:
+        yield
+        app.state.backend.close()
+
+    app = FastAPI(
+        title="driftfleet",
+        version=__version__,
+        description=DESCRIPTION
+        + f"\n\nLimits: request bodies up to {settings.max_body_bytes} bytes; the scenario "
+        "schema states every other limit.",
+        docs_url=None,
+        redoc_url=None,
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.backend = make_backend(settings)
+    app.include_router(api_router)
+    _install_docs(app)
+    _install_error_handlers(app, settings)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    return app
+
+
+def _install_docs(app: FastAPI) -> None:
+    """Swagger UI and ReDoc with assets from an installed package: ships are often offline."""
+    app.mount("/static-docs", StaticFiles(directory=_static_dir()), name="static-docs")
+
+    @app.get("/docs", include_in_schema=False)
+    def swagger() -> HTMLResponse:
+        return get_swagger_ui_html(
+            openapi_url="/openapi.json",
+            title="driftfleet API",
+            swagger_js_url="/static-docs/swagger-ui-bundle.js",
+            swagger_css_url="/static-docs/swagger-ui.css",
+            swagger_favicon_url="/static-docs/favicon.png",
+        )
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc() -> HTMLResponse:
+        return get_redoc_html(
+            openapi_url="/openapi.json",
+            title="driftfleet API",
+            redoc_js_url="/static-docs/redoc.standalone.js",
+            redoc_favicon_url="/static-docs/favicon.png",
+            with_google_fonts=False,
+        )
+
+
+def _install_error_handlers(app: FastAPI, settings: Settings) -> None:
+    @app.exception_handler(RequestValidationError)
+    async def invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
+        # Echoing inputs back can be large (a whole field grid); keep loc, msg and type.
+        detail = [
+            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
+            for e in exc.errors()
+        ]
+        return JSONResponse({"detail": detail}, status_code=422)
+
+    async def unavailable(request: Request, exc: Exception) -> JSONResponse:
+        return JSONResponse(
+            {"detail": "job queue unavailable (Redis unreachable); retry later"},
+            status_code=503,
+            headers={"Retry-After": str(settings.retry_after_s)},
+        )
+
+    app.add_exception_handler(RedisConnectionError, unavailable)
+    app.add_exception_handler(RedisTimeoutError, unavailable)

@@ -1,0 +1,245 @@
+"""Where jobs run: RQ workers on Redis, or an embedded in-process executor.
+
+Both expose the same small interface to the routes and run the same job function
+(`workers.jobs.execute`), so the API behaves identically with and without Redis.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from service.settings import Settings
+
+QUEUED, RUNNING, SUCCEEDED, FAILED = "queued", "running", "succeeded", "failed"
+EMBEDDED_MAX_JOBS = 1000
+"""Finished jobs the embedded executor remembers before forgetting the oldest."""
+
+
+@dataclass
+class JobView:
+    """What the routes need of a job, whichever backend holds it."""
+
+    id: str
+    status: str
+    progress: float
+    owner: str | None
+    error: dict[str, Any] | None = None
+    result: dict[str, Any] | None = None
+
+
+class Backend(Protocol):
+    kind: str
+
+    def submit(self, payload: dict[str, Any], owner: str | None) -> str: ...
+
+    def get(self, job_id: str, with_result: bool = False) -> JobView | None: ...
+
+    def redis_status(self) -> str: ...
+
+    def close(self) -> None: ...
+
+
+def outcome(returned: Any) -> tuple[str, dict[str, Any] | None, dict[str, Any] | None]:
+    """(status, error, result) from a job function's return value (see workers.jobs)."""
+    if isinstance(returned, dict) and returned.get("error"):
+        return FAILED, returned["error"], None
+    if isinstance(returned, dict) and "result" in returned:
+        return SUCCEEDED, None, returned["result"]
+    return FAILED, {"code": "internal_error", "message": "job returned no result", "path": []}, None
+
+
+def new_job_id() -> str:
+    return uuid.uuid4().hex
+
+
+@dataclass
+class _Record:
+    owner: str | None
+    submitted: float
+    status: str = QUEUED
+    progress: float = 0.0
+    started: float | None = None
+    error: dict[str, Any] | None = None
+    result: dict[str, Any] | None = field(default=None, repr=False)
+
+
+class EmbeddedBackend:
+    """Runs jobs on threads of this process, with a shared in-memory field cache.
+
+    A thread cannot be killed, so a job past ``job_timeout_s`` is reported ``failed`` with code
+    ``timeout`` and its eventual result is discarded.
+    """
+
+    kind = "embedded"
+
+    def __init__(self, settings: Settings) -> None:
+        from workers.cache import MemoryStore
+
+        self.settings = settings
+        self.store = MemoryStore()
+        self.pool = ThreadPoolExecutor(
+            max_workers=settings.embedded_workers, thread_name_prefix="driftfleet-job"
+        )
+        self.jobs: OrderedDict[str, _Record] = OrderedDict()
+        self.lock = threading.Lock()
+
+    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+        job_id = new_job_id()
+        with self.lock:
+            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic())
+            while len(self.jobs) > EMBEDDED_MAX_JOBS:
+                oldest = next(iter(self.jobs))
+                if self.jobs[oldest].status in (QUEUED, RUNNING):
+                    break
+                self.jobs.popitem(last=False)
+        self.pool.submit(self._run, job_id, payload)
+        return job_id
+
+    def _run(self, job_id: str, payload: dict[str, Any]) -> None:
+        from workers.jobs import execute, throttled
+        from workers.pipeline import Context
+
+        record = self.jobs[job_id]
+        record.status, record.started = RUNNING, time.monotonic()
+
+        def write(fraction: float) -> None:
+            record.progress = fraction
+
+        try:
+            returned = execute(payload, Context(store=self.store, progress=throttled(write)))
+        except Exception as exc:  # noqa: BLE001 - a crash must end the job, not the thread
+            returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
+        if record.status != RUNNING:  # timed out meanwhile
+            return
+        record.status, record.error, record.result = outcome(returned)
+        if record.status == SUCCEEDED:
+            record.progress = 1.0
+
+    def get(self, job_id: str, with_result: bool = False) -> JobView | None:
+        record = self.jobs.get(job_id)
+        if record is None:
+            return None
+        if (
+            record.status == RUNNING
+            and record.started is not None
+            and time.monotonic() - record.started > self.settings.job_timeout_s
+        ):
+            record.status = FAILED
+            record.error = {
+                "code": "timeout",
+                "message": f"job exceeded its timeout of {self.settings.job_timeout_s} s",
+                "path": [],
+            }
+        return JobView(
+            id=job_id,
+            status=record.status,
+            progress=record.progress,
+            owner=record.owner,
+            error=record.error,
+            result=record.result if with_result else None,
+        )
+
+    def redis_status(self) -> str:
+        return "not_configured"
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class RQBackend:
+    """Enqueues `workers.jobs.solve` on RQ with the JSON serializer and explicit lifetimes."""
+
+    kind = "rq"
+
+    def __init__(self, settings: Settings) -> None:
+        from redis import Redis
+        from rq import Queue
+        from rq.serializers import JSONSerializer
+
+        assert settings.redis_url is not None
+        self.settings = settings
+        # Short socket timeouts: with Redis down the API must answer 503 within a second.
+        self.connection = Redis.from_url(
+            settings.redis_url,
+            socket_connect_timeout=settings.redis_timeout_s,
+            socket_timeout=settings.redis_timeout_s,
+            health_check_interval=10,
+        )
+        self.serializer = JSONSerializer
+        self.queue = Queue(settings.queue_name, connection=self.connection, serializer=JSONSerializer)
+
+    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+        from rq import Retry
+
+        s = self.settings
+        job = self.queue.enqueue_call(
+            "workers.jobs.solve",
+            args=(payload,),
+            job_id=new_job_id(),
+            timeout=s.job_timeout_s,
+            result_ttl=s.result_ttl_s,
+            failure_ttl=s.failure_ttl_s,
+            retry=Retry(max=s.retry_max, interval=s.retry_interval_s) if s.retry_max else None,
+            meta={"owner": owner, "progress": 0.0, "kind": "solve"},
+        )
+        return str(job.id)
+
+    def get(self, job_id: str, with_result: bool = False) -> JobView | None:
+        from rq.exceptions import NoSuchJobError
+        from rq.job import Job, JobStatus
+
+        try:
+            job = Job.fetch(job_id, connection=self.connection, serializer=self.serializer)
+        except NoSuchJobError:
+            return None
+        if job.meta.get("kind") != "solve":
+            return None
+        state = job.get_status(refresh=False)
+        owner = job.meta.get("owner")
+        progress = float(job.meta.get("progress", 0.0))
+        if state == JobStatus.FINISHED:
+            status, error, result = outcome(job.return_value())
+            return JobView(job_id, status, 1.0 if status == SUCCEEDED else progress, owner, error,
+                           result if with_result else None)
+        if state == JobStatus.STARTED:
+            return JobView(job_id, RUNNING, progress, owner)
+        if state in (JobStatus.FAILED, JobStatus.STOPPED, JobStatus.CANCELED):
+            return JobView(job_id, FAILED, progress, owner, self._failure(job, state))
+        return JobView(job_id, QUEUED, progress, owner)  # queued, deferred, scheduled (retry)
+
+    @staticmethod
+    def _failure(job: Any, state: Any) -> dict[str, Any]:
+        latest = job.latest_result()
+        text = (getattr(latest, "exc_string", None) or "").strip()
+        last = text.splitlines()[-1] if text else str(state)
+        if "JobTimeoutException" in text:
+            code, message = "timeout", f"job exceeded its timeout of {job.timeout} s"
+        elif "AbandonedJobError" in text or "abandoned" in text.lower():
+            code, message = "worker_died", "the worker running this job died and no retry is left"
+        elif "Work-horse" in text or "horse" in text.lower():
+            code, message = "worker_died", f"the job's work-horse process died: {last}"
+        else:
+            code, message = "internal_error", last[:500]
+        return {"code": code, "message": message, "path": []}
+
+    def redis_status(self) -> str:
+        from redis.exceptions import RedisError
+
+        try:
+            self.connection.ping()
+            return "ok"
+        except (RedisError, OSError):
+            return "unreachable"
+
+    def close(self) -> None:
+        self.connection.close()
+
+
+def make_backend(settings: Settings) -> Backend:
+    return RQBackend(settings) if settings.redis_url else EmbeddedBackend(settings)

@@ -1,0 +1,9 @@
+"""Routers per resource, aggregated in `api_router`."""
+
+from fastapi import APIRouter
+
+from service.routes import health, jobs
+
+api_router = APIRouter(prefix="/v1")
+api_router.include_router(jobs.router)
+api_router.include_router(health.router)

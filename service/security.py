@@ -1,0 +1,42 @@
+"""Optional API keys: with ``DRIFTFLEET_API_KEYS`` set, /v1 job routes need ``X-API-Key``."""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+from typing import Annotated
+
+from fastapi import Depends, HTTPException, Request, Security
+from fastapi.security import APIKeyHeader
+
+from service.settings import Settings
+
+API_KEY_HEADER = APIKeyHeader(name="X-API-Key", auto_error=False, description="API key")
+
+
+def owner_of(key: str) -> str:
+    """Jobs remember a digest of their creator's key, never the key itself."""
+    return hashlib.sha256(key.encode()).hexdigest()[:32]
+
+
+def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
+    """The owner id for a valid key; None when keys are off. Every key is compared, each in
+    constant time, so the response time does not tell which key (or prefix) was close."""
+    if not keys:
+        return None
+    if given is None:
+        raise HTTPException(401, "missing X-API-Key header", headers={"WWW-Authenticate": "ApiKey"})
+    matched = False
+    for key in keys:
+        matched |= hmac.compare_digest(given.encode(), key.encode())
+    if not matched:
+        raise HTTPException(401, "invalid API key", headers={"WWW-Authenticate": "ApiKey"})
+    return owner_of(given)
+
+
+def _owner(request: Request, key: Annotated[str | None, Security(API_KEY_HEADER)]) -> str | None:
+    settings: Settings = request.app.state.settings
+    return check_key(key, settings.keys)
+
+
+Owner = Annotated[str | None, Depends(_owner)]

@@ -1,0 +1,113 @@
+"""Content-addressed cache of time-to-go fields (and the graphs they were planned on).
+
+A field is keyed by a SHA-256 of exactly what determines it: the planner version, the region,
+grid, current field, obstacles, the vehicle speed, and the target's position. Vehicle positions,
+algorithm and seed are not part of the key, so a request that only moves vehicles (or changes the
+algorithm) reuses every target's field, and an identical request does no path planning at all.
+
+Two stores share one small interface: Redis (shared by every worker on every machine) and an
+in-process LRU for the embedded executor. Values are raw little-endian arrays, never pickles.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import threading
+from collections import OrderedDict
+from collections.abc import Mapping, Sequence
+from typing import Any, Protocol
+
+import numpy as np
+
+PLANNER_VERSION = "1"
+"""Bump when the planner's numbers change, so stale cached fields are never served."""
+KEY_PREFIX = "driftfleet:cache:"
+DEFAULT_TTL_S = 7 * 24 * 3600
+DEFAULT_MEMORY_BYTES = 512 * 1024 * 1024
+
+
+class Store(Protocol):
+    def get_many(self, keys: Sequence[str]) -> list[bytes | None]: ...
+
+    def set_many(self, items: Mapping[str, bytes]) -> None: ...
+
+
+class RedisStore:
+    """Fields in Redis under ``driftfleet:cache:<sha256>`` with a TTL."""
+
+    def __init__(self, connection: Any, ttl_s: int = DEFAULT_TTL_S) -> None:
+        self.connection = connection
+        self.ttl_s = ttl_s
+
+    def get_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        if not keys:
+            return []
+        return list(self.connection.mget([KEY_PREFIX + k for k in keys]))
+
+    def set_many(self, items: Mapping[str, bytes]) -> None:
+        if not items:
+            return
+        with self.connection.pipeline(transaction=False) as pipe:
+            for key, value in items.items():
+                pipe.set(KEY_PREFIX + key, value, ex=self.ttl_s)
+            pipe.execute()
+
+
+class MemoryStore:
+    """A thread-safe LRU bounded by total bytes, for the embedded (no Redis) executor."""
+
+    def __init__(self, max_bytes: int = DEFAULT_MEMORY_BYTES) -> None:
+        self.max_bytes = max_bytes
+        self._items: OrderedDict[str, bytes] = OrderedDict()
+        self._size = 0
+        self._lock = threading.Lock()
+
+    def get_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        with self._lock:
+            out = []
+            for key in keys:
+                value = self._items.get(key)
+                if value is not None:
+                    self._items.move_to_end(key)
+                out.append(value)
+            return out
+
+    def set_many(self, items: Mapping[str, bytes]) -> None:
+        with self._lock:
+            for key, value in items.items():
+                if key in self._items:
+                    self._size -= len(self._items.pop(key))
+                self._items[key] = value
+                self._size += len(value)
+            while self._size > self.max_bytes and self._items:
+                _, old = self._items.popitem(last=False)
+                self._size -= len(old)
+
+
+def _digest(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def graph_key(planning_inputs: Mapping[str, Any], speed: float) -> str:
+    """Key of the stencil graph: the wire dicts of region, grid, field, obstacles, plus speed."""
+    return _digest({"v": PLANNER_VERSION, "inputs": planning_inputs, "speed": float(speed)})
+
+
+def field_key(graph: str, point: Sequence[float]) -> str:
+    """Key of one target's time-to-go field on the graph with key ``graph``."""
+    return _digest({"graph": graph, "point": [float(point[0]), float(point[1])]})
+
+
+def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
+    """Arrays to bytes with numpy's own format, pickles refused on both sides."""
+    buffer = io.BytesIO()
+    np.savez(buffer, allow_pickle=False, **{k: np.ascontiguousarray(v) for k, v in arrays.items()})
+    return buffer.getvalue()
+
+
+def decode_arrays(data: bytes) -> dict[str, np.ndarray]:
+    with np.load(io.BytesIO(data), allow_pickle=False) as npz:
+        return {name: npz[name] for name in npz.files}

@@ -1,0 +1,41 @@
+"""Domain errors shared by the pure packages.
+
+Every error carries ``path``: where in the scenario the culprit lives, as a tuple such as
+``("targets", 3, "position")``. The job layer turns it into the contract's error object and the
+API into a 4xx body, so a caller can point at the offending field without parsing prose.
+"""
+
+from __future__ import annotations
+
+
+class DriftfleetError(ValueError):
+    """Base of every error the planner or the solvers raise on bad or infeasible input."""
+
+    code = "invalid_input"
+
+    def __init__(self, message: str, path: tuple[str | int, ...] = ()) -> None:
+        super().__init__(message)
+        self.message = message
+        self.path = tuple(path)
+
+    def to_dict(self) -> dict[str, object]:
+        return {"code": self.code, "message": self.message, "path": list(self.path)}
+
+
+class PlanningError(DriftfleetError):
+    """The scenario cannot be path-planned (position outside the region, in an obstacle...)."""
+
+    code = "planning_error"
+
+
+class UnreachableError(PlanningError):
+    """A demand that no vehicle of the needed capability can reach."""
+
+    code = "unreachable"
+
+
+class AssignmentError(DriftfleetError):
+    """The assignment problem is ill-posed or infeasible (missing capability, disconnected
+    communication network, instance too large for the exact solver...)."""
+
+    code = "assignment_error"

@@ -1,0 +1,102 @@
+"""Fan a large cost matrix out over RQ workers by chunks of targets (sources of the reversed
+Dijkstra runs), so several workers, on several machines, share one matrix.
+
+The parent job enqueues one chunk job per group of targets (at the front of the queue), plans
+the first group itself and then *steals back* every chunk that no worker has started yet
+(an atomic LREM on the queue), waiting only for chunks another worker is running. So one worker
+alone never deadlocks waiting for itself, two workers split the work, and since every field is
+planned independently from the same graph the result is identical however the chunks land.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from workers import cache
+
+POLL_INTERVAL_S = 0.05
+
+
+def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
+    r, cell = inputs["region"], inputs["grid"]["cell_size"]
+    return math.ceil((r["x_max"] - r["x_min"]) / cell) * math.ceil((r["y_max"] - r["y_min"]) / cell)
+
+
+class RQFanout:
+    """`pipeline.Fanout` on an RQ queue; small matrices are planned locally."""
+
+    def __init__(self, job: Any, store: cache.Store, settings: Any) -> None:
+        self.job = job
+        self.store = store
+        self.settings = settings
+
+    def compute(
+        self,
+        planning_inputs: dict[str, Any],
+        speed: float,
+        points: np.ndarray,
+        keys: Sequence[str],
+        local: Callable[[np.ndarray, Sequence[str]], None],
+    ) -> None:
+        size = self.settings.fanout_chunk_targets
+        if free_cells_upper_bound(planning_inputs) < self.settings.fanout_min_cells or (
+            len(keys) <= size
+        ):
+            local(points, keys)
+            return
+        from rq import Queue, Retry
+        from rq.job import Job, JobStatus
+
+        queue = Queue(
+            self.job.origin, connection=self.job.connection, serializer=self.job.serializer
+        )
+        chunks = [(points[i : i + size], list(keys[i : i + size])) for i in range(0, len(keys), size)]
+        jobs = [
+            queue.enqueue_call(
+                "workers.jobs.plan_fields",
+                args=(
+                    {
+                        "planning": planning_inputs,
+                        "speed": speed,
+                        "points": pts.tolist(),
+                        "keys": ks,
+                    },
+                ),
+                job_id=f"{self.job.id}-chunk-{c}",
+                at_front=True,
+                timeout=self.settings.job_timeout_s,
+                result_ttl=600,
+                failure_ttl=600,
+                retry=Retry(max=self.settings.retry_max) if self.settings.retry_max else None,
+                meta={"kind": "chunk", "parent": self.job.id},
+            )
+            for c, (pts, ks) in enumerate(chunks[1:], start=1)
+        ]
+        local(*chunks[0])
+        deadline = time.monotonic() + self.settings.job_timeout_s
+        for chunk_job, (pts, ks) in zip(jobs, chunks[1:], strict=True):
+            if queue.remove(chunk_job.id):
+                local(pts, ks)  # nobody had started it: plan it here
+                continue
+            while True:
+                status = chunk_job.get_status(refresh=True)
+                if status == JobStatus.FINISHED:
+                    break
+                if status in (JobStatus.FAILED, JobStatus.CANCELED, JobStatus.STOPPED, None) or (
+                    time.monotonic() > deadline
+                ):
+                    local(pts, ks)
+                    break
+                time.sleep(POLL_INTERVAL_S)
+            if any(v is None for v in self.store.get_many(ks)):
+                local(pts, ks)
+        for chunk_job in jobs:
+            try:
+                Job.fetch(chunk_job.id, connection=self.job.connection).delete()
+            except Exception:  # noqa: BLE001 - a vanished chunk record is fine
+                pass

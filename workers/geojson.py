@@ -1,0 +1,93 @@
+"""Route GeoJSON (RFC 7946) from planned legs: a LineString per vehicle route, a Point per target.
+
+Coordinates are local metres (x east, y north), not WGS 84 longitude/latitude; the summary's
+``units`` member says so, as RFC 7946 section 4 allows by prior arrangement.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from workers.planning import Route
+
+
+def _finite_or_none(values: np.ndarray) -> list[float | None]:
+    return [float(x) if math.isfinite(x) else None for x in values]
+
+
+def join_legs(legs: Sequence[Route]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One polyline from consecutive legs: shared joints appear once, ETAs accumulate."""
+    points: list[np.ndarray] = []
+    etas: list[np.ndarray] = []
+    headings: list[np.ndarray] = []
+    offset = 0.0
+    for k, leg in enumerate(legs):
+        start = 0 if k == 0 else 1
+        if k > 0:
+            # The joint's heading is that of the next leg's first segment.
+            headings[-1][-1] = leg.heading[0]
+        points.append(leg.points[start:])
+        etas.append(leg.eta[start:] + offset)
+        headings.append(np.array(leg.heading[start:], dtype=float))
+        offset += leg.travel_time
+    return np.concatenate(points), np.concatenate(etas), np.concatenate(headings)
+
+
+def feature_collection(
+    vehicles: Sequence[dict[str, Any]],
+    targets: Sequence[dict[str, Any]],
+    legs: Sequence[Sequence[Route]],
+    routes: Sequence[Sequence[int]],
+    summary: dict[str, Any],
+) -> dict[str, Any]:
+    """Assemble the contract's FeatureCollection.
+
+    ``vehicles`` and ``targets`` are the scenario's wire dicts; ``legs[k]`` are vehicle k's
+    planned legs in order and ``routes[k]`` its ordered target indices.
+    """
+    features: list[dict[str, Any]] = []
+    visited_by: list[dict[str, str]] = [{} for _ in targets]
+    for k, vehicle in enumerate(vehicles):
+        for j in routes[k]:
+            visited_by[j][vehicle["capability"]] = vehicle["id"]
+        properties: dict[str, Any] = {
+            "role": "route",
+            "vehicle": vehicle["id"],
+            "capability": vehicle["capability"],
+            "speed": vehicle.get("speed", 1.0),
+            "targets": [targets[j]["id"] for j in routes[k]],
+        }
+        if legs[k]:
+            points, eta, heading = join_legs(legs[k])
+            geometry = {"type": "LineString", "coordinates": points.round(6).tolist()}
+            properties["travel_time"] = float(eta[-1])
+            properties["eta"] = _finite_or_none(eta)
+            properties["heading"] = _finite_or_none(heading)
+            properties["leg_times"] = [float(leg.travel_time) for leg in legs[k]]
+        else:
+            # An idle vehicle has no route; a LineString needs two positions (RFC 7946 3.1.4).
+            geometry = {"type": "Point", "coordinates": list(map(float, vehicle["position"]))}
+            properties["role"] = "idle_vehicle"
+            properties["travel_time"] = 0.0
+        features.append(
+            {"type": "Feature", "id": vehicle["id"], "geometry": geometry, "properties": properties}
+        )
+    for j, target in enumerate(targets):
+        features.append(
+            {
+                "type": "Feature",
+                "id": target["id"],
+                "geometry": {"type": "Point", "coordinates": list(map(float, target["position"]))},
+                "properties": {
+                    "role": "target",
+                    "target": target["id"],
+                    "demands": list(target["demands"]),
+                    "visited_by": visited_by[j],
+                },
+            }
+        )
+    return {"type": "FeatureCollection", "features": features, "summary": summary}

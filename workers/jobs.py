@@ -1,0 +1,114 @@
+"""RQ entry points: JSON-able dict in, JSON-able dict out (RQ's JSON serializer, never pickle).
+
+`solve` is the job the API enqueues; `plan_fields` is the chunk job a large cost matrix fans
+out into. Both are also called directly by the embedded executor and the CLI through `execute`.
+
+Outcome convention: a job whose *input* is at fault (a position in an obstacle, an unreachable
+demand, a disconnected network...) returns ``{"error": {code, message, path}}`` instead of
+raising, so RQ does not retry what will fail the same way again; the API reports it as
+``failed`` with that error. Crashes, timeouts and dead workers are RQ failures and are retried.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from schemas.jobs import JobRequest
+from schemas.scenario import PlanningInputs
+from workers import cache, convert
+from workers.errors import DriftfleetError
+from workers.pipeline import Context, build_graph_cached, compute_and_store, solve_request
+
+PROGRESS_MIN_INTERVAL_S = 0.25
+"""Least time between two progress writes to Redis, so a fast loop does not flood it."""
+
+
+def validation_error(exc: ValidationError) -> dict[str, Any]:
+    first = exc.errors()[0]
+    return {
+        "code": "invalid_input",
+        "message": "; ".join(
+            f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()[:10]
+        ),
+        "path": list(first["loc"]),
+    }
+
+
+def execute(payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
+    """Validate, solve and map errors to the outcome convention above."""
+    try:
+        request = JobRequest.model_validate(payload)
+        return {"result": solve_request(request, ctx)}
+    except ValidationError as exc:
+        return {"error": validation_error(exc)}
+    except DriftfleetError as exc:
+        error = exc.to_dict()
+        if exc.path and exc.path[0] != "options" and exc.path[0] != "algorithm":
+            error["path"] = ["scenario", *exc.path]
+        return {"error": error}
+
+
+def throttled(write: Callable[[float], None]) -> Callable[[float], None]:
+    """A progress callback that writes at most every PROGRESS_MIN_INTERVAL_S (and at 1.0)."""
+    last = [0.0]
+
+    def report(fraction: float) -> None:
+        now = time.monotonic()
+        if fraction >= 1.0 or now - last[0] >= PROGRESS_MIN_INTERVAL_S:
+            last[0] = now
+            write(min(1.0, max(0.0, float(fraction))))
+
+    return report
+
+
+def rq_context(job: Any) -> Context:
+    """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
+    from service.settings import get_settings
+    from workers.fanout import RQFanout
+
+    def write(fraction: float) -> None:
+        job.meta["progress"] = fraction
+        job.save_meta()
+
+    settings = get_settings()
+    store = cache.RedisStore(job.connection, ttl_s=settings.cache_ttl_s)
+    return Context(
+        store=store,
+        progress=throttled(write),
+        fanout=RQFanout(job, store, settings),
+    )
+
+
+def solve(payload: dict[str, Any]) -> dict[str, Any]:
+    """RQ job: solve one JobRequest dict."""
+    from rq import get_current_job
+
+    job = get_current_job()
+    assert job is not None, "workers.jobs.solve runs inside an RQ worker"
+    return execute(payload, rq_context(job))
+
+
+def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
+    """RQ chunk job: plan the fields of some targets and leave them in the Redis cache.
+
+    payload: ``{"planning": <region/grid/field/obstacles wire dicts>, "speed": s,
+    "points": [[x, y], ...], "keys": [...]}``.
+    """
+    from rq import get_current_job
+
+    job = get_current_job()
+    assert job is not None
+    from service.settings import get_settings
+
+    store = cache.RedisStore(job.connection, ttl_s=get_settings().cache_ttl_s)
+    inputs = payload["planning"]
+    spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
+    graph = build_graph_cached(inputs, spec, float(payload["speed"]), store)
+    points = np.asarray(payload["points"], dtype=float).reshape(-1, 2)
+    compute_and_store(graph, points, payload["keys"], store)
+    return {"stored": len(payload["keys"])}

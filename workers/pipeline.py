@@ -1,0 +1,251 @@
+"""The solve pipeline: scenario -> cost matrix (cached fields) -> assignment -> route GeoJSON.
+
+It runs the same in an RQ worker, in the embedded executor and in the CLI; what differs is the
+`Context`: where fields are cached, how progress is reported and whether field chunks may be
+fanned out to other workers.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from schemas.jobs import JobRequest
+from schemas.scenario import Scenario
+from workers import assignment, cache, convert, planning
+from workers.errors import UnreachableError
+from workers.geojson import feature_collection
+
+COST_MATRIX_SHARE = 0.5
+"""Part of the progress bar given to path planning (the rest goes to the assignment)."""
+
+
+class Fanout(Protocol):
+    """Computes missing fields, possibly on other workers, and leaves them in the store."""
+
+    def compute(
+        self,
+        planning_inputs: dict[str, Any],
+        speed: float,
+        points: np.ndarray,
+        keys: Sequence[str],
+        local: Callable[[np.ndarray, Sequence[str]], None],
+    ) -> None: ...
+
+
+@dataclass
+class Context:
+    store: cache.Store = field(default_factory=cache.MemoryStore)
+    progress: Callable[[float], None] = lambda fraction: None
+    fanout: Fanout | None = None
+
+
+@dataclass
+class PlanStats:
+    fields_computed: int = 0
+    fields_reused: int = 0
+    seconds: float = 0.0
+
+
+def planning_inputs(scenario: Scenario) -> dict[str, Any]:
+    """Exactly what determines the stencil graph, as canonical wire dicts (the cache key)."""
+    return scenario.model_dump(mode="json", include={"region", "grid", "field", "obstacles"})
+
+
+def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
+                       store: cache.Store) -> planning.StencilGraph:
+    """The stencil graph for (spec, speed); built once per process and key."""
+    key = cache.graph_key(inputs, speed)
+    graph = _GRAPHS.get(key)
+    if graph is None:
+        graph = planning.build_graph(spec, speed)
+        _GRAPHS.clear()  # keep one: graphs can be large and a worker serves one scenario at a time
+        _GRAPHS[key] = graph
+    return graph
+
+
+_GRAPHS: dict[str, planning.StencilGraph] = {}
+
+
+def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
+                      store: cache.Store) -> None:
+    """Plan the time-to-go fields of ``points`` and put each under its key."""
+    fields = planning.target_fields(graph, points)
+    store.set_many(
+        {
+            key: cache.encode_arrays({"times": fields.times[i], "next_hop": fields.next_hop[i]})
+            for i, key in enumerate(keys)
+        }
+    )
+
+
+def target_fields(
+    scenario: Scenario,
+    spec: planning.PlanningSpec,
+    speed: float,
+    ctx: Context,
+    stats: PlanStats,
+    progress: Callable[[float], None],
+) -> tuple[planning.StencilGraph, planning.TargetFields]:
+    """Every target's field for one speed: from the cache where present, planned otherwise."""
+    inputs = planning_inputs(scenario)
+    gkey = cache.graph_key(inputs, speed)
+    points = convert.target_points(scenario)
+    keys = [cache.field_key(gkey, p) for p in points]
+    cached = ctx.store.get_many(keys)
+    missing = [i for i, value in enumerate(cached) if value is None]
+    graph = build_graph_cached(inputs, spec, speed, ctx.store)
+    if missing:
+        chunk = max(1, math.ceil(len(missing) / 10))
+
+        def local(pts: np.ndarray, ks: Sequence[str]) -> None:
+            compute_and_store(graph, pts, ks, ctx.store)
+
+        if ctx.fanout is not None:
+            ctx.fanout.compute(inputs, speed, points[missing], [keys[i] for i in missing], local)
+        else:
+            for start in range(0, len(missing), chunk):
+                part = missing[start : start + chunk]
+                local(points[part], [keys[i] for i in part])
+                progress(min(1.0, (start + len(part)) / len(missing)))
+        fetched = ctx.store.get_many([keys[i] for i in missing])
+        for i, value in zip(missing, fetched, strict=True):
+            if value is None:
+                raise RuntimeError("a planned field vanished from the cache before it was read")
+            cached[i] = value
+    stats.fields_computed += len(missing)
+    stats.fields_reused += len(points) - len(missing)
+    arrays = [cache.decode_arrays(value) for value in cached]  # type: ignore[arg-type]
+    fields = planning.TargetFields(
+        times=np.stack([a["times"] for a in arrays]),
+        next_hop=np.stack([a["next_hop"] for a in arrays]),
+        points=points,
+    )
+    return graph, fields
+
+
+def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray, list[Any]]:
+    """The (P, n+m, n) cost tensor and, per speed profile, (graph, fields) for route geometry."""
+    started = time.perf_counter()
+    speeds, profiles = convert.speed_profiles(scenario)
+    if scenario.cost_matrix is not None:
+        return convert.given_times(scenario), []
+    spec = convert.planning_spec(scenario)
+    planning.check_positions(spec, convert.target_points(scenario),
+                             [t.id for t in scenario.targets], "targets")
+    planning.check_positions(spec, convert.vehicle_points(scenario),
+                             [v.id for v in scenario.vehicles], "vehicles")
+    sources = np.vstack([convert.target_points(scenario), convert.vehicle_points(scenario)])
+    layers, planned = [], []
+    for p, speed in enumerate(speeds):
+        def part(fraction: float, p: int = p) -> None:
+            ctx.progress(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
+
+        graph, fields = target_fields(scenario, spec, speed, ctx, stats, part)
+        layers.append(planning.times_from(graph, fields, sources))
+        planned.append((graph, fields))
+    stats.seconds = time.perf_counter() - started
+    return np.stack(layers), planned
+
+
+def check_reachable(scenario: Scenario, times: np.ndarray, profiles: np.ndarray) -> None:
+    """Every demand must be reachable from the start of some vehicle of its capability."""
+    n = len(scenario.targets)
+    for j, target in enumerate(scenario.targets):
+        for d, capability in enumerate(target.demands):
+            reach = [
+                times[profiles[k], n + k, j]
+                for k, v in enumerate(scenario.vehicles)
+                if v.capability == capability
+            ]
+            if not any(math.isfinite(t) for t in reach):
+                raise UnreachableError(
+                    f"target {target.id!r} demands capability {capability!r}, but no vehicle "
+                    f"with that capability can reach it (obstacles or adverse current)",
+                    ("targets", j, "demands", d),
+                )
+
+
+def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
+    _, profiles = convert.speed_profiles(scenario)
+    return assignment.Problem(
+        times=times,
+        target_ids=tuple(t.id for t in scenario.targets),
+        vehicle_ids=tuple(v.id for v in scenario.vehicles),
+        demands=tuple(tuple(t.demands) for t in scenario.targets),
+        capabilities=tuple(v.capability for v in scenario.vehicles),
+        profiles=profiles,
+        vehicle_positions=convert.vehicle_points(scenario),
+        communication_range=scenario.communication_range,
+    )
+
+
+def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
+               planned: list[Any]) -> list[list[planning.Route]]:
+    """Each vehicle's legs as planned polylines (straight segments for a given cost matrix)."""
+    _, profiles = convert.speed_profiles(scenario)
+    targets = convert.target_points(scenario)
+    vehicles = convert.vehicle_points(scenario)
+    n = len(targets)
+    out: list[list[planning.Route]] = []
+    for k, route in enumerate(solution.routes):
+        legs = []
+        here_point, here_node = vehicles[k], n + k
+        for j in route:
+            if planned:
+                graph, fields = planned[profiles[k]]
+                legs.append(planning.route(graph, fields, j, here_point))
+            else:
+                legs.append(
+                    planning.straight_route(here_point, targets[j], times[profiles[k], here_node, j])
+                )
+            here_point, here_node = targets[j], j
+        out.append(legs)
+    return out
+
+
+def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, Any]:
+    """Run a whole job and return the contract's FeatureCollection (summary included)."""
+    ctx = ctx or Context()
+    scenario = request.scenario
+    stats = PlanStats()
+    times, planned = plan(scenario, ctx, stats)
+    _, profiles = convert.speed_profiles(scenario)
+    check_reachable(scenario, times, profiles)
+    problem = problem_of(scenario, times)
+
+    def assignment_progress(fraction: float) -> None:
+        ctx.progress(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
+
+    solution = assignment.solve(problem, request.algorithm, seed=request.seed,
+                                options=dict(request.options), progress=assignment_progress)
+    legs = route_legs(scenario, solution, times, planned)
+    summary = {
+        "algorithm": solution.algorithm,
+        "seed": solution.seed,
+        "objective": solution.objective,
+        "lower_bound": solution.lower_bound,
+        "q": solution.q,
+        "paper_lower_bound": solution.paper_lower_bound,
+        "paper_q": solution.paper_q,
+        "routes": solution.routes_by_id(problem),
+        "runtime_s": {
+            "cost_matrix": stats.seconds,
+            "assignment": solution.runtime_s,
+            "cache_hit": bool(planned) and stats.fields_computed == 0,
+            "fields_computed": stats.fields_computed,
+            "fields_reused": stats.fields_reused,
+        },
+        "iterations": solution.iterations,
+        "rounds": solution.rounds,
+        "messages": solution.messages,
+        "units": "metres and seconds in a local east/north frame (x east, y north)",
+    }
+    ctx.progress(1.0)
+    dump = scenario.model_dump(mode="json")
+    return feature_collection(dump["vehicles"], dump["targets"], legs, solution.routes, summary)
