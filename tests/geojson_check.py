@@ -1,0 +1,50 @@
+"""RFC 7946 checks of a result FeatureCollection, shared by several tests."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import shapely.geometry
+
+from schemas.result import FeatureCollection
+
+
+def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
+    FeatureCollection.model_validate(fc)
+    assert fc["type"] == "FeatureCollection"
+    assert "properties" not in fc, "RFC 7946: no properties member on a FeatureCollection"
+    targets = {t["id"]: t for t in scenario["targets"]}
+    vehicles = {v["id"]: v for v in scenario["vehicles"]}
+    seen_vehicles, seen_targets = set(), set()
+    for feature in fc["features"]:
+        assert feature["type"] == "Feature"
+        geometry = shapely.geometry.shape(feature["geometry"])
+        assert geometry.is_valid
+        coords = feature["geometry"]["coordinates"]
+        flat = [coords] if feature["geometry"]["type"] == "Point" else coords
+        assert all(math.isfinite(c) for point in flat for c in point)
+        props = feature["properties"]
+        if props["role"] == "target":
+            seen_targets.add(props["target"])
+            assert list(coords) == [float(c) for c in targets[props["target"]]["position"]]
+        else:
+            seen_vehicles.add(props["vehicle"])
+            start = [float(c) for c in vehicles[props["vehicle"]]["position"]]
+            if props["role"] == "route":
+                assert feature["geometry"]["type"] == "LineString"
+                assert coords[0] == start
+                last = targets[props["targets"][-1]]["position"]
+                assert math.dist(coords[-1], last) < 1e-6
+                eta = props["eta"]
+                assert len(eta) == len(coords)
+                assert all(b >= a for a, b in zip(eta, eta[1:], strict=False))
+                assert math.isclose(eta[-1], props["travel_time"], rel_tol=1e-9)
+            else:
+                assert props["targets"] == []
+    assert seen_vehicles == set(vehicles)
+    assert seen_targets == set(targets)
+    total = sum(
+        f["properties"]["travel_time"] for f in fc["features"] if f["properties"]["role"] != "target"
+    )
+    assert math.isclose(total, fc["summary"]["objective"], rel_tol=1e-6)
