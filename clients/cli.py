@@ -106,10 +106,11 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 def cmd_worker(args: argparse.Namespace) -> int:
     from redis import Redis
-    from rq import Queue, SimpleWorker, Worker
+    from rq import Queue
     from rq.serializers import JSONSerializer
 
     from service.settings import get_settings
+    from workers.rq_worker import PromptSimpleWorker, PromptWorker
 
     settings = get_settings()
     if not settings.redis_url:
@@ -118,7 +119,7 @@ def cmd_worker(args: argparse.Namespace) -> int:
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(args.queue or settings.queue_name, connection=connection,
                   serializer=JSONSerializer)
-    worker_class = SimpleWorker if args.simple else Worker
+    worker_class = PromptSimpleWorker if args.simple else PromptWorker
     worker = worker_class([queue], connection=connection, serializer=JSONSerializer,
                           name=args.name)
     worker.work(burst=args.burst, with_scheduler=True, logging_level=args.log_level.upper())

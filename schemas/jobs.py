@@ -11,7 +11,7 @@ from schemas import limits
 from schemas.scenario import Model, Scenario
 
 Algorithm = Literal["dtaa", "ga", "greedy", "exact", "hgs"]
-OptionValue = Annotated[float, Field(ge=-1e9, le=1e9)] | bool
+OptionValue = bool | Annotated[int, Field(ge=-10**9, le=10**9)] | Annotated[float, Field(ge=-1e9, le=1e9)]
 
 
 class JobState(str, Enum):

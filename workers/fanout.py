@@ -50,7 +50,8 @@ class RQFanout:
             local(points, keys)
             return
         from rq import Queue, Retry
-        from rq.job import Job, JobStatus
+        from rq.exceptions import InvalidJobOperation
+        from rq.job import JobStatus
 
         queue = Queue(
             self.job.origin, connection=self.job.connection, serializer=self.job.serializer
@@ -78,25 +79,25 @@ class RQFanout:
             for c, (pts, ks) in enumerate(chunks[1:], start=1)
         ]
         local(*chunks[0])
+        remote = 0
         deadline = time.monotonic() + self.settings.job_timeout_s
         for chunk_job, (pts, ks) in zip(jobs, chunks[1:], strict=True):
             if queue.remove(chunk_job.id):
                 local(pts, ks)  # nobody had started it: plan it here
                 continue
-            while True:
-                status = chunk_job.get_status(refresh=True)
-                if status == JobStatus.FINISHED:
+            while time.monotonic() < deadline:
+                try:
+                    status = chunk_job.get_status(refresh=True)
+                except InvalidJobOperation:  # its record expired or was deleted
                     break
-                if status in (JobStatus.FAILED, JobStatus.CANCELED, JobStatus.STOPPED, None) or (
-                    time.monotonic() > deadline
-                ):
-                    local(pts, ks)
+                if status not in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED):
                     break
                 time.sleep(POLL_INTERVAL_S)
             if any(v is None for v in self.store.get_many(ks)):
-                local(pts, ks)
+                local(pts, ks)  # failed, lost or too slow elsewhere: plan it here
+            else:
+                remote += 1
+        self.job.meta["fanout"] = {"chunks": len(chunks), "remote": remote}
+        self.job.save_meta()
         for chunk_job in jobs:
-            try:
-                Job.fetch(chunk_job.id, connection=self.job.connection).delete()
-            except Exception:  # noqa: BLE001 - a vanished chunk record is fine
-                pass
+            chunk_job.delete()

@@ -1,0 +1,692 @@
+"""Sync and async clients of the driftfleet HTTP API (DESIGN.md section 2) over one base.
+
+Everything that does not touch the network (configuration, URLs, request bodies, parsing,
+error mapping, retry decisions, progress) lives in `_BaseClient`; the two subclasses only
+send, sleep and poll, so they cannot drift apart.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import time
+from collections.abc import Awaitable, Callable, Mapping
+from dataclasses import replace
+from importlib import metadata
+from typing import IO, Any, Generic, Literal, TypeVar, overload
+from urllib.parse import quote
+
+import httpx
+from pydantic import BaseModel, ValidationError
+from tqdm import tqdm
+
+from clients.sdk._exceptions import (
+    APIConnectionError,
+    APIResponseValidationError,
+    APITimeoutError,
+    JobFailedError,
+    JobTimeoutError,
+    status_error,
+)
+from clients.sdk._retry import RetryPolicy
+from schemas import (
+    ErrorInfo,
+    FeatureCollection,
+    Health,
+    JobAccepted,
+    JobRequest,
+    JobState,
+    JobStatus,
+    Scenario,
+    Summary,
+)
+from schemas.jobs import Algorithm
+
+__all__ = [
+    "API_KEY_ENV",
+    "BASE_URL_ENV",
+    "DEFAULT_BASE_URL",
+    "DEFAULT_POLL_INTERVAL",
+    "DEFAULT_TIMEOUT",
+    "AsyncDriftFleetClient",
+    "DriftFleetClient",
+]
+
+DEFAULT_BASE_URL = "http://127.0.0.1:8000"
+BASE_URL_ENV = "DRIFTFLEET_BASE_URL"
+API_KEY_ENV = "DRIFTFLEET_API_KEY"
+API_KEY_HEADER = "X-API-Key"
+DEFAULT_TIMEOUT = httpx.Timeout(30.0, connect=5.0)
+"""Per HTTP request; waiting for a job is governed by ``wait(timeout=...)`` instead."""
+DEFAULT_POLL_INTERVAL = 0.5
+"""Seconds between status polls in ``wait()`` and ``solve()``."""
+
+try:
+    _VERSION = metadata.version("driftfleet")
+except metadata.PackageNotFoundError:  # running from a source checkout
+    _VERSION = "0+unknown"
+USER_AGENT = f"driftfleet-python/{_VERSION}"
+
+ResultFormat = Literal["geojson", "summary"]
+JobInput = JobRequest | Scenario | Mapping[str, Any]
+"""A `JobRequest`, a bare `Scenario`, or the JSON of either as a dict."""
+
+_HttpT = TypeVar("_HttpT", httpx.Client, httpx.AsyncClient)
+_ModelT = TypeVar("_ModelT", bound=BaseModel)
+
+
+# Percent done and elapsed time; tqdm's rate ("%/s") means nothing for a remote job.
+_BAR = "{l_bar}{bar}| {n_fmt}/{total_fmt} [{elapsed}{postfix}]"
+
+
+class _Progress:
+    """A tqdm bar in percent fed by job statuses; a no-op when disabled."""
+
+    def __init__(self, job_id: str, enabled: bool, file: IO[str] | None) -> None:
+        self._bar = (
+            tqdm(total=100, desc=f"job {job_id}", file=file, leave=True, bar_format=_BAR)
+            if enabled
+            else None
+        )
+
+    def update(self, status: JobStatus) -> None:
+        if self._bar is None:
+            return
+        done = 100 if status.status is JobState.succeeded else round(100 * status.progress)
+        # Progress is reported by the worker; never draw it going backwards.
+        self._bar.n = max(self._bar.n, done)
+        self._bar.set_postfix_str(status.status.value, refresh=False)
+        # Polls are already poll_interval apart, so draw each one rather than let tqdm's
+        # mininterval drop them.
+        self._bar.refresh()
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+class _BaseClient(Generic[_HttpT]):
+    """Configuration, request building, response parsing and retry decisions."""
+
+    _client: _HttpT
+
+    def __init__(
+        self,
+        *,
+        base_url: str | None,
+        api_key: str | None,
+        http_client: _HttpT | None,
+        timeout: float | httpx.Timeout | None,
+        max_retries: int | None,
+        retry: RetryPolicy | None,
+    ) -> None:
+        injected_url = str(http_client.base_url) if http_client is not None else ""
+        self.base_url = (
+            base_url or injected_url or os.environ.get(BASE_URL_ENV) or DEFAULT_BASE_URL
+        ).rstrip("/")
+        self.api_key = api_key if api_key is not None else os.environ.get(API_KEY_ENV)
+        policy = retry or RetryPolicy()
+        self.retry = policy if max_retries is None else replace(policy, max_retries=max_retries)
+        self._rng = self.retry.rng()
+        # An injected client keeps its own timeout unless the caller asks for another one.
+        self._timeout = timeout
+        self._owns_client = http_client is None
+
+    @property
+    def max_retries(self) -> int:
+        """How many times a request may be resent."""
+        return self.retry.max_retries
+
+    def _build(
+        self,
+        method: str,
+        path: str,
+        *,
+        json: object | None = None,
+        params: Mapping[str, str] | None = None,
+    ) -> httpx.Request:
+        headers = {"Accept": "application/json", "User-Agent": USER_AGENT}
+        if self.api_key:
+            headers[API_KEY_HEADER] = self.api_key
+        extra: dict[str, Any] = {} if self._timeout is None else {"timeout": self._timeout}
+        return self._client.build_request(
+            method, self.base_url + path, json=json, params=params, headers=headers, **extra
+        )
+
+    def _retry_delay(
+        self,
+        retries: int,
+        request: httpx.Request,
+        *,
+        response: httpx.Response | None = None,
+        exc: httpx.RequestError | None = None,
+        statuses: frozenset[int] | None = None,
+    ) -> float | None:
+        """Seconds to wait before resending, or None to stop and report."""
+        if retries >= self.retry.max_retries:
+            return None
+        if response is not None:
+            retryable = self.retry.retry_statuses if statuses is None else statuses
+            if response.status_code not in retryable:
+                return None
+        elif not (
+            isinstance(exc, httpx.TransportError)
+            and self.retry.should_retry_exception(exc, request.method)
+        ):
+            return None
+        return self.retry.delay(retries, self._rng, response)
+
+    @staticmethod
+    def _connection_error(exc: httpx.RequestError, request: httpx.Request) -> APIConnectionError:
+        if isinstance(exc, httpx.TimeoutException):
+            return APITimeoutError(request)
+        detail = str(exc)
+        return APIConnectionError(request, f"Connection error: {detail}" if detail else None)
+
+    @staticmethod
+    def _job_path(job_id: str, suffix: str = "") -> str:
+        # Ids come from callers; quoting keeps "../" or "?" from reaching another route.
+        return f"/v1/jobs/{quote(job_id, safe='')}{suffix}"
+
+    @staticmethod
+    def _job_body(
+        request: JobInput,
+        algorithm: Algorithm | None,
+        seed: int | None,
+        options: Mapping[str, float | bool] | None,
+    ) -> dict[str, Any]:
+        """The POST /v1/jobs body; explicit arguments override what the request carries."""
+        if isinstance(request, JobRequest):
+            body = request.model_dump(mode="json")
+        elif isinstance(request, Scenario):
+            body = {"scenario": request.model_dump(mode="json")}
+        elif isinstance(request, Mapping):
+            # Dicts go out as given: the service validates and answers 422 with exact paths,
+            # and a newer service may accept fields these models do not know yet.
+            body = dict(request) if "scenario" in request else {"scenario": dict(request)}
+        else:
+            raise TypeError(
+                f"expected a JobRequest, Scenario or dict, got {type(request).__name__}"
+            )
+        body.setdefault("algorithm", "dtaa")
+        body.setdefault("seed", 0)
+        body.setdefault("options", {})
+        if algorithm is not None:
+            body["algorithm"] = algorithm
+        if seed is not None:
+            body["seed"] = seed
+        if options is not None:
+            body["options"] = dict(options)
+        return body
+
+    @staticmethod
+    def _parse(model: type[_ModelT], response: httpx.Response) -> _ModelT:
+        """Validate a successful answer, or raise the error its status stands for."""
+        if not response.is_success:
+            raise status_error(response)
+        try:
+            data = response.json()
+        except ValueError as exc:
+            raise APIResponseValidationError(
+                f"{response.status_code} answer is not JSON", response=response, body=response.text
+            ) from exc
+        try:
+            # Tolerate fields a newer service adds (the contract is "extend compatibly"),
+            # while still rejecting anything that breaks the fields we know.
+            return model.model_validate(data, extra="allow")
+        except ValidationError as exc:
+            raise APIResponseValidationError(
+                f"answer does not match {model.__name__}: {exc}", response=response, body=data
+            ) from exc
+
+    @classmethod
+    def _parse_result(
+        cls, job_id: str, format: ResultFormat, response: httpx.Response
+    ) -> FeatureCollection | Summary:
+        if response.status_code == 409:
+            error = status_error(response)
+            detail = error.body.get("detail") if isinstance(error.body, dict) else None
+            if isinstance(detail, dict) and detail.get("status") == JobState.failed.value:
+                info = ErrorInfo(
+                    code=str(detail.get("code", "failed")),
+                    message=str(detail.get("message", "")),
+                    path=list(detail.get("path") or []),
+                )
+                raise JobFailedError(job_id, info) from error
+            raise error
+        if format == "summary":
+            return cls._parse(Summary, response)
+        return cls._parse(FeatureCollection, response)
+
+    @staticmethod
+    def _check_format(format: str) -> None:
+        if format not in ("geojson", "summary"):
+            raise ValueError(f"format must be 'geojson' or 'summary', got {format!r}")
+
+    @staticmethod
+    def _finished(status: JobStatus) -> bool:
+        """True when the job succeeded; raises JobFailedError when it failed."""
+        if status.status is JobState.failed:
+            raise JobFailedError(
+                status.id,
+                status.error
+                or ErrorInfo(code="unknown", message="the job failed without error details"),
+            )
+        return status.status is JobState.succeeded
+
+    @classmethod
+    def _parse_health(cls, response: httpx.Response) -> Health:
+        # A degraded service answers 503 with a Health body; that is an answer, not an error.
+        if response.status_code == 503:
+            try:
+                return Health.model_validate(response.json(), extra="allow")
+            except (ValueError, ValidationError):
+                raise status_error(response) from None
+        return cls._parse(Health, response)
+
+
+class DriftFleetClient(_BaseClient[httpx.Client]):
+    """Blocking client of the driftfleet API.
+
+    Parameters
+    ----------
+    base_url : str, optional
+        Service root, e.g. ``"http://127.0.0.1:8000"``. Defaults to the injected client's
+        ``base_url``, then ``$DRIFTFLEET_BASE_URL``, then ``DEFAULT_BASE_URL``.
+    api_key : str, optional
+        Sent as ``X-API-Key``; defaults to ``$DRIFTFLEET_API_KEY``.
+    http_client : httpx.Client, optional
+        Use this client (e.g. FastAPI's ``TestClient``); it is never closed by this object.
+    timeout : float or httpx.Timeout, optional
+        Per-request timeout; ``DEFAULT_TIMEOUT`` for a client made here, the injected
+        client's own otherwise.
+    max_retries : int, optional
+        Resends on 429, 503 and safe connection errors; overrides ``retry.max_retries``
+        (default 3).
+    retry : RetryPolicy, optional
+        Full backoff policy (delays, jitter, seed).
+    sleep : callable, optional
+        Used to wait between retries (not between polls); inject one to record delays.
+
+    Examples
+    --------
+    >>> with DriftFleetClient("http://127.0.0.1:8000") as client:  # doctest: +SKIP
+    ...     routes = client.solve(scenario)
+    ...     routes.summary.objective
+    """
+
+    def __init__(
+        self,
+        base_url: str | None = None,
+        *,
+        api_key: str | None = None,
+        http_client: httpx.Client | None = None,
+        timeout: float | httpx.Timeout | None = None,
+        max_retries: int | None = None,
+        retry: RetryPolicy | None = None,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        super().__init__(
+            base_url=base_url,
+            api_key=api_key,
+            http_client=http_client,
+            timeout=timeout,
+            max_retries=max_retries,
+            retry=retry,
+        )
+        self._client = http_client or httpx.Client(
+            timeout=DEFAULT_TIMEOUT if timeout is None else timeout
+        )
+        self._sleep = sleep
+
+    def __enter__(self) -> DriftFleetClient:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the HTTP client if this object created it."""
+        if self._owns_client:
+            self._client.close()
+
+    def _send(
+        self, request: httpx.Request, *, statuses: frozenset[int] | None = None
+    ) -> httpx.Response:
+        """Send with retries; returns the last answer, whatever its status."""
+        retries = 0
+        while True:
+            try:
+                response = self._client.send(request)
+            except httpx.RequestError as exc:
+                delay = self._retry_delay(retries, request, exc=exc)
+                if delay is None:
+                    raise self._connection_error(exc, request) from exc
+            else:
+                delay = self._retry_delay(retries, request, response=response, statuses=statuses)
+                if delay is None:
+                    return response
+                response.close()
+            self._sleep(delay)
+            retries += 1
+
+    def submit(
+        self,
+        request: JobInput,
+        algorithm: Algorithm | None = None,
+        seed: int | None = None,
+        options: Mapping[str, float | bool] | None = None,
+    ) -> JobAccepted:
+        """Queue a job: ``POST /v1/jobs``.
+
+        Parameters
+        ----------
+        request : JobRequest, Scenario or dict
+            What to solve. A bare scenario gets ``algorithm="dtaa"``, ``seed=0``, no options.
+        algorithm, seed, options : optional
+            Override the request's values when given.
+
+        Returns
+        -------
+        schemas.JobAccepted
+            The job id and its initial status.
+
+        Raises
+        ------
+        UnprocessableEntityError
+            The scenario is invalid; ``.errors`` holds each culprit's ``loc``.
+        APIStatusError, APIConnectionError
+            Other failures, after retries.
+        """
+        body = self._job_body(request, algorithm, seed, options)
+        return self._parse(JobAccepted, self._send(self._build("POST", "/v1/jobs", json=body)))
+
+    def status(self, job_id: str) -> JobStatus:
+        """The job's state and progress: ``GET /v1/jobs/{id}``.
+
+        Raises
+        ------
+        NotFoundError
+            Unknown (or expired) job id.
+        """
+        return self._parse(JobStatus, self._send(self._build("GET", self._job_path(job_id))))
+
+    @overload
+    def result(self, job_id: str, format: Literal["geojson"] = ...) -> FeatureCollection: ...
+    @overload
+    def result(self, job_id: str, format: Literal["summary"]) -> Summary: ...
+
+    def result(
+        self, job_id: str, format: ResultFormat = "geojson"
+    ) -> FeatureCollection | Summary:
+        """A finished job's routes: ``GET /v1/jobs/{id}/result``.
+
+        Parameters
+        ----------
+        job_id : str
+            The job.
+        format : {"geojson", "summary"}
+            The RFC 7946 FeatureCollection (summary included), or the summary alone.
+
+        Raises
+        ------
+        JobFailedError
+            The job failed.
+        ConflictError
+            The job has not finished yet (``code == "not_ready"``).
+        NotFoundError
+            Unknown job id.
+        """
+        self._check_format(format)
+        request = self._build("GET", self._job_path(job_id, "/result"), params={"format": format})
+        return self._parse_result(job_id, format, self._send(request))
+
+    def wait(
+        self,
+        job_id: str,
+        timeout: float | None = None,
+        poll_interval: float = DEFAULT_POLL_INTERVAL,
+        on_status: Callable[[JobStatus], None] | None = None,
+    ) -> JobStatus:
+        """Poll until the job succeeds.
+
+        Parameters
+        ----------
+        job_id : str
+            The job.
+        timeout : float, optional
+            Give up after this many seconds; None waits for ever.
+        poll_interval : float
+            Seconds between polls.
+        on_status : callable, optional
+            Called with every status polled, e.g. to draw progress.
+
+        Returns
+        -------
+        schemas.JobStatus
+            The final, succeeded status.
+
+        Raises
+        ------
+        JobFailedError
+            The job failed; ``.error`` holds code, message and path.
+        JobTimeoutError
+            ``timeout`` passed first; the job keeps running on the service.
+        """
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            status = self.status(job_id)
+            if on_status is not None:
+                on_status(status)
+            if self._finished(status):
+                return status
+            pause = poll_interval
+            if deadline is not None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise JobTimeoutError(job_id, timeout or 0.0, status)
+                pause = min(pause, remaining)
+            time.sleep(pause)
+
+    def solve(
+        self,
+        scenario: JobInput,
+        algorithm: Algorithm | None = None,
+        seed: int | None = None,
+        options: Mapping[str, float | bool] | None = None,
+        *,
+        progress: bool = True,
+        timeout: float | None = None,
+        poll_interval: float = DEFAULT_POLL_INTERVAL,
+        progress_file: IO[str] | None = None,
+    ) -> FeatureCollection:
+        """Submit, wait (drawing a progress bar) and fetch the routes.
+
+        Parameters
+        ----------
+        scenario : Scenario, JobRequest or dict
+            What to solve; see `submit`.
+        algorithm, seed, options : optional
+            As for `submit`.
+        progress : bool
+            Draw a tqdm bar fed by the job's progress.
+        timeout : float, optional
+            Seconds to wait for the job; None waits for ever.
+        poll_interval : float
+            Seconds between polls.
+        progress_file : file, optional
+            Where the bar is drawn; tqdm's default (stderr) otherwise.
+
+        Returns
+        -------
+        schemas.FeatureCollection
+            Routes and targets, with the summary as ``.summary``.
+
+        Raises
+        ------
+        JobFailedError, JobTimeoutError
+            As for `wait`.
+        """
+        accepted = self.submit(scenario, algorithm, seed, options)
+        bar = _Progress(accepted.id, progress, progress_file)
+        try:
+            self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)
+        finally:
+            bar.close()
+        return self.result(accepted.id, "geojson")
+
+    def health(self) -> Health:
+        """Service health: ``GET /v1/health``; a degraded service is returned, not raised."""
+        # 503 here carries the answer (Redis unreachable), so only 429 is worth retrying.
+        response = self._send(self._build("GET", "/v1/health"), statuses=frozenset({429}))
+        return self._parse_health(response)
+
+
+class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
+    """Asyncio client of the driftfleet API; same methods as `DriftFleetClient`, awaited.
+
+    Parameters
+    ----------
+    base_url, api_key, timeout, max_retries, retry
+        As for `DriftFleetClient`.
+    http_client : httpx.AsyncClient, optional
+        Use this client (e.g. one over ``httpx.ASGITransport``); never closed by this object.
+    sleep : coroutine function, optional
+        Awaited between retries; inject one to record delays.
+    """
+
+    def __init__(
+        self,
+        base_url: str | None = None,
+        *,
+        api_key: str | None = None,
+        http_client: httpx.AsyncClient | None = None,
+        timeout: float | httpx.Timeout | None = None,
+        max_retries: int | None = None,
+        retry: RetryPolicy | None = None,
+        sleep: Callable[[float], Awaitable[None]] = asyncio.sleep,
+    ) -> None:
+        super().__init__(
+            base_url=base_url,
+            api_key=api_key,
+            http_client=http_client,
+            timeout=timeout,
+            max_retries=max_retries,
+            retry=retry,
+        )
+        self._client = http_client or httpx.AsyncClient(
+            timeout=DEFAULT_TIMEOUT if timeout is None else timeout
+        )
+        self._sleep = sleep
+
+    async def __aenter__(self) -> AsyncDriftFleetClient:
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        await self.close()
+
+    async def close(self) -> None:
+        """Close the HTTP client if this object created it."""
+        if self._owns_client:
+            await self._client.aclose()
+
+    async def _send(
+        self, request: httpx.Request, *, statuses: frozenset[int] | None = None
+    ) -> httpx.Response:
+        """Send with retries; returns the last answer, whatever its status."""
+        retries = 0
+        while True:
+            try:
+                response = await self._client.send(request)
+            except httpx.RequestError as exc:
+                delay = self._retry_delay(retries, request, exc=exc)
+                if delay is None:
+                    raise self._connection_error(exc, request) from exc
+            else:
+                delay = self._retry_delay(retries, request, response=response, statuses=statuses)
+                if delay is None:
+                    return response
+                await response.aclose()
+            await self._sleep(delay)
+            retries += 1
+
+    async def submit(
+        self,
+        request: JobInput,
+        algorithm: Algorithm | None = None,
+        seed: int | None = None,
+        options: Mapping[str, float | bool] | None = None,
+    ) -> JobAccepted:
+        """Queue a job; see `DriftFleetClient.submit`."""
+        body = self._job_body(request, algorithm, seed, options)
+        response = await self._send(self._build("POST", "/v1/jobs", json=body))
+        return self._parse(JobAccepted, response)
+
+    async def status(self, job_id: str) -> JobStatus:
+        """The job's state and progress; see `DriftFleetClient.status`."""
+        response = await self._send(self._build("GET", self._job_path(job_id)))
+        return self._parse(JobStatus, response)
+
+    @overload
+    async def result(
+        self, job_id: str, format: Literal["geojson"] = ...
+    ) -> FeatureCollection: ...
+    @overload
+    async def result(self, job_id: str, format: Literal["summary"]) -> Summary: ...
+
+    async def result(
+        self, job_id: str, format: ResultFormat = "geojson"
+    ) -> FeatureCollection | Summary:
+        """A finished job's routes; see `DriftFleetClient.result`."""
+        self._check_format(format)
+        request = self._build("GET", self._job_path(job_id, "/result"), params={"format": format})
+        return self._parse_result(job_id, format, await self._send(request))
+
+    async def wait(
+        self,
+        job_id: str,
+        timeout: float | None = None,
+        poll_interval: float = DEFAULT_POLL_INTERVAL,
+        on_status: Callable[[JobStatus], None] | None = None,
+    ) -> JobStatus:
+        """Poll until the job succeeds; see `DriftFleetClient.wait`."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            status = await self.status(job_id)
+            if on_status is not None:
+                on_status(status)
+            if self._finished(status):
+                return status
+            pause = poll_interval
+            if deadline is not None:
+                remaining = deadline - time.monotonic()
+                if remaining <= 0:
+                    raise JobTimeoutError(job_id, timeout or 0.0, status)
+                pause = min(pause, remaining)
+            await asyncio.sleep(pause)
+
+    async def solve(
+        self,
+        scenario: JobInput,
+        algorithm: Algorithm | None = None,
+        seed: int | None = None,
+        options: Mapping[str, float | bool] | None = None,
+        *,
+        progress: bool = True,
+        timeout: float | None = None,
+        poll_interval: float = DEFAULT_POLL_INTERVAL,
+        progress_file: IO[str] | None = None,
+    ) -> FeatureCollection:
+        """Submit, wait (drawing a progress bar) and fetch; see `DriftFleetClient.solve`."""
+        accepted = await self.submit(scenario, algorithm, seed, options)
+        bar = _Progress(accepted.id, progress, progress_file)
+        try:
+            await self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)
+        finally:
+            bar.close()
+        return await self.result(accepted.id, "geojson")
+
+    async def health(self) -> Health:
+        """Service health; see `DriftFleetClient.health`."""
+        request = self._build("GET", "/v1/health")
+        return self._parse_health(await self._send(request, statuses=frozenset({429})))

@@ -1,0 +1,149 @@
+"""The SDK against the real driftfleet app (embedded queue): through FastAPI's TestClient
+passed in as ``http_client``, and over a live uvicorn socket, sync and async."""
+
+from __future__ import annotations
+
+import copy
+import io
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+from fastapi import FastAPI
+from fastapi.testclient import TestClient
+
+from clients.sdk import (
+    AsyncDriftFleetClient,
+    AuthenticationError,
+    DriftFleetClient,
+    JobFailedError,
+    NotFoundError,
+    PayloadTooLargeError,
+    UnprocessableEntityError,
+)
+from service.app import create_app
+from service.settings import Settings
+from tests.clients.servers import TINY_SCENARIO
+
+POLL = 0.02
+WAIT_S = 60.0
+ROUTES = {"V1": ["T1", "T2"]}
+# T1 -> T2 -> ... V1 at the origin reaches T1 in 10 s and T2 another 10 s later.
+OBJECTIVE = 20.0
+
+
+@pytest.fixture(autouse=True)
+def _embedded(monkeypatch: pytest.MonkeyPatch) -> None:
+    # The app must use its in-process queue and no keys, whatever the developer's shell says.
+    for name in ("REDIS_URL", "DRIFTFLEET_REDIS_URL", "DRIFTFLEET_API_KEYS", "DRIFTFLEET_API_KEY"):
+        monkeypatch.delenv(name, raising=False)
+
+
+def app_with(**settings: Any) -> FastAPI:
+    return create_app(Settings(**settings))
+
+
+@pytest.fixture
+def client() -> Iterator[DriftFleetClient]:
+    with TestClient(app_with()) as test_client:
+        yield DriftFleetClient(http_client=test_client, max_retries=0)
+
+
+def unreachable_scenario() -> dict[str, Any]:
+    scenario = copy.deepcopy(TINY_SCENARIO)
+    times = scenario["cost_matrix"]["times"]
+    times[2][0] = None  # V1 cannot get to T1
+    return scenario
+
+
+def test_solve_through_test_client(client: DriftFleetClient) -> None:
+    bar = io.StringIO()
+    routes = client.solve(TINY_SCENARIO, poll_interval=POLL, timeout=WAIT_S, progress_file=bar)
+    assert routes.summary.routes == ROUTES
+    assert routes.summary.objective == pytest.approx(OBJECTIVE)
+    assert routes.summary.lower_bound <= routes.summary.objective
+    lines = [f for f in routes.features if f.geometry.type == "LineString"]
+    assert [f.properties["vehicle"] for f in lines] == ["V1"]
+    assert "100/100" in bar.getvalue()
+
+
+def test_submit_status_result_through_test_client(client: DriftFleetClient) -> None:
+    accepted = client.submit(TINY_SCENARIO, algorithm="greedy", seed=3)
+    final = client.wait(accepted.id, timeout=WAIT_S, poll_interval=POLL)
+    assert (final.status.value, final.progress, final.error) == ("succeeded", 1.0, None)
+    assert client.status(accepted.id) == final
+    summary = client.result(accepted.id, format="summary")
+    assert (summary.algorithm, summary.seed, summary.routes) == ("greedy", 3, ROUTES)
+    assert client.result(accepted.id).summary == summary
+
+
+def test_failed_job_raises_job_failed_with_path(client: DriftFleetClient) -> None:
+    with pytest.raises(JobFailedError) as info:
+        client.solve(unreachable_scenario(), progress=False, poll_interval=POLL, timeout=WAIT_S)
+    assert info.value.code == "unreachable"
+    assert info.value.path[:2] == ["scenario", "targets"]
+    with pytest.raises(JobFailedError) as again:
+        client.result(info.value.job_id)
+    assert again.value.error == info.value.error
+
+
+def test_unknown_job_raises_not_found(client: DriftFleetClient) -> None:
+    with pytest.raises(NotFoundError):
+        client.status("nope")
+    with pytest.raises(NotFoundError):
+        client.result("nope")
+
+
+def test_invalid_scenario_raises_unprocessable_with_paths(client: DriftFleetClient) -> None:
+    scenario = copy.deepcopy(TINY_SCENARIO)
+    scenario["targets"][1]["id"] = "T1"
+    with pytest.raises(UnprocessableEntityError) as info:
+        client.submit(scenario)
+    locs = [e["loc"] for e in info.value.errors]
+    assert ["body", "scenario", "targets", 1, "id"] in locs
+
+
+def test_health_through_test_client(client: DriftFleetClient) -> None:
+    health = client.health()
+    assert (health.status, health.queue, health.redis) == ("ok", "embedded", "not_configured")
+
+
+def test_api_key(monkeypatch: pytest.MonkeyPatch) -> None:
+    with TestClient(app_with(api_keys="s3cret")) as test_client:
+        with pytest.raises(AuthenticationError):
+            DriftFleetClient(http_client=test_client).submit(TINY_SCENARIO)
+        with pytest.raises(AuthenticationError):
+            DriftFleetClient(http_client=test_client, api_key="wrong").status("x")
+        monkeypatch.setenv("DRIFTFLEET_API_KEY", "s3cret")
+        routes = DriftFleetClient(http_client=test_client).solve(
+            TINY_SCENARIO, progress=False, poll_interval=POLL, timeout=WAIT_S
+        )
+    assert routes.summary.routes == ROUTES
+
+
+def test_body_too_large() -> None:
+    with TestClient(app_with(max_body_bytes=64)) as test_client:
+        client = DriftFleetClient(http_client=test_client)
+        with pytest.raises(PayloadTooLargeError):
+            client.submit(TINY_SCENARIO)
+
+
+def test_solve_over_a_live_server(serve: Callable[[FastAPI], str]) -> None:
+    with DriftFleetClient(serve(app_with())) as client:
+        routes = client.solve(TINY_SCENARIO, progress=False, poll_interval=POLL, timeout=WAIT_S)
+        assert routes.summary.routes == ROUTES
+        assert client.health().status == "ok"
+
+
+@pytest.mark.anyio
+async def test_async_solve_over_a_live_server(serve: Callable[[FastAPI], str]) -> None:
+    async with AsyncDriftFleetClient(serve(app_with())) as client:
+        routes = await client.solve(
+            TINY_SCENARIO, progress=False, poll_interval=POLL, timeout=WAIT_S
+        )
+        assert routes.summary.routes == ROUTES
+        with pytest.raises(JobFailedError) as info:
+            await client.solve(
+                unreachable_scenario(), progress=False, poll_interval=POLL, timeout=WAIT_S
+            )
+        assert info.value.code == "unreachable"

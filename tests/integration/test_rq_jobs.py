@@ -1,0 +1,137 @@
+"""The queue path against a real Redis and real RQ workers (in-process and as processes)."""
+
+from __future__ import annotations
+
+import copy
+import time
+from typing import Any
+
+import pytest
+from fastapi.testclient import TestClient
+from rq import Queue
+from rq.serializers import JSONSerializer
+
+from service.app import create_app
+from tests.conftest import small_scenario, start_worker, stop, wait_status
+from tests.geojson_check import assert_valid_result
+from workers.jobs import execute
+from workers.pipeline import Context
+from workers.rq_worker import PromptSimpleWorker
+
+
+def burst(settings: Any, connection: Any) -> None:
+    queue = Queue(settings.queue_name, connection=connection, serializer=JSONSerializer)
+    PromptSimpleWorker([queue], connection=connection, serializer=JSONSerializer).work(burst=True)
+
+
+def run_burst(client: TestClient, settings: Any, redis_conn: Any, request: dict) -> dict:
+    job = client.post("/v1/jobs", json=request)
+    assert job.status_code == 202, job.text
+    job_id = job.json()["id"]
+    assert client.get(f"/v1/jobs/{job_id}").json()["status"] == "queued"
+    burst(settings, redis_conn)
+    status = wait_status(client, job_id, timeout=5)
+    assert status["status"] == "succeeded", status
+    return client.get(f"/v1/jobs/{job_id}/result").json()
+
+
+def same_solution(a: dict, b: dict) -> None:
+    assert a["features"] == b["features"]
+    for key in ("objective", "lower_bound", "paper_lower_bound", "q", "paper_q", "routes"):
+        assert a["summary"][key] == b["summary"][key], key
+
+
+def test_simple_worker_burst_equals_in_process(rq_settings: Any, redis_conn: Any) -> None:
+    request = {"scenario": small_scenario(), "algorithm": "dtaa", "seed": 0}
+    with TestClient(create_app(rq_settings)) as client:
+        assert client.get("/v1/health").json() == {
+            "status": "ok", "queue": "rq", "redis": "ok",
+            "version": client.get("/v1/health").json()["version"],
+        }
+        fc = run_burst(client, rq_settings, redis_conn, request)
+    assert_valid_result(fc, request["scenario"])
+    same_solution(fc, execute(request, Context())["result"])
+
+
+def test_real_worker_process(rq_settings: Any, redis_conn: Any, worker: Any) -> None:
+    request = {"scenario": small_scenario(), "algorithm": "ga", "seed": 7,
+               "options": {"generations": 40}}
+    with TestClient(create_app(rq_settings)) as client:
+        job_id = client.post("/v1/jobs", json=request).json()["id"]
+        status = wait_status(client, job_id, timeout=60)
+        assert status["status"] == "succeeded", status
+        fc = client.get(f"/v1/jobs/{job_id}/result").json()
+    same_solution(fc, execute(request, Context())["result"])
+
+
+def test_cache_repeat_and_moved_vehicle(rq_settings: Any, redis_conn: Any) -> None:
+    scenario = small_scenario()
+    profiles = len({v["speed"] for v in scenario["vehicles"]})
+    n = len(scenario["targets"])
+    with TestClient(create_app(rq_settings)) as client:
+        cold = run_burst(client, rq_settings, redis_conn, {"scenario": scenario})
+        assert cold["summary"]["runtime_s"]["cache_hit"] is False
+        assert cold["summary"]["runtime_s"]["fields_computed"] == n * profiles
+
+        again = run_burst(client, rq_settings, redis_conn, {"scenario": scenario})
+        rt = again["summary"]["runtime_s"]
+        assert rt["cache_hit"] is True and rt["fields_computed"] == 0
+        assert rt["fields_reused"] == n * profiles
+        same_solution(again, cold)
+
+        moved = copy.deepcopy(scenario)
+        moved["vehicles"][0]["position"] = [150, 50]
+        fc = run_burst(client, rq_settings, redis_conn, {"scenario": moved})
+        rt = fc["summary"]["runtime_s"]
+        assert rt["fields_computed"] == 0 and rt["fields_reused"] == n * profiles
+        # The moved vehicle's route starts where it now is, and matches a cold solve.
+        same_solution(fc, execute({"scenario": moved}, Context())["result"])
+
+        shifted = copy.deepcopy(scenario)
+        shifted["targets"][0]["position"] = [210, 790]
+        rt = run_burst(client, rq_settings, redis_conn, {"scenario": shifted})["summary"][
+            "runtime_s"]
+        assert rt["fields_computed"] == profiles  # only the moved target, once per speed
+        assert rt["fields_reused"] == (n - 1) * profiles
+
+
+def fanout_scenario() -> dict:
+    scenario = small_scenario()
+    scenario["grid"] = {"cell_size": 10, "stencil": 16}
+    for v in scenario["vehicles"]:
+        v["speed"] = 1.0
+    extra = [[100 + 80 * i, 900 - 70 * i] for i in range(10)]
+    scenario["targets"] += [
+        {"id": f"X{i}", "position": p, "demands": ["A"]} for i, p in enumerate(extra)
+    ]
+    return scenario
+
+
+@pytest.mark.slow
+def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> None:
+    settings = rq_settings.model_copy(update={"fanout_min_cells": 1, "fanout_chunk_targets": 2})
+    request = {"scenario": fanout_scenario(), "algorithm": "dtaa"}
+    results, fanouts = [], []
+    for workers in (1, 2):
+        redis_conn.flushdb()  # cold cache each time
+        procs = [start_worker(settings, f"fan-{workers}-{i}") for i in range(workers)]
+        try:
+            time.sleep(1.0)  # let the workers register before the job lands
+            with TestClient(create_app(settings)) as client:
+                job_id = client.post("/v1/jobs", json=request).json()["id"]
+                status = wait_status(client, job_id, timeout=120)
+                assert status["status"] == "succeeded", status
+                results.append(client.get(f"/v1/jobs/{job_id}/result").json())
+            from rq.job import Job
+
+            fanouts.append(Job.fetch(job_id, connection=redis_conn,
+                                     serializer=JSONSerializer).meta["fanout"])
+        finally:
+            for p in procs:
+                stop(p)
+    n = len(request["scenario"]["targets"])
+    assert fanouts[0]["chunks"] == fanouts[1]["chunks"] == -(-n // 2)
+    assert fanouts[0]["remote"] == 0  # alone, the parent plans every chunk itself
+    assert fanouts[1]["remote"] >= 1  # the second worker took some
+    same_solution(results[0], results[1])
+    same_solution(results[1], execute(request, Context())["result"])
