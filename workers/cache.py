@@ -111,3 +111,43 @@ def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
 def decode_arrays(data: bytes) -> dict[str, np.ndarray]:
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         return {name: npz[name] for name in npz.files}
+
+
+def encode_graph(graph: Any) -> bytes:
+    """A `planning.StencilGraph` as arrays (its spec is in the key, so it is not stored)."""
+    g, csr = graph.grid, graph.csr
+    return encode_arrays(
+        {
+            "origin": np.asarray(g.origin, dtype=float),
+            "cell": np.asarray([g.cell], dtype=float),
+            "blocked": g.blocked,
+            "index": g.index,
+            "ix": g.ix,
+            "iy": g.iy,
+            "centres": g.centres,
+            "data": csr.data,
+            "indices": csr.indices,
+            "indptr": csr.indptr,
+        }
+    )
+
+
+def decode_graph(data: bytes, spec: Any, speed: float) -> Any:
+    """Inverse of `encode_graph` for the ``spec`` and ``speed`` the key was made of."""
+    from scipy import sparse
+
+    from workers.planning import CellGrid, StencilGraph
+
+    a = decode_arrays(data)
+    grid = CellGrid(
+        origin=(float(a["origin"][0]), float(a["origin"][1])),
+        cell=float(a["cell"][0]),
+        blocked=a["blocked"],
+        index=a["index"],
+        ix=a["ix"],
+        iy=a["iy"],
+        centres=a["centres"],
+    )
+    n = len(a["ix"])
+    csr = sparse.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=(n, n))
+    return StencilGraph(spec=spec, speed=speed, grid=grid, csr=csr, reverse_csr=csr.T.tocsr())

@@ -108,7 +108,7 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
     store = cache.RedisStore(job.connection, ttl_s=get_settings().cache_ttl_s)
     inputs = payload["planning"]
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
-    graph = build_graph_cached(inputs, spec, float(payload["speed"]), store)
+    graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)
     points = np.asarray(payload["points"], dtype=float).reshape(-1, 2)
     compute_and_store(graph, points, payload["keys"], store)
     return {"stored": len(payload["keys"])}

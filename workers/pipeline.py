@@ -49,6 +49,7 @@ class Context:
 class PlanStats:
     fields_computed: int = 0
     fields_reused: int = 0
+    graphs_built: int = 0
     seconds: float = 0.0
 
 
@@ -58,15 +59,26 @@ def planning_inputs(scenario: Scenario) -> dict[str, Any]:
 
 
 def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
-                       store: cache.Store) -> planning.StencilGraph:
-    """The stencil graph for (spec, speed); built once per process and key."""
+                       store: cache.Store) -> tuple[planning.StencilGraph, bool]:
+    """The stencil graph for (spec, speed) and whether it had to be built.
+
+    Looked up in this process first, then in the store (so other workers and later jobs load
+    it instead of rebuilding the edge weights), and built and stored only when both miss.
+    """
     key = cache.graph_key(inputs, speed)
     graph = _GRAPHS.get(key)
-    if graph is None:
+    if graph is not None:
+        return graph, False
+    (data,) = store.get_many([key])
+    built = data is None
+    if data is None:
         graph = planning.build_graph(spec, speed)
-        _GRAPHS.clear()  # keep one: graphs can be large and a worker serves one scenario at a time
-        _GRAPHS[key] = graph
-    return graph
+        store.set_many({key: cache.encode_graph(graph)})
+    else:
+        graph = cache.decode_graph(data, spec, speed)
+    _GRAPHS.clear()  # keep one: graphs can be large and a worker serves one scenario at a time
+    _GRAPHS[key] = graph
+    return graph, built
 
 
 _GRAPHS: dict[str, planning.StencilGraph] = {}
@@ -99,7 +111,8 @@ def target_fields(
     keys = [cache.field_key(gkey, p) for p in points]
     cached = ctx.store.get_many(keys)
     missing = [i for i, value in enumerate(cached) if value is None]
-    graph = build_graph_cached(inputs, spec, speed, ctx.store)
+    graph, built = build_graph_cached(inputs, spec, speed, ctx.store)
+    stats.graphs_built += int(built)
     if missing:
         chunk = max(1, math.ceil(len(missing) / 10))
 
@@ -237,7 +250,7 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "runtime_s": {
             "cost_matrix": stats.seconds,
             "assignment": solution.runtime_s,
-            "cache_hit": bool(planned) and stats.fields_computed == 0,
+            "cache_hit": bool(planned) and stats.fields_computed == stats.graphs_built == 0,
             "fields_computed": stats.fields_computed,
             "fields_reused": stats.fields_reused,
         },

@@ -1,0 +1,23 @@
+# docker compose up --scale worker=2
+services:
+  redis:
+    image: redis:7
+    # The queue's Redis: durable and never evicting; reachable only on the compose network.
+    command: ["redis-server", "--appendonly", "yes", "--maxmemory-policy", "noeviction"]
+    volumes: ["redis-data:/data"]
+  api:
+    build: .
+    command: ["api"]
+    environment:
+      REDIS_URL: redis://redis:6379/0
+      DRIFTFLEET_API_KEYS: ${DRIFTFLEET_API_KEYS:-}
+    ports: ["8000:8000"]
+    depends_on: [redis]
+  worker:
+    build: .
+    command: ["worker"]
+    environment:
+      REDIS_URL: redis://redis:6379/0
+    depends_on: [redis]
+volumes:
+  redis-data:

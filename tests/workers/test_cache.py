@@ -1,0 +1,60 @@
+from __future__ import annotations
+
+import numpy as np
+
+from schemas.scenario import Scenario
+from tests.conftest import small_scenario
+from workers import cache, convert, planning
+from workers.pipeline import planning_inputs
+
+
+def test_graph_round_trip_gives_identical_fields() -> None:
+    scenario = Scenario.model_validate(small_scenario())
+    spec = convert.planning_spec(scenario)
+    graph = planning.build_graph(spec, 1.0)
+    again = cache.decode_graph(cache.encode_graph(graph), spec, 1.0)
+    points = convert.target_points(scenario)
+    a, b = planning.target_fields(graph, points), planning.target_fields(again, points)
+    np.testing.assert_array_equal(a.times, b.times)
+    np.testing.assert_array_equal(a.next_hop, b.next_hop)
+    sources = convert.vehicle_points(scenario)
+    np.testing.assert_array_equal(planning.times_from(graph, a, sources),
+                                  planning.times_from(again, b, sources))
+
+
+def test_keys_depend_on_exactly_what_determines_a_field() -> None:
+    base = Scenario.model_validate(small_scenario())
+    key = cache.graph_key(planning_inputs(base), 1.0)
+    moved_vehicle = small_scenario()
+    moved_vehicle["vehicles"][0]["position"] = [123, 456]
+    renamed = small_scenario(name="other", communication_range=50)
+    for same in (moved_vehicle, renamed):
+        assert cache.graph_key(planning_inputs(Scenario.model_validate(same)), 1.0) == key
+    assert cache.graph_key(planning_inputs(base), 1.5) != key
+    for change in ({"grid": {"cell_size": 20, "stencil": 16}},
+                   {"grid": {"cell_size": 25, "stencil": 8}},
+                   {"obstacles": []},
+                   {"field": {"kind": "uniform", "velocity": [0.1, 0]}}):
+        other = Scenario.model_validate(small_scenario(**change))
+        assert cache.graph_key(planning_inputs(other), 1.0) != key
+    assert cache.field_key(key, (1.0, 2.0)) != cache.field_key(key, (1.0, 2.000001))
+
+
+def test_memory_store_is_a_bounded_lru() -> None:
+    store = cache.MemoryStore(max_bytes=10)
+    store.set_many({"a": b"1234", "b": b"5678"})
+    assert store.get_many(["a"]) == [b"1234"]  # touch a: b is now the oldest
+    store.set_many({"c": b"9999"})
+    assert store.get_many(["a", "b", "c"]) == [b"1234", None, b"9999"]
+
+
+def test_redis_store_round_trip(redis_conn) -> None:
+    store = cache.RedisStore(redis_conn, ttl_s=60)
+    store.set_many({"k1": b"x", "k2": b"y"})
+    assert store.get_many(["k1", "k2", "k3"]) == [b"x", b"y", None]
+    assert 0 < redis_conn.ttl(cache.KEY_PREFIX + "k1") <= 60
+
+
+def test_arrays_refuse_pickles() -> None:
+    data = cache.encode_arrays({"t": np.arange(3.0)})
+    np.testing.assert_array_equal(cache.decode_arrays(data)["t"], [0.0, 1.0, 2.0])
