@@ -143,7 +143,7 @@ def cmd_submit(args: argparse.Namespace) -> int:
     except JobFailedError as exc:
         print(f"job failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
-    except DriftfleetError as exc:
+    except DriftFleetError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
     data = fc.model_dump(mode="json")

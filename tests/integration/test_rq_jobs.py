@@ -135,3 +135,25 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> Non
     assert fanouts[1]["remote"] >= 1  # the second worker took some
     same_solution(results[0], results[1])
     same_solution(results[1], execute(request, Context())["result"])
+
+
+def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any,
+                                            worker: Any) -> None:
+    from benchmarks.scenarios import paper_scenario
+
+    request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga", "seed": 1,
+               "options": {"generations": 2000}}
+    seen: list[float] = []
+    with TestClient(create_app(rq_settings)) as client:
+        job_id = client.post("/v1/jobs", json=request).json()["id"]
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            body = client.get(f"/v1/jobs/{job_id}").json()
+            if body["status"] == "running":
+                seen.append(body["progress"])
+            if body["status"] in ("succeeded", "failed"):
+                break
+            time.sleep(0.05)
+    assert body["status"] == "succeeded", body
+    assert any(0.5 < p < 1.0 for p in seen), seen  # GA generations, after the cost matrix
+    assert seen == sorted(seen)

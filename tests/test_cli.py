@@ -1,0 +1,109 @@
+"""The `driftfleet` command as a user runs it (subprocesses, real files)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from tests.conftest import ROOT, matrix_scenario, small_scenario
+from tests.geojson_check import assert_valid_result
+
+
+def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "clients.cli", *args], cwd=ROOT, text=True,
+                          capture_output=True, input=stdin, timeout=300)
+
+
+def test_solve_prints_table_and_writes_geojson(tmp_path: Path) -> None:
+    scenario = small_scenario()
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(scenario))
+    out = tmp_path / "routes.geojson"
+    r = cli("solve", str(path), "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "objective" in r.stdout and "V1" in r.stdout and "q =" in r.stdout
+    assert_valid_result(json.loads(out.read_text()), scenario)
+
+
+def test_solve_json_prints_exactly_the_summary(tmp_path: Path) -> None:
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(matrix_scenario()))
+    r = cli("solve", str(path), "--json", "--algorithm", "exact", "--seed", "4")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["algorithm"] == "exact" and summary["seed"] == 4
+    assert summary["routes"] == {"V1": ["T1", "T2"]}
+    assert set(summary) >= {"objective", "lower_bound", "q", "paper_lower_bound", "paper_q",
+                            "routes", "runtime_s"}
+
+
+def test_solve_reads_stdin_and_options() -> None:
+    r = cli("solve", "-", "--json", "-a", "ga", "-o", "generations=5", "-o", "population=12",
+            stdin=json.dumps(small_scenario()))
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["algorithm"] == "ga"
+
+
+def test_solve_bad_input_exits_2_naming_the_field(tmp_path: Path) -> None:
+    scenario = small_scenario()
+    scenario["vehicles"][1]["speed"] = -1
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(scenario))
+    r = cli("solve", str(path))
+    assert r.returncode == 2
+    assert "vehicles.1.speed" in r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_missing_file_is_a_clear_error() -> None:
+    r = cli("solve", "/nonexistent/scenario.json")
+    assert r.returncode == 2 and "No such file" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_worker_needs_redis_url() -> None:
+    r = subprocess.run([sys.executable, "-m", "clients.cli", "worker", "--burst"], cwd=ROOT,
+                       text=True, capture_output=True, timeout=60,
+                       env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
+    assert r.returncode == 2 and "REDIS_URL" in r.stderr
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
+    import os
+    import time
+
+    import httpx
+
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "REDIS_URL"}
+    server = subprocess.Popen([sys.executable, "-m", "clients.cli", "serve", "--port", str(port),
+                               "--log-level", "warning"], cwd=ROOT, env=env)
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            try:
+                if httpx.get(f"http://127.0.0.1:{port}/v1/health").status_code == 200:
+                    break
+            except httpx.TransportError:
+                time.sleep(0.2)
+        path = tmp_path / "s.json"
+        path.write_text(json.dumps(small_scenario()))
+        out = tmp_path / "r.geojson"
+        r = cli("submit", str(path), "--url", f"http://127.0.0.1:{port}", "--json", "-q",
+                "--out", str(out))
+        assert r.returncode == 0, r.stderr
+        summary = json.loads(r.stdout)
+        assert summary["algorithm"] == "dtaa" and summary["objective"] > 0
+        assert_valid_result(json.loads(out.read_text()), small_scenario())
+    finally:
+        server.terminate()
+        server.wait(20)
