@@ -146,7 +146,8 @@ def main(argv: list[str] | None = None) -> int:
                         rows.append(("  identical request (cached fields)", f"{t['cached']:.3f} s",
                                      f"{t['cached'] / t['cold']:.2f}x of cold"))
                         rows.append(("  every vehicle moved (targets' fields reused)",
-                                     f"{t['moved']:.3f} s", f"{t['moved'] / t['cold']:.2f}x of cold"))
+                                     f"{t['moved']:.3f} s",
+                                     f"{t['moved'] / t['cold']:.2f}x of cold"))
         finally:
             stop_workers(procs)
     rows.insert(1, (f"throughput, 1 worker ({jobs} small jobs)", f"{rates[1]:.1f} jobs/s", "1.00x"))

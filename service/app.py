@@ -57,6 +57,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.backend = make_backend(settings)
     app.include_router(api_router)
     _install_docs(app)
+    _install_openapi(app, settings)
     _install_error_handlers(app, settings)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     return app
@@ -85,6 +86,27 @@ def _install_docs(app: FastAPI) -> None:
             redoc_favicon_url="/static-docs/favicon.png",
             with_google_fonts=False,
         )
+
+
+def _install_openapi(app: FastAPI, settings: Settings) -> None:
+    """The document tells the truth about authentication: with no keys configured the routes
+    are open, so they declare no security requirement (and no 401)."""
+    build = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is not None:
+            return app.openapi_schema
+        schema = build()
+        if not settings.keys:
+            schema.get("components", {}).pop("securitySchemes", None)
+            for operations in schema.get("paths", {}).values():
+                for operation in operations.values():
+                    operation.pop("security", None)
+                    operation.get("responses", {}).pop("401", None)
+        app.openapi_schema = schema
+        return schema
+
+    app.openapi = openapi  # type: ignore[method-assign]
 
 
 def _install_error_handlers(app: FastAPI, settings: Settings) -> None:

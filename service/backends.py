@@ -172,7 +172,9 @@ class RQBackend:
             health_check_interval=10,
         )
         self.serializer = JSONSerializer
-        self.queue = Queue(settings.queue_name, connection=self.connection, serializer=JSONSerializer)
+        self.queue = Queue(
+            settings.queue_name, connection=self.connection, serializer=JSONSerializer
+        )
 
     def submit(self, payload: dict[str, Any], owner: str | None) -> str:
         from rq import Retry
@@ -207,25 +209,58 @@ class RQBackend:
             status, error, result = outcome(job.return_value())
             return JobView(job_id, status, 1.0 if status == SUCCEEDED else progress, owner, error,
                            result if with_result else None)
+        if state == JobStatus.STARTED and self._reap_if_abandoned(job_id):
+            return self.get(job_id, with_result)
         if state == JobStatus.STARTED:
             return JobView(job_id, RUNNING, progress, owner)
         if state in (JobStatus.FAILED, JobStatus.STOPPED, JobStatus.CANCELED):
             return JobView(job_id, FAILED, progress, owner, self._failure(job, state))
         return JobView(job_id, QUEUED, progress, owner)  # queued, deferred, scheduled (retry)
 
+    def _reap_if_abandoned(self, job_id: str) -> bool:
+        """Retry (or fail) a ``started`` job whose heartbeat expired, i.e. whose worker died.
+
+        Workers do this too, every ``maintenance_interval_s``; doing it here as well keeps the
+        bound when no worker is left alive, and costs one ZRANGEBYSCORE per poll of a running
+        job. The queue's maintenance lock keeps two cleaners from retrying a job twice.
+        """
+        from rq.registry import StartedJobRegistry
+
+        registry = StartedJobRegistry(queue=self.queue)
+        if job_id not in registry.get_expired_job_ids():
+            return False
+        if not self.queue.acquire_maintenance_lock():
+            return False  # a worker is cleaning right now
+        try:
+            registry.cleanup()
+        finally:
+            self.queue.release_maintenance_lock()
+        return True
+
     @staticmethod
     def _failure(job: Any, state: Any) -> dict[str, Any]:
+        """The contract's error object for an RQ failure, from the text RQ recorded.
+
+        RQ stores a traceback ending in ``JobTimeoutException: Task exceeded maximum timeout
+        value (N seconds)`` on timeout, ``Moved to FailedJobRegistry, due to AbandonedJobError,
+        at ...`` when a dead worker's job is cleaned up with no retry left, and ``Work-horse
+        terminated unexpectedly; waitpid returned ...`` when the forked work-horse died.
+        """
+        from rq.job import JobStatus
+
         latest = job.latest_result()
         text = (getattr(latest, "exc_string", None) or "").strip()
-        last = text.splitlines()[-1] if text else str(state)
-        if "JobTimeoutException" in text:
+        last = text.splitlines()[-1] if text else ""
+        if state in (JobStatus.STOPPED, JobStatus.CANCELED):
+            code, message = "canceled", f"job was {state.value}"
+        elif "JobTimeoutException" in text:
             code, message = "timeout", f"job exceeded its timeout of {job.timeout} s"
-        elif "AbandonedJobError" in text or "abandoned" in text.lower():
+        elif "AbandonedJobError" in text:
             code, message = "worker_died", "the worker running this job died and no retry is left"
-        elif "Work-horse" in text or "horse" in text.lower():
-            code, message = "worker_died", f"the job's work-horse process died: {last}"
+        elif "Work-horse terminated" in text:
+            code, message = "worker_died", f"the job's work-horse process died: {last[:300]}"
         else:
-            code, message = "internal_error", last[:500]
+            code, message = "internal_error", (last or f"job {state.value}")[:500]
         return {"code": code, "message": message, "path": []}
 
     def redis_status(self) -> str:

@@ -14,9 +14,17 @@ DEFAULT_JOB_TIMEOUT_S = 600
 DEFAULT_RESULT_TTL_S = 24 * 3600
 DEFAULT_FAILURE_TTL_S = 7 * 24 * 3600
 DEFAULT_RETRY_MAX = 2
-DEFAULT_RETRY_INTERVAL_S = 1
+DEFAULT_RETRY_INTERVAL_S = 0
+"""Immediate re-enqueue: a non-zero interval goes through RQ's scheduler, whose lock a dead
+worker holds for up to 61 s, which would stretch the worker-death bound by as much."""
 DEFAULT_REDIS_TIMEOUT_S = 0.5
 DEFAULT_RETRY_AFTER_S = 5
+DEFAULT_WORKER_MONITOR_INTERVAL_S = 5
+"""How often a worker refreshes the heartbeat of the job it runs (rq: job_monitoring_interval)."""
+DEFAULT_HEARTBEAT_GRACE_S = 10
+"""How long past a missed heartbeat a running job is declared abandoned (rq hard-codes 60 s)."""
+DEFAULT_MAINTENANCE_INTERVAL_S = 5
+"""How often workers (idle or busy) look for abandoned jobs (rq: maintenance_interval, 600 s)."""
 
 
 class Settings(BaseSettings):
@@ -37,6 +45,9 @@ class Settings(BaseSettings):
     retry_interval_s: int = Field(DEFAULT_RETRY_INTERVAL_S, ge=0)
     redis_timeout_s: float = Field(DEFAULT_REDIS_TIMEOUT_S, gt=0)
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
+    worker_monitor_interval_s: int = Field(DEFAULT_WORKER_MONITOR_INTERVAL_S, gt=0, le=600)
+    heartbeat_grace_s: int = Field(DEFAULT_HEARTBEAT_GRACE_S, gt=0, le=3600)
+    maintenance_interval_s: int = Field(DEFAULT_MAINTENANCE_INTERVAL_S, gt=0, le=3600)
     cache_ttl_s: int = Field(7 * 24 * 3600, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
     fanout_min_cells: int = Field(

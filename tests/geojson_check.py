@@ -45,6 +45,8 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
     assert seen_vehicles == set(vehicles)
     assert seen_targets == set(targets)
     total = sum(
-        f["properties"]["travel_time"] for f in fc["features"] if f["properties"]["role"] != "target"
+        f["properties"]["travel_time"]
+        for f in fc["features"]
+        if f["properties"]["role"] != "target"
     )
     assert math.isclose(total, fc["summary"]["objective"], rel_tol=1e-6)

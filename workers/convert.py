@@ -12,8 +12,8 @@ import numpy as np
 
 from schemas.scenario import (
     GridField,
-    PlanningInputs,
     LinearField,
+    PlanningInputs,
     PolygonObstacle,
     RectangleObstacle,
     Scenario,

@@ -56,7 +56,9 @@ class RQFanout:
         queue = Queue(
             self.job.origin, connection=self.job.connection, serializer=self.job.serializer
         )
-        chunks = [(points[i : i + size], list(keys[i : i + size])) for i in range(0, len(keys), size)]
+        chunks = [
+            (points[i : i + size], list(keys[i : i + size])) for i in range(0, len(keys), size)
+        ]
         jobs = [
             queue.enqueue_call(
                 "workers.jobs.plan_fields",

@@ -214,9 +214,8 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
                 graph, fields = planned[profiles[k]]
                 legs.append(planning.route(graph, fields, j, here_point))
             else:
-                legs.append(
-                    planning.straight_route(here_point, targets[j], times[profiles[k], here_node, j])
-                )
+                time_ = times[profiles[k], here_node, j]
+                legs.append(planning.straight_route(here_point, targets[j], time_))
             here_point, here_node = targets[j], j
         out.append(legs)
     return out

@@ -1,16 +1,34 @@
-"""RQ worker classes that shut down promptly.
+"""RQ worker classes that shut down promptly and notice dead peers quickly.
 
 RQ's workers listen for commands on a pub/sub thread that blocks up to 60 s per poll, and with
 current redis-py the unsubscribe does not wake it, so every worker exit (burst end, SIGTERM)
 stalls for up to a minute. Polling every second costs nothing measurable and makes a worker
 stop within about a second.
+
+A job whose worker is SIGKILLed (or whose machine dies) stays ``started`` until its heartbeat
+entry in the StartedJobRegistry expires and some worker cleans the registry. RQ lets that take
+``job_monitoring_interval + 60`` s plus a ``maintenance_interval`` of 10 minutes, and an idle
+worker only cleans between two 405 s dequeues while a busy one never does. `PromptWorker`
+bounds it (see ``docs/operating.md``): heartbeat every ``worker_monitor_interval_s``, expiry
+``heartbeat_grace_s`` after a missed heartbeat, registry cleaning every
+``maintenance_interval_s`` whether the worker is idle (short dequeue polls) or busy (from the
+heartbeat loop). It also survives a Redis outage instead of quitting, and does not retry a job
+that ran out of time (it would only run out again).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
+import redis.exceptions
 from rq import SimpleWorker, Worker
 
 PUBSUB_POLL_S = 1.0
+MAX_RECONNECT_WAIT_S = 5.0
+"""Longest back-off between reconnection attempts while Redis is down (rq: 60 s)."""
+TIMEOUT_MARKER = "JobTimeoutException"
+
+_REDIS_DOWN = (redis.exceptions.ConnectionError, redis.exceptions.TimeoutError, OSError)
 
 
 class _PromptPubSub:
@@ -23,9 +41,89 @@ class _PromptPubSub:
         )
 
 
-class PromptWorker(_PromptPubSub, Worker):  # type: ignore[misc]
-    """rq.Worker (a forked work-horse per job) that exits promptly."""
+class _Resilient:
+    """Shared by both worker classes: outage tolerance and no retry of timed-out jobs."""
+
+    max_connection_wait_time = MAX_RECONNECT_WAIT_S
+
+    def run_maintenance_tasks(self) -> None:
+        # rq calls this outside its reconnecting loop: a Redis blip here would end the worker.
+        try:
+            super().run_maintenance_tasks()  # type: ignore[misc]
+        except _REDIS_DOWN as exc:
+            self.log.warning("Worker %s: maintenance skipped (Redis: %s)", self.name, exc)
+
+    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
+        if pipeline is not None:
+            super().heartbeat(timeout, pipeline=pipeline)  # type: ignore[misc]
+            return
+        try:
+            super().heartbeat(timeout)  # type: ignore[misc]
+        except _REDIS_DOWN as exc:
+            self.log.warning("Worker %s: heartbeat failed, Redis unreachable: %s", self.name, exc)
+
+    def handle_job_failure(self, job: Any, queue: Any, started_job_registry: Any = None,
+                           exc_string: str = "", execution: Any = None) -> None:
+        if TIMEOUT_MARKER in (exc_string or ""):
+            job.retries_left = 0  # a retry would time out the same way, only later
+        super().handle_job_failure(  # type: ignore[misc]
+            job, queue=queue, started_job_registry=started_job_registry, exc_string=exc_string,
+            execution=execution,
+        )
 
 
-class PromptSimpleWorker(_PromptPubSub, SimpleWorker):  # type: ignore[misc]
-    """rq.SimpleWorker (jobs in the worker's own process) that exits promptly."""
+def _defaults(kwargs: dict[str, Any]) -> float:
+    """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
+    from service.settings import get_settings
+
+    settings = get_settings()
+    kwargs.setdefault("job_monitoring_interval", settings.worker_monitor_interval_s)
+    kwargs.setdefault("maintenance_interval", settings.maintenance_interval_s)
+    return float(settings.heartbeat_grace_s)
+
+
+class PromptWorker(_Resilient, _PromptPubSub, Worker):  # type: ignore[misc]
+    """rq.Worker (a forked work-horse per job) that exits promptly and reaps dead peers' jobs
+    within a bounded time."""
+
+    def __init__(self, *args: Any, heartbeat_grace_s: float | None = None, **kwargs: Any) -> None:
+        grace = _defaults(kwargs)
+        self.heartbeat_grace_s = grace if heartbeat_grace_s is None else heartbeat_grace_s
+        super().__init__(*args, **kwargs)
+
+    @property
+    def dequeue_timeout(self) -> int:
+        # Block on the queue no longer than the maintenance interval, so an idle worker cleans
+        # the registries on time (rq blocks worker_ttl - 15 = 405 s).
+        return max(1, min(self.worker_ttl - 15, int(self.maintenance_interval)))
+
+    def get_heartbeat_ttl(self, job: Any, working_time: float = 0.0) -> int:
+        """Time until the job counts as abandoned unless heartbeated again: the next heartbeat
+        is due within job_monitoring_interval; allow heartbeat_grace_s more (rq allows 60 s)."""
+        interval = float(self.job_monitoring_interval)
+        if job.timeout and job.timeout > 0:
+            interval = min(interval, max(0.0, job.timeout - working_time))
+        return int(interval + self.heartbeat_grace_s)
+
+    def execute_job(self, job: Any, queue: Any) -> None:
+        # rq lets a Redis error while it waits on the work-horse end the worker; keep it alive:
+        # the job's heartbeat then expires and it is retried once Redis is back.
+        try:
+            super().execute_job(job, queue)
+        except _REDIS_DOWN as exc:
+            self.log.warning("Worker %s: lost Redis while running job %s: %s", self.name,
+                             job.id, exc)
+
+    def maintain_heartbeats(self, job: Any, execution: Any) -> None:
+        try:
+            super().maintain_heartbeats(job, execution)
+            if self.should_run_maintenance_tasks:
+                # Busy workers clean too: otherwise a dead peer's job waits for an idle worker.
+                self.clean_registries()
+        except _REDIS_DOWN as exc:
+            self.log.warning("Worker %s: heartbeat failed, Redis unreachable: %s", self.name, exc)
+
+
+class PromptSimpleWorker(_Resilient, _PromptPubSub, SimpleWorker):  # type: ignore[misc]
+    """rq.SimpleWorker (jobs in the worker's own process) that exits promptly. It cannot
+    heartbeat while a job runs, so its jobs keep rq's timeout + 60 s abandonment TTL."""

@@ -133,7 +133,8 @@ def test_walled_in_target_is_unreachable_error(client: TestClient) -> None:
 
 def test_body_over_limit_is_413_before_parsing() -> None:
     with TestClient(create_app(Settings(redis_url=None, max_body_bytes=1000))) as c:
-        r = c.post("/v1/jobs", content=b"{" + b" " * 5000, headers={"content-type": "application/json"})
+        r = c.post("/v1/jobs", content=b"{" + b" " * 5000,
+                   headers={"content-type": "application/json"})
         assert r.status_code == 413
         assert "1000" in r.json()["detail"]
 

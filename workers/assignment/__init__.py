@@ -1,0 +1,33 @@
+"""Pure task assignment (Bai et al. 2019): split by capability, DTAA, GA, greedy, exact, HGS
+and lower bounds. Depends on numpy, scipy and pyvrp only.
+
+Example
+-------
+>>> import numpy as np
+>>> from workers.assignment import Problem, solve
+>>> times = np.array([[[0.0, 5.0], [5.0, 0.0], [3.0, 9.0]]])  # 2 targets, 1 vehicle
+>>> p = Problem(times, ("T1", "T2"), ("V1",), (("A",), ("A",)), ("A",),
+...             np.array([0]), np.zeros((1, 2)))
+>>> solve(p, "dtaa").routes_by_id(p)
+{'V1': ['T1', 'T2']}
+"""
+
+from workers.assignment.bounds import lower_bound, paper_lower_bound
+from workers.assignment.problem import Problem
+from workers.assignment.solution import Solution, check_routes, objective, route_time
+from workers.assignment.solve import ALGORITHMS, solve
+from workers.assignment.split import SubProblem, split
+
+__all__ = [
+    "ALGORITHMS",
+    "Problem",
+    "Solution",
+    "SubProblem",
+    "check_routes",
+    "lower_bound",
+    "objective",
+    "paper_lower_bound",
+    "route_time",
+    "solve",
+    "split",
+]
