@@ -1,0 +1,151 @@
+"""DTAA: the simulated distributed auction (Algorithm 2) and ordering (eqs. 11-12)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+
+from tests.assignment.instances import random_problem
+from tests.assignment.strategies import problems
+from workers.assignment import Problem, solve, split
+from workers.assignment.dtaa import (
+    centralised_assignment,
+    check_connected,
+    connecting_range,
+    distributed_auction,
+    order_assignment,
+)
+from workers.assignment.ordering import order_targets
+from workers.assignment.split import sub_costs
+from workers.errors import AssignmentError
+
+
+def centralised_routes(problem):
+    routes = [[] for _ in range(problem.n_vehicles)]
+    for sub in split(problem):
+        costs = sub_costs(problem, sub)
+        for v, r in enumerate(order_assignment(costs, centralised_assignment(costs))):
+            routes[sub.vehicles[v]] = [sub.targets[t] for t in r]
+    return tuple(tuple(r) for r in routes)
+
+
+def with_positions(problem, positions, communication_range):
+    return dataclasses.replace(
+        problem, vehicle_positions=positions, communication_range=communication_range
+    )
+
+
+def line(m):
+    return np.c_[np.arange(m) * 100.0, np.zeros(m)], 100.0
+
+
+def star(m):
+    angles = np.linspace(0, 2 * np.pi, m - 1, endpoint=False)
+    leaves = 100.0 * np.c_[np.cos(angles), np.sin(angles)]
+    return np.vstack([[0.0, 0.0], leaves]), 100.0  # leaves 2 sin(pi/(m-1)) 100 m > 100 m apart
+
+
+@pytest.mark.parametrize("shape", ["line", "star", "geometric", "complete"])
+@pytest.mark.parametrize("seed", range(4))
+def test_dtaa_equals_centralised_on_connected_networks(shape, seed):
+    problem = random_problem(30, 6, n_caps=3, seed=seed)
+    if shape == "line":
+        problem = with_positions(problem, *line(6))
+    elif shape == "star":
+        problem = with_positions(problem, *star(6))
+    elif shape == "geometric":
+        # Random geometric graph at exactly its connectivity threshold: as sparse as it gets.
+        rng = np.random.default_rng(seed)
+        pos = rng.uniform(0, 1000, size=(6, 2))
+        problem = with_positions(problem, pos, connecting_range(pos))
+    else:
+        problem = with_positions(problem, problem.vehicle_positions, None)
+    degree = check_connected(problem).sum(axis=1) - 1
+    if shape == "star":
+        assert sorted(degree.tolist()) == [1, 1, 1, 1, 1, 5]
+    if shape == "line":
+        assert sorted(degree.tolist()) == [1, 1, 2, 2, 2, 2]
+    assert solve(problem, "dtaa").routes == centralised_routes(problem)
+
+
+def test_line_needs_more_rounds_than_complete_graph():
+    base = random_problem(20, 6, seed=2)
+    complete = solve(with_positions(base, base.vehicle_positions, None), "dtaa")
+    chain = solve(with_positions(base, *line(6)), "dtaa")
+    assert chain.routes == complete.routes
+    # Complete graph: one round spreads the minimum, a second one detects quiescence.
+    assert complete.rounds == 2 * 20
+    assert complete.messages == complete.rounds * 6 * 5
+    assert chain.rounds > complete.rounds
+    # Never more than |R| rounds per auctioned target (Theorem 2).
+    assert chain.rounds <= 20 * 6
+    assert chain.messages == chain.rounds * 2 * 5  # 5 undirected links on a line of 6
+
+
+def test_vehicles_without_the_capability_relay_bids():
+    # V1 and V3 share capability A but are only connected through V2, which has B.
+    times = np.array([[[0.0, 9.0], [9.0, 0.0], [1.0, 8.0], [5.0, 5.0], [8.0, 1.0]]])
+    problem = Problem(
+        times,
+        ("T1", "T2"),
+        ("V1", "V2", "V3"),
+        (("A",), ("A",)),
+        ("A", "B", "A"),
+        np.zeros(3, dtype=int),
+        np.array([[0.0, 0], [100, 0], [200, 0]]),
+        100.0,
+    )
+    sol = solve(problem, "dtaa")
+    assert sol.routes_by_id(problem) == {"V1": ["T1"], "V2": [], "V3": ["T2"]}
+
+
+def test_disconnected_network_lists_components_and_range():
+    problem = random_problem(5, 4, seed=0)
+    pos = np.array([[0.0, 0.0], [50.0, 0.0], [500.0, 0.0], [530.0, 0.0]])
+    problem = with_positions(problem, pos, 100.0)
+    with pytest.raises(AssignmentError) as err:
+        solve(problem, "dtaa")
+    assert err.value.path == ("communication_range",)
+    assert "[V1, V2]" in err.value.message and "[V3, V4]" in err.value.message
+    assert "450 m" in err.value.message
+    # The range it names does connect the fleet.
+    solve(with_positions(problem, pos, 450.0), "dtaa")
+
+
+def test_centralised_algorithms_ignore_the_radio_network():
+    problem = random_problem(5, 2, seed=0)
+    problem = with_positions(problem, np.array([[0.0, 0.0], [900.0, 0.0]]), 10.0)
+    solve(problem, "greedy")
+
+
+def test_auction_matches_extended_prim_with_heterogeneous_speeds():
+    problem = random_problem(25, 5, seed=7, speeds=(0.7, 1.0, 1.6))
+    for sub in split(problem):
+        costs = sub_costs(problem, sub)
+        adj = check_connected(problem)
+        result = distributed_auction(costs, np.asarray(sub.vehicles), adj)
+        assert result.assigned == centralised_assignment(costs)
+
+
+def test_ordering_is_cheapest_insertion():
+    start = np.array([1.0, 10.0, 10.0])
+    between = np.array([[0.0, 1.0, 5.0], [5.0, 0.0, 1.0], [1.0, 5.0, 0.0]])
+    # T0 first (cheapest from start), then T1 after T0, then T2 at the end.
+    assert order_targets(start, between, [2, 1, 0]) == [0, 1, 2]
+    assert order_targets(start, between, []) == []
+
+
+@settings(max_examples=60, deadline=None)
+@given(problems(max_targets=6, symmetric=True))
+def test_lemma1_theorem3_on_symmetric_costs(problem):
+    # f_DTAA <= f_da = 2 f_a <= 2 f_o when the travel cost matrix is symmetric (and metric).
+    if len(set(problem.profiles.tolist())) > 1:
+        problem = dataclasses.replace(problem, profiles=np.zeros_like(problem.profiles))
+    dtaa = solve(problem, "dtaa")
+    opt = solve(problem, "exact").objective
+    f_da = 2 * dtaa.paper_lower_bound
+    assert dtaa.objective <= f_da + 1e-6
+    assert f_da <= 2 * opt + 1e-6

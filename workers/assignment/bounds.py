@@ -1,0 +1,143 @@
+"""Lower bounds on the optimal total travel time (Section 4.2 and a certified replacement).
+
+The graph ``G_q`` of sub-problem ``q`` has the vehicles of ``R_q`` and the targets of ``T_q``
+as nodes; a vehicle-to-target edge uses that vehicle's profile and a target-to-target edge
+the fastest profile present in ``R_q``, which keeps every bound below the heterogeneous
+optimum.
+
+* :func:`paper_lower_bound` is Algorithm 1, the extended Prim algorithm. On asymmetric costs
+  Prim's greedy tree is *not* a minimum arborescence, so this "bound" can exceed the optimum
+  (``paper_q < 1`` is then possible); it is reported for comparison with the paper only.
+* :func:`lower_bound` is certified: per sub-problem the larger of (a) a minimum-cost
+  arborescence (Chu-Liu/Edmonds) rooted at a super-root joined to every vehicle at zero cost,
+  and (b) the assignment relaxation in which each target takes one predecessor (a target or a
+  vehicle) and every node has at most one successor. Every feasible set of open routes is
+  feasible for both relaxations.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from workers.assignment.problem import Problem
+from workers.assignment.split import SubCosts, split, sub_costs
+
+
+def prim_bound(costs: SubCosts) -> float:
+    """Algorithm 1 on one sub-problem: weight of the extended-Prim generalised arborescence."""
+    if costs.n == 0:
+        return 0.0
+    between = costs.min_between()
+    best = costs.start.min(axis=0)  # cheapest edge from the current tree into each target
+    free = np.ones(costs.n, dtype=bool)
+    total = 0.0
+    for _ in range(costs.n):
+        cand = np.where(free, best, np.inf)
+        p = int(np.argmin(cand))
+        total += float(cand[p])
+        free[p] = False
+        best = np.minimum(best, between[p])
+    return total
+
+
+def min_arborescence(weights: np.ndarray, root: int = 0) -> float:
+    """Weight of a minimum spanning arborescence rooted at ``root`` (Chu-Liu/Edmonds).
+
+    Dense O(V^3) contraction on numpy arrays: at most V/2 contractions, each a vectorised
+    O(V^2) reweighting. ``weights[u, v]`` is the cost of edge ``u -> v``; ``np.inf`` means
+    no edge; the diagonal is ignored. Returns ``np.inf`` if some node is unreachable.
+    """
+    w = np.array(weights, dtype=np.float64, copy=True)
+    total = 0.0
+    while True:
+        size = w.shape[0]
+        np.fill_diagonal(w, np.inf)
+        w[:, root] = np.inf
+        pre = np.argmin(w, axis=0)
+        inw = w[pre, np.arange(size)]
+        pre[root], inw[root] = root, 0.0
+        if not np.isfinite(inw).all():
+            return float("inf")
+        total += float(inw.sum())
+        ids = np.full(size, -1, dtype=np.int64)
+        seen = np.full(size, -1, dtype=np.int64)
+        count = 0
+        for v in range(size):
+            x = v
+            while seen[x] != v and ids[x] == -1 and x != root:
+                seen[x] = v
+                x = int(pre[x])
+            if x != root and ids[x] == -1:
+                # x closes a cycle found on this walk: contract it into one node.
+                y = int(pre[x])
+                while y != x:
+                    ids[y] = count
+                    y = int(pre[y])
+                ids[x] = count
+                count += 1
+        if count == 0:
+            return total
+        rest = ids == -1
+        ids[rest] = np.arange(count, count + int(rest.sum()))
+        # Entering a contracted cycle at v replaces v's chosen in-edge: cost w - inw[v].
+        reduced = w - inw[None, :]
+        order = np.argsort(ids, kind="stable")
+        starts = np.flatnonzero(np.r_[True, np.diff(ids[order]) != 0])
+        reduced = reduced[order][:, order]
+        reduced = np.minimum.reduceat(reduced, starts, axis=0)
+        w = np.minimum.reduceat(reduced, starts, axis=1)
+        root = int(ids[root])
+
+
+def arborescence_bound(costs: SubCosts) -> float:
+    """Minimum arborescence of ``G_q`` with all vehicles merged into a zero-cost super-root."""
+    if costs.n == 0:
+        return 0.0
+    size = costs.n + 1
+    w = np.full((size, size), np.inf)
+    w[0, 1:] = costs.start.min(axis=0)
+    w[1:, 1:] = costs.min_between()
+    return min_arborescence(w, root=0)
+
+
+def assignment_bound(costs: SubCosts) -> float:
+    """Assignment relaxation: each target one predecessor, each node at most one successor."""
+    if costs.n == 0:
+        return 0.0
+    between = costs.min_between().copy()
+    np.fill_diagonal(between, np.inf)
+    matrix = np.vstack([between, costs.start])  # rows: predecessors; columns: targets
+    try:
+        rows, cols = linear_sum_assignment(matrix)
+    except ValueError:  # no finite assignment: the sub-problem itself is infeasible
+        return float("inf")
+    return float(matrix[rows, cols].sum())
+
+
+def certified_bound(costs: SubCosts) -> float:
+    """The larger of the arborescence and assignment bounds of one sub-problem."""
+    return max(arborescence_bound(costs), assignment_bound(costs))
+
+
+def lower_bound(problem: Problem) -> float:
+    """Certified lower bound on the optimum of eq. (2), summed over capabilities.
+
+    Raises
+    ------
+    AssignmentError
+        As :func:`workers.assignment.split.split`.
+    """
+    return float(sum(certified_bound(sub_costs(problem, s)) for s in split(problem)))
+
+
+def paper_lower_bound(problem: Problem) -> float:
+    """The paper's ``f^a``: Algorithm 1 (extended Prim) summed over capabilities. Not
+    certified with asymmetric costs (see the module docstring).
+
+    Raises
+    ------
+    AssignmentError
+        As :func:`workers.assignment.split.split`.
+    """
+    return float(sum(prim_bound(sub_costs(problem, s)) for s in split(problem)))

@@ -1,0 +1,224 @@
+"""DTAA (Section 5): a round-by-round simulation of the distributed auction of Algorithm 2,
+followed by the marginal-cost ordering of eqs. (11)-(12).
+
+Every vehicle ``j`` keeps its own bid list ``c_j``, winner list ``beta_j`` and assigned set
+``o_j``. For each auctioned target all vehicles first bid for themselves (eq. 7, infinite
+without the capability), then run synchronous rounds in which a vehicle reads only the lists of
+its neighbours within ``communication_range`` (eq. 8). Vehicles without the capability still
+relay bids, as the paper prescribes, so an ``R_q`` that is not connected on its own still
+reaches consensus through the rest of the fleet. A vehicle runs at most ``|R|`` rounds; the
+simulation stops earlier once a round changes nobody's lists (that quiescent round is counted,
+because its messages were sent). Each vehicle then picks ``r*`` from its *own* lists (eq. 9)
+and the winner appends it to ``o_j`` (eq. 10).
+
+Ties are broken lexicographically: a lower bid wins, then a lower vehicle index, and ``r*`` is
+the lowest target index among equal bids. With this rule the consensus is the global minimum of
+``(bid, vehicle)``, so on a connected network the assignment equals the centralised extended
+Prim auction (Theorem 2), which :func:`centralised_assignment` computes for tests.
+
+Vectorisation: each ``(c_jr, beta_jr)`` pair is always some vehicle's own bid, so a state is
+stored as that bid's rank in the per-target order of ``(own bid, vehicle)``; a round is then a
+single integer ``min`` over neighbours.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.sparse.csgraph import connected_components
+
+from workers.assignment.ordering import order_targets
+from workers.assignment.problem import Problem
+from workers.assignment.split import SubCosts, SubProblem, sub_costs
+from workers.errors import AssignmentError
+
+
+@dataclass(frozen=True)
+class AuctionResult:
+    """Assigned targets per local vehicle, in the order won, plus communication stats."""
+
+    assigned: tuple[tuple[int, ...], ...]
+    rounds: int
+    messages: int
+
+
+def communication_graph(positions: np.ndarray, communication_range: float | None) -> np.ndarray:
+    """Boolean ``(m, m)`` adjacency ``dis(i, j) <= l``, self-loops included (``R_N^j`` holds
+    ``j`` itself in Algorithm 2)."""
+    m = positions.shape[0]
+    if communication_range is None:
+        return np.ones((m, m), dtype=bool)
+    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+    return d <= communication_range
+
+
+def connecting_range(positions: np.ndarray) -> float:
+    """Smallest communication range that connects all vehicles: the longest edge of the
+    Euclidean minimum spanning tree (Prim, O(m^2))."""
+    m = positions.shape[0]
+    if m <= 1:
+        return 0.0
+    d = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+    in_tree = np.zeros(m, dtype=bool)
+    in_tree[0] = True
+    best = d[0].copy()
+    longest = 0.0
+    for _ in range(m - 1):
+        cand = np.where(in_tree, np.inf, best)
+        k = int(np.argmin(cand))
+        longest = max(longest, float(cand[k]))
+        in_tree[k] = True
+        best = np.minimum(best, d[k])
+    return longest
+
+
+def check_connected(problem: Problem) -> np.ndarray:
+    """Return the communication adjacency, or raise if the network is disconnected.
+
+    Raises
+    ------
+    AssignmentError
+        With path ``("communication_range",)``; the message lists the components by vehicle
+        id and the smallest range that would connect them.
+    """
+    adj = communication_graph(problem.vehicle_positions, problem.communication_range)
+    count, labels = connected_components(adj, directed=False)
+    if count > 1:
+        groups = [
+            "[" + ", ".join(problem.vehicle_ids[k] for k in np.flatnonzero(labels == c)) + "]"
+            for c in range(count)
+        ]
+        need = connecting_range(problem.vehicle_positions)
+        raise AssignmentError(
+            f"the communication network with range {problem.communication_range:g} m is "
+            f"disconnected into {count} components: {', '.join(groups)}; a communication_range "
+            f"of at least {need:.6g} m would connect them",
+            ("communication_range",),
+        )
+    return adj
+
+
+def distributed_auction(
+    costs: SubCosts, members: np.ndarray, adjacency: np.ndarray
+) -> AuctionResult:
+    """Simulate Algorithm 2 for one sub-problem over the whole fleet.
+
+    Parameters
+    ----------
+    costs : SubCosts
+        Local costs of the sub-problem (``R_q`` in local indices ``0..mq-1``).
+    members : numpy.ndarray
+        ``(mq,)`` fleet indices of the local vehicles, ascending.
+    adjacency : numpy.ndarray
+        ``(m, m)`` boolean communication graph of the whole fleet, self-loops included.
+
+    Raises
+    ------
+    AssignmentError
+        If no vehicle can reach any remaining target (path ``("targets",)``).
+    """
+    m = adjacency.shape[0]
+    nq = costs.n
+    # own[i, r]: eq. (7) for every fleet vehicle; infinite without the capability.
+    own = np.full((m, nq), np.inf)
+    own[members] = costs.start
+    local_of = {int(g): v for v, g in enumerate(members)}
+    assigned: list[list[int]] = [[] for _ in members]
+    unassigned = np.arange(nq)
+    rounds = messages = 0
+    per_round = int(adjacency.sum()) - m
+    nbr = adjacency[:, :, None]
+    while unassigned.size:
+        bids = own[:, unassigned]
+        # order[:, r] lists vehicles by (bid, index); rank is its inverse permutation.
+        order = np.argsort(bids, axis=0, kind="stable")
+        rank = np.empty_like(order)
+        np.put_along_axis(rank, order, np.arange(m)[:, None], axis=0)
+        state = rank  # vehicle j holds its own bid: beta_jr = j
+        for _ in range(m):
+            new = np.where(nbr, state[None, :, :], m).min(axis=1)
+            rounds += 1
+            messages += per_round
+            if np.array_equal(new, state):
+                break
+            state = new
+        cols = np.arange(unassigned.size)
+        beta = order[state, cols[None, :]]  # (m, U): winner each vehicle believes in
+        c = bids[beta, cols[None, :]]
+        pick = np.argmin(c, axis=1)  # each vehicle's own r* (eq. 9), lowest index on ties
+        if not (pick == pick[0]).all():
+            raise RuntimeError("DTAA vehicles disagree on r*; the network is not connected")
+        u = int(pick[0])
+        if not np.isfinite(c[0, u]):
+            raise AssignmentError("no vehicle can reach any of the remaining targets", ("targets",))
+        winner = int(beta[0, u])
+        r_star = int(unassigned[u])
+        v = local_of[winner]
+        assigned[v].append(r_star)
+        own[winner] = np.minimum(own[winner], costs.vehicle_between(v)[r_star])
+        unassigned = np.delete(unassigned, u)
+    return AuctionResult(tuple(tuple(a) for a in assigned), rounds, messages)
+
+
+def centralised_assignment(costs: SubCosts) -> tuple[tuple[int, ...], ...]:
+    """The centralised equivalent of the auction (Theorem 2): the extended Prim election of
+    Algorithm 1 with each vehicle's own profile and DTAA's tie-breaking.
+
+    Raises
+    ------
+    AssignmentError
+        If no vehicle can reach any remaining target.
+    """
+    own = costs.start.copy()
+    assigned: list[list[int]] = [[] for _ in range(costs.m)]
+    free = np.ones(costs.n, dtype=bool)
+    for _ in range(costs.n):
+        masked = np.where(free[None, :], own, np.inf)
+        # Transposed so that argmin's row-major tie order is (target, vehicle).
+        r, v = np.unravel_index(int(np.argmin(masked.T)), masked.T.shape)
+        if not np.isfinite(masked[v, r]):
+            raise AssignmentError("no vehicle can reach any of the remaining targets", ("targets",))
+        assigned[int(v)].append(int(r))
+        free[r] = False
+        own[v] = np.minimum(own[v], costs.vehicle_between(int(v))[r])
+    return tuple(tuple(a) for a in assigned)
+
+
+def order_assignment(costs: SubCosts, assigned: tuple[tuple[int, ...], ...]) -> list[list[int]]:
+    """Apply eqs. (11)-(12) to every vehicle's assigned set; local indices in and out."""
+    return [
+        order_targets(costs.start[v], costs.vehicle_between(v), assigned[v]) for v in range(costs.m)
+    ]
+
+
+def solve_dtaa(problem: Problem, subs: list[SubProblem]) -> tuple[list[list[int]], int, int]:
+    """Run DTAA on every sub-problem.
+
+    Returns
+    -------
+    routes : list of list of int
+        Per fleet vehicle, ordered global target indices.
+    rounds, messages : int
+        Synchronous communication rounds and point-to-point messages, summed over all
+        auctions of all sub-problems.
+
+    Raises
+    ------
+    AssignmentError
+        If the communication network is disconnected, or a target cannot be reached.
+    """
+    adjacency = check_connected(problem)
+    routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
+    rounds = messages = 0
+    for sub in subs:
+        if not sub.targets:
+            continue
+        costs = sub_costs(problem, sub)
+        members = np.asarray(sub.vehicles, dtype=np.int64)
+        result = distributed_auction(costs, members, adjacency)
+        rounds += result.rounds
+        messages += result.messages
+        for v, route in enumerate(order_assignment(costs, result.assigned)):
+            routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
+    return routes, rounds, messages

@@ -1,0 +1,115 @@
+"""The result of an assignment run, and the objective (eq. 2) and feasibility checks on it."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.assignment.problem import Problem
+from workers.errors import AssignmentError
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Routes and quality figures of one run.
+
+    Attributes
+    ----------
+    algorithm : str
+    seed : int
+    routes : tuple of tuple of int
+        Per vehicle index ``k``, the ordered global target indices it visits.
+    objective : float
+        Eq. (2) in seconds; each leg uses the vehicle's own speed profile.
+    lower_bound, q : float
+        Certified bound (never above the optimum) and ``objective / lower_bound``.
+    paper_lower_bound, paper_q : float
+        Extended-Prim ``f^a`` of Algorithm 1 and ``objective / f^a`` (eq. 16).
+    runtime_s : float
+        Wall time of the assignment algorithm alone (no bounds, no cost matrix).
+    iterations : int or None
+        GA generations or PyVRP iterations, summed over sub-problems.
+    rounds, messages : int or None
+        DTAA's synchronous rounds and point-to-point messages.
+    """
+
+    algorithm: str
+    seed: int
+    routes: tuple[tuple[int, ...], ...]
+    objective: float
+    lower_bound: float
+    q: float
+    paper_lower_bound: float
+    paper_q: float
+    runtime_s: float
+    iterations: int | None = None
+    rounds: int | None = None
+    messages: int | None = None
+
+    def routes_by_id(self, problem: Problem) -> dict[str, list[str]]:
+        """Routes keyed by vehicle id with target ids, e.g. ``{"V1": ["T3", "T1"], "V2": []}``."""
+        return {
+            problem.vehicle_ids[k]: [problem.target_ids[t] for t in route]
+            for k, route in enumerate(self.routes)
+        }
+
+
+def route_time(problem: Problem, k: int, route: Sequence[int]) -> float:
+    """Travel time of vehicle ``k`` along ``route`` (global target indices), own profile."""
+    if len(route) == 0:
+        return 0.0
+    times = problem.times[problem.profiles[k]]
+    r = np.asarray(route, dtype=np.int64)
+    return float(times[problem.vehicle_node(k), r[0]] + times[r[:-1], r[1:]].sum())
+
+
+def objective(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
+    """Eq. (2): the total travel time of all vehicles' open routes."""
+    return float(sum(route_time(problem, k, r) for k, r in enumerate(routes)))
+
+
+def ratio(value: float, bound: float) -> float:
+    """``value / bound`` with ``0 / 0 = 1`` (an instance without demands is solved optimally)."""
+    if bound == 0:
+        return 1.0 if value == 0 else float("inf")
+    return value / bound
+
+
+def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
+    """Check constraints (3)-(4): every demand is served exactly once by a vehicle of its
+    capability, and no vehicle serves a target twice or one without its capability.
+
+    Raises
+    ------
+    AssignmentError
+        Naming the first violated demand or route.
+    """
+    if len(routes) != problem.n_vehicles:
+        raise AssignmentError(
+            f"{len(routes)} routes for {problem.n_vehicles} vehicles", ("routes",)
+        )
+    served: dict[tuple[int, str], int] = {}
+    for k, route in enumerate(routes):
+        cap = problem.capabilities[k]
+        if len(set(route)) != len(route):
+            raise AssignmentError(
+                f"vehicle {problem.vehicle_ids[k]} visits a target twice", ("routes", k)
+            )
+        for t in route:
+            if not 0 <= t < problem.n_targets or cap not in problem.demands[t]:
+                raise AssignmentError(
+                    f"vehicle {problem.vehicle_ids[k]} ({cap}) visits target {t}, which does "
+                    f"not demand {cap!r}",
+                    ("routes", k),
+                )
+            served[(t, cap)] = served.get((t, cap), 0) + 1
+    for t, demand in enumerate(problem.demands):
+        for j, cap in enumerate(demand):
+            if served.get((t, cap), 0) != 1:
+                raise AssignmentError(
+                    f"demand {cap!r} of target {problem.target_ids[t]} is served "
+                    f"{served.get((t, cap), 0)} times",
+                    ("targets", t, "demands", j),
+                )

@@ -1,0 +1,154 @@
+"""Entry point: split by capability, run one algorithm, attach objective and bounds."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from numbers import Integral, Real
+from typing import Any
+
+from workers.assignment.bounds import certified_bound, prim_bound
+from workers.assignment.dtaa import solve_dtaa
+from workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
+from workers.assignment.ga import GAParams, solve_ga
+from workers.assignment.greedy import solve_greedy
+from workers.assignment.hgs import HGSParams, solve_hgs
+from workers.assignment.problem import Problem
+from workers.assignment.solution import Solution, check_routes, objective, ratio
+from workers.assignment.split import split, sub_costs
+from workers.errors import AssignmentError
+
+ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
+
+# Accepted options per algorithm and their types; bool is checked apart because it is an int.
+OPTIONS: dict[str, dict[str, type]] = {
+    "dtaa": {},
+    "greedy": {},
+    "exact": {"max_targets": Integral},
+    "ga": {
+        "population": Integral,
+        "generations": Integral,
+        "crossover": Real,
+        "mutation": Real,
+        "tournament": Integral,
+    },
+    "hgs": {
+        "time_limit": Real,
+        "max_iterations": Integral,
+        "warm_start": bool,
+        "num_neighbours": Integral,
+    },
+}
+
+
+def solve(
+    problem: Problem,
+    algorithm: str = "dtaa",
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Solution:
+    """Assign every demand of ``problem`` to a vehicle and order the routes.
+
+    Parameters
+    ----------
+    problem : Problem
+    algorithm : {"dtaa", "ga", "greedy", "exact", "hgs"}
+    seed : int
+        Seeds GA's numpy generator and PyVRP; ignored by the deterministic algorithms.
+    options : mapping, optional
+        Per-algorithm settings: ga ``population, generations, crossover, mutation,
+        tournament``; hgs ``time_limit`` (s, total), ``max_iterations`` (per sub-problem,
+        replaces the time limit), ``warm_start``, ``num_neighbours``; exact ``max_targets``.
+    progress : callable, optional
+        Called with a fraction in ``[0, 1]``; always called with 1.0 at the end.
+
+    Returns
+    -------
+    Solution
+
+    Raises
+    ------
+    AssignmentError
+        ``("algorithm",)`` for an unknown algorithm or an instance too large for ``exact``;
+        ``("options", name)`` for an unknown or invalid option; ``("targets", i, "demands",
+        j)`` for a demand no vehicle can serve; ``("communication_range",)`` if DTAA's
+        network is disconnected.
+    """
+    if algorithm not in ALGORITHMS:
+        raise AssignmentError(
+            f"unknown algorithm {algorithm!r}; choose one of {', '.join(ALGORITHMS)}",
+            ("algorithm",),
+        )
+    opts = _check_options(algorithm, dict(options or {}))
+    subs = split(problem)
+
+    t0 = time.perf_counter()
+    iterations = rounds = messages = None
+    if algorithm == "dtaa":
+        routes, rounds, messages = solve_dtaa(problem, subs)
+    elif algorithm == "greedy":
+        routes = solve_greedy(problem, subs)
+    elif algorithm == "exact":
+        routes = solve_exact(problem, subs, opts.get("max_targets", DEFAULT_MAX_TARGETS))
+    elif algorithm == "ga":
+        routes, iterations = solve_ga(problem, subs, GAParams(**opts), seed, progress)
+    else:
+        routes, iterations = solve_hgs(problem, subs, HGSParams(**opts), seed, progress)
+    runtime = time.perf_counter() - t0
+
+    check_routes(problem, routes)
+    value = objective(problem, routes)
+    if value == float("inf"):
+        raise AssignmentError(
+            f"{algorithm} found no solution with finite travel time", ("targets",)
+        )
+    costs = [sub_costs(problem, s) for s in subs]
+    lb = float(sum(certified_bound(c) for c in costs))
+    plb = float(sum(prim_bound(c) for c in costs))
+    if progress is not None:
+        progress(1.0)
+    return Solution(
+        algorithm=algorithm,
+        seed=int(seed),
+        routes=tuple(tuple(int(t) for t in r) for r in routes),
+        objective=value,
+        lower_bound=lb,
+        q=ratio(value, lb),
+        paper_lower_bound=plb,
+        paper_q=ratio(value, plb),
+        runtime_s=runtime,
+        iterations=iterations,
+        rounds=rounds,
+        messages=messages,
+    )
+
+
+def _check_options(algorithm: str, opts: dict[str, Any]) -> dict[str, Any]:
+    allowed = OPTIONS[algorithm]
+    for name, value in opts.items():
+        if name not in allowed:
+            known = ", ".join(allowed) or "none"
+            raise AssignmentError(
+                f"unknown option {name!r} for {algorithm} (accepted: {known})",
+                ("options", name),
+            )
+        if value is None:  # None means "the default", as in the dataclasses
+            continue
+        kind = allowed[name]
+        is_bool = isinstance(value, bool)
+        if (kind is bool) != is_bool or not isinstance(value, kind):
+            raise AssignmentError(
+                f"option {name!r} of {algorithm} must be {_type_name(kind)}, got {value!r}",
+                ("options", name),
+            )
+    # Plain Python values downstream, whatever numeric types the caller used.
+    return {
+        k: (bool(v) if allowed[k] is bool else int(v) if allowed[k] is Integral else float(v))
+        for k, v in opts.items()
+        if v is not None
+    }
+
+
+def _type_name(kind: type) -> str:
+    return {Integral: "an integer", Real: "a number", bool: "true or false"}[kind]

@@ -1,0 +1,150 @@
+"""Decoupling by capability (Section 4): one sub-problem ``(T_q, R_q)`` per capability.
+
+Each vehicle has exactly one capability, so the sub-problems share no vehicle and the total
+travel time (eq. 2) is the sum of the sub-problems' travel times. A target demanding several
+capabilities appears in several sub-problems (Remark 2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.assignment.problem import Problem
+from workers.errors import AssignmentError
+
+
+@dataclass(frozen=True)
+class SubProblem:
+    """Targets ``T_q`` demanding ``capability`` and the vehicles ``R_q`` that have it.
+
+    Attributes
+    ----------
+    capability : str
+    targets : tuple of int
+        Global target indices, ascending.
+    vehicles : tuple of int
+        Global vehicle indices, ascending.
+    """
+
+    capability: str
+    targets: tuple[int, ...]
+    vehicles: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class SubCosts:
+    """Travel times of one sub-problem in local indices (targets ``0..nq-1``, vehicles
+    ``0..mq-1``), kept per speed profile so that large fleets do not copy a matrix per
+    vehicle.
+
+    Attributes
+    ----------
+    start : numpy.ndarray
+        ``(mq, nq)``: vehicle ``v``'s start to target ``j``, with ``v``'s own profile.
+    between : numpy.ndarray
+        ``(Pq, nq, nq)``: target to target, one slice per profile used in ``R_q``.
+    profile : numpy.ndarray
+        ``(mq,)`` index into ``between`` for each local vehicle.
+    """
+
+    start: np.ndarray
+    between: np.ndarray
+    profile: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.start.shape[1]
+
+    @property
+    def m(self) -> int:
+        return self.start.shape[0]
+
+    def vehicle_between(self, v: int) -> np.ndarray:
+        """``(nq, nq)`` target-to-target times for local vehicle ``v``."""
+        return self.between[self.profile[v]]
+
+    def route_time(self, v: int, route: tuple[int, ...] | list[int]) -> float:
+        """Travel time of local vehicle ``v`` along ``route`` (local target indices)."""
+        if len(route) == 0:
+            return 0.0
+        r = np.asarray(route, dtype=np.int64)
+        legs = self.vehicle_between(v)[r[:-1], r[1:]]
+        return float(self.start[v, r[0]] + legs.sum())
+
+    def min_between(self) -> np.ndarray:
+        """Per edge the minimum over the profiles in ``R_q``: the graph ``G_q`` the bounds
+        use, which stays a relaxation with heterogeneous speeds."""
+        return self.between.min(axis=0)
+
+
+def split(problem: Problem) -> list[SubProblem]:
+    """Split ``problem`` into one :class:`SubProblem` per vehicle capability.
+
+    Capabilities appear in order of first use by a vehicle; a capability no target demands
+    yields a sub-problem without targets (its vehicles stay put).
+
+    Raises
+    ------
+    AssignmentError
+        If a target demands a capability no vehicle has (path ``("targets", i, "demands",
+        j)``), or if a demanded target cannot be reached from any node of its sub-problem.
+    """
+    caps: dict[str, list[int]] = {}
+    for k, cap in enumerate(problem.capabilities):
+        caps.setdefault(cap, []).append(k)
+    members: dict[str, list[int]] = {cap: [] for cap in caps}
+    for i, demand in enumerate(problem.demands):
+        for j, cap in enumerate(demand):
+            if cap not in caps:
+                raise AssignmentError(
+                    f"target {problem.target_ids[i]} demands capability {cap!r}, which no "
+                    f"vehicle has (vehicle capabilities: {sorted(caps)})",
+                    ("targets", i, "demands", j),
+                )
+            members[cap].append(i)
+    subs = [SubProblem(cap, tuple(members[cap]), tuple(caps[cap])) for cap in caps]
+    for sub in subs:
+        _check_reachable(problem, sub)
+    return subs
+
+
+def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
+    """Extract the local travel-time arrays of ``sub`` (see :class:`SubCosts`)."""
+    targets = np.asarray(sub.targets, dtype=np.int64)
+    vehicles = np.asarray(sub.vehicles, dtype=np.int64)
+    vprof = problem.profiles[vehicles]
+    used, local = np.unique(vprof, return_inverse=True)
+    rows = problem.n_targets + vehicles
+    start = problem.times[vprof[:, None], rows[:, None], targets[None, :]]
+    between = problem.times[used][:, targets][:, :, targets]
+    return SubCosts(
+        start=np.ascontiguousarray(start, dtype=np.float64).reshape(len(vehicles), len(targets)),
+        between=np.ascontiguousarray(between, dtype=np.float64).reshape(
+            len(used), len(targets), len(targets)
+        ),
+        profile=local.astype(np.int64).reshape(-1),
+    )
+
+
+def _check_reachable(problem: Problem, sub: SubProblem) -> None:
+    # A target no node of its sub-problem reaches can never be served; naming it here beats a
+    # solver returning an infinite objective.
+    if not sub.targets:
+        return
+    costs = sub_costs(problem, sub)
+    incoming = np.minimum(costs.start.min(axis=0), _offdiag_min(costs.min_between()))
+    for j in np.flatnonzero(~np.isfinite(incoming)):
+        i = sub.targets[j]
+        raise AssignmentError(
+            f"target {problem.target_ids[i]} cannot be reached by any vehicle with "
+            f"capability {sub.capability!r}",
+            ("targets", i, "demands", problem.demands[i].index(sub.capability)),
+        )
+
+
+def _offdiag_min(between: np.ndarray) -> np.ndarray:
+    b = between.copy()
+    np.fill_diagonal(b, np.inf)
+    return b.min(axis=0) if b.shape[0] else np.zeros(0)
