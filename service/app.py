@@ -119,6 +119,16 @@ def _install_error_handlers(app: FastAPI, settings: Settings) -> None:
         ]
         return JSONResponse({"detail": detail}, status_code=422)
 
+    @app.exception_handler(ArithmeticError)
+    async def out_of_range(request: Request, exc: ArithmeticError) -> JSONResponse:
+        # Only input can drive our validators into overflow (e.g. a subnormal cell_size makes
+        # the cell count infinite); it is the caller's error, not a server fault.
+        return JSONResponse(
+            {"detail": [{"loc": ["body"], "msg": f"a number is out of range: {exc}",
+                         "type": "out_of_range"}]},
+            status_code=422,
+        )
+
     async def unavailable(request: Request, exc: Exception) -> JSONResponse:
         return JSONResponse(
             {"detail": "job queue unavailable (Redis unreachable); retry later"},

@@ -19,7 +19,7 @@ DEFAULT_RETRY_INTERVAL_S = 0
 worker holds for up to 61 s, which would stretch the worker-death bound by as much."""
 DEFAULT_REDIS_TIMEOUT_S = 0.5
 DEFAULT_RETRY_AFTER_S = 5
-DEFAULT_WORKER_MONITOR_INTERVAL_S = 5
+DEFAULT_WORKER_MONITOR_INTERVAL_S = 10
 """How often a worker refreshes the heartbeat of the job it runs (rq: job_monitoring_interval)."""
 DEFAULT_HEARTBEAT_GRACE_S = 10
 """How long past a missed heartbeat a running job is declared abandoned (rq hard-codes 60 s)."""

@@ -35,25 +35,23 @@ def planning_spec(scenario: Scenario | PlanningInputs) -> planning.PlanningSpec:
     )
 
 
-def _field(field: UniformField | LinearField | GridField) -> object:
+def _field(field: UniformField | LinearField | GridField) -> planning.Field:
     if isinstance(field, UniformField):
-        return planning.UniformField(velocity=tuple(field.velocity))
+        return planning.UniformField(velocity=field.velocity)
     if isinstance(field, LinearField):
-        return planning.LinearField(
-            gradient=tuple(tuple(row) for row in field.gradient), offset=tuple(field.offset)
-        )
+        return planning.LinearField(gradient=field.gradient, offset=field.offset)
     return planning.GridField(
-        origin=tuple(field.origin),
+        origin=field.origin,
         spacing=field.spacing,
         u=np.asarray(field.u, dtype=float),
         v=np.asarray(field.v, dtype=float),
     )
 
 
-def _obstacle(obstacle: RectangleObstacle | PolygonObstacle) -> object:
+def _obstacle(obstacle: RectangleObstacle | PolygonObstacle) -> planning.Obstacle:
     if isinstance(obstacle, RectangleObstacle):
-        return planning.Rectangle(x=tuple(obstacle.x), y=tuple(obstacle.y))
-    return planning.Polygon(vertices=tuple(tuple(v) for v in obstacle.vertices))
+        return planning.Rectangle(x=obstacle.x, y=obstacle.y)
+    return planning.Polygon(vertices=tuple(obstacle.vertices))
 
 
 def target_points(scenario: Scenario) -> np.ndarray:

@@ -18,10 +18,15 @@ that ran out of time (it would only run out again).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import redis.exceptions
 from rq import SimpleWorker, Worker
+
+if TYPE_CHECKING:
+    _Mixin = Worker  # the mixins below only ever sit in front of an rq worker class
+else:
+    _Mixin = object
 
 PUBSUB_POLL_S = 1.0
 MAX_RECONNECT_WAIT_S = 5.0
@@ -31,17 +36,17 @@ TIMEOUT_MARKER = "JobTimeoutException"
 _REDIS_DOWN = (redis.exceptions.ConnectionError, redis.exceptions.TimeoutError, OSError)
 
 
-class _PromptPubSub:
+class _PromptPubSub(_Mixin):
     def subscribe(self) -> None:  # same as rq's, with a short poll
         self.log.info("Worker %s: subscribing to channel %s", self.name, self.pubsub_channel_name)
         self.pubsub = self.connection.pubsub()
         self.pubsub.subscribe(**{self.pubsub_channel_name: self.handle_payload})
-        self.pubsub_thread = self.pubsub.run_in_thread(
+        self.pubsub_thread = self.pubsub.run_in_thread(  # type: ignore[assignment]
             sleep_time=PUBSUB_POLL_S, daemon=True, exception_handler=self._pubsub_exception_handler
         )
 
 
-class _Resilient:
+class _Resilient(_Mixin):
     """Shared by both worker classes: outage tolerance and no retry of timed-out jobs."""
 
     max_connection_wait_time = MAX_RECONNECT_WAIT_S
@@ -49,16 +54,33 @@ class _Resilient:
     def run_maintenance_tasks(self) -> None:
         # rq calls this outside its reconnecting loop: a Redis blip here would end the worker.
         try:
-            super().run_maintenance_tasks()  # type: ignore[misc]
+            super().run_maintenance_tasks()
         except _REDIS_DOWN as exc:
             self.log.warning("Worker %s: maintenance skipped (Redis: %s)", self.name, exc)
 
-    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
+    def check_for_suspension(self, burst: bool) -> None:
+        try:
+            super().check_for_suspension(burst)
+        except _REDIS_DOWN as exc:
+            # rq's work loop calls this outside its reconnecting loop; the dequeue that follows
+            # waits for Redis with back-off.
+            self.log.warning("Worker %s: suspension check skipped (Redis: %s)", self.name, exc)
+
+    def set_state(self, state: Any, pipeline: Any = None) -> None:
         if pipeline is not None:
-            super().heartbeat(timeout, pipeline=pipeline)  # type: ignore[misc]
+            super().set_state(state, pipeline=pipeline)
             return
         try:
-            super().heartbeat(timeout)  # type: ignore[misc]
+            super().set_state(state)
+        except _REDIS_DOWN as exc:
+            self.log.warning("Worker %s: state not saved (Redis: %s)", self.name, exc)
+
+    def heartbeat(self, timeout: int | None = None, pipeline: Any = None) -> None:
+        if pipeline is not None:
+            super().heartbeat(timeout, pipeline=pipeline)
+            return
+        try:
+            super().heartbeat(timeout)
         except _REDIS_DOWN as exc:
             self.log.warning("Worker %s: heartbeat failed, Redis unreachable: %s", self.name, exc)
 
@@ -66,7 +88,7 @@ class _Resilient:
                            exc_string: str = "", execution: Any = None) -> None:
         if TIMEOUT_MARKER in (exc_string or ""):
             job.retries_left = 0  # a retry would time out the same way, only later
-        super().handle_job_failure(  # type: ignore[misc]
+        super().handle_job_failure(
             job, queue=queue, started_job_registry=started_job_registry, exc_string=exc_string,
             execution=execution,
         )
@@ -82,7 +104,7 @@ def _defaults(kwargs: dict[str, Any]) -> float:
     return float(settings.heartbeat_grace_s)
 
 
-class PromptWorker(_Resilient, _PromptPubSub, Worker):  # type: ignore[misc]
+class PromptWorker(_Resilient, _PromptPubSub, Worker):
     """rq.Worker (a forked work-horse per job) that exits promptly and reaps dead peers' jobs
     within a bounded time."""
 
@@ -114,16 +136,29 @@ class PromptWorker(_Resilient, _PromptPubSub, Worker):  # type: ignore[misc]
             self.log.warning("Worker %s: lost Redis while running job %s: %s", self.name,
                              job.id, exc)
 
+    def _reap_abandoned(self) -> None:
+        from rq.registry import StartedJobRegistry
+        from rq.utils import now
+
+        for queue in self.queues:
+            if queue.acquire_maintenance_lock():
+                try:
+                    StartedJobRegistry(queue=queue).cleanup(exception_handlers=self._exc_handlers)
+                finally:
+                    queue.release_maintenance_lock()
+        self.last_cleaned_at = now()
+
     def maintain_heartbeats(self, job: Any, execution: Any) -> None:
         try:
             super().maintain_heartbeats(job, execution)
             if self.should_run_maintenance_tasks:
-                # Busy workers clean too: otherwise a dead peer's job waits for an idle worker.
-                self.clean_registries()
+                # Busy workers reap dead peers' jobs too (only that: the rest of rq's
+                # maintenance waits for an idle moment), else those wait for an idle worker.
+                self._reap_abandoned()
         except _REDIS_DOWN as exc:
             self.log.warning("Worker %s: heartbeat failed, Redis unreachable: %s", self.name, exc)
 
 
-class PromptSimpleWorker(_Resilient, _PromptPubSub, SimpleWorker):  # type: ignore[misc]
+class PromptSimpleWorker(_Resilient, _PromptPubSub, SimpleWorker):
     """rq.SimpleWorker (jobs in the worker's own process) that exits promptly. It cannot
     heartbeat while a job runs, so its jobs keep rq's timeout + 60 s abandonment TTL."""

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import re
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
@@ -19,12 +20,16 @@ ERRORS: dict[int | str, dict[str, Any]] = {
 }
 
 
+JOB_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+"""What a job id can look like (ours are uuid4 hex); anything else is simply not found."""
+
+
 def _backend(request: Request) -> Backend:
     return request.app.state.backend  # type: ignore[no-any-return]
 
 
 def _find(request: Request, job_id: str, owner: str | None, with_result: bool = False) -> JobView:
-    view = _backend(request).get(job_id, with_result=with_result) if len(job_id) <= 64 else None
+    view = _backend(request).get(job_id, with_result=with_result) if JOB_ID.match(job_id) else None
     # Another key's job is indistinguishable from a missing one.
     if view is None or view.owner != owner:
         raise HTTPException(404, f"no job {job_id!r}")
@@ -35,7 +40,11 @@ def _find(request: Request, job_id: str, owner: str | None, with_result: bool = 
     "",
     status_code=202,
     response_model=JobAccepted,
-    responses={**ERRORS, 422: {"description": "Invalid request; detail lists each field path"}},
+    responses={
+        **ERRORS,
+        400: {"description": "Body is not decodable (e.g. not UTF-8)"},
+        422: {"description": "Invalid request; detail lists each field path and what is wrong"},
+    },
     summary="Submit a scenario to plan and assign",
 )
 def submit(

@@ -1,0 +1,78 @@
+"""Small named instances and independent oracles shared by the planning tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from workers.planning import LinearField, PlanningSpec, Rectangle, Region
+
+PAPER_GRADIENT = ((3e-4, 2e-4), (-2e-4, 3e-4))
+PAPER_OBSTACLES = (
+    Rectangle((150, 300), (100, 120)),
+    Rectangle((400, 420), (350, 500)),
+    Rectangle((600, 750), (600, 620)),
+)
+
+
+def paper_spec(cell_size: float = 10.0, stencil: int = 8) -> PlanningSpec:
+    """Section 7 of the paper: 1 km square, linear field, three rectangles."""
+    return PlanningSpec(
+        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT), PAPER_OBSTACLES
+    )
+
+
+def oracle_time(d: np.ndarray, w: np.ndarray, v: float) -> float:
+    """Closed-form optimum in a uniform current: smallest positive root of
+    ``(w.w - v^2) T^2 - 2 (d.w) T + d.d = 0`` (``inf`` if none)."""
+    a = float(w @ w - v * v)
+    b = -2.0 * float(d @ w)
+    c = float(d @ d)
+    if c == 0.0:
+        return 0.0
+    if abs(a) < 1e-15:
+        return c / -b if b < 0 else np.inf
+    disc = b * b - 4 * a * c
+    if disc < 0:
+        return np.inf
+    roots = [(-b + s * np.sqrt(disc)) / (2 * a) for s in (1.0, -1.0)]
+    positive = [r for r in roots if r > 0]
+    return min(positive) if positive else np.inf
+
+
+def ground_speed(w: np.ndarray, u: np.ndarray, v: float) -> float:
+    """Largest ``s > 0`` with ``|s u - w| = v`` (independent of the package's eq. 5 code)."""
+    # |s u - w|^2 = v^2  ->  s^2 - 2 (u.w) s + (w.w - v^2) = 0
+    b = -2.0 * float(u @ w)
+    c = float(w @ w - v * v)
+    disc = b * b - 4 * c
+    if disc < 0:
+        return 0.0
+    s = (-b + np.sqrt(disc)) / 2
+    return s if s > 0 else 0.0
+
+
+def stencil_gauge(d: np.ndarray, w: np.ndarray, v: float, moves: np.ndarray) -> np.ndarray:
+    """Least time to displace by each row of ``d`` (unit cells) with non-negative
+    combinations of the stencil ``moves`` in uniform current ``w``.
+
+    This is the LP ``min sum a_k t_k, sum a_k m_k = d, a >= 0``. For ``|w| < v`` the points
+    ``m_k / t_k`` lie on the circle ``|x - w| = v`` around the origin, so the optimum uses the
+    two moves whose angles bracket ``d``; rows are solved vectorised over those pairs.
+    """
+    d = np.atleast_2d(np.asarray(d, dtype=float))
+    m = np.asarray(moves, dtype=float)
+    order = np.argsort(np.arctan2(m[:, 1], m[:, 0]))
+    m = m[order]
+    length = np.hypot(m[:, 0], m[:, 1])
+    t = np.array(
+        [lk / max(ground_speed(w, mk / lk, v), 1e-300) for mk, lk in zip(m, length, strict=True)]
+    )
+    ang_m = np.arctan2(m[:, 1], m[:, 0])
+    ang_d = np.arctan2(d[:, 1], d[:, 0])
+    j = np.searchsorted(ang_m, ang_d, side="right") % len(m)
+    i = (j - 1) % len(m)
+    a, b = m[i], m[j]
+    det = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    ca = (d[:, 0] * b[:, 1] - d[:, 1] * b[:, 0]) / det
+    cb = (a[:, 0] * d[:, 1] - a[:, 1] * d[:, 0]) / det
+    return ca * t[i] + cb * t[j]

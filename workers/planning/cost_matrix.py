@@ -1,0 +1,166 @@
+"""The contract's travel-time matrix: nodes are the targets, then the vehicles."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.errors import PlanningError, UnreachableError
+
+from .graph import StencilGraph, build_graph
+from .grid import PlanningSpec, check_positions
+from .time_to_go import TargetFields, target_fields, times_from
+
+
+@dataclass(frozen=True, eq=False)
+class CostMatrix:
+    """Travel times for every speed profile.
+
+    Attributes
+    ----------
+    speeds : tuple of float
+        Distinct vehicle speeds, sorted.
+    profiles : ndarray of int, shape (m,)
+        Index into ``speeds`` of each vehicle.
+    times : ndarray, shape (P, n + m, n)
+        ``times[p, i, j]``: time (s) from node ``i`` (targets ``0..n-1``, then vehicles) to
+        target ``j`` for a vehicle of speed ``speeds[p]``; ``inf`` when unreachable.
+    graphs : tuple of StencilGraph
+        One per profile.
+    fields : tuple of TargetFields
+        One per profile, reusable for re-plans and ``route``.
+    """
+
+    speeds: tuple[float, ...]
+    profiles: np.ndarray
+    times: np.ndarray
+    graphs: tuple[StencilGraph, ...]
+    fields: tuple[TargetFields, ...]
+
+    def vehicle_rows(self) -> np.ndarray:
+        """``(m, n)``: time from each vehicle's start to each target at its own speed."""
+        n = self.times.shape[2]
+        m = self.profiles.shape[0]
+        return self.times[self.profiles, n + np.arange(m)]
+
+
+def cost_matrix(
+    spec: PlanningSpec,
+    target_points: np.ndarray,
+    vehicle_points: np.ndarray,
+    vehicle_speeds: Sequence[float] | np.ndarray,
+    progress: Callable[[float], None] | None = None,
+    target_ids: Sequence[str] | None = None,
+    vehicle_ids: Sequence[str] | None = None,
+) -> CostMatrix:
+    """Build one graph per distinct speed and the ``(n + m, n)`` matrix for each.
+
+    Parameters
+    ----------
+    spec : PlanningSpec
+    target_points : ndarray, shape (n, 2)
+    vehicle_points : ndarray, shape (m, 2)
+    vehicle_speeds : sequence of float, length m
+    progress : callable, optional
+        Called with fractions in ``[0, 1]`` (``1.0`` last).
+    target_ids, vehicle_ids : sequence of str, optional
+        Names for error messages (default: indices).
+
+    Raises
+    ------
+    PlanningError
+        For a position outside the region or in an obstacle (path ``("targets"|"vehicles",
+        i, "position")``), or a non-positive speed (path ``("vehicles", i, "speed")``).
+    """
+    targets = np.asarray(target_points, dtype=float).reshape(-1, 2)
+    vehicles = np.asarray(vehicle_points, dtype=float).reshape(-1, 2)
+    speeds_in = np.asarray(vehicle_speeds, dtype=float).reshape(-1)
+    n, m = targets.shape[0], vehicles.shape[0]
+    if speeds_in.shape[0] != m:
+        raise PlanningError("one speed per vehicle is needed", ("vehicles",))
+    for i in np.flatnonzero(~(np.isfinite(speeds_in) & (speeds_in > 0)))[:1]:
+        name = vehicle_ids[i] if vehicle_ids is not None else str(i)
+        raise PlanningError(
+            f"vehicle {name} has speed {speeds_in[i]}; it must be positive",
+            ("vehicles", int(i), "speed"),
+        )
+    target_ids = list(target_ids) if target_ids is not None else [str(i) for i in range(n)]
+    vehicle_ids = list(vehicle_ids) if vehicle_ids is not None else [str(i) for i in range(m)]
+    speeds = tuple(sorted({float(s) for s in speeds_in}))
+    profiles = np.searchsorted(np.asarray(speeds), speeds_in).astype(np.intp)
+    nodes = np.vstack([targets, vehicles])
+    times = np.empty((len(speeds), n + m, n))
+    graphs, fields = [], []
+    steps = 2 * len(speeds)
+    for p, speed in enumerate(speeds):
+        graph = build_graph(spec, speed)
+        if p == 0:
+            check_positions(spec, targets, target_ids, "targets", grid=graph.grid)
+            check_positions(spec, vehicles, vehicle_ids, "vehicles", grid=graph.grid)
+        if progress is not None:
+            progress((2 * p + 1) / (steps + 1))
+        fld = target_fields(graph, targets)
+        times[p] = times_from(graph, fld, nodes)
+        graphs.append(graph)
+        fields.append(fld)
+        if progress is not None:
+            progress((2 * p + 2) / (steps + 1))
+    # Exact zeros on the diagonal, whatever the joins did in floating point.
+    times[:, np.arange(n), np.arange(n)] = 0.0
+    times.setflags(write=False)
+    if progress is not None:
+        progress(1.0)
+    return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields))
+
+
+def unreachable_targets(
+    matrix: CostMatrix, vehicle_indices: Sequence[int], target_indices: Sequence[int]
+) -> list[int]:
+    """Targets (of ``target_indices``) that none of ``vehicle_indices`` can reach directly,
+    each vehicle using its own speed profile."""
+    n = matrix.times.shape[2]
+    vehicles = np.asarray(list(vehicle_indices), dtype=np.intp)
+    wanted = np.asarray(list(target_indices), dtype=np.intp)
+    if wanted.size == 0:
+        return []
+    if vehicles.size == 0:
+        return wanted.tolist()
+    rows = matrix.times[matrix.profiles[vehicles], n + vehicles][:, wanted]  # (v, t)
+    return wanted[~np.any(np.isfinite(rows), axis=0)].tolist()
+
+
+def require_reachable(
+    matrix: CostMatrix,
+    target_ids: Sequence[str],
+    demands: Sequence[Sequence[str]],
+    capabilities: Sequence[str],
+) -> None:
+    """Raise ``UnreachableError`` for the first demand no vehicle of its capability reaches.
+
+    Parameters
+    ----------
+    matrix : CostMatrix
+    target_ids : sequence of str
+        Target ids, in node order.
+    demands : sequence of sequence of str
+        Capabilities each target needs.
+    capabilities : sequence of str
+        Capability of each vehicle, in node order.
+
+    Raises
+    ------
+    UnreachableError
+        Path ``("targets", j, "demands", d)``.
+    """
+    caps = np.asarray(list(capabilities), dtype=object)
+    for cap in sorted(set(caps.tolist())):
+        needing = [j for j, need in enumerate(demands) if cap in need]
+        vehicles = np.flatnonzero(caps == cap).tolist()
+        for j in unreachable_targets(matrix, vehicles, needing)[:1]:
+            raise UnreachableError(
+                f"target {target_ids[j]} demands capability {cap!r} but no vehicle with that "
+                f"capability can reach it",
+                ("targets", j, "demands", list(demands[j]).index(cap)),
+            )

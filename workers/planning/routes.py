@@ -1,0 +1,136 @@
+"""Route geometry: the polyline a vehicle follows on one leg, with ETAs and headings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from workers.errors import PlanningError
+
+from .graph import StencilGraph
+from .kinematics import move_headings
+from .time_to_go import TargetFields, leg_choices
+
+#: Relative tolerance below which consecutive moves count as collinear (same direction).
+COLLINEAR_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True, eq=False)
+class Route:
+    """One leg as waypoints.
+
+    Attributes
+    ----------
+    points : ndarray, shape (w, 2)
+        From the exact start to the exact end; collinear runs merged.
+    eta : ndarray, shape (w,)
+        Seconds from the leg start; ``eta[0] = 0``, ``eta[-1] = travel_time``.
+    heading : ndarray, shape (w,)
+        Heading through the water ``psi`` (rad, eq. 1) to steer on the segment starting at
+        each waypoint; NaN at the last waypoint, and everywhere for ``straight_route``.
+        In a varying field the heading is exact at the start of its segment; a vehicle
+        re-solves eq. (1) as the current changes along a long merged segment.
+    travel_time : float
+    """
+
+    points: np.ndarray
+    eta: np.ndarray
+    heading: np.ndarray
+    travel_time: float
+
+
+def _dedupe(points: np.ndarray) -> np.ndarray:
+    """Indices of the waypoints left after dropping zero-length moves (keeps the first)."""
+    step = np.any(np.abs(np.diff(points, axis=0)) > 1e-12, axis=1)
+    keep = np.concatenate([[0], 1 + np.flatnonzero(step)]).astype(np.intp)
+    # The exact end must survive even when it (nearly) coincides with the point before it.
+    if keep.shape[0] == 1:
+        return np.array([0, points.shape[0] - 1], dtype=np.intp)
+    keep[-1] = points.shape[0] - 1
+    return keep
+
+
+def _merge_collinear(points: np.ndarray) -> np.ndarray:
+    """Indices of the waypoints to keep: the ends and every turn of the polyline."""
+    if points.shape[0] <= 2:
+        return np.arange(points.shape[0], dtype=np.intp)
+    u = points[1:-1] - points[:-2]
+    v = points[2:] - points[1:-1]
+    cross = u[:, 0] * v[:, 1] - u[:, 1] * v[:, 0]
+    scale = np.hypot(u[:, 0], u[:, 1]) * np.hypot(v[:, 0], v[:, 1])
+    straight = (np.abs(cross) <= COLLINEAR_TOLERANCE * scale) & (np.einsum("ij,ij->i", u, v) > 0)
+    inner = 1 + np.flatnonzero(~straight)
+    return np.concatenate([[0], inner, [points.shape[0] - 1]]).astype(np.intp)
+
+
+def route(
+    graph: StencilGraph, fields: TargetFields, target_index: int, start_point: np.ndarray
+) -> Route:
+    """The leg from ``start_point`` to target ``target_index`` of ``fields``.
+
+    Follows the same start join as ``times_from`` and then ``next_hop``; the ETA of each
+    waypoint is ``travel_time`` minus the time to go from it, so ``eta[-1]`` equals the
+    matrix entry exactly.
+
+    Raises
+    ------
+    PlanningError
+        If the target cannot be reached from ``start_point`` (path ``("targets",
+        target_index)``).
+    """
+    start = np.asarray(start_point, dtype=float).reshape(1, 2)
+    one = TargetFields(
+        fields.times[target_index : target_index + 1],
+        fields.next_hop[target_index : target_index + 1],
+        fields.points[target_index : target_index + 1],
+    )
+    choice = leg_choices(graph, one, start)
+    total = float(choice.times[0, 0])
+    end = fields.points[target_index]
+    if not np.isfinite(total):
+        raise PlanningError(
+            f"target {target_index} at {tuple(end.tolist())} cannot be reached from "
+            f"{tuple(start[0].tolist())}",
+            ("targets", int(target_index)),
+        )
+    pts = [start[0]]
+    etas = [0.0]
+    if not choice.direct[0, 0]:
+        vertex = int(choice.first_vertex[0, 0])
+        times = one.times[0]
+        hops = one.next_hop[0]
+        limit = graph.n_free + 1
+        while vertex >= 0:
+            pts.append(graph.centres[vertex])
+            etas.append(total - float(times[vertex]))
+            vertex = int(hops[vertex])
+            limit -= 1
+            if limit < 0:  # a cycle would be a bug in the predecessor tree
+                raise AssertionError("next_hop does not lead to the target")
+    pts.append(end)
+    etas.append(total)
+    raw = np.asarray(pts, dtype=float)
+    raw_eta = np.asarray(etas)
+    nonzero = _dedupe(raw)
+    raw, raw_eta = raw[nonzero], raw_eta[nonzero]
+    if np.all(np.abs(raw[-1] - raw[0]) <= 1e-12) and raw.shape[0] == 2:  # start ~ end
+        return Route(raw, np.array([0.0, total]), np.full(2, np.nan), total)
+    raw_eta[-1] = total
+    keep = _merge_collinear(raw)
+    points, eta = raw[keep], raw_eta[keep]
+    heading = np.full(points.shape[0], np.nan)
+    # Each segment's heading comes from its first raw move: where the vehicle sets it.
+    first = keep[:-1]
+    heading[:-1] = move_headings(raw[first], raw[first + 1], graph.spec.field, graph.speed)
+    return Route(points, eta, heading, total)
+
+
+def straight_route(start: np.ndarray, end: np.ndarray, travel_time: float) -> Route:
+    """A leg as one straight segment, for caller-given cost matrices (no field known).
+
+    ETA is linear along the segment (only its ends are waypoints) and headings are NaN.
+    """
+    points = np.vstack([np.asarray(start, dtype=float), np.asarray(end, dtype=float)])
+    travel_time = float(travel_time)
+    return Route(points, np.array([0.0, travel_time]), np.full(2, np.nan), travel_time)
