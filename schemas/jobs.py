@@ -5,14 +5,16 @@ from __future__ import annotations
 from enum import StrEnum
 from typing import Annotated, Literal
 
-from pydantic import Field
+from pydantic import Field, Strict, StrictBool, StrictInt
 
 from schemas import limits
 from schemas.scenario import Model, Scenario
 
 Algorithm = Literal["dtaa", "ga", "greedy", "exact", "hgs"]
 OptionValue = (
-    bool | Annotated[int, Field(ge=-(10**9), le=10**9)] | Annotated[float, Field(ge=-1e9, le=1e9)]
+    StrictBool
+    | Annotated[StrictInt, Field(ge=-(10**9), le=10**9)]
+    | Annotated[float, Strict(), Field(ge=-1e9, le=1e9)]
 )
 
 
@@ -26,7 +28,7 @@ class JobState(StrEnum):
 class JobRequest(Model):
     scenario: Scenario
     algorithm: Algorithm = "dtaa"
-    seed: int = Field(0, ge=0, le=limits.MAX_SEED)
+    seed: StrictInt = Field(0, ge=0, le=limits.MAX_SEED)
     options: dict[str, OptionValue] = Field(
         default_factory=dict,
         max_length=limits.MAX_OPTIONS,

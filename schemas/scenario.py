@@ -14,17 +14,19 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from schemas import limits
 
-Coordinate = Annotated[float, Field(ge=-limits.MAX_COORDINATE, le=limits.MAX_COORDINATE)]
+Real = Annotated[float, Strict()]
+"""A JSON number (an integer is fine); strings and booleans are refused, not coerced."""
+Coordinate = Annotated[float, Strict(), Field(ge=-limits.MAX_COORDINATE, le=limits.MAX_COORDINATE)]
 Point = Annotated[tuple[Coordinate, Coordinate], Field(description="[x, y] in metres")]
 Velocity = Annotated[
     tuple[
-        Annotated[float, Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)],
-        Annotated[float, Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)],
+        Annotated[float, Strict(), Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)],
+        Annotated[float, Strict(), Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)],
     ],
     Field(description="[u, v] in m/s (east, north)"),
 ]
@@ -83,7 +85,9 @@ class Region(Model):
 
 
 class GridSpec(Model):
-    cell_size: float = Field(10.0, gt=0, le=1e6, description="Cell edge length in metres")
+    cell_size: Real = Field(
+        10.0, ge=0.01, le=1e6, description="Cell edge length in metres (at least 1 cm)"
+    )
     stencil: Literal[8, 16, 32] = Field(
         16, description="Move directions per cell: 8 (the paper's Fig. 1), 16 or 32"
     )
@@ -100,14 +104,14 @@ class LinearField(Model):
 
     kind: Literal["linear"] = "linear"
     gradient: tuple[
-        tuple[Annotated[float, Field(ge=-1e3, le=1e3)], Annotated[float, Field(ge=-1e3, le=1e3)]],
-        tuple[Annotated[float, Field(ge=-1e3, le=1e3)], Annotated[float, Field(ge=-1e3, le=1e3)]],
+        tuple[Annotated[float, Strict(), Field(ge=-1e3, le=1e3)], Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]],
+        tuple[Annotated[float, Strict(), Field(ge=-1e3, le=1e3)], Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]],
     ]
     offset: Velocity = (0.0, 0.0)
 
 
 FieldRow = Annotated[
-    list[Annotated[float, Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)]],
+    list[Annotated[float, Strict(), Field(ge=-limits.MAX_CURRENT, le=limits.MAX_CURRENT)]],
     Field(min_length=2, max_length=limits.MAX_FIELD_NODES_PER_AXIS),
 ]
 FieldArray = Annotated[
@@ -121,7 +125,7 @@ class GridField(Model):
 
     kind: Literal["grid"] = "grid"
     origin: Point = (0.0, 0.0)
-    spacing: float = Field(gt=0, le=1e6)
+    spacing: Real = Field(gt=0, le=1e6)
     u: FieldArray
     v: FieldArray
 
@@ -213,10 +217,10 @@ class Vehicle(Model):
     id: Identifier
     position: Point
     capability: Identifier
-    speed: float = Field(1.0, gt=0, le=limits.MAX_SPEED, description="Speed through water, m/s")
+    speed: Real = Field(1.0, gt=0, le=limits.MAX_SPEED, description="Speed through water, m/s")
 
 
-TimeEntry = Annotated[float, Field(ge=0, le=limits.MAX_TIME)] | None
+TimeEntry = Annotated[float, Strict(), Field(ge=0, le=limits.MAX_TIME)] | None
 
 
 class CostMatrix(Model):
@@ -278,7 +282,7 @@ class Scenario(Model):
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
     targets: list[Target] = Field(min_length=1, max_length=limits.MAX_TARGETS)
     vehicles: list[Vehicle] = Field(min_length=1, max_length=limits.MAX_VEHICLES)
-    communication_range: float | None = Field(
+    communication_range: Real | None = Field(
         None, gt=0, le=1e9, description="Metres; null means every vehicle hears every other"
     )
     cost_matrix: CostMatrix | None = None

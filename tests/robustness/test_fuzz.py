@@ -6,9 +6,10 @@ queue of their own (a generated scenario may be as large as the limits allow; no
 Two documents are fuzzed: the open service, and one with API keys, where schemathesis also
 checks that requests without the key are refused.
 
-Excluded checks: ``positive_data_acceptance`` (the document cannot express cross-field rules
-such as unique ids, so schema-valid data may rightly get 422) and ``negative_data_rejection``
-(pydantic's lax mode accepts e.g. ``"seed": false``; see the report to the schemas owner).
+Excluded check: ``positive_data_acceptance`` (the document cannot express cross-field rules
+such as unique ids, so schema-valid data may rightly get 422). ``negative_data_rejection`` runs:
+numbers, integers and booleans are strict in the schemas, so data the document forbids is
+refused rather than coerced.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from typing import Any
 import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
-from schemathesis.checks import negative_data_rejection, positive_data_acceptance
+from schemathesis.checks import positive_data_acceptance
 
 from service.app import create_app
 from service.settings import Settings
@@ -27,7 +28,7 @@ from tests.conftest import TEST_REDIS_URL
 
 KEY = "fuzz-key-1"
 MAX_EXAMPLES = 40
-EXCLUDED = [negative_data_rejection, positive_data_acceptance]
+EXCLUDED = [positive_data_acceptance]
 
 
 def _app(**extra: Any) -> Any:
