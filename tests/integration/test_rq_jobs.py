@@ -95,6 +95,18 @@ def test_cache_repeat_and_moved_vehicle(rq_settings: Any, redis_conn: Any) -> No
         assert rt["fields_reused"] == (n - 1) * profiles
 
 
+def wait_for_workers(settings: Any, connection: Any, count: int, timeout: float = 60) -> None:
+    """Block until ``count`` workers listen on the settings' queue (they import numpy, scipy
+    and PyVRP before registering, which takes a while on a busy machine)."""
+    from rq import Worker
+
+    queue = Queue(settings.queue_name, connection=connection, serializer=JSONSerializer)
+    deadline = time.monotonic() + timeout
+    while Worker.count(queue=queue) < count:
+        assert time.monotonic() < deadline, "workers did not register"
+        time.sleep(0.05)
+
+
 def fanout_scenario() -> dict:
     scenario = small_scenario()
     scenario["grid"] = {"cell_size": 10, "stencil": 16}
@@ -116,7 +128,7 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> Non
         redis_conn.flushdb()  # cold cache each time
         procs = [start_worker(settings, f"fan-{workers}-{i}") for i in range(workers)]
         try:
-            time.sleep(1.0)  # let the workers register before the job lands
+            wait_for_workers(settings, redis_conn, workers)
             with TestClient(create_app(settings)) as client:
                 job_id = client.post("/v1/jobs", json=request).json()["id"]
                 status = wait_status(client, job_id, timeout=120)
