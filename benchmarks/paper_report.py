@@ -76,6 +76,27 @@ def summary_table(summary: Sequence[dict[str, Any]]) -> list[str]:
     return lines
 
 
+def side_by_side(summary: Sequence[dict[str, Any]], key: str, reference: dict[
+        tuple[int, str, int], float], digits: int, ref_digits: int) -> list[str]:
+    """A paper-shaped table (rows n and algorithm, columns |A|) with ``ours (paper, ratio)``
+    in every cell, for the paper's three algorithms."""
+    cell = {(r["n"], r["algorithm"], r["heterogeneity"]): r[key] for r in summary}
+    hets = sorted({r["heterogeneity"] for r in summary})
+    lines = ["| I | algorithm | " + " | ".join(f"\\|A\\| = {a}" for a in hets) + " |",
+             "|:---|:---|" + "---:|" * len(hets)]
+    for n in sorted({r["n"] for r in summary}):
+        for alg in ("ga", "greedy", "dtaa"):
+            if (n, alg, hets[0]) not in cell:
+                continue
+            parts = []
+            for a in hets:
+                ours, ref = cell.get((n, alg, a), math.nan), reference.get((n, alg, a))
+                theirs = "" if ref is None else f" ({_fmt(ref, ref_digits)}, ×{_ratio(ours, ref)})"
+                parts.append(_fmt(ours, digits) + theirs)
+            lines.append(f"| n{n} m10 | {LABELS[alg]} | " + " | ".join(parts) + " |")
+    return lines
+
+
 def paper_tables(summary: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str:
     """Markdown: our means, our Table 1 and Table 2 next to the paper's, with ratios."""
     rows = sorted(summary, key=lambda r: (r["n"], list(LABELS).index(r["algorithm"])
@@ -100,6 +121,16 @@ def paper_tables(summary: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str
         "## Summary: mean paper q / mean certified q / mean time (s)",
         "",
         *summary_table(summary),
+        "",
+        "## Paper-shaped tables: ours (paper, ×ratio ours/paper)",
+        "",
+        "Table 1, variance of paper q:",
+        "",
+        *side_by_side(summary, "var_paper_q", PAPER_VAR_Q, 4, 4),
+        "",
+        "Table 2, mean assignment time (s):",
+        "",
+        *side_by_side(summary, "mean_time_s", PAPER_TIME_S, 3, 2),
         "",
         "## Mean q",
         "",

@@ -28,8 +28,9 @@ class PlanningError(DriftfleetError):
     code = "planning_error"
 
 
-class UnreachableError(PlanningError):
-    """A demand that no vehicle of the needed capability can reach."""
+class UnreachableError(DriftfleetError):
+    """A demand that no vehicle of the needed capability can reach (through obstacles or
+    against the current, or because a caller-given cost matrix says so)."""
 
     code = "unreachable"
 

@@ -18,7 +18,6 @@ import numpy as np
 from schemas.jobs import JobRequest
 from schemas.scenario import Scenario
 from workers import assignment, cache, convert, planning
-from workers.errors import UnreachableError
 from workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -166,24 +165,6 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     return np.stack(layers), planned
 
 
-def check_reachable(scenario: Scenario, times: np.ndarray, profiles: np.ndarray) -> None:
-    """Every demand must be reachable from the start of some vehicle of its capability."""
-    n = len(scenario.targets)
-    for j, target in enumerate(scenario.targets):
-        for d, capability in enumerate(target.demands):
-            reach = [
-                times[profiles[k], n + k, j]
-                for k, v in enumerate(scenario.vehicles)
-                if v.capability == capability
-            ]
-            if not any(math.isfinite(t) for t in reach):
-                raise UnreachableError(
-                    f"target {target.id!r} demands capability {capability!r}, but no vehicle "
-                    f"with that capability can reach it (obstacles or adverse current)",
-                    ("targets", j, "demands", d),
-                )
-
-
 def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
     _, profiles = convert.speed_profiles(scenario)
     return assignment.Problem(
@@ -228,7 +209,9 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     stats = PlanStats()
     times, planned = plan(scenario, ctx, stats)
     _, profiles = convert.speed_profiles(scenario)
-    check_reachable(scenario, times, profiles)
+    planning.require_reachable(times, profiles, [t.id for t in scenario.targets],
+                               [t.demands for t in scenario.targets],
+                               [v.capability for v in scenario.vehicles])
     problem = problem_of(scenario, times)
 
     def assignment_progress(fraction: float) -> None:

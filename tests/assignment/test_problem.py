@@ -7,7 +7,7 @@ import pytest
 
 from tests.assignment.instances import random_problem
 from workers.assignment import Problem, split
-from workers.errors import AssignmentError
+from workers.errors import AssignmentError, UnreachableError
 
 
 def tiny(**overrides):
@@ -42,8 +42,9 @@ def test_missing_capability_names_target_and_capability():
 def test_unreachable_target_is_named():
     times = tiny().times.copy()
     times[0, [0, 2], 1] = np.inf  # nothing with capability A reaches T2
-    with pytest.raises(AssignmentError) as err:
+    with pytest.raises(UnreachableError) as err:
         split(tiny(times=times))
+    assert err.value.code == "unreachable"
     assert err.value.path == ("targets", 1, "demands", 0)
     assert "T2" in err.value.message and "'A'" in err.value.message
 

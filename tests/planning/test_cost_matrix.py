@@ -98,11 +98,11 @@ def test_unreachable_demand_names_target_and_capability():
     vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])  # V2 is boxed in with T2
     m = cost_matrix(spec, targets, vehicles, [1.0, 1.0])
     assert np.isinf(m.times[0, 2, 1]) and np.isfinite(m.times[0, 3, 1])
-    assert unreachable_targets(m, [0], [0, 1]) == [1]
-    assert unreachable_targets(m, [0, 1], [0, 1]) == []
-    require_reachable(m, ["T1", "T2"], [["A"], ["B"]], ["A", "B"])
+    assert unreachable_targets(m.times, m.profiles, [0], [0, 1]) == [1]
+    assert unreachable_targets(m.times, m.profiles, [0, 1], [0, 1]) == []
+    require_reachable(m.times, m.profiles, ["T1", "T2"], [["A"], ["B"]], ["A", "B"])
     with pytest.raises(UnreachableError) as err:
-        require_reachable(m, ["T1", "T2"], [["A"], ["A", "B"]], ["A", "B"])
+        require_reachable(m.times, m.profiles, ["T1", "T2"], [["A"], ["A", "B"]], ["A", "B"])
     assert err.value.path == ("targets", 1, "demands", 0)
     assert "T2" in err.value.message and "'A'" in err.value.message
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from workers.assignment.problem import Problem
-from workers.errors import AssignmentError
+from workers.errors import AssignmentError, UnreachableError
 
 
 @dataclass(frozen=True)
@@ -137,7 +137,7 @@ def _check_reachable(problem: Problem, sub: SubProblem) -> None:
     incoming = np.minimum(costs.start.min(axis=0), _offdiag_min(costs.min_between()))
     for j in np.flatnonzero(~np.isfinite(incoming)):
         i = sub.targets[j]
-        raise AssignmentError(
+        raise UnreachableError(
             f"target {problem.target_ids[i]} cannot be reached by any vehicle with "
             f"capability {sub.capability!r}",
             ("targets", i, "demands", problem.demands[i].index(sub.capability)),

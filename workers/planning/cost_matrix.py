@@ -116,23 +116,27 @@ def cost_matrix(
 
 
 def unreachable_targets(
-    matrix: CostMatrix, vehicle_indices: Sequence[int], target_indices: Sequence[int]
+    times: np.ndarray,
+    profiles: np.ndarray,
+    vehicle_indices: Sequence[int],
+    target_indices: Sequence[int],
 ) -> list[int]:
     """Targets (of ``target_indices``) that none of ``vehicle_indices`` can reach directly,
-    each vehicle using its own speed profile."""
-    n = matrix.times.shape[2]
+    each vehicle using its own speed profile (``times`` and ``profiles`` as in `CostMatrix`)."""
+    n = times.shape[2]
     vehicles = np.asarray(list(vehicle_indices), dtype=np.intp)
     wanted = np.asarray(list(target_indices), dtype=np.intp)
     if wanted.size == 0:
         return []
     if vehicles.size == 0:
         return wanted.tolist()
-    rows = matrix.times[matrix.profiles[vehicles], n + vehicles][:, wanted]  # (v, t)
+    rows = times[np.asarray(profiles)[vehicles], n + vehicles][:, wanted]  # (v, t)
     return wanted[~np.any(np.isfinite(rows), axis=0)].tolist()
 
 
 def require_reachable(
-    matrix: CostMatrix,
+    times: np.ndarray,
+    profiles: np.ndarray,
     target_ids: Sequence[str],
     demands: Sequence[Sequence[str]],
     capabilities: Sequence[str],
@@ -141,7 +145,9 @@ def require_reachable(
 
     Parameters
     ----------
-    matrix : CostMatrix
+    times, profiles : ndarray
+        ``CostMatrix.times`` (P, n+m, n) and ``CostMatrix.profiles`` (m,), or the same arrays
+        from any other source.
     target_ids : sequence of str
         Target ids, in node order.
     demands : sequence of sequence of str
@@ -158,7 +164,7 @@ def require_reachable(
     for cap in sorted(set(caps.tolist())):
         needing = [j for j, need in enumerate(demands) if cap in need]
         vehicles = np.flatnonzero(caps == cap).tolist()
-        for j in unreachable_targets(matrix, vehicles, needing)[:1]:
+        for j in unreachable_targets(times, profiles, vehicles, needing)[:1]:
             raise UnreachableError(
                 f"target {target_ids[j]} demands capability {cap!r} but no vehicle with that "
                 f"capability can reach it",
