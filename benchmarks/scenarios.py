@@ -20,7 +20,7 @@ import numpy as np
 
 REGION = {"x_min": 0.0, "y_min": 0.0, "x_max": 1000.0, "y_max": 1000.0}
 FIELD = {"kind": "linear", "gradient": [[3e-4, 2e-4], [-2e-4, 3e-4]], "offset": [0.0, 0.0]}
-OBSTACLES = [
+OBSTACLES: list[dict[str, Any]] = [
     {"kind": "rectangle", "x": [150.0, 300.0], "y": [100.0, 120.0]},
     {"kind": "rectangle", "x": [400.0, 420.0], "y": [350.0, 500.0]},
     {"kind": "rectangle", "x": [600.0, 750.0], "y": [600.0, 620.0]},

@@ -1,6 +1,8 @@
 """A request small enough to run as is from /docs: the paper's field and one obstacle."""
 
-JOB_REQUEST_EXAMPLE = {
+from typing import Any
+
+JOB_REQUEST_EXAMPLE: dict[str, dict[str, Any]] = {
     "small": {
         "summary": "4 targets, 2 capabilities, 3 vehicles in the paper's drift field",
         "value": {

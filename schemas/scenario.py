@@ -12,6 +12,7 @@ checked by the job layer and reported with the same kind of path.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
@@ -47,7 +48,11 @@ class Model(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
-def raise_at(errors: list[tuple[tuple[str | int, ...], str, str, Any]], title: str) -> None:
+ErrorItem = tuple[tuple[str | int, ...], str, str, Any]
+"""(loc, code, message, input) of one cross-field error."""
+
+
+def raise_at(errors: list[ErrorItem], title: str) -> None:
     """Raise one ValidationError holding each (loc, code, message, input), if any."""
     if not errors:
         return
@@ -72,7 +77,7 @@ class Region(Model):
 
     @model_validator(mode="after")
     def _ordered(self) -> Region:
-        errors = []
+        errors: list[ErrorItem] = []
         if self.x_max <= self.x_min:
             errors.append((("x_max",), "region_order", "x_max must exceed x_min", self.x_max))
         if self.y_max <= self.y_min:
@@ -131,7 +136,7 @@ class GridField(Model):
 
     @model_validator(mode="after")
     def _rectangular(self) -> GridField:
-        errors = []
+        errors: list[ErrorItem] = []
         width = len(self.u[0])
         for name, rows in (("u", self.u), ("v", self.v)):
             for j, row in enumerate(rows):
@@ -175,7 +180,7 @@ class RectangleObstacle(Model):
 
     @model_validator(mode="after")
     def _ordered(self) -> RectangleObstacle:
-        errors = []
+        errors: list[ErrorItem] = []
         for name, (lo, hi) in (("x", self.x), ("y", self.y)):
             if hi <= lo:
                 errors.append(((name,), "interval_order", f"{name}[1] must exceed {name}[0]", hi))
@@ -238,7 +243,7 @@ class CostMatrix(Model):
     @model_validator(mode="after")
     def _square(self) -> CostMatrix:
         n = len(self.nodes)
-        errors: list[tuple[tuple[str | int, ...], str, str, Any]] = []
+        errors: list[ErrorItem] = []
         if len(self.times) != n:
             errors.append(
                 (("times",), "matrix_shape", f"times has {len(self.times)} rows, nodes has {n}",
@@ -289,7 +294,7 @@ class Scenario(Model):
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
-        errors: list[tuple[tuple[str | int, ...], str, str, Any]] = []
+        errors: list[ErrorItem] = []
         self._check_ids(errors)
         self._check_capabilities(errors)
         if self.cost_matrix is None:
@@ -299,9 +304,13 @@ class Scenario(Model):
         raise_at(errors, "Scenario")
         return self
 
-    def _check_ids(self, errors: list) -> None:
+    def _check_ids(self, errors: list[ErrorItem]) -> None:
         seen: dict[str, str] = {}
-        for kind, items in (("targets", self.targets), ("vehicles", self.vehicles)):
+        groups: tuple[tuple[str, Sequence[Target | Vehicle]], ...] = (
+            ("targets", self.targets),
+            ("vehicles", self.vehicles),
+        )
+        for kind, items in groups:
             for i, item in enumerate(items):
                 if item.id in seen:
                     errors.append(
@@ -317,7 +326,7 @@ class Scenario(Model):
                      f"target {target.id!r} demands a capability twice", target.demands)
                 )
 
-    def _check_capabilities(self, errors: list) -> None:
+    def _check_capabilities(self, errors: list[ErrorItem]) -> None:
         available = {v.capability for v in self.vehicles}
         for i, target in enumerate(self.targets):
             for j, cap in enumerate(target.demands):
@@ -328,7 +337,7 @@ class Scenario(Model):
                          cap)
                     )
 
-    def _check_planning_inputs(self, errors: list) -> None:
+    def _check_planning_inputs(self, errors: list[ErrorItem]) -> None:
         if self.field is None:
             errors.append(
                 (("field",), "missing", "field is required when no cost_matrix is given", None)
@@ -343,7 +352,11 @@ class Scenario(Model):
                  f"{cells} cells exceed the limit of {limits.MAX_CELLS}; use a larger cell_size",
                  self.grid.cell_size)
             )
-        for kind, items in (("targets", self.targets), ("vehicles", self.vehicles)):
+        groups: tuple[tuple[str, Sequence[Target | Vehicle]], ...] = (
+            ("targets", self.targets),
+            ("vehicles", self.vehicles),
+        )
+        for kind, items in groups:
             for i, item in enumerate(items):
                 if not r.contains(item.position):
                     errors.append(
@@ -366,7 +379,7 @@ class Scenario(Model):
                      None)
                 )
 
-    def _check_cost_matrix(self, errors: list) -> None:
+    def _check_cost_matrix(self, errors: list[ErrorItem]) -> None:
         assert self.cost_matrix is not None
         expected = {t.id for t in self.targets} | {v.id for v in self.vehicles}
         given = set(self.cost_matrix.nodes)

@@ -146,7 +146,7 @@ class PromptWorker(_Resilient, _PromptPubSub, Worker):
                     StartedJobRegistry(queue=queue).cleanup(exception_handlers=self._exc_handlers)
                 finally:
                     queue.release_maintenance_lock()
-        self.last_cleaned_at = now()
+        self.last_cleaned_at = now()  # type: ignore[assignment]
 
     def maintain_heartbeats(self, job: Any, execution: Any) -> None:
         try:
