@@ -103,15 +103,17 @@ class UniformField(Model):
     velocity: Velocity
 
 
+Gradient = Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]
+
+
 class LinearField(Model):
     """v_c(x, y) = gradient @ [x, y] + offset; the paper's field is this with
     gradient [[3e-4, 2e-4], [-2e-4, 3e-4]] and offset 0."""
 
     kind: Literal["linear"] = "linear"
-    gradient: tuple[
-        tuple[Annotated[float, Strict(), Field(ge=-1e3, le=1e3)], Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]],
-        tuple[Annotated[float, Strict(), Field(ge=-1e3, le=1e3)], Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]],
-    ]
+    gradient: tuple[tuple[Gradient, Gradient], tuple[Gradient, Gradient]] = Field(
+        description="[[du/dx, du/dy], [dv/dx, dv/dy]] in 1/s"
+    )
     offset: Velocity = (0.0, 0.0)
 
 
