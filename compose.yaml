@@ -3,7 +3,8 @@ services:
   redis:
     image: redis:7
     # The queue's Redis: durable and never evicting; reachable only on the compose network.
-    command: ["redis-server", "--appendonly", "yes", "--maxmemory-policy", "noeviction"]
+    command: ["redis-server", "--appendonly", "yes", "--appendfsync", "always",
+              "--maxmemory", "2gb", "--maxmemory-policy", "noeviction"]
     volumes: ["redis-data:/data"]
   api:
     build: .
@@ -16,6 +17,8 @@ services:
   worker:
     build: .
     command: ["worker"]
+    healthcheck:
+      disable: true  # the image's check probes the API; workers have no port
     environment:
       REDIS_URL: redis://redis:6379/0
     depends_on: [redis]

@@ -85,9 +85,9 @@ def cmd_solve(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     fc = outcome["result"]
     if args.out:
-        Path(args.out).write_text(json.dumps(fc))
+        Path(args.out).write_text(json.dumps(fc, allow_nan=False))
     if args.json:
-        print(json.dumps(fc["summary"], indent=2))
+        print(json.dumps(fc["summary"], indent=2, allow_nan=False))
     else:
         print(summary_table(fc))
         if args.out:
@@ -148,8 +148,9 @@ def cmd_submit(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     data = fc.model_dump(mode="json")
     if args.out:
-        Path(args.out).write_text(json.dumps(data))
-    print(json.dumps(data["summary"], indent=2) if args.json else summary_table(data))
+        Path(args.out).write_text(json.dumps(data, allow_nan=False))
+    summary = json.dumps(data["summary"], indent=2, allow_nan=False)
+    print(summary if args.json else summary_table(data))
     return 0
 
 

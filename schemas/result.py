@@ -9,6 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field
 from schemas.jobs import Algorithm
 from schemas.scenario import Model
 
+UNITS = "metres and seconds in a local east/north frame (x east, y north)"
+
 
 class Runtime(Model):
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
@@ -25,15 +27,17 @@ class Summary(Model):
     seed: int
     objective: float = Field(description="Total travel time, eq. (2), s")
     lower_bound: float = Field(description="Certified: never above the true optimum")
-    q: float = Field(description="objective / lower_bound")
+    q: float | None = Field(description="objective / lower_bound; null when the bound is 0")
     paper_lower_bound: float = Field(description="Extended Prim, Algorithm 1 of the paper")
-    paper_q: float = Field(description="objective / paper_lower_bound, eq. (16)")
+    paper_q: float | None = Field(
+        description="objective / paper_lower_bound, eq. (16); null when that bound is 0"
+    )
     routes: dict[str, list[str]] = Field(description="Ordered targets per vehicle")
     runtime_s: Runtime
     iterations: int | None = None
     rounds: int | None = Field(None, description="DTAA synchronous communication rounds")
     messages: int | None = Field(None, description="DTAA messages sent")
-    units: str = "metres and seconds in a local east/north frame (x east, y north)"
+    units: str = UNITS
 
 
 class Geometry(BaseModel):

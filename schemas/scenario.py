@@ -91,7 +91,11 @@ class Region(Model):
 
 class GridSpec(Model):
     cell_size: Real = Field(
-        10.0, ge=0.01, le=1e6, description="Cell edge length in metres (at least 1 cm)"
+        10.0,
+        ge=0.01,
+        le=1e6,
+        description="Cell edge length in metres; the region may hold at most "
+        f"{limits.MAX_CELLS:,} cells (ceil(width / cell_size) * ceil(height / cell_size))",
     )
     stencil: Literal[8, 16, 32] = Field(
         16, description="Move directions per cell: 8 (the paper's Fig. 1), 16 or 32"
@@ -368,16 +372,13 @@ class Scenario(Model):
                     )
         if isinstance(self.field, GridField):
             x0, y0, x1, y1 = self.field.extent
-            half = self.grid.cell_size / 2
-            # The planner samples cell centres and the exact positions, all inside the region.
-            if x0 > r.x_min + half or y0 > r.y_min + half or x1 < r.x_max - half or (
-                y1 < r.y_max - half
-            ):
+            # The planner samples the current anywhere in the region (cell centres, move
+            # midpoints, the exact positions), so the grid must cover all of it.
+            if x0 > r.x_min or y0 > r.y_min or x1 < r.x_max or y1 < r.y_max:
                 errors.append(
                     (("field",), "field_coverage",
-                     f"grid field covers [{x0}, {x1}] x [{y0}, {y1}] but the region needs "
-                     f"[{r.x_min + half}, {r.x_max - half}] x [{r.y_min + half}, "
-                     f"{r.y_max - half}] (cell centres)",
+                     f"grid field covers [{x0}, {x1}] x [{y0}, {y1}] but the region is "
+                     f"[{r.x_min}, {r.x_max}] x [{r.y_min}, {r.y_max}]",
                      None)
                 )
 

@@ -11,8 +11,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
-from redis.exceptions import ConnectionError as RedisConnectionError
-from redis.exceptions import TimeoutError as RedisTimeoutError
+from redis.exceptions import RedisError
 
 from service import __version__
 from service.backends import make_backend
@@ -131,10 +130,10 @@ def _install_error_handlers(app: FastAPI, settings: Settings) -> None:
 
     async def unavailable(request: Request, exc: Exception) -> JSONResponse:
         return JSONResponse(
-            {"detail": "job queue unavailable (Redis unreachable); retry later"},
+            {"detail": f"job queue unavailable ({type(exc).__name__}); retry later"},
             status_code=503,
             headers={"Retry-After": str(settings.retry_after_s)},
         )
 
-    app.add_exception_handler(RedisConnectionError, unavailable)
-    app.add_exception_handler(RedisTimeoutError, unavailable)
+    # Unreachable, timing out, out of memory (noeviction) or read-only: all mean "not now".
+    app.add_exception_handler(RedisError, unavailable)

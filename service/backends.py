@@ -72,8 +72,11 @@ class _Record:
 class EmbeddedBackend:
     """Runs jobs on threads of this process, with a shared in-memory field cache.
 
-    A thread cannot be killed, so a job past ``job_timeout_s`` is reported ``failed`` with code
-    ``timeout`` and its eventual result is discarded.
+    A thread cannot be killed, so jobs carry a deadline (``job_timeout_s`` from their start)
+    that the pipeline checks at every progress report (every generation of the GA, every HGS
+    iteration, every tenth of the fields): a job past it stops and ends ``failed`` with code
+    ``timeout``. Should one step overrun anyway, the job is still reported failed at its
+    deadline and its late result discarded.
     """
 
     kind = "embedded"
@@ -93,11 +96,10 @@ class EmbeddedBackend:
         job_id = new_job_id()
         with self.lock:
             self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic())
-            while len(self.jobs) > EMBEDDED_MAX_JOBS:
-                oldest = next(iter(self.jobs))
-                if self.jobs[oldest].status in (QUEUED, RUNNING):
-                    break
-                self.jobs.popitem(last=False)
+            if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
+                done = [k for k, r in self.jobs.items() if r.status in (SUCCEEDED, FAILED)]
+                for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
+                    del self.jobs[k]
         self.pool.submit(self._run, job_id, payload)
         return job_id
 
@@ -105,45 +107,53 @@ class EmbeddedBackend:
         from workers.jobs import execute, throttled
         from workers.pipeline import Context
 
-        record = self.jobs[job_id]
-        record.status, record.started = RUNNING, time.monotonic()
+        with self.lock:
+            record = self.jobs.get(job_id)
+            if record is None:
+                return
+            record.status, record.started = RUNNING, time.monotonic()
 
         def write(fraction: float) -> None:
             record.progress = fraction
 
+        timeout = self.settings.job_timeout_s
+        ctx = Context(store=self.store, progress=throttled(write),
+                      deadline=record.started + timeout, timeout_s=timeout)
         try:
-            returned = execute(payload, Context(store=self.store, progress=throttled(write)))
+            returned = execute(payload, ctx)
         except Exception as exc:  # noqa: BLE001 - a crash must end the job, not the thread
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
-        if record.status != RUNNING:  # timed out meanwhile
-            return
-        record.status, record.error, record.result = outcome(returned)
-        if record.status == SUCCEEDED:
-            record.progress = 1.0
+        with self.lock:
+            if record.status != RUNNING:  # reported timed out meanwhile: keep that
+                return
+            record.status, record.error, record.result = outcome(returned)
+            if record.status == SUCCEEDED:
+                record.progress = 1.0
 
     def get(self, job_id: str, with_result: bool = False) -> JobView | None:
-        record = self.jobs.get(job_id)
-        if record is None:
-            return None
-        if (
-            record.status == RUNNING
-            and record.started is not None
-            and time.monotonic() - record.started > self.settings.job_timeout_s
-        ):
-            record.status = FAILED
-            record.error = {
-                "code": "timeout",
-                "message": f"job exceeded its timeout of {self.settings.job_timeout_s} s",
-                "path": [],
-            }
-        return JobView(
-            id=job_id,
-            status=record.status,
-            progress=record.progress,
-            owner=record.owner,
-            error=record.error,
-            result=record.result if with_result else None,
-        )
+        with self.lock:
+            record = self.jobs.get(job_id)
+            if record is None:
+                return None
+            if (
+                record.status == RUNNING
+                and record.started is not None
+                and time.monotonic() - record.started > self.settings.job_timeout_s
+            ):
+                record.status = FAILED
+                record.error = {
+                    "code": "timeout",
+                    "message": f"job exceeded its timeout of {self.settings.job_timeout_s} s",
+                    "path": [],
+                }
+            return JobView(
+                id=job_id,
+                status=record.status,
+                progress=record.progress,
+                owner=record.owner,
+                error=record.error,
+                result=record.result if with_result else None,
+            )
 
     def redis_status(self) -> str:
         return "not_configured"

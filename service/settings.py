@@ -49,6 +49,9 @@ class Settings(BaseSettings):
     heartbeat_grace_s: int = Field(DEFAULT_HEARTBEAT_GRACE_S, gt=0, le=3600)
     maintenance_interval_s: int = Field(DEFAULT_MAINTENANCE_INTERVAL_S, gt=0, le=3600)
     cache_ttl_s: int = Field(7 * 24 * 3600, gt=0)
+    cache_redis_url: str | None = Field(
+        None, description="Redis for the field cache (e.g. allkeys-lru); unset = the queue's"
+    )
     embedded_workers: int = Field(1, gt=0, le=32)
     fanout_min_cells: int = Field(
         40_000, gt=0, description="Free cells from which a cost matrix is split into chunk jobs"

@@ -94,7 +94,10 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
                 if httpx.get(f"http://127.0.0.1:{port}/v1/health").status_code == 200:
                     break
             except httpx.TransportError:
-                time.sleep(0.2)
+                pass
+            time.sleep(0.2)
+        else:
+            raise AssertionError("driftfleet serve did not answer within 60 s")
         path = tmp_path / "s.json"
         path.write_text(json.dumps(small_scenario()))
         out = tmp_path / "r.geojson"

@@ -14,12 +14,15 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import logging
 import threading
 from collections import OrderedDict
 from collections.abc import Mapping, Sequence
 from typing import Any, Protocol
 
 import numpy as np
+
+logger = logging.getLogger(__name__)
 
 PLANNER_VERSION = "1"
 """Bump when the planner's numbers change, so stale cached fields are never served."""
@@ -47,12 +50,17 @@ class RedisStore:
         return list(self.connection.mget([KEY_PREFIX + k for k in keys]))
 
     def set_many(self, items: Mapping[str, bytes]) -> None:
+        from redis.exceptions import RedisError
+
         if not items:
             return
-        with self.connection.pipeline(transaction=False) as pipe:
-            for key, value in items.items():
-                pipe.set(KEY_PREFIX + key, value, ex=self.ttl_s)
-            pipe.execute()
+        try:
+            with self.connection.pipeline(transaction=False) as pipe:
+                for key, value in items.items():
+                    pipe.set(KEY_PREFIX + key, value, ex=self.ttl_s)
+                pipe.execute()
+        except RedisError as exc:  # full (noeviction) or read-only: a cache may decline
+            logger.warning("field cache write refused: %s", exc)
 
 
 class MemoryStore:

@@ -81,24 +81,34 @@ class RQFanout:
             for c, (pts, ks) in enumerate(chunks[1:], start=1)
         ]
         local(*chunks[0])
+        pending = list(zip(jobs, chunks[1:], strict=True))
         remote = 0
         deadline = time.monotonic() + self.settings.job_timeout_s
-        for chunk_job, (pts, ks) in zip(jobs, chunks[1:], strict=True):
-            if queue.remove(chunk_job.id):
-                local(pts, ks)  # nobody had started it: plan it here
+        while pending:
+            # Take back the next chunk nobody has started; only when none is left, wait.
+            stolen = next((item for item in pending if queue.remove(item[0].id)), None)
+            if stolen is not None:
+                pending.remove(stolen)
+                local(*stolen[1])
                 continue
-            while time.monotonic() < deadline:
+            for item in list(pending):
+                chunk_job, (pts, ks) = item
                 try:
                     status = chunk_job.get_status(refresh=True)
                 except InvalidJobOperation:  # its record expired or was deleted
-                    break
-                if status not in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED):
-                    break
+                    status = None
+                running = status in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED)
+                if running and time.monotonic() < deadline:
+                    continue
+                pending.remove(item)
+                if status == JobStatus.FINISHED and all(
+                    v is not None for v in self.store.get_many(ks)
+                ):
+                    remote += 1
+                else:
+                    local(pts, ks)  # failed, lost or too slow elsewhere: plan it here
+            if pending:
                 time.sleep(POLL_INTERVAL_S)
-            if any(v is None for v in self.store.get_many(ks)):
-                local(pts, ks)  # failed, lost or too slow elsewhere: plan it here
-            else:
-                remote += 1
         self.job.meta["fanout"] = {"chunks": len(chunks), "remote": remote}
         self.job.save_meta()
         for chunk_job in jobs:

@@ -66,6 +66,16 @@ def throttled(write: Callable[[float], None]) -> Callable[[float], None]:
     return report
 
 
+def cache_store(job: Any, settings: Any) -> cache.RedisStore:
+    """The field cache: its own Redis when ``DRIFTFLEET_CACHE_REDIS_URL`` is set (so the
+    queue's Redis can run noeviction while the cache runs allkeys-lru), else the queue's."""
+    if settings.cache_redis_url:
+        from redis import Redis
+
+        return cache.RedisStore(Redis.from_url(settings.cache_redis_url), settings.cache_ttl_s)
+    return cache.RedisStore(job.connection, ttl_s=settings.cache_ttl_s)
+
+
 def rq_context(job: Any) -> Context:
     """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
     from service.settings import get_settings
@@ -76,7 +86,7 @@ def rq_context(job: Any) -> Context:
         job.save_meta()
 
     settings = get_settings()
-    store = cache.RedisStore(job.connection, ttl_s=settings.cache_ttl_s)
+    store = cache_store(job, settings)
     return Context(
         store=store,
         progress=throttled(write),
@@ -105,7 +115,7 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
     assert job is not None
     from service.settings import get_settings
 
-    store = cache.RedisStore(job.connection, ttl_s=get_settings().cache_ttl_s)
+    store = cache_store(job, get_settings())
     inputs = payload["planning"]
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
     graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)

@@ -16,8 +16,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from schemas.jobs import JobRequest
+from schemas.result import UNITS
 from schemas.scenario import Scenario
 from workers import assignment, cache, convert, planning
+from workers.errors import DriftfleetError
 from workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -39,9 +41,28 @@ class Fanout(Protocol):
 
 @dataclass
 class Context:
+    """Where a job runs. ``deadline`` (time.monotonic) makes the job stop at its next progress
+    report once passed: the embedded executor's threads cannot be killed, so jobs check."""
+
     store: cache.Store = field(default_factory=cache.MemoryStore)
     progress: Callable[[float], None] = lambda fraction: None
     fanout: Fanout | None = None
+    deadline: float | None = None
+    timeout_s: float | None = None
+
+    def report(self, fraction: float) -> None:
+        if self.deadline is not None and time.monotonic() > self.deadline:
+            raise JobTimeoutError(f"job exceeded its timeout of {self.timeout_s:g} s")
+        self.progress(fraction)
+
+
+class JobTimeoutError(DriftfleetError):
+    code = "timeout"
+
+
+def finite_or_none(x: float) -> float | None:
+    """Ratios are undefined when a bound is 0 (every target at a vehicle's start): null."""
+    return float(x) if math.isfinite(x) else None
 
 
 @dataclass
@@ -84,8 +105,9 @@ _GRAPHS: dict[str, planning.StencilGraph] = {}
 
 
 def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
-                      store: cache.Store) -> None:
-    """Plan the time-to-go fields of ``points`` and put each under its key."""
+                      store: cache.Store) -> planning.TargetFields:
+    """Plan the time-to-go fields of ``points``, offer each to the store under its key, and
+    return them (the store is a cache: it may evict or refuse, the caller keeps these)."""
     fields = planning.target_fields(graph, points)
     store.set_many(
         {
@@ -93,6 +115,7 @@ def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Se
             for i, key in enumerate(keys)
         }
     )
+    return fields
 
 
 def target_fields(
@@ -108,34 +131,41 @@ def target_fields(
     gkey = cache.graph_key(inputs, speed)
     points = convert.target_points(scenario)
     keys = [cache.field_key(gkey, p) for p in points]
-    cached = ctx.store.get_many(keys)
-    missing = [i for i, value in enumerate(cached) if value is None]
+    rows: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+    for key, value in zip(keys, ctx.store.get_many(keys), strict=True):
+        if value is not None:
+            a = cache.decode_arrays(value)
+            rows[key] = (a["times"], a["next_hop"])
+    missing = [i for i, key in enumerate(keys) if key not in rows]
     graph, built = build_graph_cached(inputs, spec, speed, ctx.store)
     stats.graphs_built += int(built)
-    if missing:
-        chunk = max(1, math.ceil(len(missing) / 10))
-
-        def local(pts: np.ndarray, ks: Sequence[str]) -> None:
-            compute_and_store(graph, pts, ks, ctx.store)
-
-        if ctx.fanout is not None:
-            ctx.fanout.compute(inputs, speed, points[missing], [keys[i] for i in missing], local)
-        else:
-            for start in range(0, len(missing), chunk):
-                part = missing[start : start + chunk]
-                local(points[part], [keys[i] for i in part])
-                progress(min(1.0, (start + len(part)) / len(missing)))
-        fetched = ctx.store.get_many([keys[i] for i in missing])
-        for i, value in zip(missing, fetched, strict=True):
-            if value is None:
-                raise RuntimeError("a planned field vanished from the cache before it was read")
-            cached[i] = value
-    stats.fields_computed += len(missing)
     stats.fields_reused += len(points) - len(missing)
-    arrays = [cache.decode_arrays(value) for value in cached]  # type: ignore[arg-type]
+
+    def local(pts: np.ndarray, ks: Sequence[str]) -> None:
+        fields = compute_and_store(graph, pts, ks, ctx.store)
+        for i, key in enumerate(ks):
+            rows[key] = (fields.times[i], fields.next_hop[i])
+        stats.fields_computed += len(ks)
+        progress(min(1.0, stats.fields_computed / max(1, len(missing))))
+
+    if missing and ctx.fanout is not None:
+        ctx.fanout.compute(inputs, speed, points[missing], [keys[i] for i in missing], local)
+        remote = [i for i in missing if keys[i] not in rows]
+        for i, value in zip(remote, ctx.store.get_many([keys[i] for i in remote]), strict=True):
+            if value is None:  # evicted or lost since another worker stored it
+                local(points[[i]], [keys[i]])
+            else:
+                a = cache.decode_arrays(value)
+                rows[keys[i]] = (a["times"], a["next_hop"])
+                stats.fields_computed += 1
+    elif missing:
+        chunk = max(1, math.ceil(len(missing) / 10))  # ten progress steps
+        for start in range(0, len(missing), chunk):
+            part = missing[start : start + chunk]
+            local(points[part], [keys[i] for i in part])
     fields = planning.TargetFields(
-        times=np.stack([a["times"] for a in arrays]),
-        next_hop=np.stack([a["next_hop"] for a in arrays]),
+        times=np.stack([rows[k][0] for k in keys]),
+        next_hop=np.stack([rows[k][1] for k in keys]),
         points=points,
     )
     return graph, fields
@@ -156,7 +186,7 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     layers, planned = [], []
     for p, speed in enumerate(speeds):
         def part(fraction: float, p: int = p) -> None:
-            ctx.progress(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
+            ctx.report(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
 
         graph, fields = target_fields(scenario, spec, speed, ctx, stats, part)
         layers.append(planning.times_from(graph, fields, sources))
@@ -208,14 +238,10 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     scenario = request.scenario
     stats = PlanStats()
     times, planned = plan(scenario, ctx, stats)
-    _, profiles = convert.speed_profiles(scenario)
-    planning.require_reachable(times, profiles, [t.id for t in scenario.targets],
-                               [t.demands for t in scenario.targets],
-                               [v.capability for v in scenario.vehicles])
     problem = problem_of(scenario, times)
 
     def assignment_progress(fraction: float) -> None:
-        ctx.progress(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
+        ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
 
     solution = assignment.solve(problem, request.algorithm, seed=request.seed,
                                 options=dict(request.options), progress=assignment_progress)
@@ -225,9 +251,9 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "seed": solution.seed,
         "objective": solution.objective,
         "lower_bound": solution.lower_bound,
-        "q": solution.q,
+        "q": finite_or_none(solution.q),
         "paper_lower_bound": solution.paper_lower_bound,
-        "paper_q": solution.paper_q,
+        "paper_q": finite_or_none(solution.paper_q),
         "routes": solution.routes_by_id(problem),
         "runtime_s": {
             "cost_matrix": stats.seconds,
@@ -239,7 +265,7 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "iterations": solution.iterations,
         "rounds": solution.rounds,
         "messages": solution.messages,
-        "units": "metres and seconds in a local east/north frame (x east, y north)",
+        "units": UNITS,
     }
     ctx.progress(1.0)
     dump = scenario.model_dump(mode="json")

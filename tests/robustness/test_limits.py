@@ -99,8 +99,12 @@ def test_job_timeout_fails_the_job_with_a_reason(rq_settings: Any, redis_conn: A
             assert status["status"] == "failed", status
             assert status["error"]["code"] == "timeout"
             assert "1 s" in status["error"]["message"]
-            # Not retried: a retry would only time out again (3 tries would take >= 3 s).
-            assert took < 2 * 5, took
+            # Not retried: a retry would only time out again. One attempt, one result.
+            from rq.job import Job
+            from rq.serializers import JSONSerializer
+
+            job = Job.fetch(job_id, connection=redis_conn, serializer=JSONSerializer)
+            assert len(job.results()) == 1 and not job.retries_left, took
             r = client.get(f"/v1/jobs/{job_id}/result")
             assert r.status_code == 409 and r.json()["detail"]["code"] == "timeout"
             # The API and the worker carry on.

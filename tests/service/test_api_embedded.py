@@ -164,3 +164,14 @@ def test_docs_example_runs_as_is(client: TestClient) -> None:
     example = body["examples"]["small"]["value"]
     job = client.post("/v1/jobs", json=example).json()
     assert wait_status(client, job["id"])["status"] == "succeeded"
+
+
+def test_undefined_q_is_returned_as_null(client: TestClient) -> None:
+    from tests.workers.test_pipeline import zero_bound_request
+
+    job = client.post("/v1/jobs", json=zero_bound_request()).json()
+    assert wait_status(client, job["id"])["status"] == "succeeded"
+    for fmt in ("geojson", "summary"):
+        r = client.get(f"/v1/jobs/{job['id']}/result", params={"format": fmt})
+        assert r.status_code == 200, r.text
+    assert r.json()["paper_q"] is None

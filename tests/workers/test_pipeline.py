@@ -1,0 +1,64 @@
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+from tests.conftest import ROOT, small_scenario
+from workers import cache
+from workers.jobs import execute
+from workers.pipeline import Context
+
+
+def test_a_tiny_cache_that_evicts_everything_changes_nothing() -> None:
+    request = {"scenario": small_scenario(), "algorithm": "greedy"}
+    roomy = execute(request, Context())["result"]
+    tiny = execute(request, Context(store=cache.MemoryStore(max_bytes=1000)))["result"]
+    assert tiny["features"] == roomy["features"]
+    assert tiny["summary"]["objective"] == roomy["summary"]["objective"]
+
+
+def zero_bound_request() -> dict:
+    # The vehicle sits where both targets are (0 s), and T1 <-> T2 takes 5 s: both bounds
+    # are 0 while any solution costs 5 s, so q is undefined.
+    return {
+        "scenario": {
+            "targets": [{"id": "T1", "position": [0, 0], "demands": ["A"]},
+                        {"id": "T2", "position": [0, 0], "demands": ["A"]}],
+            "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],
+            "cost_matrix": {"nodes": ["T1", "T2", "V1"],
+                            "times": [[0, 5, 0], [5, 0, 0], [0, 0, 0]]},
+        },
+        "algorithm": "exact",
+    }
+
+
+def test_undefined_q_is_null_not_infinity() -> None:
+    summary = execute(zero_bound_request(), Context())["result"]["summary"]
+    assert summary["objective"] == 5.0
+    assert summary["paper_lower_bound"] == 0.0 and summary["paper_q"] is None
+    for value in (summary["q"], summary["paper_q"]):
+        assert value is None or math.isfinite(value)
+
+
+def test_cli_json_stays_valid_json_when_q_is_undefined(tmp_path) -> None:
+    path = tmp_path / "zero.json"
+    path.write_text(json.dumps(zero_bound_request()))
+    r = subprocess.run([sys.executable, "-m", "clients.cli", "solve", str(path), "--json",
+                        "-a", "exact"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "Infinity" not in r.stdout and json.loads(r.stdout)["paper_q"] is None
+
+
+def test_a_job_past_its_deadline_stops_with_timeout() -> None:
+    import time
+
+    from benchmarks.scenarios import paper_scenario
+
+    request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga",
+               "options": {"generations": 100000}}
+    started = time.monotonic()
+    out = execute(request, Context(deadline=time.monotonic() + 1.0, timeout_s=1.0))
+    assert out["error"]["code"] == "timeout" and "1 s" in out["error"]["message"]
+    assert time.monotonic() - started < 30  # stopped long before 100,000 generations
