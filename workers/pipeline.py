@@ -178,10 +178,11 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     if scenario.cost_matrix is not None:
         return convert.given_times(scenario), []
     spec = convert.planning_spec(scenario)
+    grid = planning.rasterise(spec)  # once, for both checks
     planning.check_positions(spec, convert.target_points(scenario),
-                             [t.id for t in scenario.targets], "targets")
+                             [t.id for t in scenario.targets], "targets", grid=grid)
     planning.check_positions(spec, convert.vehicle_points(scenario),
-                             [v.id for v in scenario.vehicles], "vehicles")
+                             [v.id for v in scenario.vehicles], "vehicles", grid=grid)
     sources = np.vstack([convert.target_points(scenario), convert.vehicle_points(scenario)])
     layers, planned = [], []
     for p, speed in enumerate(speeds):

@@ -4,6 +4,7 @@ import re
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi.responses import JSONResponse
 
 from schemas.examples import JOB_REQUEST_EXAMPLE
 from schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
@@ -98,6 +99,6 @@ def result(
         raise HTTPException(
             409, {"code": "not_ready", "message": f"job is {view.status}", "status": view.status}
         )
-    if format == "summary":
-        return view.result["summary"]
-    return view.result
+    # The job layer built (and the tests validate) this document; returning it as a response
+    # skips re-validating a possibly large GeoJSON against the declared model on every GET.
+    return JSONResponse(view.result["summary"] if format == "summary" else view.result)

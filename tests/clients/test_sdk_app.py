@@ -52,7 +52,8 @@ def client() -> Iterator[DriftFleetClient]:
 def unreachable_scenario() -> dict[str, Any]:
     scenario = copy.deepcopy(TINY_SCENARIO)
     times = scenario["cost_matrix"]["times"]
-    times[2][0] = None  # V1 cannot get to T1
+    times[2][0] = None  # V1 cannot get to T1 ...
+    times[1][0] = None  # ... nor through T2
     return scenario
 
 
