@@ -66,8 +66,11 @@ def drift_times(points: np.ndarray, speed: float = 1.0) -> np.ndarray:
         u = d / dist[..., None]
         along = (cur * u).sum(-1)
         across2 = (cur * cur).sum(-1) - along**2
-        # Ground speed along the segment when the heading cancels the cross current.
-        t = dist / (along + np.sqrt(np.maximum(speed**2 - across2, 0.0)))
+        disc = speed**2 - across2
+        # Ground speed along the segment when the heading cancels the cross current; inf
+        # when the current beats the vehicle (cross current too strong, or pushed back).
+        ground = along + np.sqrt(np.where(disc >= 0, disc, 0.0))
+        t = np.where((disc >= 0) & (ground > 0), dist / ground, np.inf)
     t[dist == 0] = 0.0
     return t
 

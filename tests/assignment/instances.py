@@ -20,10 +20,21 @@ def drift_times(points: np.ndarray, speed: float = 1.0, drift: float = 1.0) -> n
         u = d / dist[..., None]
         along = (cur * u).sum(-1)
         across2 = (cur * cur).sum(-1) - along**2
-        ground = along + np.sqrt(np.maximum(speed**2 - across2, 0.0))
-        t = dist / ground
+        disc = speed**2 - across2
+        # Ground speed along the segment when the heading cancels the cross current; the
+        # leg is impossible (inf) when the cross current alone beats the vehicle
+        # (disc < 0) or the head current pushes it back (ground <= 0).
+        ground = along + np.sqrt(np.where(disc >= 0, disc, 0.0))
+        t = np.where((disc >= 0) & (ground > 0), dist / ground, np.inf)
     t[dist == 0] = 0.0
     return t
+
+
+def max_current(drift: float = 1.0) -> float:
+    """Strongest current ``drift_times`` uses anywhere in the square (at a corner, because
+    the field is linear); vehicles faster than this reach every point."""
+    corners = np.array([[0, 0], [REGION, 0], [0, REGION], [REGION, REGION]])
+    return float(drift * np.linalg.norm(corners @ GRADIENT.T, axis=1).max())
 
 
 def random_problem(

@@ -146,6 +146,36 @@ def test_bad_options_and_algorithms_point_at_culprit(algorithm, options, path):
     assert err.value.path == path
 
 
+@pytest.mark.parametrize(
+    ("algorithm", "options", "bound"),
+    [
+        ("ga", {"population": 10**9}, "20000"),
+        ("ga", {"generations": 10**9}, "1000000"),
+        ("ga", {"tournament": 10**9}, "100"),
+        ("ga", {"population": 10, "tournament": 11}, "10"),
+        ("hgs", {"time_limit": 1e9}, "3600"),
+        ("hgs", {"time_limit": float("inf")}, "3600"),
+        ("hgs", {"max_iterations": 10**9}, "10000000"),
+        ("hgs", {"num_neighbours": 10**9}, "1000"),
+        ("exact", {"max_targets": 10**9}, "14"),
+    ],
+)
+def test_huge_options_are_rejected_with_the_bound(algorithm, options, bound):
+    with pytest.raises(AssignmentError) as err:
+        solve(random_problem(4, 2, seed=0), algorithm, options=options)
+    assert err.value.path == ("options", next(iter(options.keys() - {"population"}), "population"))
+    assert bound in err.value.message
+
+
+def test_options_at_the_bounds_are_accepted():
+    sol = solve(
+        random_problem(4, 2, seed=0),
+        "ga",
+        options={"population": 100, "tournament": 100, "generations": 2},
+    )
+    assert sol.iterations == 2
+
+
 def test_numpy_scalars_are_accepted_as_options():
     sol = solve(random_problem(6, 2, seed=0), "ga", options={"generations": np.int64(3)})
     assert sol.iterations == 3

@@ -149,3 +149,20 @@ def test_lemma1_theorem3_on_symmetric_costs(problem):
     f_da = 2 * dtaa.paper_lower_bound
     assert dtaa.objective <= f_da + 1e-6
     assert f_da <= 2 * opt + 1e-6
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_sparse_neighbour_min_equals_the_dense_one(seed):
+    from workers.assignment.dtaa import _neighbour_min
+
+    rng = np.random.default_rng(seed)
+    m, u = int(rng.integers(1, 12)), int(rng.integers(1, 6))
+    adjacency = rng.random((m, m)) < rng.uniform(0.0, 0.6)  # self-loops not guaranteed
+    adjacency[rng.integers(0, m, size=int(rng.integers(0, m + 1)))] = False  # lonely rows
+    state = rng.integers(0, m, size=(m, u))
+    dense = np.where(adjacency[:, :, None], state[None, :, :], m).min(axis=1)
+    rows, nbr_idx = np.nonzero(adjacency)
+    degree = np.bincount(rows, minlength=m)
+    seg_start = np.concatenate([[0], np.cumsum(degree)[:-1]])
+    sparse = _neighbour_min(state, nbr_idx, seg_start, degree == 0, m)
+    np.testing.assert_array_equal(sparse, dense)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.assignment.instances import random_problem
+from tests.assignment.instances import drift_times, max_current, random_problem
 from workers.assignment import Problem, split
 from workers.errors import AssignmentError, UnreachableError
 
@@ -87,3 +87,18 @@ def test_random_instances_are_asymmetric():
     p = random_problem(6, 2, seed=3)
     block = p.times[0, :6, :6]
     assert not np.allclose(block, block.T)
+
+
+def test_drift_times_are_infinite_where_the_current_wins():
+    pts = np.random.default_rng(0).uniform(0, 1000, size=(40, 2))
+    strong = drift_times(pts, speed=0.8, drift=1.8)  # current up to 0.92 m/s > 0.8 m/s
+    assert not (strong < 0).any() and not np.isnan(strong).any()
+    assert np.isinf(strong).any() and np.isfinite(strong).any()
+    weak = drift_times(pts, speed=0.8, drift=1.0)  # current up to 0.51 m/s
+    off = ~np.eye(40, dtype=bool)
+    assert np.isfinite(weak).all() and (weak[off] > 0).all()
+    # Against the current a leg is slower than with it, never faster than v + |current|.
+    dist = np.linalg.norm(pts[:, None] - pts[None], axis=-1)
+    assert (weak[off] >= dist[off] / (0.8 + max_current(1.0)) * (1 - 1e-12)).all()
+    # Problem accepts the strong instance (inf marks impossible legs, no negative times).
+    random_problem(8, 3, seed=0, drift=1.8, speeds=(0.8,))

@@ -5,16 +5,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workers.errors import PlanningError, UnreachableError
+from workers.errors import PlanningError
 from workers.planning import (
     PlanningSpec,
     Rectangle,
     concat_fields,
     cost_matrix,
-    require_reachable,
     target_fields,
     times_from,
-    unreachable_targets,
 )
 
 from .helpers import paper_spec
@@ -85,7 +83,9 @@ def test_bad_inputs_name_the_culprit():
     assert err.value.path == ("targets", 2, "position") and "T3" in err.value.message
 
 
-def test_unreachable_demand_names_target_and_capability():
+def test_boxed_in_target_is_infinite_from_outside_only():
+    # Servability of demands is decided by workers.assignment.split (see
+    # tests/assignment/test_reachability.py); the matrix only has to say inf.
     spec = paper_spec(20.0, 8)
     box = (
         Rectangle((460, 560), (460, 480)),
@@ -98,13 +98,7 @@ def test_unreachable_demand_names_target_and_capability():
     vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])  # V2 is boxed in with T2
     m = cost_matrix(spec, targets, vehicles, [1.0, 1.0])
     assert np.isinf(m.times[0, 2, 1]) and np.isfinite(m.times[0, 3, 1])
-    assert unreachable_targets(m.times, m.profiles, [0], [0, 1]) == [1]
-    assert unreachable_targets(m.times, m.profiles, [0, 1], [0, 1]) == []
-    require_reachable(m.times, m.profiles, ["T1", "T2"], [["A"], ["B"]], ["A", "B"])
-    with pytest.raises(UnreachableError) as err:
-        require_reachable(m.times, m.profiles, ["T1", "T2"], [["A"], ["A", "B"]], ["A", "B"])
-    assert err.value.path == ("targets", 1, "demands", 0)
-    assert "T2" in err.value.message and "'A'" in err.value.message
+    assert np.isinf(m.times[0, 0, 1]) and np.isfinite(m.times[0, 2, 0])
 
 
 def test_pure_package_imports_no_service_dependencies():

@@ -128,7 +128,13 @@ def distributed_auction(
     unassigned = np.arange(nq)
     rounds = messages = 0
     per_round = int(adjacency.sum()) - m
-    nbr = adjacency[:, :, None]
+    # CSR neighbour lists: a round is a gather of the neighbours' states and a segmented min
+    # (O(edges x U) instead of the dense O(m^2 x U)); it reads the same sets, so the result
+    # is the same. A vehicle without neighbours (no self-loop) keeps the sentinel m.
+    rows, nbr_idx = np.nonzero(adjacency)
+    degree = np.bincount(rows, minlength=m)
+    seg_start = np.concatenate([[0], np.cumsum(degree)[:-1]])
+    lonely = degree == 0
     while unassigned.size:
         bids = own[:, unassigned]
         # order[:, r] lists vehicles by (bid, index); rank is its inverse permutation.
@@ -137,7 +143,7 @@ def distributed_auction(
         np.put_along_axis(rank, order, np.arange(m)[:, None], axis=0)
         state = rank  # vehicle j holds its own bid: beta_jr = j
         for _ in range(m):
-            new = np.where(nbr, state[None, :, :], m).min(axis=1)
+            new = _neighbour_min(state, nbr_idx, seg_start, lonely, m)
             rounds += 1
             messages += per_round
             if np.array_equal(new, state):
@@ -159,6 +165,18 @@ def distributed_auction(
         own[winner] = np.minimum(own[winner], costs.vehicle_between(v)[r_star])
         unassigned = np.delete(unassigned, u)
     return AuctionResult(tuple(tuple(a) for a in assigned), rounds, messages)
+
+
+def _neighbour_min(
+    state: np.ndarray, nbr_idx: np.ndarray, seg_start: np.ndarray, lonely: np.ndarray, m: int
+) -> np.ndarray:
+    """``out[j] = min(state[i] for i in neighbours(j))`` row-wise; ``m`` for no neighbour."""
+    out = np.full_like(state, m)
+    if nbr_idx.size:
+        # Starts of the non-empty segments only: strictly increasing, each segment running to
+        # the next start (empty segments hold no entries, so they cut nothing short).
+        out[~lonely] = np.minimum.reduceat(state[nbr_idx], seg_start[~lonely], axis=0)
+    return out
 
 
 def centralised_assignment(costs: SubCosts) -> tuple[tuple[int, ...], ...]:

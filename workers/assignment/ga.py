@@ -21,6 +21,13 @@ from workers.assignment.problem import Problem
 from workers.assignment.split import SubCosts, SubProblem, sub_costs
 from workers.errors import AssignmentError
 
+# Upper bounds of the options: far beyond useful settings, low enough that one job cannot
+# exhaust a worker's memory (the population is a (population, n + m) int array) or run for
+# ever.
+MAX_POPULATION = 20_000
+MAX_GENERATIONS = 1_000_000
+MAX_TOURNAMENT = 100
+
 
 @dataclass(frozen=True)
 class GAParams:
@@ -39,15 +46,27 @@ class GAParams:
     tournament: int = 2
 
     def __post_init__(self) -> None:
-        if self.population is not None and self.population < 2:
-            raise AssignmentError("population must be at least 2", ("options", "population"))
-        if self.generations < 0:
-            raise AssignmentError("generations must be >= 0", ("options", "generations"))
+        if self.population is not None and not 2 <= self.population <= MAX_POPULATION:
+            raise AssignmentError(
+                f"population must be between 2 and {MAX_POPULATION}, got {self.population}",
+                ("options", "population"),
+            )
+        if not 0 <= self.generations <= MAX_GENERATIONS:
+            raise AssignmentError(
+                f"generations must be between 0 and {MAX_GENERATIONS}, got {self.generations}",
+                ("options", "generations"),
+            )
         for name in ("crossover", "mutation"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise AssignmentError(f"{name} must lie in [0, 1]", ("options", name))
-        if self.tournament < 1:
-            raise AssignmentError("tournament must be >= 1", ("options", "tournament"))
+        # Selection draws (2 * population, tournament) entrants per generation.
+        top = min(MAX_TOURNAMENT, self.population or MAX_TOURNAMENT)
+        if not 1 <= self.tournament <= top:
+            bound = f"{MAX_TOURNAMENT}" + (" and the population" if self.population else "")
+            raise AssignmentError(
+                f"tournament must be between 1 and {top} (at most {bound}), got {self.tournament}",
+                ("options", "tournament"),
+            )
 
 
 def fitness(pop: np.ndarray, costs: SubCosts) -> np.ndarray:

@@ -40,6 +40,10 @@ from workers.errors import AssignmentError
 SCALE_TOP = 10_000_000
 PROHIBITIVE = 10**12  # beats any sum of finite scaled legs, far below int64 overflow
 DEFAULT_TIME_LIMIT = 2.0
+# Upper bounds of the options, so that one job cannot hold a worker for hours.
+MAX_TIME_LIMIT = 3600.0
+MAX_ITERATIONS = 10_000_000
+MAX_NEIGHBOURS = 1_000
 
 
 @dataclass(frozen=True)
@@ -58,12 +62,22 @@ class HGSParams:
     num_neighbours: int = 40
 
     def __post_init__(self) -> None:
-        if not self.time_limit > 0:
-            raise AssignmentError("time_limit must be positive", ("options", "time_limit"))
-        if self.max_iterations is not None and self.max_iterations < 0:
-            raise AssignmentError("max_iterations must be >= 0", ("options", "max_iterations"))
-        if self.num_neighbours < 1:
-            raise AssignmentError("num_neighbours must be >= 1", ("options", "num_neighbours"))
+        if not 0 < self.time_limit <= MAX_TIME_LIMIT:
+            raise AssignmentError(
+                f"time_limit must be positive and at most {MAX_TIME_LIMIT:g} s, got "
+                f"{self.time_limit}",
+                ("options", "time_limit"),
+            )
+        if self.max_iterations is not None and not 0 <= self.max_iterations <= MAX_ITERATIONS:
+            raise AssignmentError(
+                f"max_iterations must be between 0 and {MAX_ITERATIONS}, got {self.max_iterations}",
+                ("options", "max_iterations"),
+            )
+        if not 1 <= self.num_neighbours <= MAX_NEIGHBOURS:
+            raise AssignmentError(
+                f"num_neighbours must be between 1 and {MAX_NEIGHBOURS}, got {self.num_neighbours}",
+                ("options", "num_neighbours"),
+            )
 
 
 class _ReportingStop:

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 from workers.assignment.problem import Problem
 from workers.errors import AssignmentError, UnreachableError
@@ -89,7 +91,11 @@ def split(problem: Problem) -> list[SubProblem]:
     ------
     AssignmentError
         If a target demands a capability no vehicle has (path ``("targets", i, "demands",
-        j)``), or if a demanded target cannot be reached from any node of its sub-problem.
+        j)``).
+    UnreachableError
+        If a demanded target cannot be reached by any vehicle of that capability over finite
+        legs through the sub-problem's targets (see :func:`servable`), path ``("targets", i,
+        "demands", j)``.
     """
     caps: dict[str, list[int]] = {}
     for k, cap in enumerate(problem.capabilities):
@@ -128,23 +134,45 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
     )
 
 
+def servable(costs: SubCosts) -> np.ndarray:
+    """``(nq,)`` mask of the targets some vehicle of the sub-problem can reach.
+
+    Vehicle ``v`` reaches target ``j`` if a chain of finite legs leads from its start to
+    ``j`` through targets of the sub-problem, every leg at ``v``'s own speed profile. This
+    is necessary for a target to be served (a route is such a chain); for a caller-given
+    matrix it is not sufficient (one vehicle cannot take two branches of a fork), and then
+    the solvers report that no finite solution exists.
+
+    Vehicles sharing a profile share the target-to-target graph, so the search runs once
+    per profile, from a super-source joined to every start of that profile.
+    """
+    nq = costs.n
+    reached = np.zeros(nq, dtype=bool)
+    if nq == 0:
+        return reached
+    off_diagonal = ~np.eye(nq, dtype=bool)
+    for p in range(costs.between.shape[0]):
+        starts = np.isfinite(costs.start[costs.profile == p]).any(axis=0)  # (nq,)
+        if not starts.any():
+            continue
+        src, dst = np.nonzero(np.isfinite(costs.between[p]) & off_diagonal)
+        src = np.concatenate([np.full(int(starts.sum()), nq), src])  # node nq: super-source
+        dst = np.concatenate([np.flatnonzero(starts), dst])
+        graph = csr_matrix((np.ones(src.size, dtype=np.int8), (src, dst)), shape=(nq + 1, nq + 1))
+        order = breadth_first_order(graph, nq, directed=True, return_predecessors=False)
+        reached[order[order < nq]] = True
+    return reached
+
+
 def _check_reachable(problem: Problem, sub: SubProblem) -> None:
-    # A target no node of its sub-problem reaches can never be served; naming it here beats a
-    # solver returning an infinite objective.
+    # A target no vehicle of its sub-problem reaches can never be served; naming it here
+    # beats a solver returning an infinite objective.
     if not sub.targets:
         return
-    costs = sub_costs(problem, sub)
-    incoming = np.minimum(costs.start.min(axis=0), _offdiag_min(costs.min_between()))
-    for j in np.flatnonzero(~np.isfinite(incoming)):
+    for j in np.flatnonzero(~servable(sub_costs(problem, sub)))[:1]:
         i = sub.targets[j]
         raise UnreachableError(
             f"target {problem.target_ids[i]} cannot be reached by any vehicle with "
             f"capability {sub.capability!r}",
             ("targets", i, "demands", problem.demands[i].index(sub.capability)),
         )
-
-
-def _offdiag_min(between: np.ndarray) -> np.ndarray:
-    b = between.copy()
-    np.fill_diagonal(b, np.inf)
-    return b.min(axis=0) if b.shape[0] else np.zeros(0)

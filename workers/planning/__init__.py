@@ -13,7 +13,7 @@ Examples
 75.0
 """
 
-from .cost_matrix import CostMatrix, cost_matrix, require_reachable, unreachable_targets
+from .cost_matrix import CostMatrix, cost_matrix
 from .fields import Field, GridField, LinearField, UniformField
 from .graph import StencilGraph, build_graph
 from .grid import MAX_CELLS, CellGrid, PlanningSpec, Region, check_positions, rasterise
@@ -49,10 +49,8 @@ __all__ = [
     "net_speed",
     "offsets",
     "rasterise",
-    "require_reachable",
     "route",
     "straight_route",
     "target_fields",
     "times_from",
-    "unreachable_targets",
 ]

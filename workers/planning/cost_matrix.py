@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import PlanningError, UnreachableError
+from workers.errors import PlanningError
 
 from .graph import StencilGraph, build_graph
 from .grid import PlanningSpec, check_positions
@@ -114,59 +114,3 @@ def cost_matrix(
         progress(1.0)
     return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields))
 
-
-def unreachable_targets(
-    times: np.ndarray,
-    profiles: np.ndarray,
-    vehicle_indices: Sequence[int],
-    target_indices: Sequence[int],
-) -> list[int]:
-    """Targets (of ``target_indices``) that none of ``vehicle_indices`` can reach directly,
-    each vehicle using its own speed profile (``times`` and ``profiles`` as in `CostMatrix`)."""
-    n = times.shape[2]
-    vehicles = np.asarray(list(vehicle_indices), dtype=np.intp)
-    wanted = np.asarray(list(target_indices), dtype=np.intp)
-    if wanted.size == 0:
-        return []
-    if vehicles.size == 0:
-        return wanted.tolist()
-    rows = times[np.asarray(profiles)[vehicles], n + vehicles][:, wanted]  # (v, t)
-    return wanted[~np.any(np.isfinite(rows), axis=0)].tolist()
-
-
-def require_reachable(
-    times: np.ndarray,
-    profiles: np.ndarray,
-    target_ids: Sequence[str],
-    demands: Sequence[Sequence[str]],
-    capabilities: Sequence[str],
-) -> None:
-    """Raise ``UnreachableError`` for the first demand no vehicle of its capability reaches.
-
-    Parameters
-    ----------
-    times, profiles : ndarray
-        ``CostMatrix.times`` (P, n+m, n) and ``CostMatrix.profiles`` (m,), or the same arrays
-        from any other source.
-    target_ids : sequence of str
-        Target ids, in node order.
-    demands : sequence of sequence of str
-        Capabilities each target needs.
-    capabilities : sequence of str
-        Capability of each vehicle, in node order.
-
-    Raises
-    ------
-    UnreachableError
-        Path ``("targets", j, "demands", d)``.
-    """
-    caps = np.asarray(list(capabilities), dtype=object)
-    for cap in sorted(set(caps.tolist())):
-        needing = [j for j, need in enumerate(demands) if cap in need]
-        vehicles = np.flatnonzero(caps == cap).tolist()
-        for j in unreachable_targets(times, profiles, vehicles, needing)[:1]:
-            raise UnreachableError(
-                f"target {target_ids[j]} demands capability {cap!r} but no vehicle with that "
-                f"capability can reach it",
-                ("targets", j, "demands", list(demands[j]).index(cap)),
-            )

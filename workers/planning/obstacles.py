@@ -12,6 +12,10 @@ import numpy as np
 
 from workers.errors import PlanningError
 
+# (point, edge) pairs evaluated at once by `Polygon.contains`: ~20 temporaries of this many
+# float64 values bound its working memory (about 40 MB).
+_PAIR_CHUNK = 1 << 18
+
 
 @dataclass(frozen=True)
 class Rectangle:
@@ -56,33 +60,70 @@ class Polygon:
     def contains(self, xy: np.ndarray) -> np.ndarray:
         """Boolean mask of the ``(k, 2)`` points inside (or on the boundary of) the polygon.
 
-        Even-odd ray casting, vectorised over points and edges; points on an edge are
-        detected separately so that the closed-set convention holds exactly.
+        Even-odd ray casting; points on an edge are detected separately so that the
+        closed-set convention holds exactly.
+
+        Only (point, edge) pairs that can matter are evaluated: points outside the polygon's
+        bounding box (plus a rounding margin) are outside, and an edge only concerns the
+        points whose ``y`` lies in its ``y`` range (found by binary search over the points
+        sorted by ``y``). The pairs are processed in chunks of at most ``_PAIR_CHUNK``, so
+        memory stays bounded whatever the number of points and vertices. Every pair is
+        evaluated with the same floating-point expressions as the dense
+        ``(points x edges)`` formulation, so the mask is identical to it.
         """
-        p = np.asarray(xy, dtype=float)
-        if p.shape[0] == 0:
-            return np.zeros(0, dtype=bool)
-        v = np.asarray(self.vertices)
-        a = v[None, :, :]
-        b = np.roll(v, -1, axis=0)[None, :, :]
-        px = p[:, 0:1]
-        py = p[:, 1:2]
-        ax, ay, bx, by = a[..., 0], a[..., 1], b[..., 0], b[..., 1]
-        straddles = (ay > py) != (by > py)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            x_cross = ax + (py - ay) * (bx - ax) / (by - ay)
-        inside = np.count_nonzero(straddles & (px < x_cross), axis=1) % 2 == 1
-        # On-edge test: collinear with the edge and within its bounding box.
-        cross = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
-        scale = np.hypot(bx - ax, by - ay) + 1e-300
-        on_line = np.abs(cross) / scale <= 1e-9 * (1.0 + np.abs(px) + np.abs(py))
-        in_box = (
-            (px >= np.minimum(ax, bx) - 1e-12)
-            & (px <= np.maximum(ax, bx) + 1e-12)
-            & (py >= np.minimum(ay, by) - 1e-12)
-            & (py <= np.maximum(ay, by) + 1e-12)
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        k = p.shape[0]
+        out = np.zeros(k, dtype=bool)
+        if k == 0:
+            return out
+        v = np.asarray(self.vertices, dtype=float)
+        w = np.roll(v, -1, axis=0)
+        ax, ay, bx, by = v[:, 0], v[:, 1], w[:, 0], w[:, 1]
+        # Outside the box (widened far beyond rounding error) there is no edge within the
+        # on-edge slack, and every edge straddling the point's row lies on the same side
+        # of it, so the crossing count is even: the dense test says "outside" there too.
+        margin = 1e-9 * (1.0 + float(np.abs(v).max()))
+        lo, hi = v.min(axis=0) - margin, v.max(axis=0) + margin
+        cand = np.flatnonzero(
+            (p[:, 0] >= lo[0]) & (p[:, 0] <= hi[0]) & (p[:, 1] >= lo[1]) & (p[:, 1] <= hi[1])
         )
-        return inside | np.any(on_line & in_box, axis=1)
+        if cand.size == 0:
+            return out
+        cand = cand[np.argsort(p[cand, 1], kind="stable")]
+        cx, cy = p[cand, 0], p[cand, 1]
+        # Edge e can only concern sorted points first[e]..last[e]-1: outside its y range
+        # (with the on-edge slack) it neither straddles the point's row nor is within reach.
+        y_lo = np.minimum(ay, by) - 1e-12
+        y_hi = np.maximum(ay, by) + 1e-12
+        first = np.searchsorted(cy, y_lo, side="left")
+        count = np.maximum(np.searchsorted(cy, y_hi, side="right") - first, 0)
+        ends = np.cumsum(count)
+        total = int(ends[-1])
+        crossings = np.zeros(cand.size, dtype=np.int64)
+        on_edge = np.zeros(cand.size, dtype=bool)
+        for s0 in range(0, total, _PAIR_CHUNK):
+            pair = np.arange(s0, min(total, s0 + _PAIR_CHUNK), dtype=np.int64)
+            e = np.searchsorted(ends, pair, side="right")
+            i = first[e] + (pair - (ends[e] - count[e]))
+            px, py = cx[i], cy[i]
+            eax, eay, ebx, eby = ax[e], ay[e], bx[e], by[e]
+            straddles = (eay > py) != (eby > py)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x_cross = eax + (py - eay) * (ebx - eax) / (eby - eay)
+            crossings += np.bincount(i[straddles & (px < x_cross)], minlength=cand.size)
+            # On-edge test: collinear with the edge and within its bounding box.
+            cross = (ebx - eax) * (py - eay) - (eby - eay) * (px - eax)
+            scale = np.hypot(ebx - eax, eby - eay) + 1e-300
+            on_line = np.abs(cross) / scale <= 1e-9 * (1.0 + np.abs(px) + np.abs(py))
+            in_box = (
+                (px >= np.minimum(eax, ebx) - 1e-12)
+                & (px <= np.maximum(eax, ebx) + 1e-12)
+                & (py >= np.minimum(eay, eby) - 1e-12)
+                & (py <= np.maximum(eay, eby) + 1e-12)
+            )
+            on_edge[i[on_line & in_box]] = True
+        out[cand] = (crossings % 2 == 1) | on_edge
+        return out
 
 
 Obstacle = Rectangle | Polygon
