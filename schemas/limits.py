@@ -6,6 +6,9 @@ body size, by the service before any parsing.
 
 MAX_CELLS = 1_000_000
 """Grid cells over the region: ceil(width / cell_size) * ceil(height / cell_size)."""
+MAX_FIELD_ENTRIES = 60_000_000
+"""cells * targets * distinct vehicle speeds: the time-to-go fields a job holds (12 bytes
+each, so about 720 MB at the limit)."""
 MAX_TARGETS = 500
 MAX_VEHICLES = 100
 MAX_OBSTACLES = 500

@@ -175,3 +175,15 @@ def test_undefined_q_is_returned_as_null(client: TestClient) -> None:
         r = client.get(f"/v1/jobs/{job['id']}/result", params={"format": fmt})
         assert r.status_code == 200, r.text
     assert r.json()["paper_q"] is None
+
+
+def test_field_memory_is_capped_naming_the_numbers(client: TestClient) -> None:
+    scenario = small_scenario()
+    scenario["grid"]["cell_size"] = 1.0  # 1,000,000 cells: allowed alone ...
+    scenario["targets"] = [
+        {"id": f"T{i}", "position": [10 + 9 * i, 20], "demands": ["A"]} for i in range(61)
+    ]  # ... but not for 61 targets x 2 speeds
+    r = client.post("/v1/jobs", json={"scenario": scenario})
+    assert r.status_code == 422
+    error = next(e for e in r.json()["detail"] if e["type"] == "too_many_field_entries")
+    assert error["loc"][-2:] == ["grid", "cell_size"] and "61 targets x 2" in error["msg"]
