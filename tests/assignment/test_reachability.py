@@ -123,19 +123,10 @@ def test_servable_matches_per_vehicle_search(seed):
 
 
 def test_planner_matrix_with_a_boxed_in_target():
-    from tests.planning.helpers import paper_spec
-    from workers.planning import PlanningSpec, Rectangle, cost_matrix
+    from tests.planning.helpers import boxed_in_spec
+    from workers.planning import cost_matrix
 
-    spec = paper_spec(20.0, 8)
-    box = (
-        Rectangle((460, 560), (460, 480)),
-        Rectangle((460, 560), (540, 560)),
-        Rectangle((460, 480), (460, 560)),
-        Rectangle((540, 560), (460, 560)),
-    )
-    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box)
-    targets = np.array([[100.0, 200.0], [510.0, 510.0]])
-    vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])  # V2 is boxed in with T2
+    spec, targets, vehicles = boxed_in_spec()  # V2 is boxed in with T2
     m = cost_matrix(spec, targets, vehicles, [1.0, 1.0])
 
     def make(demands):

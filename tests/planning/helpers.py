@@ -21,6 +21,22 @@ def paper_spec(cell_size: float = 10.0, stencil: int = 8) -> PlanningSpec:
     )
 
 
+def boxed_in_spec() -> tuple[PlanningSpec, np.ndarray, np.ndarray]:
+    """The paper's setting at 20 m cells plus a walled box around (510, 510): the targets
+    and vehicles (T2 and V2 inside the box, the others outside)."""
+    spec = paper_spec(20.0, 8)
+    box = (
+        Rectangle((460, 560), (460, 480)),
+        Rectangle((460, 560), (540, 560)),
+        Rectangle((460, 480), (460, 560)),
+        Rectangle((540, 560), (460, 560)),
+    )
+    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box)
+    targets = np.array([[100.0, 200.0], [510.0, 510.0]])
+    vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])
+    return spec, targets, vehicles
+
+
 def oracle_time(d: np.ndarray, w: np.ndarray, v: float) -> float:
     """Closed-form optimum in a uniform current: smallest positive root of
     ``(w.w - v^2) T^2 - 2 (d.w) T + d.d = 0`` (``inf`` if none)."""

@@ -7,15 +7,13 @@ import pytest
 
 from workers.errors import PlanningError
 from workers.planning import (
-    PlanningSpec,
-    Rectangle,
     concat_fields,
     cost_matrix,
     target_fields,
     times_from,
 )
 
-from .helpers import paper_spec
+from .helpers import boxed_in_spec, paper_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGETS = np.array([[100.0, 200.0], [800.0, 900.0], [510.0, 420.0], [650.0, 100.0]])
@@ -86,16 +84,7 @@ def test_bad_inputs_name_the_culprit():
 def test_boxed_in_target_is_infinite_from_outside_only():
     # Servability of demands is decided by workers.assignment.split (see
     # tests/assignment/test_reachability.py); the matrix only has to say inf.
-    spec = paper_spec(20.0, 8)
-    box = (
-        Rectangle((460, 560), (460, 480)),
-        Rectangle((460, 560), (540, 560)),
-        Rectangle((460, 480), (460, 560)),
-        Rectangle((540, 560), (460, 560)),
-    )
-    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box)
-    targets = np.array([[100.0, 200.0], [510.0, 510.0]])
-    vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])  # V2 is boxed in with T2
+    spec, targets, vehicles = boxed_in_spec()  # V2 is boxed in with T2
     m = cost_matrix(spec, targets, vehicles, [1.0, 1.0])
     assert np.isinf(m.times[0, 2, 1]) and np.isfinite(m.times[0, 3, 1])
     assert np.isinf(m.times[0, 0, 1]) and np.isfinite(m.times[0, 2, 0])
