@@ -109,10 +109,10 @@ def cmd_worker(args: argparse.Namespace) -> int:
     from rq import Queue
     from rq.serializers import JSONSerializer
 
-    from service.settings import get_settings
     from workers.rq_worker import PromptSimpleWorker, PromptWorker
+    from workers.settings import get_worker_settings
 
-    settings = get_settings()
+    settings = get_worker_settings()
     if not settings.redis_url:
         print("driftfleet worker needs REDIS_URL (e.g. redis://127.0.0.1:6379/0)", file=sys.stderr)
         return EXIT_INVALID

@@ -1,62 +1,25 @@
-"""Service and worker settings from the environment (``DRIFTFLEET_*`` and ``REDIS_URL``)."""
+"""The API's settings: the queue and worker settings plus keys, limits and the embedded
+executor, from the environment (``DRIFTFLEET_*`` and ``REDIS_URL``)."""
 
 from __future__ import annotations
 
 from functools import lru_cache
 
-from pydantic import AliasChoices, Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field
 
 from schemas import limits
+from workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
-DEFAULT_QUEUE = "driftfleet"
-DEFAULT_JOB_TIMEOUT_S = 600
-DEFAULT_RESULT_TTL_S = 24 * 3600
-DEFAULT_FAILURE_TTL_S = 7 * 24 * 3600
-DEFAULT_RETRY_MAX = 2
-DEFAULT_RETRY_INTERVAL_S = 0
-"""Immediate re-enqueue: a non-zero interval goes through RQ's scheduler, whose lock a dead
-worker holds for up to 61 s, which would stretch the worker-death bound by as much."""
-DEFAULT_REDIS_TIMEOUT_S = 0.5
 DEFAULT_RETRY_AFTER_S = 5
-DEFAULT_WORKER_MONITOR_INTERVAL_S = 10
-"""How often a worker refreshes the heartbeat of the job it runs (rq: job_monitoring_interval)."""
-DEFAULT_HEARTBEAT_GRACE_S = 10
-"""How long past a missed heartbeat a running job is declared abandoned (rq hard-codes 60 s)."""
-DEFAULT_MAINTENANCE_INTERVAL_S = 5
-"""How often workers (idle or busy) look for abandoned jobs (rq: maintenance_interval, 600 s)."""
+
+__all__ = ["DEFAULT_REDIS_TIMEOUT_S", "DEFAULT_RETRY_AFTER_S", "Settings", "get_settings"]
 
 
-class Settings(BaseSettings):
-    model_config = SettingsConfigDict(env_prefix="DRIFTFLEET_", extra="ignore")
-
-    redis_url: str | None = Field(
-        None,
-        validation_alias=AliasChoices("REDIS_URL", "DRIFTFLEET_REDIS_URL"),
-        description="RQ queue Redis; unset = embedded in-process executor",
-    )
+class Settings(WorkerSettings):
     api_keys: str = Field("", description="Comma-separated API keys; empty = open")
     max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
-    queue_name: str = DEFAULT_QUEUE
-    job_timeout_s: int = Field(DEFAULT_JOB_TIMEOUT_S, gt=0)
-    result_ttl_s: int = Field(DEFAULT_RESULT_TTL_S, gt=0)
-    failure_ttl_s: int = Field(DEFAULT_FAILURE_TTL_S, gt=0)
-    retry_max: int = Field(DEFAULT_RETRY_MAX, ge=0)
-    retry_interval_s: int = Field(DEFAULT_RETRY_INTERVAL_S, ge=0)
-    redis_timeout_s: float = Field(DEFAULT_REDIS_TIMEOUT_S, gt=0)
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
-    worker_monitor_interval_s: int = Field(DEFAULT_WORKER_MONITOR_INTERVAL_S, gt=0, le=600)
-    heartbeat_grace_s: int = Field(DEFAULT_HEARTBEAT_GRACE_S, gt=0, le=3600)
-    maintenance_interval_s: int = Field(DEFAULT_MAINTENANCE_INTERVAL_S, gt=0, le=3600)
-    cache_ttl_s: int = Field(7 * 24 * 3600, gt=0)
-    cache_redis_url: str | None = Field(
-        None, description="Redis for the field cache (e.g. allkeys-lru); unset = the queue's"
-    )
     embedded_workers: int = Field(1, gt=0, le=32)
-    fanout_min_cells: int = Field(
-        40_000, gt=0, description="Free cells from which a cost matrix is split into chunk jobs"
-    )
-    fanout_chunk_targets: int = Field(8, gt=0, description="Targets per fan-out chunk job")
 
     @property
     def keys(self) -> tuple[str, ...]:

@@ -78,14 +78,14 @@ def cache_store(job: Any, settings: Any) -> cache.RedisStore:
 
 def rq_context(job: Any) -> Context:
     """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
-    from service.settings import get_settings
     from workers.fanout import RQFanout
+    from workers.settings import get_worker_settings
 
     def write(fraction: float) -> None:
         job.meta["progress"] = fraction
         job.save_meta()
 
-    settings = get_settings()
+    settings = get_worker_settings()
     store = cache_store(job, settings)
     return Context(
         store=store,
@@ -113,9 +113,9 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
 
     job = get_current_job()
     assert job is not None
-    from service.settings import get_settings
+    from workers.settings import get_worker_settings
 
-    store = cache_store(job, get_settings())
+    store = cache_store(job, get_worker_settings())
     inputs = payload["planning"]
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
     graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)

@@ -96,9 +96,9 @@ class _Resilient(_Mixin):
 
 def _defaults(kwargs: dict[str, Any]) -> float:
     """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
-    from service.settings import get_settings
+    from workers.settings import get_worker_settings
 
-    settings = get_settings()
+    settings = get_worker_settings()
     kwargs.setdefault("job_monitoring_interval", settings.worker_monitor_interval_s)
     kwargs.setdefault("maintenance_interval", settings.maintenance_interval_s)
     return float(settings.heartbeat_grace_s)

@@ -26,7 +26,9 @@ from tests.robustness.conftest import children, kill_session, spawn_worker, stop
 
 WORKER_DEATH_BOUND_S = 30.0
 """What docs/operating.md promises: from SIGKILL to the job requeued (or failed)."""
-SLOW = {"scenario": small_scenario(), "algorithm": "hgs", "options": {"time_limit": 6}}
+SLOW = {"scenario": small_scenario(), "algorithm": "hgs", "options": {"time_limit": 12}}
+"""Long enough that a second worker (numpy, SciPy and PyVRP imports) registers while it runs,
+even on a loaded 2-core machine."""
 
 
 def fetch(job_id: str, conn: Any) -> Job:
