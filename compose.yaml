@@ -6,14 +6,20 @@ services:
     command: ["redis-server", "--appendonly", "yes", "--appendfsync", "always",
               "--maxmemory", "2gb", "--maxmemory-policy", "noeviction"]
     volumes: ["redis-data:/data"]
+  cache:
+    image: redis:7
+    # The field cache: evicts the least recently used fields, keeps nothing on disk.
+    command: ["redis-server", "--maxmemory", "2gb", "--maxmemory-policy", "allkeys-lru",
+              "--save", "", "--appendonly", "no"]
   api:
     build: .
     command: ["api"]
     environment:
       REDIS_URL: redis://redis:6379/0
+      DRIFTFLEET_CACHE_REDIS_URL: redis://cache:6379/0
       DRIFTFLEET_API_KEYS: ${DRIFTFLEET_API_KEYS:-}
     ports: ["8000:8000"]
-    depends_on: [redis]
+    depends_on: [redis, cache]
   worker:
     build: .
     command: ["worker"]
@@ -21,6 +27,7 @@ services:
       disable: true  # the image's check probes the API; workers have no port
     environment:
       REDIS_URL: redis://redis:6379/0
-    depends_on: [redis]
+      DRIFTFLEET_CACHE_REDIS_URL: redis://cache:6379/0
+    depends_on: [redis, cache]
 volumes:
   redis-data:

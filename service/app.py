@@ -11,7 +11,9 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse, JSONResponse
 from fastapi.staticfiles import StaticFiles
-from redis.exceptions import RedisError
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import OutOfMemoryError, ReadOnlyError
+from redis.exceptions import TimeoutError as RedisTimeoutError
 
 from service import __version__
 from service.backends import make_backend
@@ -136,4 +138,5 @@ def _install_error_handlers(app: FastAPI, settings: Settings) -> None:
         )
 
     # Unreachable, timing out, out of memory (noeviction) or read-only: all mean "not now".
-    app.add_exception_handler(RedisError, unavailable)
+    for error in (RedisConnectionError, RedisTimeoutError, OutOfMemoryError, ReadOnlyError):
+        app.add_exception_handler(error, unavailable)

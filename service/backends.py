@@ -73,8 +73,8 @@ class EmbeddedBackend:
     """Runs jobs on threads of this process, with a shared in-memory field cache.
 
     A thread cannot be killed, so jobs carry a deadline (``job_timeout_s`` from their start)
-    that the pipeline checks at every progress report (every generation of the GA, every HGS
-    iteration, every tenth of the fields): a job past it stops and ends ``failed`` with code
+    that the pipeline checks at every progress report (every few GA generations, every 0.1 s
+    of HGS, every tenth of the fields): a job past it stops and ends ``failed`` with code
     ``timeout``. Should one step overrun anyway, the job is still reported failed at its
     deadline and its late result discarded.
     """

@@ -36,6 +36,8 @@ class Store(Protocol):
 
     def set_many(self, items: Mapping[str, bytes]) -> None: ...
 
+    def contains_all(self, keys: Sequence[str]) -> bool: ...
+
 
 class RedisStore:
     """Fields in Redis under ``driftfleet:cache:<sha256>`` with a TTL."""
@@ -45,9 +47,23 @@ class RedisStore:
         self.ttl_s = ttl_s
 
     def get_many(self, keys: Sequence[str]) -> list[bytes | None]:
+        from redis.exceptions import RedisError
+
         if not keys:
             return []
-        return list(self.connection.mget([KEY_PREFIX + k for k in keys]))
+        try:
+            return list(self.connection.mget([KEY_PREFIX + k for k in keys]))
+        except RedisError as exc:  # a cache that is down is a cache that misses
+            logger.warning("field cache read failed: %s", exc)
+            return [None] * len(keys)
+
+    def contains_all(self, keys: Sequence[str]) -> bool:
+        from redis.exceptions import RedisError
+
+        try:
+            return int(self.connection.exists(*[KEY_PREFIX + k for k in keys])) == len(keys)
+        except RedisError:
+            return False
 
     def set_many(self, items: Mapping[str, bytes]) -> None:
         from redis.exceptions import RedisError
@@ -81,6 +97,10 @@ class MemoryStore:
                     self._items.move_to_end(key)
                 out.append(value)
             return out
+
+    def contains_all(self, keys: Sequence[str]) -> bool:
+        with self._lock:
+            return all(k in self._items for k in keys)
 
     def set_many(self, items: Mapping[str, bytes]) -> None:
         with self._lock:

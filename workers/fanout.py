@@ -20,6 +20,11 @@ import numpy as np
 from workers import cache
 
 POLL_INTERVAL_S = 0.05
+MAX_POLL_INTERVAL_S = 1.0
+DEADLINE_SHARE = 0.9
+"""Part of the job timeout after which the parent plans unfinished chunks itself."""
+CHUNK_TTL_S = 3600
+"""Chunk jobs nobody ran expire instead of lingering in a noeviction Redis."""
 
 
 def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
@@ -34,6 +39,16 @@ class RQFanout:
         self.job = job
         self.store = store
         self.settings = settings
+
+    def _statuses(self, jobs: Sequence[Any]) -> list[Any]:
+        """Every chunk's status in one round trip (None for a vanished record)."""
+        from rq.job import JobStatus
+
+        with self.job.connection.pipeline() as pipe:
+            for job in jobs:
+                pipe.hget(job.key, "status")
+            raw = pipe.execute()
+        return [JobStatus(v.decode()) if v else None for v in raw]
 
     def compute(
         self,
@@ -50,7 +65,6 @@ class RQFanout:
             local(points, keys)
             return
         from rq import Queue, Retry
-        from rq.exceptions import InvalidJobOperation
         from rq.job import JobStatus
 
         queue = Queue(
@@ -73,6 +87,7 @@ class RQFanout:
                 job_id=f"{self.job.id}-chunk-{c}",
                 at_front=True,
                 timeout=self.settings.job_timeout_s,
+                ttl=CHUNK_TTL_S,
                 result_ttl=600,
                 failure_ttl=600,
                 retry=Retry(max=self.settings.retry_max) if self.settings.retry_max else None,
@@ -83,32 +98,38 @@ class RQFanout:
         local(*chunks[0])
         pending = list(zip(jobs, chunks[1:], strict=True))
         remote = 0
-        deadline = time.monotonic() + self.settings.job_timeout_s
+        # Stop waiting for others a little before our own RQ timeout would kill us.
+        started = self.job.started_at.timestamp() if self.job.started_at else time.time()
+        deadline = started + self.settings.job_timeout_s * DEADLINE_SHARE
+        poll = POLL_INTERVAL_S
         while pending:
-            # Take back the next chunk nobody has started; only when none is left, wait.
-            stolen = next((item for item in pending if queue.remove(item[0].id)), None)
+            statuses = self._statuses([item[0] for item in pending])
+            # Take back a chunk nobody has started (an atomic LREM), then look again.
+            stolen = next(
+                (item for item, status in zip(pending, statuses, strict=True)
+                 if status == JobStatus.QUEUED and queue.remove(item[0].id)),
+                None,
+            )
             if stolen is not None:
                 pending.remove(stolen)
                 local(*stolen[1])
+                poll = POLL_INTERVAL_S
                 continue
-            for item in list(pending):
-                chunk_job, (pts, ks) = item
-                try:
-                    status = chunk_job.get_status(refresh=True)
-                except InvalidJobOperation:  # its record expired or was deleted
-                    status = None
-                running = status in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED)
-                if running and time.monotonic() < deadline:
+            late = time.time() > deadline
+            for item, status in zip(list(pending), statuses, strict=True):
+                if status in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED) and (
+                    not late
+                ):
                     continue
                 pending.remove(item)
-                if status == JobStatus.FINISHED and all(
-                    v is not None for v in self.store.get_many(ks)
-                ):
+                _, (pts, ks) = item
+                if status == JobStatus.FINISHED and self.store.contains_all(ks):
                     remote += 1
                 else:
                     local(pts, ks)  # failed, lost or too slow elsewhere: plan it here
             if pending:
-                time.sleep(POLL_INTERVAL_S)
+                time.sleep(poll)
+                poll = min(MAX_POLL_INTERVAL_S, poll * 2)
         self.job.meta["fanout"] = {"chunks": len(chunks), "remote": remote}
         self.job.save_meta()
         for chunk_job in jobs:

@@ -71,8 +71,17 @@ def cache_store(job: Any, settings: Any) -> cache.RedisStore:
     queue's Redis can run noeviction while the cache runs allkeys-lru), else the queue's."""
     if settings.cache_redis_url:
         from redis import Redis
+        from redis.backoff import NoBackoff
+        from redis.retry import Retry
 
-        return cache.RedisStore(Redis.from_url(settings.cache_redis_url), settings.cache_ttl_s)
+        # Fail fast: a cache that does not answer at once is a miss, not a reason to wait.
+        connection = Redis.from_url(
+            settings.cache_redis_url,
+            socket_connect_timeout=settings.redis_timeout_s,
+            socket_timeout=settings.redis_timeout_s,
+            retry=Retry(NoBackoff(), 0),
+        )
+        return cache.RedisStore(connection, settings.cache_ttl_s)
     return cache.RedisStore(job.connection, ttl_s=settings.cache_ttl_s)
 
 

@@ -52,7 +52,8 @@ class Context:
 
     def report(self, fraction: float) -> None:
         if self.deadline is not None and time.monotonic() > self.deadline:
-            raise JobTimeoutError(f"job exceeded its timeout of {self.timeout_s:g} s")
+            limit = f" of {self.timeout_s:g} s" if self.timeout_s is not None else ""
+            raise JobTimeoutError(f"job exceeded its timeout{limit}")
         self.progress(fraction)
 
 
@@ -141,12 +142,15 @@ def target_fields(
     stats.graphs_built += int(built)
     stats.fields_reused += len(points) - len(missing)
 
+    done = [0]  # fields of this speed planned so far, for the progress bar
+
     def local(pts: np.ndarray, ks: Sequence[str]) -> None:
         fields = compute_and_store(graph, pts, ks, ctx.store)
         for i, key in enumerate(ks):
             rows[key] = (fields.times[i], fields.next_hop[i])
         stats.fields_computed += len(ks)
-        progress(min(1.0, stats.fields_computed / max(1, len(missing))))
+        done[0] += len(ks)
+        progress(min(1.0, done[0] / max(1, len(missing))))
 
     if missing and ctx.fanout is not None:
         ctx.fanout.compute(inputs, speed, points[missing], [keys[i] for i in missing], local)

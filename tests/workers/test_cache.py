@@ -58,3 +58,19 @@ def test_redis_store_round_trip(redis_conn) -> None:
 def test_arrays_refuse_pickles() -> None:
     data = cache.encode_arrays({"t": np.arange(3.0)})
     np.testing.assert_array_equal(cache.decode_arrays(data)["t"], [0.0, 1.0, 2.0])
+
+
+def test_a_cache_redis_that_is_down_only_misses() -> None:
+    from tests.conftest import small_scenario
+    from workers.jobs import cache_store, execute
+    from workers.pipeline import Context
+    from workers.settings import WorkerSettings
+
+    # The store a worker builds for DRIFTFLEET_CACHE_REDIS_URL, pointed at a closed port.
+    down = cache_store(None, WorkerSettings(cache_redis_url="redis://127.0.0.1:1/0"))
+    assert down.get_many(["a", "b"]) == [None, None]
+    assert down.contains_all(["a"]) is False
+    down.set_many({"a": b"1"})  # refused quietly
+    out = execute({"scenario": small_scenario()}, Context(store=down))
+    assert "result" in out, out
+    assert out["result"]["summary"]["runtime_s"]["cache_hit"] is False

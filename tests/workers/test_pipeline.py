@@ -62,3 +62,12 @@ def test_a_job_past_its_deadline_stops_with_timeout() -> None:
     out = execute(request, Context(deadline=time.monotonic() + 1.0, timeout_s=1.0))
     assert out["error"]["code"] == "timeout" and "1 s" in out["error"]["message"]
     assert time.monotonic() - started < 30  # stopped long before 100,000 generations
+
+
+def test_progress_rises_steadily_across_speed_profiles() -> None:
+    seen: list[float] = []
+    scenario = small_scenario()  # two speeds
+    assert len({v["speed"] for v in scenario["vehicles"]}) == 2
+    execute({"scenario": scenario, "algorithm": "greedy"}, Context(progress=seen.append))
+    assert seen == sorted(seen) and seen[-1] == 1.0
+    assert any(0.25 < x < 0.5 for x in seen), seen  # the second speed's fields, in steps
