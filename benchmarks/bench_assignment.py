@@ -28,10 +28,10 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.drift_costs import drift_times
 from workers.assignment import Problem, solve
 from workers.assignment.hgs import DEFAULT_TIME_LIMIT
 
-GRADIENT = 1e-3 * np.array([[0.3, 0.2], [-0.2, 0.3]])
 RESULTS = Path(__file__).resolve().parent / "results" / "assignment.md"
 # Paper, Table 2: mean assignment time (s) at |A| = 1 and 10.
 PAPER_TIME = {
@@ -54,25 +54,6 @@ PAPER_TIME = {
     ("dtaa", 90, 1): 0.38,
     ("dtaa", 90, 10): 4.40,
 }
-
-
-def drift_times(points: np.ndarray, speed: float = 1.0) -> np.ndarray:
-    """Closed-form straight-line times under the mean current of the two endpoints."""
-    d = points[None, :, :] - points[:, None, :]
-    dist = np.linalg.norm(d, axis=-1)
-    current = points @ GRADIENT.T
-    cur = 0.5 * (current[:, None, :] + current[None, :, :])
-    with np.errstate(invalid="ignore", divide="ignore"):
-        u = d / dist[..., None]
-        along = (cur * u).sum(-1)
-        across2 = (cur * cur).sum(-1) - along**2
-        disc = speed**2 - across2
-        # Ground speed along the segment when the heading cancels the cross current; inf
-        # when the current beats the vehicle (cross current too strong, or pushed back).
-        ground = along + np.sqrt(np.where(disc >= 0, disc, 0.0))
-        t = np.where((disc >= 0) & (ground > 0), dist / ground, np.inf)
-    t[dist == 0] = 0.0
-    return t
 
 
 def scenario(n: int, m: int, n_caps: int, seed: int) -> Problem:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import asyncio
-import copy
 import os
 import platform
 import socket
@@ -28,32 +27,13 @@ from typing import Any
 
 import httpx
 
+from schemas.examples import matrix_scenario, small_scenario
+
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_REDIS_URL = os.environ.get("DRIFTFLEET_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
 POLL_S = 0.1
 DRAIN_S = 120.0
 """How long accepted jobs may take to finish once submitting stopped."""
-
-
-def matrix_scenario() -> dict[str, Any]:
-    """Two targets, one vehicle, a given cost matrix: the queue path with no planning."""
-    return {
-        "targets": [
-            {"id": "T1", "position": [0, 10], "demands": ["A"]},
-            {"id": "T2", "position": [10, 10], "demands": ["A"]},
-        ],
-        "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],
-        "cost_matrix": {"nodes": ["T1", "T2", "V1"],
-                        "times": [[0, 10, 10], [12, 0, 14], [10, 14, 0]]},
-    }
-
-
-def small_scenario() -> dict[str, Any]:
-    """The docs example: four targets, three vehicles, planned through the paper's field."""
-    from schemas.examples import JOB_REQUEST_EXAMPLE
-
-    example: Any = JOB_REQUEST_EXAMPLE["small"]
-    return copy.deepcopy(example["value"]["scenario"])
 
 
 @dataclass

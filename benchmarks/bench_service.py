@@ -28,10 +28,9 @@ REDIS_URL = os.environ.get("DRIFTFLEET_BENCH_REDIS_URL", "redis://127.0.0.1:6379
 
 
 def small_request() -> dict[str, Any]:
-    from schemas.examples import JOB_REQUEST_EXAMPLE
+    from schemas.examples import small_scenario
 
-    value: dict[str, Any] = JOB_REQUEST_EXAMPLE["small"]["value"]
-    return copy.deepcopy(value)
+    return {"scenario": small_scenario(), "algorithm": "dtaa", "seed": 0}
 
 
 def paper_request(cell_size: float) -> dict[str, Any]:

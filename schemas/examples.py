@@ -1,5 +1,6 @@
-"""A request small enough to run as is from /docs: the paper's field and one obstacle."""
+"""Requests small enough to run as is: from /docs, in tests and in benchmarks."""
 
+import copy
 from typing import Any
 
 JOB_REQUEST_EXAMPLE: dict[str, dict[str, Any]] = {
@@ -31,3 +32,27 @@ JOB_REQUEST_EXAMPLE: dict[str, dict[str, Any]] = {
         },
     }
 }
+
+
+MATRIX_SCENARIO: dict[str, Any] = {
+    "targets": [
+        {"id": "T1", "position": [0, 10], "demands": ["A"]},
+        {"id": "T2", "position": [10, 10], "demands": ["A"]},
+    ],
+    "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],
+    "cost_matrix": {
+        "nodes": ["T1", "T2", "V1"],
+        "times": [[0, 10, 10], [12, 0, 14], [10, 14, 0]],
+    },
+}
+"""Two targets and one vehicle with a caller-given cost matrix: the queue path, no planning."""
+
+
+def small_scenario() -> dict[str, Any]:
+    """A fresh copy of the /docs example's scenario (4 targets, 3 vehicles, 2 speeds)."""
+    return copy.deepcopy(JOB_REQUEST_EXAMPLE["small"]["value"]["scenario"])
+
+
+def matrix_scenario() -> dict[str, Any]:
+    """A fresh copy of `MATRIX_SCENARIO`."""
+    return copy.deepcopy(MATRIX_SCENARIO)

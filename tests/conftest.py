@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 import os
 import subprocess
 import sys
@@ -20,26 +19,18 @@ TEST_REDIS_URL = os.environ.get("DRIFTFLEET_TEST_REDIS_URL", "redis://127.0.0.1:
 
 def small_scenario(**overrides: Any) -> dict[str, Any]:
     """Four targets, two capabilities, three vehicles (two speeds) in the paper's field."""
-    from schemas.examples import JOB_REQUEST_EXAMPLE
+    from schemas import examples
 
-    scenario = copy.deepcopy(JOB_REQUEST_EXAMPLE["small"]["value"]["scenario"])
+    scenario = examples.small_scenario()
     scenario.update(overrides)
     return scenario
 
 
 def matrix_scenario() -> dict[str, Any]:
     """Two targets and one vehicle with a caller-given cost matrix: no planning at all."""
-    return {
-        "targets": [
-            {"id": "T1", "position": [0, 10], "demands": ["A"]},
-            {"id": "T2", "position": [10, 10], "demands": ["A"]},
-        ],
-        "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],
-        "cost_matrix": {
-            "nodes": ["T1", "T2", "V1"],
-            "times": [[0, 10, 10], [12, 0, 14], [10, 14, 0]],
-        },
-    }
+    from schemas import examples
+
+    return examples.matrix_scenario()
 
 
 @pytest.fixture
