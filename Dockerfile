@@ -9,11 +9,13 @@ WORKDIR /src
 RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
 COPY pyproject.toml README.md ./
+# driftfleet/ and driftfleet_client hold links to the folders below (one import namespace)
+COPY driftfleet driftfleet
+COPY driftfleet_client driftfleet_client
 COPY schemas schemas
 COPY workers workers
 COPY service service
 COPY clients clients
-COPY benchmarks benchmarks
 RUN pip install .
 
 FROM python:3.11-slim AS runtime

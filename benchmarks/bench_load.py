@@ -27,7 +27,7 @@ from typing import Any
 
 import httpx
 
-from schemas.examples import matrix_scenario, small_scenario
+from driftfleet.schemas.examples import matrix_scenario, small_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_REDIS_URL = os.environ.get("DRIFTFLEET_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
@@ -161,11 +161,11 @@ def run(clients: int = 50, seconds: float = 60.0, workers: int = 2, scenario: st
     procs: list[subprocess.Popen[bytes]] = []
     try:
         procs.append(subprocess.Popen(
-            [sys.executable, "-m", "clients.cli", "serve", "--host", "127.0.0.1", "--port",
+            [sys.executable, "-m", "driftfleet", "serve", "--host", "127.0.0.1", "--port",
              str(port), "--log-level", "warning"], env=env, cwd=ROOT))
         for i in range(workers):
             procs.append(subprocess.Popen(
-                [sys.executable, "-m", "clients.cli", "worker", "--name", f"{queue}-w{i}",
+                [sys.executable, "-m", "driftfleet", "worker", "--name", f"{queue}-w{i}",
                  "--log-level", "warning"], env=env, cwd=ROOT))
         _wait_healthy(base_url, procs[0])
         tally = asyncio.run(_drive(base_url, clients, seconds, request))

@@ -26,7 +26,7 @@ import numpy as np
 import scipy
 from scipy.sparse.csgraph import dijkstra
 
-from workers.planning import (
+from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
     Rectangle,
@@ -38,7 +38,7 @@ from workers.planning import (
     target_fields,
     times_from,
 )
-from workers.planning.obstacles import inside_any
+from driftfleet.workers.planning.obstacles import inside_any
 
 REGION = Region(0, 0, 1000, 1000)
 PAPER_FIELD = LinearField(((3e-4, 2e-4), (-2e-4, 3e-4)))

@@ -28,13 +28,13 @@ REDIS_URL = os.environ.get("DRIFTFLEET_BENCH_REDIS_URL", "redis://127.0.0.1:6379
 
 
 def small_request() -> dict[str, Any]:
-    from schemas.examples import small_scenario
+    from driftfleet.schemas.examples import small_scenario
 
     return {"scenario": small_scenario(), "algorithm": "dtaa", "seed": 0}
 
 
 def paper_request(cell_size: float) -> dict[str, Any]:
-    from benchmarks.scenarios import paper_scenario
+    from driftfleet.paper.scenarios import paper_scenario
 
     return {"scenario": paper_scenario(50, 3, 0, cell_size=cell_size, stencil=16),
             "algorithm": "dtaa"}
@@ -45,7 +45,7 @@ def start_workers(settings: Any, count: int) -> list[subprocess.Popen[bytes]]:
     env.update(REDIS_URL=settings.redis_url, DRIFTFLEET_QUEUE_NAME=settings.queue_name,
                PYTHONPATH=str(ROOT))
     procs = [
-        subprocess.Popen([sys.executable, "-m", "clients.cli", "worker", "--log-level", "warning",
+        subprocess.Popen([sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
                           "--name", f"bench-{uuid.uuid4().hex[:6]}"], env=env, cwd=ROOT)
         for _ in range(count)
     ]
@@ -118,8 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     from fastapi.testclient import TestClient
     from redis import Redis
 
-    from service.app import create_app
-    from service.settings import Settings
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
 
     repeats, jobs = (5, 10) if args.quick else (20, 40)
     Redis.from_url(REDIS_URL).flushdb()

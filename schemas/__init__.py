@@ -1,8 +1,8 @@
 """Wire models: the contract of DESIGN.md section 2. Imports nothing else of driftfleet."""
 
-from schemas.jobs import ErrorInfo, Health, JobAccepted, JobRequest, JobState, JobStatus
-from schemas.result import Feature, FeatureCollection, Runtime, Summary
-from schemas.scenario import CostMatrix, Scenario, Target, Vehicle
+from driftfleet.schemas.jobs import ErrorInfo, Health, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.result import Feature, FeatureCollection, Runtime, Summary
+from driftfleet.schemas.scenario import CostMatrix, Scenario, Target, Vehicle
 
 __all__ = [
     "CostMatrix",

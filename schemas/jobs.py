@@ -2,27 +2,27 @@
 
 from __future__ import annotations
 
-from enum import StrEnum
-from typing import Annotated, Literal
+from typing import Annotated
 
 from pydantic import Field, Strict, StrictBool, StrictInt
 
-from schemas import limits
-from schemas.scenario import Model, Scenario
+from driftfleet.schemas import limits
+from driftfleet.schemas.scenario import Model, Scenario
+from driftfleet_client.models import (
+    ALGORITHMS,
+    Algorithm,
+    ErrorInfo,
+    Health,
+    JobAccepted,
+    JobState,
+    JobStatus,
+)
 
-Algorithm = Literal["dtaa", "ga", "greedy", "exact", "hgs"]
 OptionValue = (
     StrictBool
     | Annotated[StrictInt, Field(ge=-(10**9), le=10**9)]
     | Annotated[float, Strict(), Field(ge=-1e9, le=1e9)]
 )
-
-
-class JobState(StrEnum):
-    queued = "queued"
-    running = "running"
-    succeeded = "succeeded"
-    failed = "failed"
 
 
 class JobRequest(Model):
@@ -37,28 +37,14 @@ class JobRequest(Model):
     )
 
 
-class ErrorInfo(Model):
-    code: str = Field(description="Machine-readable reason, e.g. unreachable, timeout")
-    message: str
-    path: list[str | int] = Field(
-        default_factory=list, description="Where in the request the culprit is"
-    )
-
-
-class JobAccepted(Model):
-    id: str
-    status: JobState
-
-
-class JobStatus(Model):
-    id: str
-    status: JobState
-    progress: float = Field(ge=0.0, le=1.0)
-    error: ErrorInfo | None = None
-
-
-class Health(Model):
-    status: Literal["ok", "degraded"]
-    queue: Literal["rq", "embedded"]
-    redis: Literal["ok", "unreachable", "not_configured"]
-    version: str
+__all__ = [
+    "ALGORITHMS",
+    "Algorithm",
+    "ErrorInfo",
+    "Health",
+    "JobAccepted",
+    "JobRequest",
+    "JobState",
+    "JobStatus",
+    "OptionValue",
+]

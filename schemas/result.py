@@ -1,64 +1,16 @@
-"""Result summary and the route GeoJSON (RFC 7946) the API returns (contract section 2)."""
+"""Result summary and the route GeoJSON (RFC 7946) the API returns (contract section 2).
 
-from __future__ import annotations
+The models live in the SDK (``driftfleet_client.models``) so that the service and the SDK share
+one definition; this module is their home in the contract.
+"""
 
-from typing import Any, Literal
+from driftfleet_client.models import (
+    UNITS,
+    Feature,
+    FeatureCollection,
+    Geometry,
+    Runtime,
+    Summary,
+)
 
-from pydantic import BaseModel, ConfigDict, Field
-
-from schemas.jobs import Algorithm
-from schemas.scenario import Model
-
-UNITS = "metres and seconds in a local east/north frame (x east, y north)"
-
-
-class Runtime(Model):
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
-    cost_matrix: float = Field(ge=0, description="Path planning, s (0 when cached or given)")
-    assignment: float = Field(ge=0, description="Task assignment, s")
-    cache_hit: bool = Field(False, description="No path planning ran: every field was cached")
-    fields_computed: int = Field(0, ge=0, description="Time-to-go fields planned in this job")
-    fields_reused: int = Field(0, ge=0, description="Time-to-go fields taken from the cache")
-
-
-class Summary(Model):
-    model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
-    algorithm: Algorithm
-    seed: int
-    objective: float = Field(description="Total travel time, eq. (2), s")
-    lower_bound: float = Field(description="Certified: never above the true optimum")
-    q: float | None = Field(description="objective / lower_bound; null when the bound is 0")
-    paper_lower_bound: float = Field(description="Extended Prim, Algorithm 1 of the paper")
-    paper_q: float | None = Field(
-        description="objective / paper_lower_bound, eq. (16); null when that bound is 0"
-    )
-    routes: dict[str, list[str]] = Field(description="Ordered targets per vehicle")
-    runtime_s: Runtime
-    iterations: int | None = None
-    rounds: int | None = Field(None, description="DTAA synchronous communication rounds")
-    messages: int | None = Field(None, description="DTAA messages sent")
-    units: str = UNITS
-
-
-class Geometry(BaseModel):
-    model_config = ConfigDict(allow_inf_nan=False)
-    type: Literal["LineString", "Point"]
-    coordinates: Any
-
-
-class Feature(BaseModel):
-    model_config = ConfigDict(allow_inf_nan=False)
-    type: Literal["Feature"] = "Feature"
-    id: str | None = None
-    geometry: Geometry
-    properties: dict[str, Any]
-
-
-class FeatureCollection(BaseModel):
-    """Routes as LineStrings (one per vehicle) and targets as Points; the summary rides along
-    as the foreign member ``summary`` (RFC 7946 section 6.1)."""
-
-    model_config = ConfigDict(allow_inf_nan=False)
-    type: Literal["FeatureCollection"] = "FeatureCollection"
-    features: list[Feature]
-    summary: Summary
+__all__ = ["UNITS", "Feature", "FeatureCollection", "Geometry", "Runtime", "Summary"]

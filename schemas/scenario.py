@@ -15,10 +15,11 @@ import math
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, Strict, ValidationError, model_validator
+from pydantic import Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from schemas import limits
+from driftfleet.schemas import limits
+from driftfleet_client.models import Model
 
 Real = Annotated[float, Strict()]
 """A JSON number (an integer is fine); strings and booleans are refused, not coerced."""
@@ -40,12 +41,6 @@ Identifier = Annotated[
         description="Letters, digits and _ . : -",
     ),
 ]
-
-
-class Model(BaseModel):
-    """Base of every wire model: unknown fields and non-finite numbers are errors."""
-
-    model_config = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 
 ErrorItem = tuple[tuple[str | int, ...], str, str, Any]

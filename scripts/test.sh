@@ -28,5 +28,5 @@ fi
 export DRIFTFLEET_TEST_REDIS_URL="redis://$REDIS_HOST:$REDIS_PORT/15"
 
 .venv/bin/ruff check .
-.venv/bin/mypy schemas service workers clients benchmarks
+.venv/bin/mypy -p driftfleet -p driftfleet_client -p benchmarks
 .venv/bin/python -m pytest "$@"

@@ -15,11 +15,11 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 
-from service import __version__
-from service.backends import make_backend
-from service.limits import BodySizeLimit
-from service.routes import api_router
-from service.settings import Settings, get_settings
+from driftfleet import __version__
+from driftfleet.service.backends import make_backend
+from driftfleet.service.limits import BodySizeLimit
+from driftfleet.service.routes import api_router
+from driftfleet.service.settings import Settings, get_settings
 
 DESCRIPTION = """Plans missions for fleets of heterogeneous vehicles in a time-invariant current
 field with obstacles (Bai, Yan, Cao & Xue 2019, and beyond): time-optimal paths through the

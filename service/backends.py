@@ -14,7 +14,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from service.settings import Settings
+from driftfleet.service.settings import Settings
 
 QUEUED, RUNNING, SUCCEEDED, FAILED = "queued", "running", "succeeded", "failed"
 EMBEDDED_MAX_JOBS = 1000
@@ -82,7 +82,7 @@ class EmbeddedBackend:
     kind = "embedded"
 
     def __init__(self, settings: Settings) -> None:
-        from workers.cache import MemoryStore
+        from driftfleet.workers.cache import MemoryStore
 
         self.settings = settings
         self.store = MemoryStore()
@@ -104,8 +104,8 @@ class EmbeddedBackend:
         return job_id
 
     def _run(self, job_id: str, payload: dict[str, Any]) -> None:
-        from workers.jobs import execute, throttled
-        from workers.pipeline import Context
+        from driftfleet.workers.jobs import execute, throttled
+        from driftfleet.workers.pipeline import Context
 
         with self.lock:
             record = self.jobs.get(job_id)
@@ -191,7 +191,7 @@ class RQBackend:
 
         s = self.settings
         job = self.queue.enqueue_call(
-            "workers.jobs.solve",
+            "driftfleet.workers.jobs.solve",
             args=(payload,),
             job_id=new_job_id(),
             timeout=s.job_timeout_s,

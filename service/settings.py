@@ -7,8 +7,8 @@ from functools import lru_cache
 
 from pydantic import Field
 
-from schemas import limits
-from workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
+from driftfleet.schemas import limits
+from driftfleet.workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
 DEFAULT_RETRY_AFTER_S = 5
 

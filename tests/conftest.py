@@ -19,7 +19,7 @@ TEST_REDIS_URL = os.environ.get("DRIFTFLEET_TEST_REDIS_URL", "redis://127.0.0.1:
 
 def small_scenario(**overrides: Any) -> dict[str, Any]:
     """Four targets, two capabilities, three vehicles (two speeds) in the paper's field."""
-    from schemas import examples
+    from driftfleet.schemas import examples
 
     scenario = examples.small_scenario()
     scenario.update(overrides)
@@ -28,7 +28,7 @@ def small_scenario(**overrides: Any) -> dict[str, Any]:
 
 def matrix_scenario() -> dict[str, Any]:
     """Two targets and one vehicle with a caller-given cost matrix: no planning at all."""
-    from schemas import examples
+    from driftfleet.schemas import examples
 
     return examples.matrix_scenario()
 
@@ -57,7 +57,7 @@ def redis_conn() -> Iterator[Any]:
 @pytest.fixture
 def rq_settings(redis_conn: Any) -> Any:
     """Settings for the RQ backend on a queue of this test's own."""
-    from service.settings import Settings
+    from driftfleet.service.settings import Settings
 
     return Settings(
         redis_url=TEST_REDIS_URL,
@@ -82,7 +82,7 @@ def worker_env(settings: Any, **extra: str) -> dict[str, str]:
 def start_worker(settings: Any, name: str, *args: str, **env: str) -> subprocess.Popen[bytes]:
     """A real `driftfleet worker` process on the settings' queue."""
     return subprocess.Popen(
-        [sys.executable, "-m", "clients.cli", "worker", "--name", name, "--log-level", "warning",
+        [sys.executable, "-m", "driftfleet", "worker", "--name", name, "--log-level", "warning",
          *args],
         env=worker_env(settings, **env),
         cwd=ROOT,

@@ -7,7 +7,7 @@ from typing import Any
 
 import shapely.geometry
 
-from schemas.result import FeatureCollection
+from driftfleet.schemas.result import FeatureCollection
 
 
 def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:

@@ -12,7 +12,7 @@ from tests.geojson_check import assert_valid_result
 
 
 def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "clients.cli", *args], cwd=ROOT, text=True,
+    return subprocess.run([sys.executable, "-m", "driftfleet", *args], cwd=ROOT, text=True,
                           capture_output=True, input=stdin, timeout=300)
 
 
@@ -63,7 +63,7 @@ def test_missing_file_is_a_clear_error() -> None:
 
 
 def test_worker_needs_redis_url() -> None:
-    r = subprocess.run([sys.executable, "-m", "clients.cli", "worker", "--burst"], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "driftfleet", "worker", "--burst"], cwd=ROOT,
                        text=True, capture_output=True, timeout=60,
                        env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
     assert r.returncode == 2 and "REDIS_URL" in r.stderr
@@ -85,7 +85,7 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
 
     port = free_port()
     env = {k: v for k, v in os.environ.items() if k != "REDIS_URL"}
-    server = subprocess.Popen([sys.executable, "-m", "clients.cli", "serve", "--port", str(port),
+    server = subprocess.Popen([sys.executable, "-m", "driftfleet", "serve", "--port", str(port),
                                "--log-level", "warning"], cwd=ROOT, env=env)
     try:
         deadline = time.monotonic() + 60

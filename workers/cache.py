@@ -164,7 +164,7 @@ def decode_graph(data: bytes, spec: Any, speed: float) -> Any:
     """Inverse of `encode_graph` for the ``spec`` and ``speed`` the key was made of."""
     from scipy import sparse
 
-    from workers.planning import CellGrid, StencilGraph
+    from driftfleet.workers.planning import CellGrid, StencilGraph
 
     a = decode_arrays(data)
     grid = CellGrid(

@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from schemas.scenario import (
+from driftfleet.schemas.scenario import (
     GridField,
     LinearField,
     PlanningInputs,
@@ -19,7 +19,7 @@ from schemas.scenario import (
     Scenario,
     UniformField,
 )
-from workers import planning
+from driftfleet.workers import planning
 
 
 def planning_spec(scenario: Scenario | PlanningInputs) -> planning.PlanningSpec:

@@ -8,7 +8,7 @@ API into a 4xx body, so a caller can point at the offending field without parsin
 from __future__ import annotations
 
 
-class DriftfleetError(ValueError):
+class MissionError(ValueError):
     """Base of every error the planner or the solvers raise on bad or infeasible input."""
 
     code = "invalid_input"
@@ -21,21 +21,40 @@ class DriftfleetError(ValueError):
     def to_dict(self) -> dict[str, object]:
         return {"code": self.code, "message": self.message, "path": list(self.path)}
 
+    def in_request(self) -> MissionError:
+        """This error with ``path`` relative to the job request (``scenario.targets.3``
+        rather than ``targets.3``), as jobs, the API and the CLI report it."""
+        if self.path and self.path[0] not in ("scenario", "options", "algorithm", "seed"):
+            self.path = ("scenario", *self.path)
+        return self
 
-class PlanningError(DriftfleetError):
+
+class InvalidInputError(MissionError):
+    """The request breaks the wire contract (a wrong type, a missing field, a limit...);
+    ``errors`` lists every culprit as ``{"loc", "msg", "type"}``."""
+
+    code = "invalid_input"
+
+    def __init__(self, message: str, path: tuple[str | int, ...] = (),
+                 errors: list[dict[str, object]] | None = None) -> None:
+        super().__init__(message, path)
+        self.errors = errors or []
+
+
+class PlanningError(MissionError):
     """The scenario cannot be path-planned (position outside the region, in an obstacle...)."""
 
     code = "planning_error"
 
 
-class UnreachableError(DriftfleetError):
+class UnreachableError(MissionError):
     """A demand that no vehicle of the needed capability can reach (through obstacles or
     against the current, or because a caller-given cost matrix says so)."""
 
     code = "unreachable"
 
 
-class AssignmentError(DriftfleetError):
+class AssignmentError(MissionError):
     """The assignment problem is ill-posed or infeasible (missing capability, disconnected
     communication network, instance too large for the exact solver...)."""
 

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from workers import cache
+from driftfleet.workers import cache
 
 POLL_INTERVAL_S = 0.05
 MAX_POLL_INTERVAL_S = 1.0
@@ -75,7 +75,7 @@ class RQFanout:
         ]
         jobs = [
             queue.enqueue_call(
-                "workers.jobs.plan_fields",
+                "driftfleet.workers.jobs.plan_fields",
                 args=(
                     {
                         "planning": planning_inputs,

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from workers.planning import Route
+from driftfleet.workers.planning import Route
 
 
 def _finite_or_none(values: np.ndarray) -> list[float | None]:

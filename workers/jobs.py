@@ -18,39 +18,32 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from schemas.jobs import JobRequest
-from schemas.scenario import PlanningInputs
-from workers import cache, convert
-from workers.errors import DriftfleetError
-from workers.pipeline import Context, build_graph_cached, compute_and_store, solve_request
+from driftfleet.schemas.jobs import JobRequest
+from driftfleet.schemas.scenario import PlanningInputs
+from driftfleet.workers import cache, convert
+from driftfleet.workers.errors import MissionError
+from driftfleet.workers.pipeline import (
+    Context,
+    build_graph_cached,
+    compute_and_store,
+    solve_request,
+)
 
 PROGRESS_MIN_INTERVAL_S = 0.25
 """Least time between two progress writes to Redis, so a fast loop does not flood it."""
 
 
-def validation_error(exc: ValidationError) -> dict[str, Any]:
-    first = exc.errors()[0]
-    return {
-        "code": "invalid_input",
-        "message": "; ".join(
-            f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in exc.errors()[:10]
-        ),
-        "path": list(first["loc"]),
-    }
-
-
 def execute(payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
     """Validate, solve and map errors to the outcome convention above."""
+    from driftfleet.inprocess import invalid_input
+
     try:
         request = JobRequest.model_validate(payload)
         return {"result": solve_request(request, ctx)}
     except ValidationError as exc:
-        return {"error": validation_error(exc)}
-    except DriftfleetError as exc:
-        error = exc.to_dict()
-        if exc.path and exc.path[0] != "options" and exc.path[0] != "algorithm":
-            error["path"] = ["scenario", *exc.path]
-        return {"error": error}
+        return {"error": invalid_input(exc).to_dict()}
+    except MissionError as exc:
+        return {"error": exc.in_request().to_dict()}
 
 
 def throttled(write: Callable[[float], None]) -> Callable[[float], None]:
@@ -87,8 +80,8 @@ def cache_store(job: Any, settings: Any) -> cache.RedisStore:
 
 def rq_context(job: Any) -> Context:
     """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
-    from workers.fanout import RQFanout
-    from workers.settings import get_worker_settings
+    from driftfleet.workers.fanout import RQFanout
+    from driftfleet.workers.settings import get_worker_settings
 
     def write(fraction: float) -> None:
         job.meta["progress"] = fraction
@@ -122,7 +115,7 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
 
     job = get_current_job()
     assert job is not None
-    from workers.settings import get_worker_settings
+    from driftfleet.workers.settings import get_worker_settings
 
     store = cache_store(job, get_worker_settings())
     inputs = payload["planning"]

@@ -15,12 +15,12 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from schemas.jobs import JobRequest
-from schemas.result import UNITS
-from schemas.scenario import Scenario
-from workers import assignment, cache, convert, planning
-from workers.errors import DriftfleetError
-from workers.geojson import feature_collection
+from driftfleet.schemas.jobs import JobRequest
+from driftfleet.schemas.result import UNITS
+from driftfleet.schemas.scenario import Scenario
+from driftfleet.workers import assignment, cache, convert, planning
+from driftfleet.workers.errors import MissionError
+from driftfleet.workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
 """Part of the progress bar given to path planning (the rest goes to the assignment)."""
@@ -53,11 +53,11 @@ class Context:
     def report(self, fraction: float) -> None:
         if self.deadline is not None and time.monotonic() > self.deadline:
             limit = f" of {self.timeout_s:g} s" if self.timeout_s is not None else ""
-            raise JobTimeoutError(f"job exceeded its timeout{limit}")
+            raise DeadlineExceededError(f"job exceeded its timeout{limit}")
         self.progress(fraction)
 
 
-class JobTimeoutError(DriftfleetError):
+class DeadlineExceededError(MissionError):
     code = "timeout"
 
 

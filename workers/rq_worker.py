@@ -96,7 +96,7 @@ class _Resilient(_Mixin):
 
 def _defaults(kwargs: dict[str, Any]) -> float:
     """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
-    from workers.settings import get_worker_settings
+    from driftfleet.workers.settings import get_worker_settings
 
     settings = get_worker_settings()
     kwargs.setdefault("job_monitoring_interval", settings.worker_monitor_interval_s)

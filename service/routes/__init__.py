@@ -2,7 +2,7 @@
 
 from fastapi import APIRouter
 
-from service.routes import health, jobs
+from driftfleet.service.routes import health, jobs
 
 api_router = APIRouter(prefix="/v1")
 api_router.include_router(jobs.router)

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
 
-from schemas.jobs import Health
+from driftfleet.schemas.jobs import Health
 
 router = APIRouter(tags=["health"])
 
@@ -14,7 +14,7 @@ router = APIRouter(tags=["health"])
     summary="Liveness, queue kind and Redis reachability (no API key needed)",
 )
 def health(request: Request, response: Response) -> Health:
-    from service import __version__
+    from driftfleet import __version__
 
     backend = request.app.state.backend
     redis = backend.redis_status()

@@ -6,11 +6,11 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
 from fastapi.responses import JSONResponse
 
-from schemas.examples import JOB_REQUEST_EXAMPLE
-from schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
-from schemas.result import FeatureCollection, Summary
-from service.backends import Backend, JobView
-from service.security import Owner
+from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
+from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.result import FeatureCollection, Summary
+from driftfleet.service.backends import Backend, JobView
+from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 

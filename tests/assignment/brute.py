@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import itertools
 
-from workers.assignment import Problem, route_time, split
+from driftfleet.workers.assignment import Problem, route_time, split
 
 
 def brute_force(problem: Problem) -> float:

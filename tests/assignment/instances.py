@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.drift_costs import GRADIENT, drift_times
-from workers.assignment import Problem
+from driftfleet.workers.assignment import Problem
 
 REGION = 1000.0
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
+from driftfleet.workers.assignment import ALGORITHMS, Problem, check_routes, solve
+from driftfleet.workers.errors import AssignmentError
 from tests.assignment.brute import brute_force
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems
-from workers.assignment import ALGORITHMS, Problem, check_routes, solve
-from workers.errors import AssignmentError
 
 FAST = {
     "hgs": {"max_iterations": 200},

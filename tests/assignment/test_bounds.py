@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
+from driftfleet.workers.assignment import lower_bound, paper_lower_bound, solve
+from driftfleet.workers.assignment.bounds import min_arborescence
 from tests.assignment.brute import brute_force
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems
-from workers.assignment import lower_bound, paper_lower_bound, solve
-from workers.assignment.bounds import min_arborescence
 
 
 def brute_arborescence(w: np.ndarray, root: int = 0) -> float:

@@ -8,19 +8,19 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from tests.assignment.instances import random_problem
-from tests.assignment.strategies import problems
-from workers.assignment import Problem, solve, split
-from workers.assignment.dtaa import (
+from driftfleet.workers.assignment import Problem, solve, split
+from driftfleet.workers.assignment.dtaa import (
     centralised_assignment,
     check_connected,
     connecting_range,
     distributed_auction,
     order_assignment,
 )
-from workers.assignment.ordering import order_targets
-from workers.assignment.split import sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.ordering import order_targets
+from driftfleet.workers.assignment.split import sub_costs
+from driftfleet.workers.errors import AssignmentError
+from tests.assignment.instances import random_problem
+from tests.assignment.strategies import problems
 
 
 def centralised_routes(problem):
@@ -153,7 +153,7 @@ def test_lemma1_theorem3_on_symmetric_costs(problem):
 
 @pytest.mark.parametrize("seed", range(20))
 def test_sparse_neighbour_min_equals_the_dense_one(seed):
-    from workers.assignment.dtaa import _neighbour_min
+    from driftfleet.workers.assignment.dtaa import _neighbour_min
 
     rng = np.random.default_rng(seed)
     m, u = int(rng.integers(1, 12)), int(rng.integers(1, 6))

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from driftfleet.workers.assignment import Problem, split
+from driftfleet.workers.errors import AssignmentError, UnreachableError
 from tests.assignment.instances import drift_times, max_current, random_problem
-from workers.assignment import Problem, split
-from workers.errors import AssignmentError, UnreachableError
 
 
 def tiny(**overrides):

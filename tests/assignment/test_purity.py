@@ -1,4 +1,4 @@
-"""workers.assignment stays pure: importing it pulls in none of the service stack."""
+"""driftfleet.workers.assignment stays pure: importing it pulls in none of the service stack."""
 
 from __future__ import annotations
 
@@ -7,12 +7,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-FORBIDDEN = ("pydantic", "redis", "rq", "fastapi", "httpx", "schemas", "service")
+FORBIDDEN = ("pydantic", "redis", "rq", "fastapi", "httpx", "driftfleet.schemas",
+             "driftfleet.service")
 
 
 def test_import_does_not_load_service_modules():
     code = (
-        "import json, sys; import workers.assignment, workers.assignment.hgs; "
+        "import json, sys; import driftfleet.workers.assignment, "
+        "driftfleet.workers.assignment.hgs; "
         f"print(json.dumps(sorted(m for m in {list(FORBIDDEN)!r} if m in sys.modules)))"
     )
     root = Path(__file__).resolve().parents[2]

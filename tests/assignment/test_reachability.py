@@ -8,9 +8,9 @@ from collections import deque
 import numpy as np
 import pytest
 
-from workers.assignment import ALGORITHMS, Problem, solve, split
-from workers.assignment.split import SubProblem, servable, sub_costs
-from workers.errors import UnreachableError
+from driftfleet.workers.assignment import ALGORITHMS, Problem, solve, split
+from driftfleet.workers.assignment.split import SubProblem, servable, sub_costs
+from driftfleet.workers.errors import UnreachableError
 
 INF = np.inf
 FAST = {"hgs": {"time_limit": 0.2}, "ga": {"generations": 30}}
@@ -123,8 +123,8 @@ def test_servable_matches_per_vehicle_search(seed):
 
 
 def test_planner_matrix_with_a_boxed_in_target():
+    from driftfleet.workers.planning import cost_matrix
     from tests.planning.helpers import boxed_in_spec
-    from workers.planning import cost_matrix
 
     spec, targets, vehicles = boxed_in_spec()  # V2 is boxed in with T2
     m = cost_matrix(spec, targets, vehicles, [1.0, 1.0])

@@ -11,7 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from benchmarks import paper
+from driftfleet.paper import study as paper
+from driftfleet.paper import summary
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--scenarios", "1", "--sizes", "50", "--heterogeneity", "1,3",
@@ -41,14 +42,14 @@ def test_writes_every_file(small_study: Path) -> None:
 
 def test_runs_csv(small_study: Path) -> None:
     columns, rows = read_csv(small_study / "runs.csv")
-    assert columns == list(paper.RUN_COLUMNS)
+    assert columns == list(summary.RUN_COLUMNS)
     assert len(rows) == 2 * 5  # two heterogeneities, five algorithms, one scenario
     for row in rows:
         if row["algorithm"] == "exact":  # 50 targets: far above the exact solver's limit
             assert row["status"].startswith("n/a") and row["q"] == "n/a"
             continue
         assert row["status"] == "ok"
-        values = {c: float(row[c]) for c in paper.RUN_COLUMNS[4:11]}
+        values = {c: float(row[c]) for c in summary.RUN_COLUMNS[4:11]}
         assert all(math.isfinite(v) for v in values.values()), row
         assert values["q"] >= 1 - 1e-9  # the certified bound never exceeds the optimum
         assert values["lower_bound"] <= values["objective"] + 1e-6
@@ -57,7 +58,7 @@ def test_runs_csv(small_study: Path) -> None:
 
 def test_summary_files(small_study: Path) -> None:
     columns, rows = read_csv(small_study / "summary.csv")
-    assert columns == list(paper.SUMMARY_COLUMNS)
+    assert columns == list(summary.SUMMARY_COLUMNS)
     assert {(r["heterogeneity"], r["algorithm"]) for r in rows} == {
         (a, alg) for a in ("1", "3") for alg in ("dtaa", "greedy", "ga", "hgs", "exact")
     }
@@ -65,12 +66,12 @@ def test_summary_files(small_study: Path) -> None:
     assert data["meta"]["settings"]["scenarios"] == 1
     assert len(data["summary"]) == len(rows)
     for row in data["summary"]:
-        assert set(row) == set(paper.SUMMARY_COLUMNS)
+        assert set(row) == set(summary.SUMMARY_COLUMNS)
         if row["algorithm"] == "exact":
             assert row["mean_q"] is None and row["scenarios"] == 0
         else:
             assert row["scenarios"] == 1 and row["mean_q"] >= 1 - 1e-9
-            assert all(math.isfinite(row[c]) for c in paper.SUMMARY_COLUMNS[3:9])
+            assert all(math.isfinite(row[c]) for c in summary.SUMMARY_COLUMNS[3:9])
     tables = (small_study / "paper_tables.md").read_text()
     assert "Table 1" in tables and "Table 2" in tables and "37.04" in tables
 
@@ -91,7 +92,7 @@ def test_results_do_not_depend_on_jobs(tmp_path: Path) -> None:
 def test_cli_entry_point(tmp_path: Path) -> None:
     out = tmp_path / "cli"
     done = subprocess.run(
-        [sys.executable, "-m", "clients.cli", "bench", "paper", "--out", str(out),
+        [sys.executable, "-m", "driftfleet", "bench", "paper", "--out", str(out),
          "--scenarios", "1", "--sizes", "50", "--heterogeneity", "1",
          "--algorithms", "dtaa,greedy", "--quiet"],
         cwd=ROOT, capture_output=True, text=True, timeout=120,
@@ -111,7 +112,7 @@ def test_algorithm_seed_is_a_pure_function_of_the_key() -> None:
 
 
 def test_report_rebuilds_from_runs(small_study: Path, tmp_path: Path) -> None:
-    from benchmarks import paper_report
+    from driftfleet.paper import report as paper_report
 
     for name in ("runs.csv", "summary.json"):
         (tmp_path / name).write_bytes((small_study / name).read_bytes())

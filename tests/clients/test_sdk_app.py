@@ -12,7 +12,9 @@ import pytest
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
-from clients.sdk import (
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
+from driftfleet_client import (
     AsyncDriftFleetClient,
     AuthenticationError,
     DriftFleetClient,
@@ -21,8 +23,6 @@ from clients.sdk import (
     PayloadTooLargeError,
     UnprocessableEntityError,
 )
-from service.app import create_app
-from service.settings import Settings
 from tests.clients.servers import TINY_SCENARIO
 
 POLL = 0.02

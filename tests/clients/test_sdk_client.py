@@ -10,8 +10,8 @@ import sys
 import httpx
 import pytest
 
-from clients.sdk import AsyncDriftFleetClient, DriftFleetClient, NotFoundError
-from schemas import FeatureCollection, JobRequest, Scenario, Summary
+from driftfleet.schemas import FeatureCollection, JobRequest, Scenario, Summary
+from driftfleet_client import AsyncDriftFleetClient, DriftFleetClient, NotFoundError
 from tests.clients.servers import FEATURES, SUMMARY, TINY_SCENARIO, Reply, Scripted, status_body
 
 JOB = ("GET", "/v1/jobs/j1")
@@ -33,8 +33,8 @@ def script_success(server: Scripted) -> None:
 
 def test_clients_import_nothing_heavy() -> None:
     code = (
-        "import sys, clients.sdk\n"
-        "heavy = {'numpy', 'scipy', 'fastapi', 'redis', 'rq', 'workers', 'service'}\n"
+        "import sys, driftfleet_client\n"
+        "heavy = {'numpy', 'scipy', 'fastapi', 'redis', 'rq', 'driftfleet'}\n"
         "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from clients.sdk import (
+from driftfleet_client import (
     APIError,
     APIResponseValidationError,
     APIStatusError,

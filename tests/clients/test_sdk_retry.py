@@ -10,7 +10,7 @@ from email.utils import format_datetime
 
 import pytest
 
-from clients.sdk import (
+from driftfleet_client import (
     APIConnectionError,
     APITimeoutError,
     AsyncDriftFleetClient,

@@ -11,12 +11,12 @@ from fastapi.testclient import TestClient
 from rq import Queue
 from rq.serializers import JSONSerializer
 
-from service.app import create_app
+from driftfleet.service.app import create_app
+from driftfleet.workers.jobs import execute
+from driftfleet.workers.pipeline import Context
+from driftfleet.workers.rq_worker import PromptSimpleWorker
 from tests.conftest import small_scenario, start_worker, stop, wait_status
 from tests.geojson_check import assert_valid_result
-from workers.jobs import execute
-from workers.pipeline import Context
-from workers.rq_worker import PromptSimpleWorker
 
 
 def burst(settings: Any, connection: Any) -> None:
@@ -151,7 +151,7 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> Non
 
 def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any,
                                             worker: Any) -> None:
-    from benchmarks.scenarios import paper_scenario
+    from driftfleet.paper.scenarios import paper_scenario
 
     request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga", "seed": 1,
                "options": {"generations": 2000}}

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from workers.planning import LinearField, PlanningSpec, Rectangle, Region
+from driftfleet.workers.planning import LinearField, PlanningSpec, Rectangle, Region
 
 PAPER_GRADIENT = ((3e-4, 2e-4), (-2e-4, 3e-4))
 PAPER_OBSTACLES = (

@@ -5,8 +5,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from workers.errors import PlanningError
-from workers.planning import (
+from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.planning import (
     concat_fields,
     cost_matrix,
     target_fields,
@@ -92,9 +92,10 @@ def test_boxed_in_target_is_infinite_from_outside_only():
 
 def test_pure_package_imports_no_service_dependencies():
     code = (
-        "import sys, workers.planning as p\n"
-        "bad = {'pydantic', 'redis', 'rq', 'fastapi', 'httpx', 'schemas', 'service'}\n"
-        "print(sorted(bad & {m.split('.')[0] for m in sys.modules}))\n"
+        "import sys, driftfleet.workers.planning as p\n"
+        "bad = {'pydantic', 'redis', 'rq', 'fastapi', 'httpx', 'driftfleet.schemas',\n"
+        "       'driftfleet.service'}\n"
+        "print(sorted(m for m in sys.modules if m in bad or m.split('.')[0] in bad))\n"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from workers.errors import PlanningError
-from workers.planning import GridField, LinearField, UniformField
+from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.planning import GridField, LinearField, UniformField
 
 from .helpers import PAPER_GRADIENT
 

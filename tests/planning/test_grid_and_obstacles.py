@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from workers.errors import PlanningError
-from workers.planning import (
+from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.planning import (
     MAX_CELLS,
     PlanningSpec,
     Polygon,

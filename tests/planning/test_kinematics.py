@@ -1,7 +1,7 @@
 import numpy as np
 
-from workers.planning import heading, move_times, net_speed
-from workers.planning.fields import UniformField
+from driftfleet.workers.planning import heading, move_times, net_speed
+from driftfleet.workers.planning.fields import UniformField
 
 
 def _unit(angle):

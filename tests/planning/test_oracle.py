@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from workers.planning import (
+from driftfleet.workers.planning import (
     PlanningSpec,
     Region,
     UniformField,

@@ -8,7 +8,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from workers.planning import Polygon
+from driftfleet.workers.planning import Polygon
 
 
 def dense_contains(vertices: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from workers.planning import (
+from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
     Rectangle,
@@ -16,8 +16,8 @@ from workers.planning import (
     route,
     times_from,
 )
-from workers.planning.grid import rasterise
-from workers.planning.obstacles import inside_any
+from driftfleet.workers.planning.grid import rasterise
+from driftfleet.workers.planning.obstacles import inside_any
 
 SIZE = 200.0
 V = 1.0

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from workers.planning import (
+from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
     Region,

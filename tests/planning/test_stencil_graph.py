@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from workers.planning import (
+from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
     Rectangle,
@@ -10,7 +10,7 @@ from workers.planning import (
     build_graph,
     offsets,
 )
-from workers.planning.stencil import swept_cells
+from driftfleet.workers.planning.stencil import swept_cells
 
 from .helpers import ground_speed
 

@@ -75,7 +75,7 @@ def spawn_worker(settings: Any, name: str, *args: str, **env: str) -> subprocess
     """A real `driftfleet worker` in a new session: its work-horse (rq puts it in a process
     group of its own) and its scheduler stay in that session."""
     return subprocess.Popen(
-        [sys.executable, "-m", "clients.cli", "worker", "--name", name, "--log-level", "warning",
+        [sys.executable, "-m", "driftfleet", "worker", "--name", name, "--log-level", "warning",
          *args],
         env=worker_env(settings, **env),
         cwd=ROOT,

@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service import security
-from service.app import create_app
-from service.settings import Settings, get_settings
+from driftfleet.service import security
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings, get_settings
 from tests.conftest import matrix_scenario, start_worker, stop, wait_status
 
 A, B = {"X-API-Key": "key-alpha"}, {"X-API-Key": "key-bravo"}

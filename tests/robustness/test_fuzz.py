@@ -22,8 +22,8 @@ import schemathesis
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import positive_data_acceptance
 
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import TEST_REDIS_URL
 
 KEY = "fuzz-key-1"

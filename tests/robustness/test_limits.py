@@ -8,9 +8,9 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from schemas import limits
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.schemas import limits
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import matrix_scenario, small_scenario, start_worker, stop, wait_status
 
 

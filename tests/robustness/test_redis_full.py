@@ -8,8 +8,8 @@ import uuid
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import matrix_scenario
 from tests.robustness.conftest import RedisServer
 

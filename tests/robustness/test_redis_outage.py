@@ -11,8 +11,8 @@ from typing import Any
 
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import matrix_scenario, small_scenario, start_worker, stop, wait_status
 from tests.robustness.conftest import RedisServer
 

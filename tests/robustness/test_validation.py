@@ -10,8 +10,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import matrix_scenario, small_scenario, wait_status
 
 

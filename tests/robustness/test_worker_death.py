@@ -20,7 +20,7 @@ from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 from rq.worker import Worker
 
-from service.app import create_app
+from driftfleet.service.app import create_app
 from tests.conftest import small_scenario, wait_status
 from tests.robustness.conftest import children, kill_session, spawn_worker, stop_session
 

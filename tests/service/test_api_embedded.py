@@ -7,8 +7,8 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from service.app import create_app
-from service.settings import Settings
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from tests.conftest import matrix_scenario, small_scenario, wait_status
 from tests.geojson_check import assert_valid_result
 
@@ -37,8 +37,8 @@ def test_submit_poll_result(client: TestClient) -> None:
 
 
 def test_result_equals_in_process_solve(client: TestClient) -> None:
-    from workers.jobs import execute
-    from workers.pipeline import Context
+    from driftfleet.workers.jobs import execute
+    from driftfleet.workers.pipeline import Context
 
     request = {"scenario": small_scenario(), "algorithm": "greedy", "seed": 3}
     job = client.post("/v1/jobs", json=request).json()

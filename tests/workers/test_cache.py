@@ -2,10 +2,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from schemas.scenario import Scenario
+from driftfleet.schemas.scenario import Scenario
+from driftfleet.workers import cache, convert, planning
+from driftfleet.workers.pipeline import planning_inputs
 from tests.conftest import small_scenario
-from workers import cache, convert, planning
-from workers.pipeline import planning_inputs
 
 
 def test_graph_round_trip_gives_identical_fields() -> None:
@@ -61,10 +61,10 @@ def test_arrays_refuse_pickles() -> None:
 
 
 def test_a_cache_redis_that_is_down_only_misses() -> None:
+    from driftfleet.workers.jobs import cache_store, execute
+    from driftfleet.workers.pipeline import Context
+    from driftfleet.workers.settings import WorkerSettings
     from tests.conftest import small_scenario
-    from workers.jobs import cache_store, execute
-    from workers.pipeline import Context
-    from workers.settings import WorkerSettings
 
     # The store a worker builds for DRIFTFLEET_CACHE_REDIS_URL, pointed at a closed port.
     down = cache_store(None, WorkerSettings(cache_redis_url="redis://127.0.0.1:1/0"))

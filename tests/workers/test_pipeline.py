@@ -5,10 +5,10 @@ import math
 import subprocess
 import sys
 
+from driftfleet.workers import cache
+from driftfleet.workers.jobs import execute
+from driftfleet.workers.pipeline import Context
 from tests.conftest import ROOT, small_scenario
-from workers import cache
-from workers.jobs import execute
-from workers.pipeline import Context
 
 
 def test_a_tiny_cache_that_evicts_everything_changes_nothing() -> None:
@@ -45,7 +45,7 @@ def test_undefined_q_is_null_not_infinity() -> None:
 def test_cli_json_stays_valid_json_when_q_is_undefined(tmp_path) -> None:
     path = tmp_path / "zero.json"
     path.write_text(json.dumps(zero_bound_request()))
-    r = subprocess.run([sys.executable, "-m", "clients.cli", "solve", str(path), "--json",
+    r = subprocess.run([sys.executable, "-m", "driftfleet", "solve", str(path), "--json",
                         "-a", "exact"], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
     assert "Infinity" not in r.stdout and json.loads(r.stdout)["paper_q"] is None
@@ -54,7 +54,7 @@ def test_cli_json_stays_valid_json_when_q_is_undefined(tmp_path) -> None:
 def test_a_job_past_its_deadline_stops_with_timeout() -> None:
     import time
 
-    from benchmarks.scenarios import paper_scenario
+    from driftfleet.paper.scenarios import paper_scenario
 
     request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga",
                "options": {"generations": 100000}}

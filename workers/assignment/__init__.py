@@ -4,7 +4,7 @@ and lower bounds. Depends on numpy, scipy and pyvrp only.
 Example
 -------
 >>> import numpy as np
->>> from workers.assignment import Problem, solve
+>>> from driftfleet.workers.assignment import Problem, solve
 >>> times = np.array([[[0.0, 5.0], [5.0, 0.0], [3.0, 9.0]]])  # 2 targets, 1 vehicle
 >>> p = Problem(times, ("T1", "T2"), ("V1",), (("A",), ("A",)), ("A",),
 ...             np.array([0]), np.zeros((1, 2)))
@@ -12,11 +12,11 @@ Example
 {'V1': ['T1', 'T2']}
 """
 
-from workers.assignment.bounds import lower_bound, paper_lower_bound
-from workers.assignment.problem import Problem
-from workers.assignment.solution import Solution, check_routes, objective, route_time
-from workers.assignment.solve import ALGORITHMS, solve
-from workers.assignment.split import SubProblem, split
+from driftfleet.workers.assignment.bounds import lower_bound, paper_lower_bound
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.solution import Solution, check_routes, objective, route_time
+from driftfleet.workers.assignment.solve import ALGORITHMS, solve
+from driftfleet.workers.assignment.split import SubProblem, split
 
 __all__ = [
     "ALGORITHMS",

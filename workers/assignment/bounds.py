@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, split, sub_costs
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, split, sub_costs
 
 
 def prim_bound(costs: SubCosts) -> float:

@@ -28,10 +28,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
-from workers.assignment.ordering import order_targets
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, SubProblem, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.ordering import order_targets
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 
 @dataclass(frozen=True)

@@ -15,9 +15,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, SubProblem, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 DEFAULT_MAX_TARGETS = 12
 HARD_MAX_TARGETS = 14  # 3^14 = 4.8 M subset pairs: about a second and 100 MB

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, SubProblem, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 # Upper bounds of the options: far beyond useful settings, low enough that one job cannot
 # exhaust a worker's memory (the population is a (population, n + m) int array) or run for

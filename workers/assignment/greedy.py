@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, SubProblem, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 
 def greedy_routes(costs: SubCosts) -> list[list[int]]:

@@ -32,10 +32,10 @@ import pyvrp
 from pyvrp.search import NeighbourhoodParams
 from pyvrp.stop import MaxIterations, MaxRuntime
 
-from workers.assignment.dtaa import centralised_assignment, order_assignment
-from workers.assignment.problem import Problem
-from workers.assignment.split import SubCosts, SubProblem, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 SCALE_TOP = 10_000_000
 PROHIBITIVE = 10**12  # beats any sum of finite scaled legs, far below int64 overflow

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import AssignmentError
+from driftfleet.workers.errors import AssignmentError
 
 
 def _frozen(array: np.ndarray) -> np.ndarray:

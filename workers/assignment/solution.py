@@ -7,8 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.assignment.problem import Problem
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.errors import AssignmentError
 
 
 @dataclass(frozen=True)

@@ -7,16 +7,16 @@ from collections.abc import Callable, Mapping
 from numbers import Integral, Real
 from typing import Any
 
-from workers.assignment.bounds import certified_bound, prim_bound
-from workers.assignment.dtaa import solve_dtaa
-from workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
-from workers.assignment.ga import GAParams, solve_ga
-from workers.assignment.greedy import solve_greedy
-from workers.assignment.hgs import HGSParams, solve_hgs
-from workers.assignment.problem import Problem
-from workers.assignment.solution import Solution, check_routes, objective, ratio
-from workers.assignment.split import split, sub_costs
-from workers.errors import AssignmentError
+from driftfleet.workers.assignment.bounds import certified_bound, prim_bound
+from driftfleet.workers.assignment.dtaa import solve_dtaa
+from driftfleet.workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
+from driftfleet.workers.assignment.ga import GAParams, solve_ga
+from driftfleet.workers.assignment.greedy import solve_greedy
+from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.solution import Solution, check_routes, objective, ratio
+from driftfleet.workers.assignment.split import split, sub_costs
+from driftfleet.workers.errors import AssignmentError
 
 ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
 

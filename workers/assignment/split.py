@@ -13,8 +13,8 @@ import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order
 
-from workers.assignment.problem import Problem
-from workers.errors import AssignmentError, UnreachableError
+from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.errors import AssignmentError, UnreachableError
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,7 @@ time-to-go fields, the contract's cost matrix and route geometry. numpy and scip
 Examples
 --------
 >>> import numpy as np
->>> from workers.planning import PlanningSpec, Region, UniformField, cost_matrix
+>>> from driftfleet.workers.planning import PlanningSpec, Region, UniformField, cost_matrix
 >>> spec = PlanningSpec(Region(0, 0, 100, 100), 10.0, 16, UniformField((0.2, 0.0)))
 >>> cm = cost_matrix(spec, np.array([[95.0, 55.0]]), np.array([[5.0, 55.0]]), [1.0])
 >>> round(float(cm.times[0, 1, 0]), 3)  # 90 m downstream at 1.2 m/s

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 from .graph import StencilGraph, build_graph
 from .grid import PlanningSpec, check_positions

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 #: Slack (in grid spacings) allowed when a sample lies on the edge of a ``GridField``; points
 #: computed as cell centres or midpoints may overshoot the last node by rounding only.

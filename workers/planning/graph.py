@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import sparse
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 from .grid import CellGrid, PlanningSpec, rasterise
 from .kinematics import net_speed
@@ -139,7 +139,7 @@ def build_graph(spec: PlanningSpec, speed: float) -> StencilGraph:
 
     Examples
     --------
-    >>> from workers.planning import PlanningSpec, Region, UniformField
+    >>> from driftfleet.workers.planning import PlanningSpec, Region, UniformField
     >>> spec = PlanningSpec(Region(0, 0, 100, 100), 10.0, 8, UniformField((0.1, 0.0)))
     >>> build_graph(spec, 1.0).n_free
     100

@@ -13,7 +13,7 @@ from math import ceil
 
 import numpy as np
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 from .fields import Field
 from .obstacles import Obstacle, inside_any

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 # (point, edge) pairs evaluated at once by `Polygon.contains`: ~20 temporaries of this many
 # float64 values bound its working memory (about 40 MB).

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 from .graph import StencilGraph
 from .kinematics import move_headings

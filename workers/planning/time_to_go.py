@@ -28,7 +28,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
-from workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError
 
 from .graph import StencilGraph
 from .joins import direct_times, end_joins, start_joins

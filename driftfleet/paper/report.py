@@ -1,9 +1,9 @@
-"""Tables and figures of the Section 7 study (``benchmarks.paper``): CSV, JSON, markdown, PNG.
+"""Tables and figures of the Section 7 study (``driftfleet.paper.study``): CSV, JSON, markdown, PNG.
 
 Missing values (NaN: an algorithm that could not run) are ``n/a`` in CSV and markdown and
 ``null`` in JSON. Figures use matplotlib's Agg backend, so no display is needed.
 
-``python -m benchmarks.paper_report DIR`` rebuilds the summary, tables and figures of a study
+``python -m driftfleet.paper.report DIR`` rebuilds the summary, tables and figures of a study
 from its ``runs.csv`` (and the settings kept in ``summary.json``) without rerunning it.
 """
 
@@ -16,7 +16,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks.paper_reference import PAPER_MACHINE, PAPER_TIME_S, PAPER_VAR_Q
+from driftfleet.paper.reference import PAPER_MACHINE, PAPER_TIME_S, PAPER_VAR_Q
+from driftfleet.paper.summary import RUN_COLUMNS, SUMMARY_COLUMNS, summarise
 
 LABELS = {"dtaa": "DTAA", "ga": "GA", "greedy": "GTAA (greedy)", "hgs": "HGS (PyVRP)",
           "exact": "exact"}
@@ -265,7 +266,6 @@ def plot_times(path: Path, summary: Sequence[dict[str, Any]]) -> Path:
 def write_all(out: Path, rows: Sequence[dict[str, Any]], summary: Sequence[dict[str, Any]],
               meta: dict[str, Any]) -> list[Path]:
     """Write every output of the study into ``out``; the paths written."""
-    from benchmarks.paper import RUN_COLUMNS, SUMMARY_COLUMNS
 
     written = [
         write_csv(out / "runs.csv", rows, RUN_COLUMNS),
@@ -283,7 +283,6 @@ def write_all(out: Path, rows: Sequence[dict[str, Any]], summary: Sequence[dict[
 
 def read_runs(path: Path) -> list[dict[str, Any]]:
     """``runs.csv`` back into rows with numbers (``n/a`` as NaN)."""
-    from benchmarks.paper import RUN_COLUMNS
 
     ints = {"n", "heterogeneity", "index", "seed"}
     text = {"algorithm", "status"}
@@ -298,7 +297,6 @@ def read_runs(path: Path) -> list[dict[str, Any]]:
 
 def report(out: Path) -> list[Path]:
     """Rewrite every output of the study in ``out`` from its ``runs.csv``."""
-    from benchmarks.paper import summarise
 
     rows = read_runs(out / "runs.csv")
     meta = json.loads((out / "summary.json").read_text())["meta"]

@@ -27,7 +27,7 @@ from typing import Any
 
 import httpx
 
-from schemas import ErrorInfo, JobStatus
+from driftfleet_client.models import ErrorInfo, JobStatus
 
 __all__ = [
     "APIConnectionError",

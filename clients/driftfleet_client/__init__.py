@@ -1,11 +1,11 @@
 """Python SDK of the driftfleet API: sync and async clients, typed errors, retries.
 
-Imports only httpx, tqdm and `schemas`, so mission tools can use it without numpy, scipy or
-FastAPI.
+Needs only httpx, pydantic and tqdm (``pip install ./clients`` installs the distribution
+``driftfleet-client``), so mission tools can use it without numpy, scipy, PyVRP or FastAPI.
 
 Examples
 --------
->>> from clients.sdk import DriftFleetClient, JobFailedError
+>>> from driftfleet_client import DriftFleetClient, JobFailedError
 >>> with DriftFleetClient("http://127.0.0.1:8000") as client:  # doctest: +SKIP
 ...     try:
 ...         routes = client.solve({"targets": [...], "vehicles": [...], "field": {...}})
@@ -13,7 +13,7 @@ Examples
 ...         print(exc.code, exc.path)
 """
 
-from clients.sdk._client import (
+from driftfleet_client._client import (
     API_KEY_ENV,
     BASE_URL_ENV,
     DEFAULT_BASE_URL,
@@ -22,7 +22,7 @@ from clients.sdk._client import (
     AsyncDriftFleetClient,
     DriftFleetClient,
 )
-from clients.sdk._exceptions import (
+from driftfleet_client._exceptions import (
     APIConnectionError,
     APIError,
     APIResponseValidationError,
@@ -41,9 +41,29 @@ from clients.sdk._exceptions import (
     ServiceUnavailableError,
     UnprocessableEntityError,
 )
-from clients.sdk._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
+from driftfleet_client._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
+from driftfleet_client.models import (
+    ALGORITHMS,
+    ErrorInfo,
+    Feature,
+    FeatureCollection,
+    Health,
+    JobAccepted,
+    JobState,
+    JobStatus,
+    Summary,
+)
 
 __all__ = [
+    "ALGORITHMS",
+    "ErrorInfo",
+    "Feature",
+    "FeatureCollection",
+    "Health",
+    "JobAccepted",
+    "JobState",
+    "JobStatus",
+    "Summary",
     "API_KEY_ENV",
     "BASE_URL_ENV",
     "DEFAULT_BASE_URL",

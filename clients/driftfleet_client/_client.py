@@ -20,7 +20,7 @@ import httpx
 from pydantic import BaseModel, ValidationError
 from tqdm import tqdm
 
-from clients.sdk._exceptions import (
+from driftfleet_client._exceptions import (
     APIConnectionError,
     APIResponseValidationError,
     APITimeoutError,
@@ -28,19 +28,17 @@ from clients.sdk._exceptions import (
     JobTimeoutError,
     status_error,
 )
-from clients.sdk._retry import RetryPolicy
-from schemas import (
+from driftfleet_client._retry import RetryPolicy
+from driftfleet_client.models import (
+    Algorithm,
     ErrorInfo,
     FeatureCollection,
     Health,
     JobAccepted,
-    JobRequest,
     JobState,
     JobStatus,
-    Scenario,
     Summary,
 )
-from schemas.jobs import Algorithm
 
 __all__ = [
     "API_KEY_ENV",
@@ -61,15 +59,23 @@ DEFAULT_TIMEOUT = httpx.Timeout(30.0, connect=5.0)
 DEFAULT_POLL_INTERVAL = 0.5
 """Seconds between status polls in ``wait()`` and ``solve()``."""
 
-try:
-    _VERSION = metadata.version("driftfleet")
-except metadata.PackageNotFoundError:  # running from a source checkout
-    _VERSION = "0+unknown"
+def _version() -> str:
+    for distribution in ("driftfleet-client", "driftfleet"):
+        try:
+            return metadata.version(distribution)
+        except metadata.PackageNotFoundError:
+            continue
+    return "0+unknown"  # running from a source checkout that is not installed
+
+
+_VERSION = _version()
 USER_AGENT = f"driftfleet-python/{_VERSION}"
 
 ResultFormat = Literal["geojson", "summary"]
-JobInput = JobRequest | Scenario | Mapping[str, Any]
-"""A `JobRequest`, a bare `Scenario`, or the JSON of either as a dict."""
+JobInput = BaseModel | Mapping[str, Any]
+"""A job request or a bare scenario: the JSON of either as a dict, or a pydantic model of
+either (e.g. ``driftfleet.schemas.JobRequest`` / ``Scenario`` where the server package is
+installed: the SDK itself does not need it)."""
 
 _HttpT = TypeVar("_HttpT", httpx.Client, httpx.AsyncClient)
 _ModelT = TypeVar("_ModelT", bound=BaseModel)
@@ -196,17 +202,15 @@ class _BaseClient(Generic[_HttpT]):
         options: Mapping[str, float | bool] | None,
     ) -> dict[str, Any]:
         """The POST /v1/jobs body; explicit arguments override what the request carries."""
-        if isinstance(request, JobRequest):
-            body = request.model_dump(mode="json")
-        elif isinstance(request, Scenario):
-            body = {"scenario": request.model_dump(mode="json")}
-        elif isinstance(request, Mapping):
+        data = request.model_dump(mode="json") if isinstance(request, BaseModel) else request
+        if isinstance(data, Mapping):
             # Dicts go out as given: the service validates and answers 422 with exact paths,
             # and a newer service may accept fields these models do not know yet.
-            body = dict(request) if "scenario" in request else {"scenario": dict(request)}
+            body: dict[str, Any] = (
+                dict(data) if "scenario" in data else {"scenario": dict(data)})
         else:
             raise TypeError(
-                f"expected a JobRequest, Scenario or dict, got {type(request).__name__}"
+                f"expected a job request or scenario (dict or model), got {type(request).__name__}"
             )
         body.setdefault("algorithm", "dtaa")
         body.setdefault("seed", 0)

@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
+from driftfleet_client.models import ALGORITHMS
+
 EXIT_INVALID = 2
 EXIT_FAILED = 3
 
@@ -66,8 +67,8 @@ def summary_table(fc: dict[str, Any]) -> str:
 def cmd_solve(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from workers.jobs import execute
-    from workers.pipeline import Context
+    from driftfleet.workers.jobs import execute
+    from driftfleet.workers.pipeline import Context
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
     show = not args.quiet and sys.stderr.isatty()
@@ -98,7 +99,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
-    from service.app import create_app
+    from driftfleet.service.app import create_app
 
     uvicorn.run(create_app(), host=args.host, port=args.port, log_level=args.log_level)
     return 0
@@ -109,8 +110,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
     from rq import Queue
     from rq.serializers import JSONSerializer
 
-    from workers.rq_worker import PromptSimpleWorker, PromptWorker
-    from workers.settings import get_worker_settings
+    from driftfleet.workers.rq_worker import PromptSimpleWorker, PromptWorker
+    from driftfleet.workers.settings import get_worker_settings
 
     settings = get_worker_settings()
     if not settings.redis_url:
@@ -118,8 +119,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     # Import the job code (numpy, scipy, PyVRP, the planner) once, before forking: each job's
     # work-horse then starts warm instead of paying ~0.5 s of imports.
-    import workers.jobs  # noqa: F401
-    import workers.pipeline  # noqa: F401
+    import driftfleet.workers.jobs  # noqa: F401
+    import driftfleet.workers.pipeline  # noqa: F401
 
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(args.queue or settings.queue_name, connection=connection,
@@ -132,7 +133,7 @@ def cmd_worker(args: argparse.Namespace) -> int:
 
 
 def cmd_submit(args: argparse.Namespace) -> int:
-    from clients.sdk import DriftFleetClient, DriftFleetError, JobFailedError
+    from driftfleet_client import DriftFleetClient, DriftFleetError, JobFailedError
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
     try:
@@ -155,7 +156,7 @@ def cmd_submit(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from benchmarks.paper import main as paper_main
+    from driftfleet.paper.study import main as paper_main
 
     return paper_main(args)
 
@@ -202,16 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True)
     paper = bench.add_parser("paper", help="rerun Section 7 of the paper")
-    paper.add_argument("--out", required=True)
-    paper.add_argument("--scenarios", type=int, default=50)
-    paper.add_argument("--sizes", default="50,70,90")
-    paper.add_argument("--heterogeneity", default="1,3,5,7,10")
-    paper.add_argument("--algorithms", default="dtaa,ga,greedy,hgs")
-    paper.add_argument("--seed", type=int, default=2019)
-    paper.add_argument("--jobs", type=int, default=1)
-    paper.add_argument("--cell-size", type=float, default=10.0)
-    paper.add_argument("--stencil", type=int, default=8, choices=(8, 16, 32))
-    paper.add_argument("--quiet", "-q", action="store_true")
+    from driftfleet.paper.study import add_arguments
+
+    add_arguments(paper)
     paper.set_defaults(func=cmd_bench)
     return parser
 

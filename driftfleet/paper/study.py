@@ -1,7 +1,7 @@
 """Rerun Section 7 of the paper: ``driftfleet bench paper --out DIR``.
 
 For every size ``n`` (targets; always 10 vehicles), heterogeneity ``|A|`` and scenario index,
-the scenario of :func:`benchmarks.scenarios.paper_scenario` ``(n, |A|, index, seed)`` is
+the scenario of :func:`driftfleet.paper.scenarios.paper_scenario` ``(n, |A|, index, seed)`` is
 path-planned once (the *cost-matrix time*: stencil graph plus every target's time-to-go field)
 and every algorithm then solves the same assignment :class:`~workers.assignment.Problem`; its
 time is :attr:`Solution.runtime_s`, the assignment alone, as in the paper's Table 2.
@@ -20,8 +20,8 @@ Outputs in ``--out``: ``runs.csv`` (one row per scenario and algorithm), ``summa
 ``summary.json`` (per ``n, |A|, algorithm``), ``paper_tables.md`` (ours next to the paper's
 Tables 1 and 2), ``q_n{n}.png`` (Figs 6-8) and ``times.png``.
 
-``python -m benchmarks.paper --help`` accepts the CLI's options plus ``--ga-generations``,
-``--hgs-time-limit`` and ``--communication-range``.
+``driftfleet bench paper --help`` lists the options (``add_arguments`` defines them once, for
+the CLI and for ``python -m driftfleet.paper.study``).
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ import os
 import platform
 import sys
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -40,18 +40,12 @@ from typing import Any
 
 import numpy as np
 
-from benchmarks.scenarios import DEFAULT_SEED, paper_scenario
+from driftfleet.paper import report
+from driftfleet.paper.scenarios import DEFAULT_SEED, paper_scenario
+from driftfleet.paper.summary import RUN_COLUMNS, summarise
 
 DEFAULT_ALGORITHMS = ("dtaa", "ga", "greedy", "hgs")
 DEFAULT_HGS_TIME_LIMIT = 1.0
-RUN_COLUMNS = (
-    "n", "heterogeneity", "index", "algorithm", "objective", "lower_bound",
-    "paper_lower_bound", "q", "paper_q", "time_s", "cost_matrix_s", "seed", "status",
-)
-SUMMARY_COLUMNS = (
-    "n", "heterogeneity", "algorithm", "mean_paper_q", "var_paper_q", "mean_q", "var_q",
-    "mean_time_s", "mean_cost_matrix_s", "scenarios", "paper_q_below_1",
-)
 NOT_AVAILABLE = "n/a"
 
 
@@ -80,7 +74,7 @@ class Settings:
     options: dict[str, dict[str, Any]] = field(default_factory=dict, compare=False)
 
     def __post_init__(self) -> None:
-        from workers.assignment import ALGORITHMS
+        from driftfleet.workers.assignment import ALGORITHMS
 
         if self.scenarios < 1 or not self.sizes or not self.heterogeneity:
             raise ValueError("need at least one scenario, size and heterogeneity")
@@ -111,10 +105,10 @@ def run_scenario(key: tuple[int, int, int], settings: Settings) -> list[dict[str
     A failed algorithm (e.g. ``exact`` on a sub-problem above its size limit) gives a row
     whose numbers are NaN and whose ``status`` carries the reason.
     """
-    from schemas.scenario import Scenario
-    from workers import convert, pipeline, planning
-    from workers.assignment import solve
-    from workers.errors import DriftfleetError
+    from driftfleet.schemas.scenario import Scenario
+    from driftfleet.workers import convert, pipeline, planning
+    from driftfleet.workers.assignment import solve
+    from driftfleet.workers.errors import MissionError
 
     n, a, index = key
     scenario = Scenario.model_validate(
@@ -136,7 +130,7 @@ def run_scenario(key: tuple[int, int, int], settings: Settings) -> list[dict[str
                                "seed": seed, "status": "ok"}
         try:
             s = solve(problem, algorithm, seed=seed, options=settings.options.get(algorithm))
-        except DriftfleetError as exc:
+        except MissionError as exc:
             nan = math.nan
             row.update(objective=nan, lower_bound=nan, paper_lower_bound=nan, q=nan,
                        paper_q=nan, time_s=nan, status=f"{NOT_AVAILABLE}: {exc.message}")
@@ -170,37 +164,6 @@ def run(settings: Settings) -> list[dict[str, Any]]:
     return [row for key in keys for row in by_key[key]]
 
 
-def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
-    """Per ``(n, |A|, algorithm)``: means and (population) variances over the scenarios that
-    solved; ``scenarios`` counts them and ``paper_q_below_1`` those whose objective beats the
-    paper's "lower bound". NaN where none did (e.g. ``exact`` out of range)."""
-    groups: dict[tuple[int, int, str], list[dict[str, Any]]] = {}
-    for row in rows:
-        groups.setdefault((row["n"], row["heterogeneity"], row["algorithm"]), []).append(row)
-    out = []
-    for (n, a, algorithm), group in groups.items():
-        ok = [r for r in group if r["status"] == "ok"]
-
-        def col(name: str, ok: list[dict[str, Any]] = ok) -> np.ndarray:
-            return np.array([r[name] for r in ok], dtype=float)
-
-        def stat(values: np.ndarray, fn: Any) -> float:
-            return float(fn(values)) if values.size else math.nan
-
-        out.append({
-            "n": n, "heterogeneity": a, "algorithm": algorithm,
-            "mean_paper_q": stat(col("paper_q"), np.mean),
-            "var_paper_q": stat(col("paper_q"), np.var),
-            "mean_q": stat(col("q"), np.mean),
-            "var_q": stat(col("q"), np.var),
-            "mean_time_s": stat(col("time_s"), np.mean),
-            "mean_cost_matrix_s": float(np.mean([r["cost_matrix_s"] for r in group])),
-            "scenarios": len(ok),
-            "paper_q_below_1": int(np.sum(col("paper_q") < 1.0)),
-        })
-    return out
-
-
 def _cpu_model() -> str:
     try:
         for line in Path("/proc/cpuinfo").read_text().splitlines():
@@ -219,7 +182,7 @@ def machine() -> dict[str, Any]:
 
 
 def settings_from(args: argparse.Namespace) -> Settings:
-    """Settings from the CLI's namespace (``driftfleet bench paper``) or this module's own."""
+    """Settings from the parsed options of :func:`add_arguments`."""
 
     def ints(text: str) -> tuple[int, ...]:
         return tuple(int(x) for x in str(text).split(",") if x.strip())
@@ -228,17 +191,13 @@ def settings_from(args: argparse.Namespace) -> Settings:
         scenarios=args.scenarios, sizes=ints(args.sizes), heterogeneity=ints(args.heterogeneity),
         algorithms=tuple(x.strip() for x in args.algorithms.split(",") if x.strip()),
         seed=args.seed, jobs=args.jobs, cell_size=args.cell_size, stencil=args.stencil,
-        communication_range=getattr(args, "communication_range", None),
-        ga_generations=getattr(args, "ga_generations", None),
-        hgs_time_limit=getattr(args, "hgs_time_limit", DEFAULT_HGS_TIME_LIMIT),
-        quiet=args.quiet,
+        communication_range=args.communication_range, ga_generations=args.ga_generations,
+        hgs_time_limit=args.hgs_time_limit, quiet=args.quiet,
     )
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The CLI's ``bench paper`` options plus the budgets only this module exposes."""
-    p = argparse.ArgumentParser(prog="python -m benchmarks.paper", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The study's options, on the CLI's ``bench paper`` parser or on a parser of its own."""
     p.add_argument("--out", required=True)
     p.add_argument("--scenarios", type=int, default=50)
     p.add_argument("--sizes", default="50,70,90")
@@ -258,6 +217,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def build_parser() -> argparse.ArgumentParser:
+    return add_arguments(argparse.ArgumentParser(
+        prog="python -m driftfleet.paper.study", description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter))
+
+
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     """Run the study and write every table and figure into ``args.out``; 0 on success.
 
@@ -266,8 +231,6 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     args : argparse.Namespace or list of str, optional
         The CLI's parsed ``bench paper`` options, or argv for :func:`build_parser`.
     """
-    from benchmarks import paper_report
-
     if not isinstance(args, argparse.Namespace):
         args = build_parser().parse_args(None if args is None else list(args))
     try:
@@ -284,7 +247,7 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     meta = {"settings": {k: v for k, v in asdict(settings).items() if k != "options"},
             "options": settings.options, "machine": machine(), "wall_s": wall_s,
             "command": " ".join(sys.argv)}
-    written = paper_report.write_all(out, rows, summary, meta)
+    written = report.write_all(out, rows, summary, meta)
     failed = sum(r["status"] != "ok" for r in rows)
     if not settings.quiet:
         print(f"{len(rows)} runs ({failed} n/a) in {wall_s:.0f} s; wrote "

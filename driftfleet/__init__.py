@@ -1,0 +1,76 @@
+"""driftfleet: mission planning for heterogeneous vehicle fleets in a time-invariant current field.
+
+The in-process API is :func:`solve`; the subpackages are the wire contract
+(:mod:`driftfleet.schemas`), the pure planning and assignment algorithms and the RQ runtime
+(:mod:`driftfleet.workers`), and the HTTP service (:mod:`driftfleet.service`). The SDK is the
+separate package :mod:`driftfleet_client`.
+
+Importing ``driftfleet`` is cheap: numpy, scipy, PyVRP and pydantic load on first use.
+
+Example
+-------
+>>> import json, driftfleet
+>>> fc = driftfleet.solve(json.load(open("examples/paper.json")))  # doctest: +SKIP
+>>> fc.summary.objective, fc.summary.q  # doctest: +SKIP
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+from typing import TYPE_CHECKING, Any
+
+try:
+    # Built from clients/driftfleet_client/_version.py, the one place the version is written.
+    __version__ = version("driftfleet")
+except PackageNotFoundError:  # a source tree that is not installed
+    __version__ = "0+unknown"
+
+if TYPE_CHECKING:
+    from driftfleet.inprocess import solve
+    from driftfleet.schemas import FeatureCollection, JobRequest, Scenario, Summary
+    from driftfleet.workers.errors import (
+        AssignmentError,
+        InvalidInputError,
+        MissionError,
+        PlanningError,
+        UnreachableError,
+    )
+
+__all__ = [
+    "AssignmentError",
+    "FeatureCollection",
+    "InvalidInputError",
+    "JobRequest",
+    "MissionError",
+    "PlanningError",
+    "Scenario",
+    "Summary",
+    "UnreachableError",
+    "__version__",
+    "solve",
+]
+
+_LAZY = {
+    "solve": "driftfleet.inprocess",
+    "InvalidInputError": "driftfleet.workers.errors",
+    "AssignmentError": "driftfleet.workers.errors",
+    "MissionError": "driftfleet.workers.errors",
+    "PlanningError": "driftfleet.workers.errors",
+    "UnreachableError": "driftfleet.workers.errors",
+    "FeatureCollection": "driftfleet.schemas",
+    "JobRequest": "driftfleet.schemas",
+    "Scenario": "driftfleet.schemas",
+    "Summary": "driftfleet.schemas",
+}
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: the public names load their modules on first use, so `import driftfleet`
+    # (e.g. for __version__, or by the pure packages) pulls in nothing heavy.
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'driftfleet' has no attribute {name!r}")

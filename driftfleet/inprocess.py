@@ -1,0 +1,84 @@
+"""`driftfleet.solve`: plan and assign one scenario in this process (what the CLI runs)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+from pydantic import BaseModel, ValidationError
+
+from driftfleet.schemas import FeatureCollection, JobRequest
+from driftfleet.workers.errors import InvalidInputError, MissionError
+from driftfleet.workers.pipeline import Context, solve_request
+
+
+def invalid_input(exc: ValidationError) -> InvalidInputError:
+    """A pydantic error as the domain's InvalidInputError: the first culprit's path, and a
+    message naming up to ten of them."""
+    errors = exc.errors(include_url=False)
+    message = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']}" for e in errors[:10])
+    return InvalidInputError(message, tuple(errors[0]["loc"]) if errors else (),
+                             [{"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
+                              for e in errors])
+
+
+def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
+                options: Mapping[str, Any] | None = None) -> JobRequest:
+    """The validated job request for a scenario (a dict or a ``Scenario``).
+
+    Raises
+    ------
+    InvalidInputError
+        The scenario or the choices break the contract; ``errors`` lists every culprit.
+    """
+    data = scenario.model_dump(mode="json") if isinstance(scenario, BaseModel) else scenario
+    try:
+        return JobRequest.model_validate({"scenario": data, "algorithm": algorithm,
+                                          "seed": seed, "options": dict(options or {})})
+    except ValidationError as exc:
+        raise invalid_input(exc) from None
+
+
+def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
+          options: Mapping[str, Any] | None = None, *,
+          progress: Callable[[float], None] | None = None) -> FeatureCollection:
+    """Path-plan and assign ``scenario`` in-process and return the routes with their summary.
+
+    Parameters
+    ----------
+    scenario : dict or Scenario
+        The scenario of the contract (README "Scenario").
+    algorithm : {"dtaa", "ga", "greedy", "exact", "hgs"}
+    seed : int
+        Seed of the randomised algorithms; the same input and seed give the same result.
+    options : dict, optional
+        Algorithm options (README "Algorithm options").
+    progress : callable, optional
+        Called with the fraction done, from 0 to 1.
+
+    Returns
+    -------
+    FeatureCollection
+        One route Feature per vehicle and one Point per target; ``.summary`` holds the
+        objective, the bounds and q.
+
+    Raises
+    ------
+    InvalidInputError
+        The input breaks the contract (``path`` names the first culprit).
+    PlanningError, UnreachableError, AssignmentError
+        The scenario cannot be planned or assigned (a position in an obstacle, a demand no
+        vehicle can reach, a disconnected network...); ``path`` is relative to the request.
+
+    Example
+    -------
+    >>> import json, driftfleet
+    >>> fc = driftfleet.solve(json.load(open("examples/paper.json")), seed=0)  # doctest: +SKIP
+    """
+    request = job_request(scenario, algorithm, seed, options)
+    ctx = Context(progress=progress) if progress is not None else Context()
+    try:
+        result = solve_request(request, ctx)
+    except MissionError as exc:
+        raise exc.in_request() from None
+    return FeatureCollection.model_validate(result)
