@@ -6,7 +6,7 @@ from typing import Annotated
 
 from pydantic import Field, Strict, StrictBool, StrictInt
 
-from driftfleet.schemas import limits
+from driftfleet import limits
 from driftfleet.schemas.scenario import Model, Scenario
 from driftfleet_client.models import (
     ALGORITHMS,

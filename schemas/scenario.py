@@ -1,7 +1,7 @@
 """The scenario: region, grid, current field, obstacles, targets, vehicles (contract section 2).
 
 Units are metres, seconds and m/s in a local east/north frame (x east, y north). Every number
-must be finite; every size is capped by a constant of `schemas.limits`, so the OpenAPI document
+must be finite; every size is capped by a constant of `driftfleet.limits`, so the OpenAPI document
 states the limits. Cross-field rules (ids unique, positions inside the region, capabilities
 available, grid fields rectangular and covering the region, cost matrices complete) are checked
 here too and reported with the exact path of the culprit, e.g. ``scenario.targets.3.position``.
@@ -11,14 +11,13 @@ checked by the job layer and reported with the same kind of path.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from driftfleet.schemas import limits
+from driftfleet import limits
 from driftfleet_client.models import Model
 
 Real = Annotated[float, Strict()]
@@ -346,9 +345,8 @@ class Scenario(Model):
                 (("field",), "missing", "field is required when no cost_matrix is given", None)
             )
         r = self.region
-        cells = math.ceil((r.x_max - r.x_min) / self.grid.cell_size) * math.ceil(
-            (r.y_max - r.y_min) / self.grid.cell_size
-        )
+        ny, nx = limits.grid_shape(r.x_max - r.x_min, r.y_max - r.y_min, self.grid.cell_size)
+        cells = ny * nx
         speeds = len({v.speed for v in self.vehicles})
         entries = cells * len(self.targets) * speeds
         if cells > limits.MAX_CELLS:

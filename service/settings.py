@@ -7,7 +7,7 @@ from functools import lru_cache
 
 from pydantic import Field
 
-from driftfleet.schemas import limits
+from driftfleet import limits
 from driftfleet.workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
 DEFAULT_RETRY_AFTER_S = 5

@@ -1,36 +1,28 @@
-"""Shared fixtures: small scenarios, a real Redis (db 15 by default), real worker processes."""
+"""Fixtures: small scenarios, a real Redis (db 15 by default), real worker processes.
+
+The helpers behind them live in tests/helpers/; tests import them from there."""
 
 from __future__ import annotations
 
-import os
 import subprocess
-import sys
-import time
 import uuid
 from collections.abc import Iterator
-from pathlib import Path
 from typing import Any
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
-TEST_REDIS_URL = os.environ.get("DRIFTFLEET_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
+from tests.helpers.processes import (
+    ROOT,
+    TEST_REDIS_URL,
+    start_worker,
+    stop,
+    wait_status,
+    worker_env,
+)
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 
-
-def small_scenario(**overrides: Any) -> dict[str, Any]:
-    """Four targets, two capabilities, three vehicles (two speeds) in the paper's field."""
-    from driftfleet.schemas import examples
-
-    scenario = examples.small_scenario()
-    scenario.update(overrides)
-    return scenario
-
-
-def matrix_scenario() -> dict[str, Any]:
-    """Two targets and one vehicle with a caller-given cost matrix: no planning at all."""
-    from driftfleet.schemas import examples
-
-    return examples.matrix_scenario()
+__all__ = ["ROOT", "TEST_REDIS_URL", "matrix_scenario", "small_scenario", "start_worker", "stop",
+           "wait_status", "worker_env"]
 
 
 @pytest.fixture
@@ -66,39 +58,6 @@ def rq_settings(redis_conn: Any) -> Any:
     )
 
 
-def worker_env(settings: Any, **extra: str) -> dict[str, str]:
-    env = {k: v for k, v in os.environ.items() if not k.startswith("DRIFTFLEET_")}
-    env.update(
-        REDIS_URL=settings.redis_url,
-        DRIFTFLEET_QUEUE_NAME=settings.queue_name,
-        DRIFTFLEET_FANOUT_MIN_CELLS=str(settings.fanout_min_cells),
-        DRIFTFLEET_FANOUT_CHUNK_TARGETS=str(settings.fanout_chunk_targets),
-        PYTHONPATH=str(ROOT),
-        **extra,
-    )
-    return env
-
-
-def start_worker(settings: Any, name: str, *args: str, **env: str) -> subprocess.Popen[bytes]:
-    """A real `driftfleet worker` process on the settings' queue."""
-    return subprocess.Popen(
-        [sys.executable, "-m", "driftfleet", "worker", "--name", name, "--log-level", "warning",
-         *args],
-        env=worker_env(settings, **env),
-        cwd=ROOT,
-    )
-
-
-def stop(process: subprocess.Popen[bytes]) -> None:
-    if process.poll() is None:
-        process.terminate()
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(10)
-
-
 @pytest.fixture
 def worker(rq_settings: Any) -> Iterator[subprocess.Popen[bytes]]:
     process = start_worker(rq_settings, f"w-{uuid.uuid4().hex[:6]}")
@@ -106,12 +65,12 @@ def worker(rq_settings: Any) -> Iterator[subprocess.Popen[bytes]]:
     stop(process)
 
 
-def wait_status(client: Any, job_id: str, timeout: float = 120.0, headers: Any = None) -> dict:
-    """Poll GET /v1/jobs/{id} until the job ends."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        body = client.get(f"/v1/jobs/{job_id}", headers=headers).json()
-        if body["status"] in ("succeeded", "failed"):
-            return body
-        time.sleep(0.05)
-    raise AssertionError(f"job {job_id} did not finish within {timeout} s")
+SLOW_FOLDERS = ("tests/integration/", "tests/robustness/", "tests/benchmarks/")
+"""Real worker processes, private redis-servers, fault injection, the paper study: the fast
+lane (``bash scripts/test.sh -m "not slow"``) leaves these out; CI runs everything."""
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.nodeid.startswith(SLOW_FOLDERS):
+            item.add_marker(pytest.mark.slow)

@@ -7,8 +7,9 @@ import subprocess
 import sys
 from pathlib import Path
 
-from tests.conftest import ROOT, matrix_scenario, small_scenario
 from tests.geojson_check import assert_valid_result
+from tests.helpers.processes import ROOT, free_port, start_api
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
 def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
@@ -69,35 +70,9 @@ def test_worker_needs_redis_url() -> None:
     assert r.returncode == 2 and "REDIS_URL" in r.stderr
 
 
-def free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
-    import os
-    import time
-
-    import httpx
-
     port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "REDIS_URL"}
-    server = subprocess.Popen([sys.executable, "-m", "driftfleet", "serve", "--port", str(port),
-                               "--log-level", "warning"], cwd=ROOT, env=env)
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline:
-            try:
-                if httpx.get(f"http://127.0.0.1:{port}/v1/health").status_code == 200:
-                    break
-            except httpx.TransportError:
-                pass
-            time.sleep(0.2)
-        else:
-            raise AssertionError("driftfleet serve did not answer within 60 s")
+    with start_api(port):
         path = tmp_path / "s.json"
         path.write_text(json.dumps(small_scenario()))
         out = tmp_path / "r.geojson"
@@ -107,6 +82,3 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         summary = json.loads(r.stdout)
         assert summary["algorithm"] == "dtaa" and summary["objective"] > 0
         assert_valid_result(json.loads(out.read_text()), small_scenario())
-    finally:
-        server.terminate()
-        server.wait(20)

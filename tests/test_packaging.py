@@ -9,7 +9,7 @@ import stat
 import subprocess
 from pathlib import Path
 
-from tests.conftest import ROOT
+from tests.helpers.processes import ROOT
 
 
 def dockerfile() -> list[str]:

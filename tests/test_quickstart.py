@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -10,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import ROOT
 from tests.geojson_check import assert_valid_result
+from tests.helpers.processes import ROOT
 
 
 def readme_commands() -> list[str]:
@@ -34,16 +35,23 @@ def tracked_files() -> list[str]:
     return [p for p in out.stdout.decode().split("\0") if p]
 
 
+def copy_checkout(destination: Path) -> Path:
+    """The tracked files as a fresh clone has them (the namespace links stay links)."""
+    for name in tracked_files():
+        source, target = ROOT / name, destination / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if source.is_symlink():
+            target.symlink_to(os.readlink(source))
+        elif source.is_file():
+            shutil.copy2(source, target)
+    return destination
+
+
 @pytest.mark.slow
 def test_first_command_in_a_fresh_venv_writes_valid_geojson(tmp_path: Path) -> None:
     python = shutil.which("python3")
     assert python is not None
-    copy = tmp_path / "repo"
-    for name in tracked_files():
-        target = copy / name
-        target.parent.mkdir(parents=True, exist_ok=True)
-        if (ROOT / name).is_file():
-            shutil.copy2(ROOT / name, target)
+    copy = copy_checkout(tmp_path / "repo")
     command = readme_commands()[0]
     r = subprocess.run(["bash", "-c", command], cwd=copy, capture_output=True, text=True,
                        timeout=900)
@@ -51,3 +59,20 @@ def test_first_command_in_a_fresh_venv_writes_valid_geojson(tmp_path: Path) -> N
     assert "objective" in r.stdout
     scenario = json.loads((ROOT / "examples" / "paper.json").read_text())
     assert_valid_result(json.loads((copy / "routes.geojson").read_text()), scenario)
+
+    # One namespace: nothing generic lands at the top of site-packages.
+    site = subprocess.run([str(copy / ".venv/bin/python"), "-c",
+                           "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                          capture_output=True, text=True, check=True).stdout.strip()
+    top = {p.name for p in Path(site).iterdir()}
+    assert {"driftfleet", "driftfleet_client"} <= top
+    assert not top & {"schemas", "workers", "service", "clients", "benchmarks", "tests"}
+    # driftfleet.solve() is what the CLI runs: the same objective, outside the checkout.
+    cli = subprocess.run([str(copy / ".venv/bin/driftfleet"), "solve", "examples/paper.json",
+                          "--json", "-q"], cwd=copy, capture_output=True, text=True, check=True)
+    code = ("import json, sys, driftfleet; fc = driftfleet.solve(json.load(open(sys.argv[1]))); "
+            "print(fc.summary.objective)")
+    api = subprocess.run([str(copy / ".venv/bin/python"), "-c", code,
+                          str(copy / "examples/paper.json")], cwd=tmp_path,
+                         capture_output=True, text=True, check=True)
+    assert float(api.stdout) == json.loads(cli.stdout)["objective"]

@@ -15,8 +15,9 @@ from driftfleet.service.app import create_app
 from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
 from driftfleet.workers.rq_worker import PromptSimpleWorker
-from tests.conftest import small_scenario, start_worker, stop, wait_status
 from tests.geojson_check import assert_valid_result
+from tests.helpers.processes import start_worker, stop, wait_status
+from tests.helpers.scenarios import small_scenario
 
 
 def burst(settings: Any, connection: Any) -> None:

@@ -6,9 +6,7 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import socket
 import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,13 +14,7 @@ from typing import Any
 
 import pytest
 
-from tests.conftest import ROOT, worker_env
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from tests.helpers.processes import free_port, start_worker
 
 
 class RedisServer:
@@ -74,13 +66,7 @@ def redis_server(tmp_path: Path) -> Iterator[RedisServer]:
 def spawn_worker(settings: Any, name: str, *args: str, **env: str) -> subprocess.Popen[bytes]:
     """A real `driftfleet worker` in a new session: its work-horse (rq puts it in a process
     group of its own) and its scheduler stay in that session."""
-    return subprocess.Popen(
-        [sys.executable, "-m", "driftfleet", "worker", "--name", name, "--log-level", "warning",
-         *args],
-        env=worker_env(settings, **env),
-        cwd=ROOT,
-        start_new_session=True,
-    )
+    return start_worker(settings, name, *args, new_session=True, **env)
 
 
 def session_pids(sid: int) -> list[int]:

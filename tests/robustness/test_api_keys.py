@@ -12,7 +12,8 @@ from fastapi.testclient import TestClient
 from driftfleet.service import security
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings, get_settings
-from tests.conftest import matrix_scenario, start_worker, stop, wait_status
+from tests.helpers.processes import start_worker, stop, wait_status
+from tests.helpers.scenarios import matrix_scenario
 
 A, B = {"X-API-Key": "key-alpha"}, {"X-API-Key": "key-bravo"}
 REQUEST = {"scenario": matrix_scenario(), "algorithm": "greedy"}

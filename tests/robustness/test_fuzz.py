@@ -24,7 +24,7 @@ from schemathesis.checks import positive_data_acceptance
 
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import TEST_REDIS_URL
+from tests.helpers.processes import TEST_REDIS_URL
 
 KEY = "fuzz-key-1"
 MAX_EXAMPLES = 40

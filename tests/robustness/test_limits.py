@@ -8,10 +8,11 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
-from driftfleet.schemas import limits
+from driftfleet import limits
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import matrix_scenario, small_scenario, start_worker, stop, wait_status
+from tests.helpers.processes import start_worker, stop, wait_status
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
 @pytest.fixture

@@ -7,7 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from benchmarks.bench_load import run, table
-from tests.conftest import TEST_REDIS_URL
+from tests.helpers.processes import TEST_REDIS_URL
 
 
 def test_short_load_run(redis_conn: Any) -> None:

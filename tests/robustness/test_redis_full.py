@@ -10,7 +10,7 @@ from redis import Redis
 
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import matrix_scenario
+from tests.helpers.scenarios import matrix_scenario
 from tests.robustness.conftest import RedisServer
 
 

@@ -13,7 +13,8 @@ from fastapi.testclient import TestClient
 
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import matrix_scenario, small_scenario, start_worker, stop, wait_status
+from tests.helpers.processes import start_worker, stop, wait_status
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 from tests.robustness.conftest import RedisServer
 
 OUTAGE_RESPONSE_S = 1.0

@@ -12,7 +12,8 @@ from fastapi.testclient import TestClient
 
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import matrix_scenario, small_scenario, wait_status
+from tests.helpers.processes import wait_status
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
 @pytest.fixture(scope="module")
@@ -235,7 +236,7 @@ def rq_jobs() -> Any:
 
     from redis import Redis
 
-    from tests.conftest import TEST_REDIS_URL, start_worker, stop
+    from tests.helpers.processes import TEST_REDIS_URL, start_worker, stop
 
     conn = Redis.from_url(TEST_REDIS_URL)
     settings = Settings(redis_url=TEST_REDIS_URL, queue_name=f"val-{uuid.uuid4().hex[:8]}")

@@ -21,7 +21,8 @@ from rq.serializers import JSONSerializer
 from rq.worker import Worker
 
 from driftfleet.service.app import create_app
-from tests.conftest import small_scenario, wait_status
+from tests.helpers.processes import wait_status
+from tests.helpers.scenarios import small_scenario
 from tests.robustness.conftest import children, kill_session, spawn_worker, stop_session
 
 WORKER_DEATH_BOUND_S = 30.0

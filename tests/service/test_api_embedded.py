@@ -9,8 +9,9 @@ from fastapi.testclient import TestClient
 
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from tests.conftest import matrix_scenario, small_scenario, wait_status
 from tests.geojson_check import assert_valid_result
+from tests.helpers.processes import wait_status
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
 @pytest.fixture

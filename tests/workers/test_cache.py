@@ -5,7 +5,7 @@ import numpy as np
 from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import cache, convert, planning
 from driftfleet.workers.pipeline import planning_inputs
-from tests.conftest import small_scenario
+from tests.helpers.scenarios import small_scenario
 
 
 def test_graph_round_trip_gives_identical_fields() -> None:
@@ -64,7 +64,7 @@ def test_a_cache_redis_that_is_down_only_misses() -> None:
     from driftfleet.workers.jobs import cache_store, execute
     from driftfleet.workers.pipeline import Context
     from driftfleet.workers.settings import WorkerSettings
-    from tests.conftest import small_scenario
+    from tests.helpers.scenarios import small_scenario
 
     # The store a worker builds for DRIFTFLEET_CACHE_REDIS_URL, pointed at a closed port.
     down = cache_store(None, WorkerSettings(cache_redis_url="redis://127.0.0.1:1/0"))

@@ -8,7 +8,8 @@ import sys
 from driftfleet.workers import cache
 from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
-from tests.conftest import ROOT, small_scenario
+from tests.helpers.processes import ROOT
+from tests.helpers.scenarios import small_scenario
 
 
 def test_a_tiny_cache_that_evicts_everything_changes_nothing() -> None:

@@ -18,13 +18,11 @@ from driftfleet.workers.assignment.solution import Solution, check_routes, objec
 from driftfleet.workers.assignment.split import split, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
-ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
-
 # Accepted options per algorithm and their types; bool is checked apart because it is an int.
+# This table is where an algorithm is declared (the wire's list, driftfleet_client.models
+# .ALGORITHMS, must equal ALGORITHMS: a test checks it).
 OPTIONS: dict[str, dict[str, type]] = {
     "dtaa": {},
-    "greedy": {},
-    "exact": {"max_targets": Integral},
     "ga": {
         "population": Integral,
         "generations": Integral,
@@ -32,6 +30,8 @@ OPTIONS: dict[str, dict[str, type]] = {
         "mutation": Real,
         "tournament": Integral,
     },
+    "greedy": {},
+    "exact": {"max_targets": Integral},
     "hgs": {
         "time_limit": Real,
         "max_iterations": Integral,
@@ -39,6 +39,7 @@ OPTIONS: dict[str, dict[str, type]] = {
         "num_neighbours": Integral,
     },
 }
+ALGORITHMS = tuple(OPTIONS)
 
 
 def solve(

@@ -9,18 +9,15 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from math import ceil
 
 import numpy as np
 
+from driftfleet.limits import MAX_CELLS, grid_shape
 from driftfleet.workers.errors import PlanningError
 
 from .fields import Field
 from .obstacles import Obstacle, inside_any
 from .stencil import STENCILS
-
-#: Largest raster we build; the schema layer caps it too, this is the last line of defence.
-MAX_CELLS = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -69,10 +66,7 @@ class PlanningSpec:
     def shape(self) -> tuple[int, int]:
         """Raster size ``(ny, nx)``."""
         r = self.region
-        # The small slack keeps 1000 / 10 at 100 cells despite floating-point division.
-        nx = max(1, ceil((r.x_max - r.x_min) / self.cell_size - 1e-9))
-        ny = max(1, ceil((r.y_max - r.y_min) / self.cell_size - 1e-9))
-        return ny, nx
+        return grid_shape(r.x_max - r.x_min, r.y_max - r.y_min, self.cell_size)
 
 
 @dataclass(frozen=True, eq=False)

@@ -1,0 +1,44 @@
+"""Every size limit of the wire contract, as named constants, and the grid's cell count.
+
+They are enforced by the pydantic models (so the OpenAPI document shows them) and, for the
+body size, by the service before any parsing. This module imports nothing, so the pure
+planning package and the schemas share it (one formula for the number of cells).
+"""
+
+from math import ceil
+
+MAX_CELLS = 1_000_000
+"""Grid cells over the region: ``grid_shape(...)``'s ny * nx."""
+
+
+def cells_along(extent: float, cell_size: float) -> int:
+    """Cells needed to cover ``extent`` metres: ceil(extent / cell_size), at least 1.
+
+    A relative slack of 1e-9 keeps exact multiples exact despite floating-point division
+    (700 m of 0.7 m cells is 1000 columns, not 1001)."""
+    return max(1, ceil(extent / cell_size - 1e-9))
+
+
+def grid_shape(width: float, height: float, cell_size: float) -> tuple[int, int]:
+    """The raster ``(ny, nx)`` of a ``width`` x ``height`` region at ``cell_size``."""
+    return cells_along(height, cell_size), cells_along(width, cell_size)
+MAX_FIELD_ENTRIES = 60_000_000
+"""cells * targets * distinct vehicle speeds: the time-to-go fields a job holds (12 bytes
+each, so about 720 MB at the limit)."""
+MAX_TARGETS = 500
+MAX_VEHICLES = 100
+MAX_OBSTACLES = 500
+MAX_POLYGON_VERTICES = 1_000
+MAX_FIELD_NODES_PER_AXIS = 1_000
+"""Side of a `grid` current field (u and v are at most this many rows and columns)."""
+MAX_DEMANDS_PER_TARGET = 32
+MAX_ID_LENGTH = 64
+MAX_NAME_LENGTH = 200
+MAX_COORDINATE = 1e7
+"""Absolute value of any coordinate in metres (a local frame; 10,000 km is plenty)."""
+MAX_SPEED = 1e3
+MAX_CURRENT = 1e3
+MAX_TIME = 1e9
+MAX_SEED = 2**32 - 1
+MAX_OPTIONS = 16
+DEFAULT_MAX_BODY_BYTES = 4 * 1024 * 1024

@@ -1,0 +1,1 @@
+"""Helpers shared by the tests (import these; conftest.py only holds fixtures)."""
