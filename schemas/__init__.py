@@ -1,4 +1,5 @@
-"""Wire models: the contract of DESIGN.md section 2. Imports nothing else of driftfleet."""
+"""Wire models: the contract (README "Scenario", "Result summary", "HTTP API"). Imports only
+driftfleet.limits and the SDK's response models (driftfleet_client.models), which it re-exports."""
 
 from driftfleet.schemas.jobs import ErrorInfo, Health, JobAccepted, JobRequest, JobState, JobStatus
 from driftfleet.schemas.result import Feature, FeatureCollection, Runtime, Summary
