@@ -67,8 +67,8 @@ def summary_table(fc: dict[str, Any]) -> str:
 def cmd_solve(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from driftfleet.workers.jobs import execute
-    from driftfleet.workers.pipeline import Context
+    from driftfleet.inprocess import solve
+    from driftfleet.workers.errors import MissionError
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
     show = not args.quiet and sys.stderr.isatty()
@@ -78,13 +78,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
             bar.n = round(fraction, 3)
             bar.refresh()
 
-        outcome = execute(request, Context(progress=progress))
-    if "error" in outcome:
-        error = outcome["error"]
-        path = ".".join(map(str, error.get("path", [])))
-        print(f"error ({error['code']}) at {path or '-'}: {error['message']}", file=sys.stderr)
-        return EXIT_INVALID
-    fc = outcome["result"]
+        try:
+            fc = solve(request["scenario"], request["algorithm"], request["seed"],
+                       request["options"], progress=progress).model_dump(mode="json")
+        except MissionError as exc:
+            path = ".".join(map(str, exc.path))
+            print(f"error ({exc.code}) at {path or '-'}: {exc.message}", file=sys.stderr)
+            return EXIT_INVALID
     if args.out:
         Path(args.out).write_text(json.dumps(fc, allow_nan=False))
     if args.json:
