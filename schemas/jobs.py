@@ -14,6 +14,7 @@ from driftfleet_client.models import (
     ErrorInfo,
     Health,
     JobAccepted,
+    JobLinks,
     JobState,
     JobStatus,
 )
@@ -43,6 +44,7 @@ __all__ = [
     "ErrorInfo",
     "Health",
     "JobAccepted",
+    "JobLinks",
     "JobRequest",
     "JobState",
     "JobStatus",

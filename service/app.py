@@ -26,7 +26,8 @@ field with obstacles (Bai, Yan, Cao & Xue 2019, and beyond): time-optimal paths 
 current, task assignment (DTAA, GA, greedy, exact, HGS), a certified lower bound and q.
 
 Submit a scenario to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`, fetch routes as GeoJSON from
-`GET /v1/jobs/{id}/result`. Units: metres, seconds, m/s in a local east/north frame."""
+`GET /v1/jobs/{id}/result`, and look at them on the job's map, a self-contained HTML page
+(`GET /v1/jobs/{id}/map`, also linked from every job status as `links.map`). Units: metres, seconds, m/s in a local east/north frame."""
 
 
 def _static_dir() -> Path:

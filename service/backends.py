@@ -6,6 +6,7 @@ Both expose the same small interface to the routes and run the same job function
 
 from __future__ import annotations
 
+import json
 import threading
 import time
 import uuid
@@ -31,6 +32,8 @@ class JobView:
     owner: str | None
     error: dict[str, Any] | None = None
     result: dict[str, Any] | None = None
+    request: dict[str, Any] | None = None
+    """The job's request (scenario, algorithm...), when asked for with ``with_request``."""
 
 
 class Backend(Protocol):
@@ -38,7 +41,8 @@ class Backend(Protocol):
 
     def submit(self, payload: dict[str, Any], owner: str | None) -> str: ...
 
-    def get(self, job_id: str, with_result: bool = False) -> JobView | None: ...
+    def get(self, job_id: str, with_result: bool = False,
+            with_request: bool = False) -> JobView | None: ...
 
     def redis_status(self) -> str: ...
 
@@ -67,6 +71,9 @@ class _Record:
     started: float | None = None
     error: dict[str, Any] | None = None
     result: dict[str, Any] | None = field(default=None, repr=False)
+    # Kept as compact JSON (bounded by the body limit) rather than as the far larger tree of
+    # Python objects, for the job's map.
+    request: str | None = field(default=None, repr=False)
 
 
 class EmbeddedBackend:
@@ -95,7 +102,8 @@ class EmbeddedBackend:
     def submit(self, payload: dict[str, Any], owner: str | None) -> str:
         job_id = new_job_id()
         with self.lock:
-            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic())
+            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic(),
+                                        request=json.dumps(payload, separators=(",", ":")))
             if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
                 done = [k for k, r in self.jobs.items() if r.status in (SUCCEEDED, FAILED)]
                 for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
@@ -130,7 +138,8 @@ class EmbeddedBackend:
             if record.status == SUCCEEDED:
                 record.progress = 1.0
 
-    def get(self, job_id: str, with_result: bool = False) -> JobView | None:
+    def get(self, job_id: str, with_result: bool = False,
+            with_request: bool = False) -> JobView | None:
         with self.lock:
             record = self.jobs.get(job_id)
             if record is None:
@@ -153,6 +162,7 @@ class EmbeddedBackend:
                 owner=record.owner,
                 error=record.error,
                 result=record.result if with_result else None,
+                request=json.loads(record.request) if with_request and record.request else None,
             )
 
     def redis_status(self) -> str:
@@ -202,7 +212,8 @@ class RQBackend:
         )
         return str(job.id)
 
-    def get(self, job_id: str, with_result: bool = False) -> JobView | None:
+    def get(self, job_id: str, with_result: bool = False,
+            with_request: bool = False) -> JobView | None:
         from rq.exceptions import NoSuchJobError
         from rq.job import Job, JobStatus
 
@@ -218,9 +229,10 @@ class RQBackend:
         if state == JobStatus.FINISHED:
             status, error, result = outcome(job.return_value())
             return JobView(job_id, status, 1.0 if status == SUCCEEDED else progress, owner, error,
-                           result if with_result else None)
+                           result if with_result else None,
+                           job.args[0] if with_request and job.args else None)
         if state == JobStatus.STARTED and self._reap_if_abandoned(job_id):
-            return self.get(job_id, with_result)
+            return self.get(job_id, with_result, with_request)
         if state == JobStatus.STARTED:
             return JobView(job_id, RUNNING, progress, owner)
         if state in (JobStatus.FAILED, JobStatus.STOPPED, JobStatus.CANCELED):

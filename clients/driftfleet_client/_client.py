@@ -194,6 +194,12 @@ class _BaseClient(Generic[_HttpT]):
         # Ids come from callers; quoting keeps "../" or "?" from reaching another route.
         return f"/v1/jobs/{quote(job_id, safe='')}{suffix}"
 
+    def map_url(self, job_id: str) -> str:
+        """The absolute URL of the job's HTML map (``GET /v1/jobs/{id}/map``), to open in a
+        browser; it needs no request of its own. With API keys the page needs the key's
+        ``X-API-Key`` header, like every job route."""
+        return self.base_url + self._job_path(job_id, "/map")
+
     @staticmethod
     def _job_body(
         request: JobInput,

@@ -45,11 +45,17 @@ class JobAccepted(Model):
     status: JobState
 
 
+class JobLinks(Model):
+    result: str = Field(description="The routes: GET for GeoJSON, ?format=summary for the summary")
+    map: str = Field(description="An HTML map of the result (self-contained, works offline)")
+
+
 class JobStatus(Model):
     id: str
     status: JobState
     progress: float = Field(ge=0.0, le=1.0)
     error: ErrorInfo | None = None
+    links: JobLinks | None = Field(None, description="Where this job's result and map are")
 
 
 class Health(Model):

@@ -7,7 +7,14 @@ from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
-from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.jobs import (
+    ErrorInfo,
+    JobAccepted,
+    JobLinks,
+    JobRequest,
+    JobState,
+    JobStatus,
+)
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import Backend, JobView
 from driftfleet.service.security import Owner
@@ -30,12 +37,25 @@ def _backend(request: Request) -> Backend:
     return backend
 
 
-def _find(request: Request, job_id: str, owner: str | None, with_result: bool = False) -> JobView:
-    view = _backend(request).get(job_id, with_result=with_result) if JOB_ID.match(job_id) else None
+def _find(request: Request, job_id: str, owner: str | None, with_result: bool = False,
+          with_request: bool = False) -> JobView:
+    view = (_backend(request).get(job_id, with_result=with_result, with_request=with_request)
+            if JOB_ID.match(job_id) else None)
     # Another key's job is indistinguishable from a missing one.
     if view is None or view.owner != owner:
         raise HTTPException(404, f"no job {job_id!r}")
     return view
+
+
+def _require_succeeded(view: JobView) -> dict[str, Any]:
+    """The job's result; 409 while it is not finished, or when it failed."""
+    if view.status == "failed":
+        raise HTTPException(409, {**(view.error or {}), "status": "failed"})
+    if view.status != "succeeded" or view.result is None:
+        raise HTTPException(
+            409, {"code": "not_ready", "message": f"job is {view.status}", "status": view.status}
+        )
+    return view.result
 
 
 @router.post(
@@ -73,6 +93,7 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
         status=JobState(view.status),
         progress=min(1.0, max(0.0, view.progress)),
         error=ErrorInfo(**view.error) if view.error else None,
+        links=JobLinks(result=f"/v1/jobs/{view.id}/result", map=f"/v1/jobs/{view.id}/map"),
     )
 
 
@@ -92,13 +113,7 @@ def result(
     owner: Owner,
     format: Annotated[Literal["geojson", "summary"], Query()] = "geojson",
 ) -> Any:
-    view = _find(request, job_id, owner, with_result=True)
-    if view.status == "failed":
-        raise HTTPException(409, {**(view.error or {}), "status": "failed"})
-    if view.status != "succeeded" or view.result is None:
-        raise HTTPException(
-            409, {"code": "not_ready", "message": f"job is {view.status}", "status": view.status}
-        )
+    fc = _require_succeeded(_find(request, job_id, owner, with_result=True))
     # The job layer built (and the tests validate) this document; returning it as a response
     # skips re-validating a possibly large GeoJSON against the declared model on every GET.
-    return JSONResponse(view.result["summary"] if format == "summary" else view.result)
+    return JSONResponse(fc["summary"] if format == "summary" else fc)
