@@ -64,14 +64,15 @@ def summary_table(fc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def cmd_solve(args: argparse.Namespace) -> int:
+def _solve_locally(request: dict[str, Any], quiet: bool) -> dict[str, Any] | None:
+    """The result of solving ``request`` in-process (a tqdm bar on a terminal), or None after
+    printing the error's code, field path and message."""
     from tqdm import tqdm
 
     from driftfleet.workers.jobs import execute
     from driftfleet.workers.pipeline import Context
 
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
-    show = not args.quiet and sys.stderr.isatty()
+    show = not quiet and sys.stderr.isatty()
     with tqdm(total=1.0, disable=not show, unit="job", bar_format="{l_bar}{bar}| {elapsed}") as bar:
 
         def progress(fraction: float) -> None:
@@ -83,8 +84,16 @@ def cmd_solve(args: argparse.Namespace) -> int:
         error = outcome["error"]
         path = ".".join(map(str, error.get("path", [])))
         print(f"error ({error['code']}) at {path or '-'}: {error['message']}", file=sys.stderr)
+        return None
+    result: dict[str, Any] = outcome["result"]
+    return result
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
+    fc = _solve_locally(request, args.quiet)
+    if fc is None:
         return EXIT_INVALID
-    fc = outcome["result"]
     if args.out:
         Path(args.out).write_text(json.dumps(fc, allow_nan=False))
     if args.json:
@@ -93,6 +102,23 @@ def cmd_solve(args: argparse.Namespace) -> int:
         print(summary_table(fc))
         if args.out:
             print(f"\nroutes written to {args.out}")
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from driftfleet.plot import draw
+    from driftfleet.workers.map_layers import map_layers
+
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
+    if args.result:
+        fc = json.loads(Path(args.result).read_text())
+    else:
+        fc = _solve_locally(request, args.quiet)
+        if fc is None:
+            return EXIT_INVALID
+    out = draw(map_layers(request["scenario"], fc), args.out, size_px=(args.width, args.height),
+               dpi=args.dpi)
+    print(f"map written to {out} ({args.width} x {args.height} px)")
     return 0
 
 
@@ -165,19 +191,32 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="driftfleet", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
-    def add_request_args(p: argparse.ArgumentParser) -> None:
+    def add_choices(p: argparse.ArgumentParser) -> None:
         p.add_argument("file", help="scenario JSON file (or a job request), - for stdin")
         p.add_argument("--algorithm", "-a", choices=ALGORITHMS, default="dtaa")
         p.add_argument("--seed", type=int, default=0)
         p.add_argument("--option", "-o", action="append", metavar="NAME=VALUE",
                        help="algorithm option, e.g. -o time_limit=5 (repeatable)")
+        p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
+
+    def add_request_args(p: argparse.ArgumentParser) -> None:
+        add_choices(p)
         p.add_argument("--json", action="store_true", help="print the summary object")
         p.add_argument("--out", help="write the routes GeoJSON here")
-        p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
     p.set_defaults(func=cmd_solve)
+
+    p = sub.add_parser("plot", help="draw the routes over the field and obstacles as a PNG")
+    add_choices(p)
+    p.add_argument("--result", help="draw this result GeoJSON (from solve --out) instead of "
+                   "solving first")
+    p.add_argument("--out", required=True, help="the PNG to write")
+    p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
+    p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")
+    p.add_argument("--dpi", type=int, default=200, help="dots per inch (default 200)")
+    p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("serve", help="run the HTTP API (RQ if REDIS_URL is set, else embedded)")
     p.add_argument("--host", default="127.0.0.1")

@@ -58,8 +58,20 @@ def _rings(obstacle: dict[str, Any]) -> list[list[list[float]]]:
     return []
 
 
+def _oriented(rings: list[list[list[float]]]) -> list[list[list[float]]]:
+    """The outside counter-clockwise, holes clockwise: then a nonzero-winding fill
+    (matplotlib's) leaves the holes open, as an even-odd one (the SVG's) does."""
+    out = []
+    for k, ring in enumerate(rings):
+        xy = np.asarray(ring, dtype=float)
+        area = 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1)
+                                  - np.roll(xy[:, 0], -1) * xy[:, 1]))
+        out.append(ring if (area > 0) == (k == 0) else ring[::-1])
+    return out
+
+
 def _obstacles(scenario: dict[str, Any]) -> list[list[list[list[float]]]]:
-    return [rings for o in scenario.get("obstacles") or [] if (rings := _rings(o))]
+    return [_oriented(rings) for o in scenario.get("obstacles") or [] if (rings := _rings(o))]
 
 
 def _field_lattice(scenario: dict[str, Any], geographic: bool) -> dict[str, Any] | None:
@@ -89,12 +101,15 @@ def _field_lattice(scenario: dict[str, Any], geographic: bool) -> dict[str, Any]
     grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     current = field.sample(grid)
     speed = np.hypot(current[:, 0], current[:, 1])
+    top = float(speed.max())
+    # One speed everywhere (a uniform current): scale the colours from calm water up to it.
+    bottom = float(speed.min()) if top - float(speed.min()) > 1e-9 * max(top, 1.0) else 0.0
     return {
         "points": grid.round(6).tolist(),
         "u": current[:, 0].round(6).tolist(),
         "v": current[:, 1].round(6).tolist(),
-        "speed_min": float(speed.min()),
-        "speed_max": float(speed.max()),
+        "speed_min": bottom,
+        "speed_max": top,
         "spacing": [float(width / nx), float(height / ny)],
     }
 

@@ -24,8 +24,9 @@
     return node;
   }
   function hex(c) { return [1, 3, 5].map(function (i) { return parseInt(c.substr(i, 2), 16); }); }
+  // Viridis up to 0.9 (as driftfleet/plot.py): its palest yellow would vanish on the sea.
   function viridis(t) {
-    t = Math.min(1, Math.max(0, t)) * (VIRIDIS.length - 1);
+    t = Math.min(1, Math.max(0, t)) * 0.9 * (VIRIDIS.length - 1);
     var i = Math.min(VIRIDIS.length - 2, Math.floor(t)), f = t - i;
     var a = hex(VIRIDIS[i]), b = hex(VIRIDIS[i + 1]);
     return "rgb(" + a.map(function (x, k) { return Math.round(x + f * (b[k] - x)); }).join(",") + ")";
@@ -263,9 +264,9 @@
     bar.setAttribute("viewBox", "0 0 280 44");
     legend.appendChild(bar);
     var grad = el("linearGradient", { id: "speed-scale" }, el("defs", {}, bar));
-    VIRIDIS.forEach(function (c, i) {
-      el("stop", { offset: (100 * i / (VIRIDIS.length - 1)) + "%", "stop-color": c }, grad);
-    });
+    for (var i = 0; i <= 10; i++) {
+      el("stop", { offset: (10 * i) + "%", "stop-color": viridis(i / 10) }, grad);
+    }
     el("rect", { x: 10, y: 4, width: 260, height: 14, fill: "url(#speed-scale)" }, bar);
     el("text", { x: 10, y: 36, "font-size": 12 }, bar).textContent = fixed(f.speed_min, 3);
     el("text", { x: 270, y: 36, "font-size": 12, "text-anchor": "end" }, bar)

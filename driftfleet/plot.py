@@ -1,0 +1,201 @@
+"""`driftfleet plot`: the job map as a PNG for a report, drawn with matplotlib (Agg).
+
+It draws the same layers as the HTML map (`workers.map_layers`): the current as arrows
+coloured by speed, obstacles, every route in its vehicle's colour with arrowheads along it,
+the vehicles' starts, targets labelled with their ids and demands, and a legend with the
+objective, the bound and q. Default size: 1600 x 1200 px at 200 dpi (8 x 6 in).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+DEFAULT_SIZE_PX = (1600, 1200)
+DEFAULT_DPI = 200
+ARROW_SPACING = 0.09
+"""Distance between two arrowheads on a route, as a fraction of the axes' width."""
+_LABEL_OFFSETS = ((4, 3, "left", "bottom"), (-4, 3, "right", "bottom"),
+                  (4, -3, "left", "top"), (-4, -3, "right", "top"))
+"""(dx, dy) in points and alignment of the candidate places for a target's label."""
+
+
+LEGEND_VEHICLES = 20
+"""Vehicles named in the legend; more would run off the picture (the map shows them all)."""
+
+
+def _fmt(x: Any, digits: int) -> str:
+    return "-" if x is None else f"{x:,.{digits}f}"
+
+
+def _clock(seconds: float) -> str:
+    t = round(seconds)
+    return f"{t // 3600}:{t % 3600 // 60:02d}:{t % 60:02d}"
+
+
+def _vehicle_label(route: dict[str, Any]) -> str:
+    n = len(route["stops"])
+    if not n:
+        return f"{route['vehicle']} ({route['capability']}): idle"
+    return (f"{route['vehicle']} ({route['capability']}): {n} target{'s' if n > 1 else ''}, "
+            f"{_clock(route['travel_time'])}")
+
+
+def _route_arrows(ax: Any, xy: np.ndarray, colour: str) -> None:
+    """Arrowheads every ARROW_SPACING of the axes' width along a route (in display space,
+    so they are evenly spaced whatever the frame's units)."""
+    screen = ax.transData.transform(xy)
+    step = ARROW_SPACING * ax.bbox.width
+    seg = np.diff(screen, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    walked = np.concatenate([[0.0], np.cumsum(length)])
+    inverse = ax.transData.inverted()
+    for at in np.arange(0.5 * step, walked[-1], step):
+        k = min(int(np.searchsorted(walked, at, side="right")) - 1, len(seg) - 1)
+        if length[k] == 0:
+            continue
+        t = (at - walked[k]) / length[k]
+        tail = screen[k] + t * seg[k]
+        head = tail + seg[k] / length[k] * 1e-3 * ax.bbox.width
+        a, b = inverse.transform(tail), inverse.transform(head)
+        ax.annotate("", xy=b, xytext=a, zorder=4,
+                    arrowprops={"arrowstyle": "-|>,head_length=0.5,head_width=0.25",
+                                "color": colour, "lw": 0, "shrinkA": 0, "shrinkB": 0})
+
+
+def _label_targets(ax: Any, fig: Any, targets: list[dict[str, Any]]) -> None:
+    """Label each target with "id demands" where it overlaps the fewest labels and markers."""
+    renderer = fig.canvas.get_renderer()
+    frame = ax.get_window_extent(renderer)
+    markers = ax.transData.transform([t["position"] for t in targets]) if targets else []
+    placed: list[Any] = []
+    for target, (mx, my) in zip(targets, markers, strict=True):
+        text = f"{target['id']} {'·'.join(target['demands'])}"
+        best: tuple[float, Any] | None = None
+        for dx, dy, ha, va in _LABEL_OFFSETS:
+            label = ax.annotate(text, target["position"], xytext=(dx, dy),
+                                textcoords="offset points", ha=ha, va=va, fontsize=5.5,
+                                zorder=6, color="#111")
+            box = label.get_window_extent(renderer)
+            cost = sum(box.overlaps(b) for b in placed)
+            cost += sum(1 for x, y in markers if box.contains(x, y) and (x, y) != (mx, my))
+            if not (frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0
+                    and box.y1 <= frame.y1):
+                cost += 100
+            if best is None or cost < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (cost, label)
+            else:
+                label.remove()
+            if cost == 0:
+                break
+        assert best is not None
+        best[1].set_path_effects(_halo())
+        placed.append(best[1].get_window_extent(renderer))
+
+
+def _halo() -> list[Any]:
+    from matplotlib import patheffects
+
+    return [patheffects.withStroke(linewidth=1.6, foreground="white")]
+
+
+def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEFAULT_SIZE_PX,
+         dpi: int = DEFAULT_DPI) -> Path:
+    """Draw ``layers`` (from `workers.map_layers.map_layers`) into the PNG ``out``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.patches import Patch, PathPatch
+    from matplotlib.path import Path as MplPath
+
+    fig = Figure(figsize=(size_px[0] / dpi, size_px[1] / dpi), dpi=dpi)
+    FigureCanvasAgg(fig)  # Agg, whatever pyplot's backend: no display needed
+    # Map on the left, legend column on the right.
+    ax = fig.add_axes((0.08, 0.09, 0.62, 0.84))
+    e = layers["extent"]
+    ax.set_xlim(e[0], e[2])
+    ax.set_ylim(e[1], e[3])
+    ax.set_aspect(layers["aspect"])
+    ax.set_xlabel(layers["axes"][0], fontsize=7)
+    ax.set_ylabel(layers["axes"][1], fontsize=7)
+    ax.tick_params(labelsize=6)
+    ax.ticklabel_format(useOffset=False)  # latitudes in full, not "+5.43e1"
+    ax.set_facecolor("#f7fbff")
+    ax.grid(color="#e4e4e4", lw=0.5, zorder=0)
+    fig.canvas.draw()  # fixes the axes' final box, which arrow spacing and labels depend on
+
+    field = layers["field"]
+    if field:
+        xy = np.asarray(field["points"])
+        u, v = np.asarray(field["u"]), np.asarray(field["v"])
+        speed = np.hypot(u, v)
+        cell = min(field["spacing"][0], field["spacing"][1] * layers["aspect"])
+        quiver = ax.quiver(xy[:, 0], xy[:, 1], u, v, speed, cmap="viridis", zorder=1,
+                           scale_units="xy", angles="xy", width=0.0022, headwidth=4,
+                           scale=max(float(speed.max()), 1e-12) / (0.85 * cell),
+                           clim=(field["speed_min"], field["speed_max"] or 1.0))
+        bar_ax = fig.add_axes((0.74, 0.79, 0.22, 0.018))
+        bar = fig.colorbar(quiver, cax=bar_ax, orientation="horizontal")
+        bar.set_label("current speed (m/s)", fontsize=6)
+        bar.ax.tick_params(labelsize=5.5)
+
+    for rings in layers["obstacles"]:
+        vertices: list[list[float]] = []
+        codes: list[np.uint8] = []
+        for ring in rings:
+            vertices += [*ring, ring[0]]
+            codes += ([MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1)
+                      + [MplPath.CLOSEPOLY])
+        ax.add_patch(PathPatch(MplPath(vertices, codes), facecolor="#8c8c8c", alpha=0.85,
+                               edgecolor="#4d4d4d", lw=0.6, zorder=2))
+
+    handles: list[Any] = []
+    for r in layers["routes"]:
+        xy = np.asarray(r["coordinates"], dtype=float)
+        if len(xy) > 1:
+            ax.plot(xy[:, 0], xy[:, 1], color=r["colour"], lw=1.1, zorder=3,
+                    solid_joinstyle="round")
+            _route_arrows(ax, xy, r["colour"])
+        ax.scatter(xy[:1, 0], xy[:1, 1], marker="s", s=22, color=r["colour"],
+                   edgecolor="black", lw=0.5, zorder=5)
+        ax.annotate(r["vehicle"], xy[0], xytext=(4, -4), textcoords="offset points",
+                    fontsize=6, fontweight="bold", color=r["colour"], va="top", zorder=6,
+                    path_effects=_halo())
+        if len(handles) < LEGEND_VEHICLES:
+            handles.append(Line2D([], [], color=r["colour"], lw=2, label=_vehicle_label(r)))
+    if len(layers["routes"]) > LEGEND_VEHICLES:
+        handles.append(Line2D([], [], ls="", label=f"... and "
+                              f"{len(layers['routes']) - LEGEND_VEHICLES} more vehicles"))
+
+    targets = layers["targets"]
+    if targets:
+        xy = np.asarray([t["position"] for t in targets])
+        ax.scatter(xy[:, 0], xy[:, 1], s=14, facecolor="white", edgecolor="black", lw=0.8,
+                   zorder=5)
+        _label_targets(ax, fig, targets)
+
+    legend = layers["legend"]
+    title = layers.get("name") or "driftfleet job"
+    ax.set_title(title, fontsize=8, loc="left")
+    figures = (f"{legend['algorithm']} (seed {legend['seed']})\n"
+               f"objective {_fmt(legend['objective'], 1)} s "
+               f"({_clock(legend['objective'] or 0)})\n"
+               f"lower bound {_fmt(legend['lower_bound'], 1)} s (certified)\n"
+               f"q = {_fmt(legend['q'], 3)}   paper q = {_fmt(legend['paper_q'], 3)}")
+    fig.text(0.74, 0.93, figures, fontsize=6.5, va="top", linespacing=1.5)
+    handles += [
+        Line2D([], [], marker="o", ls="", markerfacecolor="white", markeredgecolor="black",
+               markersize=4, label="target: id and demands"),
+        Line2D([], [], marker="s", ls="", color="#888", markeredgecolor="black",
+               markersize=4, label="vehicle start"),
+        Patch(facecolor="#8c8c8c", edgecolor="#4d4d4d", label="obstacle or land"),
+    ]
+    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.735, 0.70), fontsize=5.5,
+               frameon=False, handlelength=1.6, borderaxespad=0)
+    out = Path(out)
+    fig.savefig(out, dpi=dpi, format="png")
+    return out

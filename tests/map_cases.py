@@ -1,0 +1,58 @@
+"""Scenarios and results for the map tests: a solved local one and a geographic one.
+
+Until geographic frames land in the planner, the geographic case is built by hand: the local
+scenario's result with every coordinate mapped to lon/lat near 54.3 N 10.1 E (Kiel Bay, where
+a degree of longitude is 0.58 of a degree of latitude, so a wrong aspect would show) and
+``summary.crs = "EPSG:4326"``, as a geographic job's result looks.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from typing import Any
+
+from tests.conftest import small_scenario
+
+LON0, LAT0 = 10.1, 54.3
+M_PER_DEG_LAT = 111_320.0
+
+
+def to_lonlat(p: list[float]) -> list[float]:
+    """Local metres -> lon/lat degrees on a tangent plane at (LON0, LAT0)."""
+    return [LON0 + p[0] / (M_PER_DEG_LAT * math.cos(math.radians(LAT0))),
+            LAT0 + p[1] / M_PER_DEG_LAT]
+
+
+def local_case(algorithm: str = "dtaa") -> tuple[dict[str, Any], dict[str, Any]]:
+    """(scenario, result) of the small scenario solved in-process."""
+    import driftfleet
+
+    scenario = small_scenario()
+    return scenario, driftfleet.solve(scenario, algorithm=algorithm).model_dump(mode="json")
+
+
+def geographic_case() -> tuple[dict[str, Any], dict[str, Any]]:
+    """(scenario, result) of the local case moved to lon/lat, with a uniform current and a
+    GeoJSON obstacle with a hole."""
+    scenario, result = local_case()
+    geo = copy.deepcopy(scenario)
+    geo["crs"] = "EPSG:4326"
+    (x0, y0), (x1, y1) = to_lonlat([0, 0]), to_lonlat([1000, 1000])
+    geo["region"] = {"x_min": x0, "y_min": y0, "x_max": x1, "y_max": y1}
+    geo["field"] = {"kind": "uniform", "velocity": [0.2, -0.1]}
+    outer = [to_lonlat(p) for p in ([380, 330], [440, 330], [440, 520], [380, 520], [380, 330])]
+    hole = [to_lonlat(p) for p in ([400, 350], [420, 350], [420, 500], [400, 500], [400, 350])]
+    geo["obstacles"] = [{"kind": "geojson",
+                         "geometry": {"type": "Polygon", "coordinates": [outer, hole]}}]
+    for t in geo["targets"]:
+        t["position"] = to_lonlat(t["position"])
+    for v in geo["vehicles"]:
+        v["position"] = to_lonlat(v["position"])
+    moved = copy.deepcopy(result)
+    for feature in moved["features"]:
+        g = feature["geometry"]
+        g["coordinates"] = ([to_lonlat(c) for c in g["coordinates"]] if g["type"] == "LineString"
+                            else to_lonlat(g["coordinates"]))
+    moved["summary"]["crs"] = "EPSG:4326"
+    return geo, moved

@@ -1,0 +1,85 @@
+"""The map's layers (workers.map_layers): what both the HTML map and the PNG draw."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from driftfleet.workers.map_layers import PALETTE, map_layers
+from tests.conftest import matrix_scenario
+from tests.map_cases import LAT0, geographic_case, local_case
+
+
+def test_local_layers_carry_every_route_target_and_figure() -> None:
+    scenario, result = local_case()
+    layers = map_layers(scenario, result)
+    assert layers["crs"] == "local" and layers["axes"] == ["x east (m)", "y north (m)"]
+    assert layers["aspect"] == 1.0
+    assert [r["vehicle"] for r in layers["routes"]] == [v["id"] for v in scenario["vehicles"]]
+    assert [r["colour"] for r in layers["routes"]] == list(PALETTE[:3])
+    assert {t["id"] for t in layers["targets"]} == {t["id"] for t in scenario["targets"]}
+    assert layers["legend"]["q"] == result["summary"]["q"]
+    assert layers["legend"]["objective"] == result["summary"]["objective"]
+    # The extent holds the whole region and a margin.
+    x0, y0, x1, y1 = layers["extent"]
+    assert x0 < 0 and y0 < 0 and x1 > 1000 and y1 > 1000
+    assert layers["obstacles"] == [[[[400, 350], [420, 350], [420, 500], [400, 500]]]]
+
+
+def test_stops_are_the_route_targets_with_cumulative_etas() -> None:
+    scenario, result = local_case()
+    layers = map_layers(scenario, result)
+    routed = [r for r in layers["routes"] if r["stops"]]
+    assert routed, "the small scenario routes at least one vehicle"
+    for r in routed:
+        assert [s["target"] for s in r["stops"]] == result["summary"]["routes"][r["vehicle"]]
+        etas = [s["eta"] for s in r["stops"]]
+        assert etas == sorted(etas) and etas[0] > 0
+        assert etas[-1] == pytest.approx(r["travel_time"])
+
+
+def test_field_lattice_samples_the_paper_field() -> None:
+    scenario, result = local_case()
+    field = map_layers(scenario, result)["field"]
+    points = np.asarray(field["points"])
+    assert len(points) == 21 * 21
+    # v_c = gradient @ [x, y]: check one node against the formula.
+    (a, b), (c, d) = scenario["field"]["gradient"]
+    x, y = points[100]
+    assert field["u"][100] == pytest.approx(a * x + b * y, abs=1e-6)
+    assert field["v"][100] == pytest.approx(c * x + d * y, abs=1e-6)
+    speeds = np.hypot(field["u"], field["v"])
+    assert field["speed_max"] == pytest.approx(speeds.max())
+
+
+def test_geographic_layers_are_lon_lat_with_the_latitude_aspect() -> None:
+    scenario, result = geographic_case()
+    layers = map_layers(scenario, result)
+    assert layers["crs"] == "EPSG:4326"
+    assert layers["axes"][0].startswith("longitude") and layers["axes"][1].startswith("latitude")
+    assert layers["aspect"] == pytest.approx(1 / math.cos(math.radians(LAT0)), rel=1e-3)
+    x0, y0, x1, y1 = layers["extent"]
+    assert 10.0 < x0 < x1 < 10.2 and 54.2 < y0 < y1 < 54.4
+    # A uniform current is drawn; the GeoJSON obstacle keeps its hole.
+    assert layers["field"]["u"][0] == pytest.approx(0.2)
+    assert len(layers["obstacles"]) == 1 and len(layers["obstacles"][0]) == 2
+
+
+def test_geographic_non_uniform_field_is_left_out() -> None:
+    scenario, result = geographic_case()
+    scenario["field"] = {"kind": "linear", "gradient": [[3e-4, 0], [0, 3e-4]]}
+    assert map_layers(scenario, result)["field"] is None
+
+
+def test_cost_matrix_scenario_has_no_field_and_fits_its_points() -> None:
+    import driftfleet
+
+    scenario = matrix_scenario()
+    result = driftfleet.solve(scenario, algorithm="exact").model_dump(mode="json")
+    layers = map_layers(scenario, result)
+    assert layers["field"] is None and layers["obstacles"] == []
+    x0, y0, x1, y1 = layers["extent"]
+    # Positions span 0..10 m: the default 1 km region is not part of the picture.
+    assert -1.5 <= x0 < 0 and 10 < x1 <= 11.5 and -1.5 <= y0 < 0 and 10 < y1 <= 11.5
