@@ -12,11 +12,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.colors import ListedColormap
 
 DEFAULT_SIZE_PX = (1600, 1200)
 DEFAULT_DPI = 200
 ARROW_SPACING = 0.09
 """Distance between two arrowheads on a route, as a fraction of the axes' width."""
+SPEED_COLOURS = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)), "speed")
+"""Viridis up to 0.9 (as the HTML map): its palest yellow would vanish on the sea."""
 _LABEL_OFFSETS = ((4, 3, "left", "bottom"), (-4, 3, "right", "bottom"),
                   (4, -3, "left", "top"), (-4, -3, "right", "top"))
 """(dx, dy) in points and alignment of the candidate places for a target's label."""
@@ -134,8 +138,9 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
         u, v = np.asarray(field["u"]), np.asarray(field["v"])
         speed = np.hypot(u, v)
         cell = min(field["spacing"][0], field["spacing"][1] * layers["aspect"])
-        quiver = ax.quiver(xy[:, 0], xy[:, 1], u, v, speed, cmap="viridis", zorder=1,
+        quiver = ax.quiver(xy[:, 0], xy[:, 1], u, v, speed, zorder=1,
                            scale_units="xy", angles="xy", width=0.0022, headwidth=4,
+                           cmap=SPEED_COLOURS,
                            scale=max(float(speed.max()), 1e-12) / (0.85 * cell),
                            clim=(field["speed_min"], field["speed_max"] or 1.0))
         bar_ax = fig.add_axes((0.74, 0.79, 0.22, 0.018))
