@@ -27,7 +27,8 @@ current, task assignment (DTAA, GA, greedy, exact, HGS), a certified lower bound
 
 Submit a scenario to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`, fetch routes as GeoJSON from
 `GET /v1/jobs/{id}/result`, and look at them on the job's map, a self-contained HTML page
-(`GET /v1/jobs/{id}/map`, also linked from every job status as `links.map`). Units: metres, seconds, m/s in a local east/north frame."""
+(`GET /v1/jobs/{id}/map`, also linked from every job status as `links.map`). Units: metres,
+seconds, m/s in a local east/north frame."""
 
 
 def _static_dir() -> Path:

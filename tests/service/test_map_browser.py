@@ -119,3 +119,18 @@ def test_map_script_runs_to_the_end(map_url: str, tmp_path: Path) -> None:
     assert "T2 A·B" in dom and "objective" in dom
     urls = page_requests(tmp_path / "net.json")
     assert urls and {urlsplit(u).hostname for u in urls} == {"127.0.0.1"}, urls
+
+
+def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
+    # Hover, click and a #vehicle= link all call the same select(); the link is scriptable.
+    with httpx.Client() as http:
+        page = http.get(map_url).text
+    layers = json.loads(page.split('id="map-data">', 1)[1].split("</script>", 1)[0])
+    route = max(layers["routes"], key=lambda r: len(r["stops"]))
+    dom = browse(f"{map_url}#vehicle={route['vehicle']}", tmp_path, "--dump-dom").stdout
+    etas = dom.split('id="etas"', 1)[1].split("</table>", 1)[0]
+    assert f"{route['vehicle']} ({route['capability']}" in etas
+    for stop in route["stops"]:
+        assert f"<td>{stop['target']}</td>" in etas
+        assert f"{round(stop['eta'])} s</td>" in etas
+    assert 'class="route-group selected"' in dom
