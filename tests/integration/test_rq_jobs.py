@@ -169,3 +169,15 @@ def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any,
     assert body["status"] == "succeeded", body
     assert any(0.5 < p < 1.0 for p in seen), seen  # GA generations, after the cost matrix
     assert seen == sorted(seen)
+
+
+def test_map_of_an_rq_job_draws_its_stored_request(rq_settings: Any, redis_conn: Any) -> None:
+    # The RQ backend reads the scenario back from the job's arguments in Redis.
+    with TestClient(create_app(rq_settings)) as client:
+        job = client.post("/v1/jobs", json={"scenario": small_scenario()}).json()
+        assert client.get(f"/v1/jobs/{job['id']}/map").status_code == 409  # still queued
+        burst(rq_settings, redis_conn)
+        assert wait_status(client, job["id"], timeout=5)["status"] == "succeeded"
+        r = client.get(f"/v1/jobs/{job['id']}/map")
+        assert r.status_code == 200 and "text/html" in r.headers["content-type"]
+        assert '"obstacles":[[[[400' in r.text and '"vehicle":"V3"' in r.text
