@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -22,6 +23,17 @@ def colours(path: Path) -> int:
     return len(np.unique(pixels, axis=0))
 
 
+def plot_result(tmp_path: Path, scenario: dict[str, Any], result: dict[str, Any],
+                *args: str) -> Path:
+    """Run `driftfleet plot --result` on files of ``scenario`` and ``result``."""
+    (tmp_path / "s.json").write_text(json.dumps(scenario))
+    (tmp_path / "r.geojson").write_text(json.dumps(result))
+    out = tmp_path / "map.png"
+    assert main(["plot", str(tmp_path / "s.json"), "--result", str(tmp_path / "r.geojson"),
+                 "--out", str(out), *args]) == 0
+    return out
+
+
 def test_plot_solves_and_writes_the_default_size(tmp_path: Path) -> None:
     scenario, _ = local_case()
     src = tmp_path / "scenario.json"
@@ -34,22 +46,13 @@ def test_plot_solves_and_writes_the_default_size(tmp_path: Path) -> None:
 
 
 def test_plot_draws_a_given_result_at_a_chosen_size(tmp_path: Path) -> None:
-    scenario, result = local_case()
-    (tmp_path / "s.json").write_text(json.dumps(scenario))
-    (tmp_path / "r.geojson").write_text(json.dumps(result))
-    out = tmp_path / "small.png"
-    assert main(["plot", str(tmp_path / "s.json"), "--result", str(tmp_path / "r.geojson"),
-                 "--out", str(out), "--width", "800", "--height", "600", "--dpi", "100"]) == 0
+    out = plot_result(tmp_path, *local_case(), "--width", "800", "--height", "600",
+                      "--dpi", "100")
     assert image.imread(out).shape[:2] == (600, 800)
 
 
 def test_plot_draws_a_geographic_result(tmp_path: Path) -> None:
-    scenario, result = geographic_case()
-    (tmp_path / "s.json").write_text(json.dumps(scenario))
-    (tmp_path / "r.geojson").write_text(json.dumps(result))
-    out = tmp_path / "geo.png"
-    assert main(["plot", str(tmp_path / "s.json"), "--result", str(tmp_path / "r.geojson"),
-                 "--out", str(out)]) == 0
+    out = plot_result(tmp_path, *geographic_case())
     assert image.imread(out).shape[:2] == (1200, 1600)
     assert colours(out) > MIN_COLOURS
 
