@@ -8,12 +8,14 @@ legend's figures (objective, bound, q).
 
 The frame is the result's: ``summary.crs`` ``"EPSG:4326"`` means longitude/latitude degrees,
 absent or ``"local"`` means the scenario's local metres. Routes and targets are read from the
-result (already in that frame), obstacles and the field from the scenario.
+result (already in that frame), obstacles and the field from the scenario, moved onto the
+Earth when a local scenario with an ``origin`` has a geographic result.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -23,6 +25,8 @@ from driftfleet.schemas.scenario import PlanningInputs
 from driftfleet.workers import convert
 
 GEOGRAPHIC = "EPSG:4326"
+WGS84_A, WGS84_E2 = 6_378_137.0, 6.69437999014e-3
+"""WGS 84 semi-major axis (m) and first eccentricity squared."""
 FIELD_LATTICE = 21
 """Arrows along the longer side of the region: coarse enough to read each arrow."""
 PALETTE = (
@@ -70,20 +74,55 @@ def _oriented(rings: list[list[list[float]]]) -> list[list[list[float]]]:
     return out
 
 
-def _obstacles(scenario: dict[str, Any]) -> list[list[list[list[float]]]]:
-    return [_oriented(rings) for o in scenario.get("obstacles") or [] if (rings := _rings(o))]
+Frame = Callable[[np.ndarray], np.ndarray]
+"""Scenario coordinates (k, 2) -> the map's coordinates (k, 2)."""
 
 
-def _field_lattice(scenario: dict[str, Any], geographic: bool) -> dict[str, Any] | None:
+def tangent_plane(origin: Sequence[float]) -> Frame:
+    """Local metres east/north of ``origin`` [lon, lat] -> lon/lat degrees, on the plane
+    tangent to the WGS 84 ellipsoid there (its radii of curvature at the origin).
+
+    Any local projection centred on the origin with x east and y north agrees with this to
+    first order: the difference grows as (distance / Earth radius)^2, about 3 cm at 10 km.
+    """
+    lon0, lat0 = float(origin[0]), float(origin[1])
+    s2 = math.sin(math.radians(lat0)) ** 2
+    meridian = WGS84_A * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
+    normal = WGS84_A / math.sqrt(1 - WGS84_E2 * s2)
+    per_east = math.degrees(1 / (normal * math.cos(math.radians(lat0))))
+    per_north = math.degrees(1 / meridian)
+
+    def convert_(xy: np.ndarray) -> np.ndarray:
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        return np.column_stack([lon0 + xy[:, 0] * per_east, lat0 + xy[:, 1] * per_north])
+
+    return convert_
+
+
+def _frame(scenario: dict[str, Any], geographic: bool) -> Frame | None:
+    """How the scenario's coordinates reach the map's frame, or None if they cannot."""
+    if not geographic or scenario.get("crs") == GEOGRAPHIC:
+        return lambda xy: np.asarray(xy, dtype=float).reshape(-1, 2)
+    # A geographic result of a local scenario: its frame is placed on the Earth by "origin".
+    origin = scenario.get("origin")
+    return tangent_plane(origin) if origin is not None else None
+
+
+def _obstacles(scenario: dict[str, Any], frame: Frame) -> list[list[list[list[float]]]]:
+    return [_oriented([frame(np.asarray(ring)).tolist() for ring in rings])
+            for o in scenario.get("obstacles") or [] if (rings := _rings(o))]
+
+
+def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | None:
     """The current at the nodes of a coarse lattice over the region, or None if not drawable.
 
-    In a geographic frame only a uniform current is unambiguous here; fields defined in the
+    In a lon/lat scenario only a uniform current is unambiguous here; fields defined in the
     planner's projected metres (or read from a dataset) are left out rather than misdrawn.
     """
     data = scenario.get("field")
     if not data or scenario.get("cost_matrix") is not None:
         return None
-    if geographic and data.get("kind") != "uniform":
+    if scenario.get("crs") == GEOGRAPHIC and data.get("kind") != "uniform":
         return None
     r = scenario["region"]
     try:
@@ -100,6 +139,7 @@ def _field_lattice(scenario: dict[str, Any], geographic: bool) -> dict[str, Any]
     ys = r["y_min"] + (np.arange(ny) + 0.5) * height / ny
     grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
     current = field.sample(grid)
+    grid = frame(grid)
     speed = np.hypot(current[:, 0], current[:, 1])
     top = float(speed.max())
     # One speed everywhere (a uniform current): scale the colours from calm water up to it.
@@ -110,7 +150,8 @@ def _field_lattice(scenario: dict[str, Any], geographic: bool) -> dict[str, Any]
         "v": current[:, 1].round(6).tolist(),
         "speed_min": bottom,
         "speed_max": top,
-        "spacing": [float(width / nx), float(height / ny)],
+        # Affine frames keep the lattice regular: its steps in the map's units.
+        "spacing": [float(grid[1, 0] - grid[0, 0]), float(grid[nx, 1] - grid[0, 1])],
     }
 
 
@@ -121,13 +162,14 @@ def _stops(properties: dict[str, Any]) -> list[dict[str, Any]]:
                                                                strict=False)]
 
 
-def _extent(points: list[list[float]], scenario: dict[str, Any],
+def _extent(points: list[list[float]], scenario: dict[str, Any], frame: Frame | None,
             geographic: bool) -> list[float]:
     """[x_min, y_min, x_max, y_max] of the region (when planned) and everything drawn."""
     xy = np.asarray(points, dtype=float).reshape(-1, 2)
-    if scenario.get("cost_matrix") is None and "region" in scenario:
+    if scenario.get("cost_matrix") is None and "region" in scenario and frame is not None:
         r = scenario["region"]
-        xy = np.vstack([xy, [[r["x_min"], r["y_min"]], [r["x_max"], r["y_max"]]]])
+        xy = np.vstack([xy, frame(np.array([[r["x_min"], r["y_min"]],
+                                            [r["x_max"], r["y_max"]]]))])
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     # A single point (or a straight line) still needs an area to draw in.
     floor = 1e-3 if geographic else 1.0
@@ -166,9 +208,9 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
             targets.append({"id": p["target"], "position": position,
                             "demands": list(p.get("demands", [])),
                             "visited_by": dict(p.get("visited_by", {}))})
-    obstacles = _obstacles(scenario)
+    frame = _frame(scenario, geographic)
     mid_lat = 0.0
-    extent = _extent(drawn, scenario, geographic)
+    extent = _extent(drawn, scenario, frame, geographic)
     if geographic:
         mid_lat = 0.5 * (extent[1] + extent[3])
     return {
@@ -180,8 +222,8 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
         # that a metre is as long east as north (an equirectangular view, no tiles needed).
         "aspect": 1.0 / math.cos(math.radians(mid_lat)) if geographic else 1.0,
         "extent": extent,
-        "field": _field_lattice(scenario, geographic),
-        "obstacles": obstacles,
+        "field": _field_lattice(scenario, frame) if frame else None,
+        "obstacles": _obstacles(scenario, frame) if frame else [],
         "routes": routes,
         "targets": targets,
         "legend": {k: summary.get(k) for k in ("algorithm", "seed", "objective", "lower_bound",

@@ -7,9 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from driftfleet.workers.map_layers import PALETTE, map_layers
+from driftfleet.workers.map_layers import PALETTE, map_layers, tangent_plane
 from tests.conftest import matrix_scenario
-from tests.map_cases import LAT0, geographic_case, local_case
+from tests.map_cases import LAT0, LON0, geographic_case, local_case, to_lonlat
 
 
 def test_local_layers_carry_every_route_target_and_figure() -> None:
@@ -83,3 +83,29 @@ def test_cost_matrix_scenario_has_no_field_and_fits_its_points() -> None:
     x0, y0, x1, y1 = layers["extent"]
     # Positions span 0..10 m: the default 1 km region is not part of the picture.
     assert -1.5 <= x0 < 0 and 10 < x1 <= 11.5 and -1.5 <= y0 < 0 and 10 < y1 <= 11.5
+
+
+def test_tangent_plane_matches_the_textbook_degree_lengths() -> None:
+    # At 45 N a degree of latitude is 111,132 m and one of longitude 78,847 m (WGS 84).
+    lon, lat = tangent_plane([0.0, 45.0])(np.array([[78_847.0, 111_132.0]]))[0]
+    assert lon == pytest.approx(1.0, abs=2e-5) and lat - 45.0 == pytest.approx(1.0, abs=2e-5)
+
+
+def test_local_scenario_with_origin_is_moved_onto_its_geographic_result() -> None:
+    local, _ = local_case()
+    _, geo_result = geographic_case()
+    local["origin"] = [LON0, LAT0]
+    layers = map_layers(local, geo_result)
+    assert layers["crs"] == "EPSG:4326"
+    # The obstacle [400, 420] x [350, 500] m lands where the result's frame puts it.
+    ring = np.asarray(layers["obstacles"][0][0])
+    expected = np.asarray([to_lonlat(p) for p in ([400, 350], [420, 350], [420, 500],
+                                                  [400, 500])])
+    assert np.abs(ring - expected).max() < 3e-5  # degrees: within 3 m
+    field = layers["field"]
+    assert field is not None and 10.0 < field["points"][0][0] < 10.2
+    assert field["spacing"][0] == pytest.approx(field["spacing"][1] * layers["aspect"], rel=0.01)
+    # Without an origin a local frame cannot be placed on lon/lat axes: nothing misdrawn.
+    del local["origin"]
+    bare = map_layers(local, geo_result)
+    assert bare["obstacles"] == [] and bare["field"] is None
