@@ -45,7 +45,8 @@
   function fixed(x, d) { return x === null || x === undefined ? "-" : Number(x).toFixed(d); }
   function niceTicks(lo, hi, count) {
     var raw = (hi - lo) / count, mag = Math.pow(10, Math.floor(Math.log10(raw)));
-    var step = [1, 2, 2.5, 5, 10].map(function (f) { return f * mag; })
+    // 1, 2 and 5 steps only: their labels need no more digits than the step's magnitude.
+    var step = [1, 2, 5, 10].map(function (f) { return f * mag; })
       .filter(function (s) { return s >= raw; })[0];
     var ticks = [];
     for (var t = Math.ceil(lo / step) * step; t <= hi + 1e-9 * step; t += step) { ticks.push(t); }

@@ -134,3 +134,19 @@ def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
         assert f"<td>{stop['target']}</td>" in etas
         assert f"{round(stop['eta'])} s</td>" in etas
     assert 'class="route-group selected"' in dom
+
+
+def test_geographic_map_draws_on_lon_lat_axes(tmp_path: Path) -> None:
+    # A geographic job cannot be submitted before the planner knows frames; its page is the
+    # same function of its layers, so render those from a file.
+    from driftfleet.service.routes.maps import map_page
+    from driftfleet.workers.map_layers import map_layers
+    from tests.map_cases import geographic_case
+
+    page = tmp_path / "geo.html"
+    page.write_text(map_page(map_layers(*geographic_case()))[0])
+    dom = browse(page.as_uri(), tmp_path, "--dump-dom").stdout
+    assert 'data-rendered="true"' in dom
+    assert "longitude (°E)" in dom and "latitude (°N)" in dom
+    assert ">10.105<" in dom and ">54.304<" in dom  # degree ticks, not metres
+    assert dom.count('fill-rule="evenodd"') == 1  # the obstacle, with its hole
