@@ -22,7 +22,8 @@ ARROW_SPACING = 0.09
 SPEED_COLOURS = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)), "speed")
 """Viridis up to 0.9 (as the HTML map): its palest yellow would vanish on the sea."""
 _LABEL_OFFSETS = ((4, 3, "left", "bottom"), (-4, 3, "right", "bottom"),
-                  (4, -3, "left", "top"), (-4, -3, "right", "top"))
+                  (4, -3, "left", "top"), (-4, -3, "right", "top"),
+                  (0, 5, "center", "bottom"), (0, -5, "center", "top"))
 """(dx, dy) in points and alignment of the candidate places for a target's label."""
 
 
