@@ -70,13 +70,15 @@ def _route_arrows(ax: Any, xy: np.ndarray, colour: str) -> None:
                                 "color": colour, "lw": 0, "shrinkA": 0, "shrinkB": 0})
 
 
-def _label_targets(ax: Any, fig: Any, targets: list[dict[str, Any]]) -> None:
-    """Label each target with "id demands" where it overlaps the fewest labels and markers."""
+def _label_targets(ax: Any, fig: Any, targets: list[dict[str, Any]], fixed: list[Any],
+                   starts: list[list[float]]) -> None:
+    """Label each target with "id demands" where it overlaps the fewest labels (``fixed``
+    ones, the vehicles', included) and markers (targets and vehicle ``starts``)."""
     renderer = fig.canvas.get_renderer()
     frame = ax.get_window_extent(renderer)
-    markers = ax.transData.transform([t["position"] for t in targets]) if targets else []
-    placed: list[Any] = []
-    for target, (mx, my) in zip(targets, markers, strict=True):
+    markers = ax.transData.transform([t["position"] for t in targets] + starts)
+    placed = [label.get_window_extent(renderer) for label in fixed]
+    for target, (mx, my) in zip(targets, markers, strict=False):
         text = f"{target['id']} {'·'.join(target['demands'])}"
         best: tuple[float, Any] | None = None
         for dx, dy, ha, va in _LABEL_OFFSETS:
@@ -160,6 +162,7 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
                                edgecolor="#4d4d4d", lw=0.6, zorder=2))
 
     handles: list[Any] = []
+    vehicle_labels: list[Any] = []
     for r in layers["routes"]:
         xy = np.asarray(r["coordinates"], dtype=float)
         if len(xy) > 1:
@@ -168,9 +171,9 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
             _route_arrows(ax, xy, r["colour"])
         ax.scatter(xy[:1, 0], xy[:1, 1], marker="s", s=22, color=r["colour"],
                    edgecolor="black", lw=0.5, zorder=5)
-        ax.annotate(r["vehicle"], xy[0], xytext=(4, -4), textcoords="offset points",
-                    fontsize=6, fontweight="bold", color=r["colour"], va="top", zorder=6,
-                    path_effects=_halo())
+        vehicle_labels.append(ax.annotate(
+            r["vehicle"], xy[0], xytext=(4, -4), textcoords="offset points", fontsize=6,
+            fontweight="bold", color=r["colour"], va="top", zorder=6, path_effects=_halo()))
         if len(handles) < LEGEND_VEHICLES:
             handles.append(Line2D([], [], color=r["colour"], lw=2, label=_vehicle_label(r)))
     if len(layers["routes"]) > LEGEND_VEHICLES:
@@ -182,7 +185,8 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
         xy = np.asarray([t["position"] for t in targets])
         ax.scatter(xy[:, 0], xy[:, 1], s=14, facecolor="white", edgecolor="black", lw=0.8,
                    zorder=5)
-        _label_targets(ax, fig, targets)
+        _label_targets(ax, fig, targets, vehicle_labels,
+                       [r["coordinates"][0] for r in layers["routes"]])
 
     legend = layers["legend"]
     title = layers.get("name") or "driftfleet job"
