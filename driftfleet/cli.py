@@ -64,13 +64,63 @@ def summary_table(fc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _use_currents(request: dict[str, Any], args: argparse.Namespace) -> Any:
+    """Replace the scenario's field by the NetCDF file of ``--currents`` (keeping a dataset
+    field's other choices), and hold the file in an in-memory dataset store."""
+    from driftfleet.workers import currents, datasets
+
+    store = datasets.MemoryDatasets()
+    if not args.currents:
+        return store
+    data = Path(args.currents).read_bytes()
+    dataset_id = datasets.dataset_id(data)
+    store.put(dataset_id, data, currents.info(data, dataset_id), None)
+    old = request["scenario"].get("field") or {}
+    field = {k: old[k] for k in ("u", "v", "time", "depth", "land")
+             if old.get("kind") == "dataset" and k in old}
+    field.update(kind="dataset", id=dataset_id)
+    if args.time is not None:
+        field["time"] = args.time
+    if args.depth is not None:
+        field["depth"] = args.depth
+    request["scenario"]["field"] = field
+    return store
+
+
+def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
+    """Write the result as GeoJSON, GPX (one file) or QGroundControl plans (one
+    ``OUT/<vehicle>.plan`` per routed vehicle); the paths written."""
+    from driftfleet.workers import exports
+
+    if fmt == "geojson":
+        Path(out).write_text(json.dumps(fc, allow_nan=False))
+        return [out]
+    if fmt == "gpx":
+        Path(out).write_text(exports.gpx(fc))
+        return [out]
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for vehicle in exports.routed_vehicles(fc):
+        path = folder / f"{vehicle}.plan"
+        path.write_text(json.dumps(exports.qgc_plan(fc, vehicle), indent=1))
+        written.append(str(path))
+    return written
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
+    from driftfleet.workers.errors import MissionError
     from driftfleet.workers.jobs import execute
     from driftfleet.workers.pipeline import Context
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
+    try:
+        store = _use_currents(request, args)
+    except MissionError as exc:
+        print(f"error ({exc.code}) at --currents: {exc.message}", file=sys.stderr)
+        return EXIT_INVALID
     show = not args.quiet and sys.stderr.isatty()
     with tqdm(total=1.0, disable=not show, unit="job", bar_format="{l_bar}{bar}| {elapsed}") as bar:
 
@@ -78,21 +128,28 @@ def cmd_solve(args: argparse.Namespace) -> int:
             bar.n = round(fraction, 3)
             bar.refresh()
 
-        outcome = execute(request, Context(progress=progress))
+        outcome = execute(request, Context(progress=progress, datasets=store))
     if "error" in outcome:
         error = outcome["error"]
         path = ".".join(map(str, error.get("path", [])))
         print(f"error ({error['code']}) at {path or '-'}: {error['message']}", file=sys.stderr)
         return EXIT_INVALID
     fc = outcome["result"]
+    written: list[str] = []
     if args.out:
-        Path(args.out).write_text(json.dumps(fc, allow_nan=False))
+        from driftfleet.workers.exports import ExportError
+
+        try:
+            written = write_output(fc, args.out, args.format)
+        except ExportError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_INVALID
     if args.json:
         print(json.dumps(fc["summary"], indent=2, allow_nan=False))
     else:
         print(summary_table(fc))
-        if args.out:
-            print(f"\nroutes written to {args.out}")
+        if written:
+            print(f"\nroutes written to {', '.join(written)}")
     return 0
 
 
@@ -172,11 +229,19 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--option", "-o", action="append", metavar="NAME=VALUE",
                        help="algorithm option, e.g. -o time_limit=5 (repeatable)")
         p.add_argument("--json", action="store_true", help="print the summary object")
-        p.add_argument("--out", help="write the routes GeoJSON here")
+        p.add_argument("--out", help="write the routes here (GeoJSON unless --format)")
         p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
+    p.add_argument("--currents", metavar="FILE.nc",
+                   help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field")
+    p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
+    p.add_argument("--depth", type=float, help="depth of the currents, m (nearest; default "
+                   "the shallowest)")
+    p.add_argument("--format", choices=("geojson", "gpx", "qgc"), default="geojson",
+                   help="--out as GeoJSON, GPX 1.1, or QGroundControl plans (--out is then a "
+                   "folder receiving <vehicle>.plan)")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("serve", help="run the HTTP API (RQ if REDIS_URL is set, else embedded)")

@@ -13,6 +13,10 @@ MAX_TARGETS = 500
 MAX_VEHICLES = 100
 MAX_OBSTACLES = 500
 MAX_POLYGON_VERTICES = 1_000
+MAX_POLYGON_RINGS = 100
+"""Rings of a GeoJSON Polygon (exterior plus holes), and polygons of a MultiPolygon."""
+DEFAULT_MAX_DATASET_BYTES = 64 * 1024 * 1024
+"""A current dataset upload (NetCDF file) may be this large (DRIFTFLEET_MAX_DATASET_BYTES)."""
 MAX_FIELD_NODES_PER_AXIS = 1_000
 """Side of a `grid` current field (u and v are at most this many rows and columns)."""
 MAX_DEMANDS_PER_TARGET = 32

@@ -5,6 +5,7 @@ one definition; this module is their home in the contract.
 """
 
 from driftfleet_client.models import (
+    GEO_UNITS,
     UNITS,
     Feature,
     FeatureCollection,
@@ -13,4 +14,4 @@ from driftfleet_client.models import (
     Summary,
 )
 
-__all__ = ["UNITS", "Feature", "FeatureCollection", "Geometry", "Runtime", "Summary"]
+__all__ = ["GEO_UNITS", "UNITS", "Feature", "FeatureCollection", "Geometry", "Runtime", "Summary"]

@@ -1,6 +1,8 @@
 """The scenario: region, grid, current field, obstacles, targets, vehicles (contract section 2).
 
-Units are metres, seconds and m/s in a local east/north frame (x east, y north). Every number
+Units are metres, seconds and m/s in a local east/north frame (x east, y north), or, with
+``"crs": "EPSG:4326"``, positions, vertices and the region in [lon, lat] degrees (section 2b;
+`schemas.frames` defines the local projection the planner then works in). Every number
 must be finite; every size is capped by a constant of `schemas.limits`, so the OpenAPI document
 states the limits. Cross-field rules (ids unique, positions inside the region, capabilities
 available, grid fields rectangular and covering the region, cost matrices complete) are checked
@@ -13,12 +15,13 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from pydantic import Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from driftfleet.schemas import limits
+from driftfleet.schemas import frames, limits
 from driftfleet_client.models import Model
 
 Real = Annotated[float, Strict()]
@@ -171,8 +174,43 @@ class GridField(Model):
         return x0, y0, x0 + (nx - 1) * self.spacing, y0 + (ny - 1) * self.spacing
 
 
+DATASET_ID_PATTERN = r"^[0-9a-f]{64}$"
+"""Dataset ids are the SHA-256 of the uploaded file's bytes, in hex."""
+
+
+class DatasetField(Model):
+    """Currents from an uploaded NetCDF dataset (``POST /v1/datasets``), resampled onto the
+    planning grid; cells where the dataset has no value are land."""
+
+    kind: Literal["dataset"] = "dataset"
+    id: str = Field(pattern=DATASET_ID_PATTERN, description="The id POST /v1/datasets answered")
+    u: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH,
+                          description="Eastward velocity variable; default: found by CF "
+                          "standard_name, else uo, water_u, u")
+    v: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH,
+                          description="Northward velocity variable; default as for u")
+    time: str | None = Field(None, max_length=64,
+                             description="ISO 8601 instant, nearest is used; default the first")
+    depth: Annotated[float, Strict(), Field(ge=-1e5, le=1e5)] | None = Field(
+        None, description="Metres, nearest is used; default the shallowest"
+    )
+    land: Literal["obstacle", "still"] = Field(
+        "obstacle", description="Cells without data: blocked (obstacle) or still water"
+    )
+
+    @model_validator(mode="after")
+    def _instant(self) -> DatasetField:
+        if self.time is not None:
+            try:
+                datetime.fromisoformat(self.time.replace("Z", "+00:00"))
+            except ValueError:
+                raise_at([(("time",), "iso8601", f"{self.time!r} is not an ISO 8601 instant",
+                           self.time)], "DatasetField")
+        return self
+
+
 CurrentField = Annotated[
-    UniformField | LinearField | GridField, Field(discriminator="kind")
+    UniformField | LinearField | GridField | DatasetField, Field(discriminator="kind")
 ]
 
 
@@ -208,7 +246,54 @@ class PolygonObstacle(Model):
         return self
 
 
-Obstacle = Annotated[RectangleObstacle | PolygonObstacle, Field(discriminator="kind")]
+Ring = Annotated[list[Point], Field(min_length=4, max_length=limits.MAX_POLYGON_VERTICES)]
+PolygonRings = Annotated[list[Ring], Field(min_length=1, max_length=limits.MAX_POLYGON_RINGS)]
+
+
+class PolygonGeometry(Model):
+    type: Literal["Polygon"]
+    coordinates: PolygonRings = Field(description="RFC 7946: exterior ring, then holes")
+
+
+class MultiPolygonGeometry(Model):
+    type: Literal["MultiPolygon"]
+    coordinates: Annotated[list[PolygonRings], Field(min_length=1,
+                                                     max_length=limits.MAX_POLYGON_RINGS)]
+
+
+class GeoJSONObstacle(Model):
+    """A GeoJSON Polygon or MultiPolygon (holes allowed: a harbour inside an exclusion zone)
+    in the scenario's frame; rings are closed (first position repeated last)."""
+
+    kind: Literal["geojson"] = "geojson"
+    geometry: Annotated[PolygonGeometry | MultiPolygonGeometry, Field(discriminator="type")]
+
+    @model_validator(mode="after")
+    def _valid(self) -> GeoJSONObstacle:
+        import shapely
+        from shapely.geometry import shape
+
+        errors: list[ErrorItem] = []
+        polygons = (self.geometry.coordinates if isinstance(self.geometry, MultiPolygonGeometry)
+                    else [self.geometry.coordinates])
+        for p, rings in enumerate(polygons):
+            for r, ring in enumerate(rings):
+                if tuple(ring[0]) != tuple(ring[-1]):
+                    loc: tuple[str | int, ...] = ("geometry", "coordinates")
+                    loc += (p, r) if isinstance(self.geometry, MultiPolygonGeometry) else (r,)
+                    errors.append((loc, "open_ring", "a ring must end at its first position",
+                                   list(ring[-1])))
+        raise_at(errors, "GeoJSONObstacle")
+        geometry = shape(self.geometry.model_dump())
+        if not shapely.is_valid(geometry) or geometry.area == 0.0:
+            reason = shapely.is_valid_reason(geometry) if geometry.area else "zero area"
+            raise_at([(("geometry",), "invalid_geometry", f"invalid polygon: {reason}", None)],
+                     "GeoJSONObstacle")
+        return self
+
+
+Obstacle = Annotated[RectangleObstacle | PolygonObstacle | GeoJSONObstacle,
+                     Field(discriminator="kind")]
 
 
 class Target(Model):
@@ -271,17 +356,54 @@ class CostMatrix(Model):
         return self
 
 
+Crs = Literal["local", "EPSG:4326"]
+LonLat = Annotated[
+    tuple[Annotated[float, Strict(), Field(ge=-180, le=180)],
+          Annotated[float, Strict(), Field(ge=-frames.MAX_ABS_LATITUDE,
+                                           le=frames.MAX_ABS_LATITUDE)]],
+    Field(description="[lon, lat] degrees (WGS 84)"),
+]
+
+
 class PlanningInputs(Model):
     """Exactly what determines a stencil graph: the part of a scenario a fan-out chunk needs."""
 
+    crs: Crs = "local"
+    origin: LonLat | None = None
     region: Region
     grid: GridSpec
     field: CurrentField
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
 
+    @property
+    def frame(self) -> frames.Frame | None:
+        return frame_of(self.crs, self.origin, self.region)
+
+
+def frame_of(crs: str, origin: tuple[float, float] | None, region: Region) -> frames.Frame | None:
+    """The projection a scenario is planned in; None for a local frame without an origin."""
+    if crs == "EPSG:4326":
+        return frames.geographic_frame(region.x_min, region.y_min, region.x_max, region.y_max)
+    return frames.Frame(*origin) if origin is not None else None
+
+
+def metric_bounds(crs: str, region: Region) -> tuple[float, float, float, float]:
+    """The region in planning metres: itself for a local frame, else its projected box."""
+    if crs == "EPSG:4326":
+        frame = frame_of(crs, None, region)
+        assert frame is not None
+        return frames.local_bounds(frame, region.x_min, region.y_min, region.x_max,
+                                   region.y_max)
+    return region.x_min, region.y_min, region.x_max, region.y_max
+
 
 class Scenario(Model):
     name: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH)
+    crs: Crs = Field("local", description='"local" (metres east/north) or "EPSG:4326" '
+                     "(positions, vertices and region in [lon, lat] degrees)")
+    origin: LonLat | None = Field(
+        None, description="[lon, lat] of a local frame's (0, 0); makes results WGS 84"
+    )
     region: Region = Region()
     grid: GridSpec = GridSpec()
     field: CurrentField | None = Field(
@@ -300,6 +422,8 @@ class Scenario(Model):
         errors: list[ErrorItem] = []
         self._check_ids(errors)
         self._check_capabilities(errors)
+        if self._check_frame(errors):
+            raise_at(errors, "Scenario")
         if self.cost_matrix is None:
             self._check_planning_inputs(errors)
         else:
@@ -329,6 +453,52 @@ class Scenario(Model):
                      f"target {target.id!r} demands a capability twice", target.demands)
                 )
 
+    @property
+    def frame(self) -> frames.Frame | None:
+        """The planner's projection; None for a local frame without an origin."""
+        return frame_of(self.crs, self.origin, self.region)
+
+    def _check_frame(self, errors: list[ErrorItem]) -> bool:
+        """Geographic rules; True when the region is unusable (later checks would mislead)."""
+        r = self.region
+        if self.crs == "EPSG:4326":
+            if self.origin is not None:
+                errors.append((("origin",), "origin_geographic",
+                               "origin places a local frame; an EPSG:4326 scenario has none",
+                               list(self.origin)))
+            bad = [(name, value) for name, value, lim in (
+                ("x_min", r.x_min, 180.0), ("x_max", r.x_max, 180.0),
+                ("y_min", r.y_min, frames.MAX_ABS_LATITUDE),
+                ("y_max", r.y_max, frames.MAX_ABS_LATITUDE)) if abs(value) > lim]
+            for name, value in bad:
+                errors.append((("region", name), "out_of_range",
+                               f"region.{name} = {value} is not a longitude in [-180, 180] or "
+                               f"a latitude in [-{frames.MAX_ABS_LATITUDE:g}, "
+                               f"{frames.MAX_ABS_LATITUDE:g}]", value))
+            if bad:
+                return True
+            if isinstance(self.field, LinearField | GridField):
+                errors.append((("field",), "field_frame",
+                               f"a {self.field.kind} field is defined in local metres; with "
+                               '"crs": "EPSG:4326" use a uniform or a dataset field',
+                               self.field.kind))
+        elif isinstance(self.field, DatasetField) and self.origin is None:
+            errors.append((("field",), "dataset_frame",
+                           'a dataset field needs a place on the Earth: "crs": "EPSG:4326" '
+                           'or an "origin"', None))
+        frame = self.frame
+        if frame is None:
+            return False
+        x0, y0, x1, y1 = metric_bounds(self.crs, r)
+        reach = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
+        if reach > frames.MAX_GEO_RADIUS_M:
+            errors.append((("region",), "region_too_large",
+                           f"the region reaches {reach / 1000:.0f} km from its centre; a "
+                           "geographic region must lie within "
+                           f"{frames.MAX_GEO_RADIUS_M / 1000:.0f} km of it", None))
+            return True
+        return False
+
     def _check_capabilities(self, errors: list[ErrorItem]) -> None:
         available = {v.capability for v in self.vehicles}
         for i, target in enumerate(self.targets):
@@ -346,8 +516,9 @@ class Scenario(Model):
                 (("field",), "missing", "field is required when no cost_matrix is given", None)
             )
         r = self.region
-        cells = math.ceil((r.x_max - r.x_min) / self.grid.cell_size) * math.ceil(
-            (r.y_max - r.y_min) / self.grid.cell_size
+        x0, y0, x1, y1 = metric_bounds(self.crs, r)
+        cells = math.ceil((x1 - x0) / self.grid.cell_size) * math.ceil(
+            (y1 - y0) / self.grid.cell_size
         )
         speeds = len({v.speed for v in self.vehicles})
         entries = cells * len(self.targets) * speeds

@@ -11,6 +11,8 @@ import math
 import numpy as np
 
 from driftfleet.schemas.scenario import (
+    DatasetField,
+    GeoJSONObstacle,
     GridField,
     LinearField,
     PlanningInputs,
@@ -19,19 +21,31 @@ from driftfleet.schemas.scenario import (
     Scenario,
     UniformField,
 )
-from driftfleet.workers import planning
+from driftfleet.workers import geo, planning
+from driftfleet.workers.datasets import DatasetStore
 
 
-def planning_spec(scenario: Scenario | PlanningInputs) -> planning.PlanningSpec:
-    """The planner's view of a scenario that has a field (no caller-given cost matrix)."""
+def planning_spec(scenario: Scenario | PlanningInputs,
+                  datasets: DatasetStore | None = None) -> planning.PlanningSpec:
+    """The planner's view of a scenario that has a field (no caller-given cost matrix), in
+    planning metres; ``datasets`` holds the current datasets a ``dataset`` field may name."""
     assert scenario.field is not None, "schemas guarantee a field without a cost matrix"
+    geographic = scenario.crs == "EPSG:4326"
+    kept = tuple(
+        _obstacle(o) for o in scenario.obstacles
+        if not geographic and not isinstance(o, GeoJSONObstacle)
+    )
+    field = None if isinstance(scenario.field, DatasetField) else _field(scenario.field)
+    if geo.needs_mask(scenario):
+        return geo.planning_spec(scenario, field, kept, datasets)
+    assert field is not None
     r = scenario.region
     return planning.PlanningSpec(
         region=planning.Region(r.x_min, r.y_min, r.x_max, r.y_max),
         cell_size=scenario.grid.cell_size,
         stencil=scenario.grid.stencil,
-        field=_field(scenario.field),
-        obstacles=tuple(_obstacle(o) for o in scenario.obstacles),
+        field=field,
+        obstacles=kept,
     )
 
 
@@ -55,11 +69,13 @@ def _obstacle(obstacle: RectangleObstacle | PolygonObstacle) -> planning.Obstacl
 
 
 def target_points(scenario: Scenario) -> np.ndarray:
-    return np.array([t.position for t in scenario.targets], dtype=float).reshape(-1, 2)
+    """Target positions in planning metres."""
+    return geo.to_local(scenario, np.array([t.position for t in scenario.targets], dtype=float))
 
 
 def vehicle_points(scenario: Scenario) -> np.ndarray:
-    return np.array([v.position for v in scenario.vehicles], dtype=float).reshape(-1, 2)
+    """Vehicle positions in planning metres."""
+    return geo.to_local(scenario, np.array([v.position for v in scenario.vehicles], dtype=float))
 
 
 def speed_profiles(scenario: Scenario) -> tuple[tuple[float, ...], np.ndarray]:

@@ -21,6 +21,7 @@ from pydantic import ValidationError
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.scenario import PlanningInputs
 from driftfleet.workers import cache, convert
+from driftfleet.workers.datasets import RedisDatasets
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
     Context,
@@ -91,6 +92,7 @@ def rq_context(job: Any) -> Context:
     store = cache_store(job, settings)
     return Context(
         store=store,
+        datasets=RedisDatasets(job.connection),
         progress=throttled(write),
         fanout=RQFanout(job, store, settings),
     )
@@ -119,7 +121,8 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
 
     store = cache_store(job, get_worker_settings())
     inputs = payload["planning"]
-    spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
+    spec = convert.planning_spec(PlanningInputs.model_validate(inputs),
+                                 RedisDatasets(job.connection))
     graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)
     points = np.asarray(payload["points"], dtype=float).reshape(-1, 2)
     compute_and_store(graph, points, payload["keys"], store)

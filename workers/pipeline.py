@@ -16,9 +16,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from driftfleet.schemas.jobs import JobRequest
-from driftfleet.schemas.result import UNITS
+from driftfleet.schemas.result import GEO_UNITS, UNITS
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import assignment, cache, convert, planning
+from driftfleet.workers import assignment, cache, convert, geo, planning
+from driftfleet.workers.datasets import DatasetStore
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.geojson import feature_collection
 
@@ -42,9 +43,11 @@ class Fanout(Protocol):
 @dataclass
 class Context:
     """Where a job runs. ``deadline`` (time.monotonic) makes the job stop at its next progress
-    report once passed: the embedded executor's threads cannot be killed, so jobs check."""
+    report once passed: the embedded executor's threads cannot be killed, so jobs check.
+    ``datasets`` holds the current datasets a scenario's ``dataset`` field may name."""
 
     store: cache.Store = field(default_factory=cache.MemoryStore)
+    datasets: DatasetStore | None = None
     progress: Callable[[float], None] = lambda fraction: None
     fanout: Fanout | None = None
     deadline: float | None = None
@@ -75,8 +78,13 @@ class PlanStats:
 
 
 def planning_inputs(scenario: Scenario) -> dict[str, Any]:
-    """Exactly what determines the stencil graph, as canonical wire dicts (the cache key)."""
-    return scenario.model_dump(mode="json", include={"region", "grid", "field", "obstacles"})
+    """Exactly what determines the stencil graph, as canonical wire dicts (the cache key).
+
+    The frame joins only when it is not the default, so local scenarios keep their keys."""
+    inputs = scenario.model_dump(mode="json", include={"region", "grid", "field", "obstacles"})
+    if scenario.crs != "local" or scenario.origin is not None:
+        inputs.update(crs=scenario.crs, origin=scenario.model_dump(mode="json")["origin"])
+    return inputs
 
 
 def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
@@ -181,7 +189,8 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     speeds, profiles = convert.speed_profiles(scenario)
     if scenario.cost_matrix is not None:
         return convert.given_times(scenario), []
-    spec = convert.planning_spec(scenario)
+    geo.check_positions(scenario, ctx.datasets)
+    spec = convert.planning_spec(scenario, ctx.datasets)
     grid = planning.rasterise(spec)  # once, for both checks
     planning.check_positions(spec, convert.target_points(scenario),
                              [t.id for t in scenario.targets], "targets", grid=grid)
@@ -270,8 +279,13 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "iterations": solution.iterations,
         "rounds": solution.rounds,
         "messages": solution.messages,
-        "units": UNITS,
+        "units": UNITS if scenario.frame is None else GEO_UNITS,
+        "crs": "local" if scenario.frame is None else "EPSG:4326",
     }
     ctx.progress(1.0)
     dump = scenario.model_dump(mode="json")
-    return feature_collection(dump["vehicles"], dump["targets"], legs, solution.routes, summary)
+    collection = feature_collection(dump["vehicles"], dump["targets"], legs, solution.routes,
+                                    summary)
+    if scenario.frame is not None:
+        geo.to_wgs84(collection, scenario.frame, scenario.crs == "EPSG:4326")
+    return collection

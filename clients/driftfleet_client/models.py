@@ -17,6 +17,7 @@ ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
 Algorithm = Literal["dtaa", "ga", "greedy", "exact", "hgs"]
 
 UNITS = "metres and seconds in a local east/north frame (x east, y north)"
+GEO_UNITS = "WGS 84 [lon, lat] degrees (RFC 7946); times in seconds, speeds in m/s"
 
 
 class Model(BaseModel):
@@ -85,6 +86,24 @@ class Summary(Model):
     rounds: int | None = Field(None, description="DTAA synchronous communication rounds")
     messages: int | None = Field(None, description="DTAA messages sent")
     units: str = UNITS
+    crs: Literal["local", "EPSG:4326"] = Field(
+        "local", description='"EPSG:4326" when coordinates are WGS 84 [lon, lat], else "local"'
+    )
+
+
+class DatasetInfo(Model):
+    """A current dataset as ``POST /v1/datasets`` stored it."""
+
+    id: str = Field(description="SHA-256 of the file's bytes: identical files share an id")
+    u: str = Field(description="Eastward velocity variable used by default")
+    v: str = Field(description="Northward velocity variable used by default")
+    bounds: tuple[float, float, float, float] = Field(
+        description="[lon_min, lat_min, lon_max, lat_max] of the grid nodes"
+    )
+    shape: tuple[int, int] = Field(description="[ny, nx]")
+    times: list[str] = Field(description="ISO 8601 instants of the time axis (empty: none)")
+    depths: list[float] = Field(description="Depths of the depth axis, metres (empty: none)")
+    bytes: int = Field(ge=0, description="Size of the file")
 
 
 class Geometry(BaseModel):

@@ -18,7 +18,7 @@ from .fields import Field, GridField, LinearField, UniformField
 from .graph import StencilGraph, build_graph
 from .grid import MAX_CELLS, CellGrid, PlanningSpec, Region, check_positions, rasterise
 from .kinematics import heading, move_times, net_speed
-from .obstacles import Obstacle, Polygon, Rectangle
+from .obstacles import CellMask, Obstacle, Polygon, Rectangle
 from .routes import Route, route, straight_route
 from .stencil import STENCILS, offsets
 from .time_to_go import TargetFields, concat_fields, target_fields, times_from
@@ -27,6 +27,7 @@ __all__ = [
     "MAX_CELLS",
     "STENCILS",
     "CellGrid",
+    "CellMask",
     "CostMatrix",
     "Field",
     "GridField",

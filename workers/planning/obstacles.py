@@ -1,4 +1,5 @@
-"""Obstacles: axis-aligned rectangles and simple polygons, with vectorised containment.
+"""Obstacles: axis-aligned rectangles, simple polygons and cell masks, with vectorised
+containment.
 
 Containment is *closed* (a point on an obstacle's boundary is inside): a vehicle parked on a
 quay wall is treated as in the wall, which is the safe reading of an ambiguous position.
@@ -126,7 +127,42 @@ class Polygon:
         return out
 
 
-Obstacle = Rectangle | Polygon
+@dataclass(frozen=True, eq=False)
+class CellMask:
+    """Blocked cells of a raster: ``blocked[j, i]`` covers the square
+    ``[x0 + i*s, x0 + (i+1)*s) x [y0 + j*s, y0 + (j+1)*s)`` with ``(x0, y0) = origin`` and
+    ``s = cell_size``. Land taken from a current dataset and shapes rasterised elsewhere
+    (GeoJSON polygons with holes) arrive as one mask aligned with the planning grid, so the
+    planner blocks exactly the cells the caller chose. Outside the raster nothing is blocked.
+    """
+
+    origin: tuple[float, float]
+    cell_size: float
+    blocked: np.ndarray
+
+    def __post_init__(self) -> None:
+        mask = np.array(self.blocked, dtype=bool)
+        if mask.ndim != 2 or not np.isfinite(self.cell_size) or self.cell_size <= 0:
+            raise PlanningError("a cell mask needs a 2-D raster and a positive cell size",
+                                ("obstacles",))
+        mask.setflags(write=False)
+        object.__setattr__(self, "blocked", mask)
+        object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
+
+    def contains(self, xy: np.ndarray) -> np.ndarray:
+        """Boolean mask of the ``(k, 2)`` points that fall in a blocked cell."""
+        p = np.asarray(xy, dtype=float).reshape(-1, 2)
+        ny, nx = self.blocked.shape
+        with np.errstate(invalid="ignore"):
+            i = np.floor((p[:, 0] - self.origin[0]) / self.cell_size)
+            j = np.floor((p[:, 1] - self.origin[1]) / self.cell_size)
+        inside = (i >= 0) & (i < nx) & (j >= 0) & (j < ny)
+        out = np.zeros(p.shape[0], dtype=bool)
+        out[inside] = self.blocked[j[inside].astype(np.intp), i[inside].astype(np.intp)]
+        return out
+
+
+Obstacle = Rectangle | Polygon | CellMask
 
 
 def inside_any(obstacles: tuple[Obstacle, ...], xy: np.ndarray) -> np.ndarray:

@@ -1,0 +1,312 @@
+"""Ocean current datasets: NetCDF bytes -> eastward/northward velocity on a lon/lat grid.
+
+Reads what CMEMS / Copernicus Marine (``uo``/``vo``), HYCOM (``water_u``/``water_v``) and
+regional models write: velocity variables found by CF ``standard_name``, else by their usual
+names; 1-D longitude/latitude coordinates (longitudes -180..180 or 0..360); an optional time
+axis (the nearest instant is chosen, default the first) and depth axis (nearest, default the
+shallowest); units m/s or cm/s. Land is wherever the data has no value (NaN, ``_FillValue``,
+``missing_value``: xarray masks them all to NaN).
+
+Sampling is bilinear in longitude/latitude over the four surrounding nodes; nodes without a
+value drop out and the weights of the others are renormalised, so the water next to a coast
+keeps its current instead of being averaged with zeros. A point *is land* when its nearest node
+has no value (a model cell is water or land as a whole).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from driftfleet.workers.errors import InvalidInputError
+
+STANDARD_NAMES = (
+    ("eastward_sea_water_velocity", "northward_sea_water_velocity"),
+    ("surface_eastward_sea_water_velocity", "surface_northward_sea_water_velocity"),
+    ("baroclinic_eastward_sea_water_velocity", "baroclinic_northward_sea_water_velocity"),
+)
+"""CF standard names looked for first, in order."""
+VARIABLE_NAMES = (("uo", "vo"), ("water_u", "water_v"), ("u", "v"))
+"""Then these variable names, in order (CMEMS, HYCOM, generic)."""
+UNIT_SCALES = {
+    "m s-1": 1.0, "m/s": 1.0, "m s**-1": 1.0, "m.s-1": 1.0, "meter/second": 1.0,
+    "meters/second": 1.0, "metre/second": 1.0, "metres/second": 1.0, "m sec-1": 1.0,
+    "cm s-1": 0.01, "cm/s": 0.01, "cm s**-1": 0.01, "cm.s-1": 0.01,
+    "centimeter/second": 0.01, "centimeters/second": 0.01,
+}
+"""Velocity units understood (lower case), and their factor to m/s; no units means m/s."""
+LON_NAMES = ("longitude", "lon", "nav_lon", "x")
+LAT_NAMES = ("latitude", "lat", "nav_lat", "y")
+TIME_NAMES = ("time", "t", "time_counter")
+DEPTH_NAMES = ("depth", "lev", "level", "z", "deptht", "depthu")
+
+
+class DatasetError(InvalidInputError):
+    """The file is not NetCDF, or holds no current we can read; the message says what was
+    looked for."""
+
+    code = "invalid_dataset"
+
+
+@dataclass(frozen=True, eq=False)
+class CurrentSlice:
+    """One time and depth of a dataset: ``u[j, i], v[j, i]`` (m/s, NaN = no data) at
+    ``(lon[i], lat[j])``, both axes strictly increasing, longitudes in [-180, 180)."""
+
+    lon: np.ndarray
+    lat: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        return float(self.lon[0]), float(self.lat[0]), float(self.lon[-1]), float(self.lat[-1])
+
+    def _cells(self, lonlat: np.ndarray) -> tuple[np.ndarray, ...]:
+        p = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+        x, y = p[:, 0], p[:, 1]
+        i = np.clip(np.searchsorted(self.lon, x, side="right") - 1, 0, self.lon.size - 2)
+        j = np.clip(np.searchsorted(self.lat, y, side="right") - 1, 0, self.lat.size - 2)
+        tx = (x - self.lon[i]) / (self.lon[i + 1] - self.lon[i])
+        ty = (y - self.lat[j]) / (self.lat[j + 1] - self.lat[j])
+        lo, la = self.lon, self.lat
+        inside = (x >= lo[0]) & (x <= lo[-1]) & (y >= la[0]) & (y <= la[-1])
+        return i, j, tx, ty, inside
+
+    def sample(self, lonlat: np.ndarray, land_still: bool = False) -> np.ndarray:
+        """``(k, 2)`` currents (m/s) at ``(k, 2)`` [lon, lat] points; NaN where no surrounding
+        node has a value or outside the grid. With ``land_still`` nodes without data count as
+        still water (0) instead of dropping out."""
+        i, j, tx, ty, inside = self._cells(lonlat)
+        weights = (((1 - tx) * (1 - ty), j, i), (tx * (1 - ty), j, i + 1),
+                   ((1 - tx) * ty, j + 1, i), (tx * ty, j + 1, i + 1))
+        total = np.zeros((i.size, 2))
+        norm = np.zeros(i.size)
+        for w, jj, ii in weights:
+            uu, vv = self.u[jj, ii], self.v[jj, ii]
+            valid = np.isfinite(uu) & np.isfinite(vv)
+            if land_still:
+                valid = np.ones_like(valid)
+                uu, vv = np.nan_to_num(uu), np.nan_to_num(vv)
+            wv = np.where(valid, w, 0.0)
+            total[:, 0] += wv * np.where(valid, uu, 0.0)
+            total[:, 1] += wv * np.where(valid, vv, 0.0)
+            norm += wv
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = total / norm[:, None]
+        out[(norm <= 0) | ~inside] = np.nan
+        return out
+
+    def is_land(self, lonlat: np.ndarray) -> np.ndarray:
+        """Whether each [lon, lat] point's nearest node has no value (outside the grid: True)."""
+        i, j, tx, ty, inside = self._cells(lonlat)
+        ii = np.where(tx > 0.5, i + 1, i)
+        jj = np.where(ty > 0.5, j + 1, j)
+        water = np.isfinite(self.u[jj, ii]) & np.isfinite(self.v[jj, ii])
+        return ~water | ~inside
+
+
+def open_netcdf(data: bytes) -> Any:
+    """An xarray Dataset of the NetCDF bytes (classic or NetCDF-4), loaded into memory."""
+    import xarray as xr
+
+    # The netCDF4 library reads both formats but only from a path: a private temporary file.
+    fd, path = tempfile.mkstemp(suffix=".nc")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        try:
+            with xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
+                                 decode_times=True) as ds:
+                return ds.load()
+        except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
+            raise DatasetError(
+                f"not a readable NetCDF file (classic or NetCDF-4): {exc}"[:300], ("field",)
+            ) from None
+    finally:
+        os.unlink(path)
+
+
+def velocity_names(ds: Any, u: str | None = None, v: str | None = None) -> tuple[str, str]:
+    """The eastward and northward velocity variables: the given names, else by CF
+    standard_name, else by the usual names."""
+    if u is not None or v is not None:
+        missing = [name for name in (u, v) if name is not None and name not in ds.data_vars]
+        if missing or u is None or v is None:
+            raise DatasetError(
+                f"variables {[u, v]} requested; the file has {sorted(map(str, ds.data_vars))}",
+                ("field", "u" if u is None or u in missing else "v"),
+            )
+        return u, v
+    by_standard = {str(ds[name].attrs.get("standard_name", "")): str(name) for name in ds.data_vars}
+    for east, north in STANDARD_NAMES:
+        if east in by_standard and north in by_standard:
+            return by_standard[east], by_standard[north]
+    for east, north in VARIABLE_NAMES:
+        if east in ds.data_vars and north in ds.data_vars:
+            return east, north
+    looked = [f"standard_name {e}/{n}" for e, n in STANDARD_NAMES[:1]]
+    looked += [f"{e}/{n}" for e, n in VARIABLE_NAMES]
+    raise DatasetError(
+        f"no current found: looked for {', '.join(looked)}; the file has variables "
+        f"{sorted(map(str, ds.data_vars))}",
+        ("field",),
+    )
+
+
+def _role(ds: Any, dim: str) -> str | None:
+    """'lon', 'lat', 'time' or 'depth' for a dimension, from its coordinate's CF attributes
+    (standard_name, units, axis, positive) or, failing those, its name."""
+    attrs = ds[dim].attrs if dim in ds.variables else {}
+    standard = str(attrs.get("standard_name", "")).lower()
+    units = str(attrs.get("units", "")).lower()
+    axis = str(attrs.get("axis", "")).upper()
+    name = dim.lower()
+    if standard == "longitude" or units in ("degrees_east", "degree_east", "degrees_e") or (
+        axis == "X" and "degree" in units) or name in LON_NAMES:
+        return "lon"
+    if standard == "latitude" or units in ("degrees_north", "degree_north", "degrees_n") or (
+        axis == "Y" and "degree" in units) or name in LAT_NAMES:
+        return "lat"
+    if standard == "time" or axis == "T" or name in TIME_NAMES:
+        return "time"
+    if standard == "depth" or axis == "Z" or "positive" in attrs or name in DEPTH_NAMES:
+        return "depth"
+    return None
+
+
+def _axes(ds: Any, var: str) -> dict[str, str]:
+    roles: dict[str, str] = {}
+    for dim in ds[var].dims:
+        role = _role(ds, str(dim))
+        if role is None:
+            raise DatasetError(
+                f"variable {var!r} has a dimension {dim!r} that is not longitude, latitude, "
+                "time or depth (looked at standard_name, units, axis and the name)",
+                ("field",),
+            )
+        roles[role] = str(dim)
+    for needed in ("lon", "lat"):
+        if needed not in roles:
+            raise DatasetError(
+                f"variable {var!r} has no {needed}itude dimension (looked for a 1-D coordinate "
+                f"with standard_name {needed}itude, units degrees_"
+                f"{'east' if needed == 'lon' else 'north'} or a name in "
+                f"{LON_NAMES if needed == 'lon' else LAT_NAMES}); dims are {ds[var].dims}",
+                ("field",),
+            )
+    return roles
+
+
+def _iso(values: Any) -> list[str]:
+    out = []
+    for t in np.asarray(values).ravel():
+        if isinstance(t, np.datetime64):
+            out.append(np.datetime_as_string(t, unit="s") + "Z")
+        else:  # a calendar numpy cannot hold (cftime) or undecodable numbers
+            out.append(str(t))
+    return out
+
+
+def describe(ds: Any, u: str | None = None, v: str | None = None) -> dict[str, Any]:
+    """The metadata the API answers: variables, bounds, shape, times, depths."""
+    east, north = velocity_names(ds, u, v)
+    axes = _axes(ds, east)
+    lon, lat = _lon_order(ds[axes["lon"]].values)[0], np.sort(ds[axes["lat"]].values)
+    return {
+        "u": east,
+        "v": north,
+        "bounds": [float(lon[0]), float(lat[0]), float(lon[-1]), float(lat[-1])],
+        "shape": [int(lat.size), int(lon.size)],
+        "times": _iso(ds[axes["time"]].values) if "time" in axes else [],
+        "depths": [float(d) for d in ds[axes["depth"]].values] if "depth" in axes else [],
+    }
+
+
+def _lon_order(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Longitudes wrapped to [-180, 180) and the permutation that sorts them."""
+    wrapped = (np.asarray(lon, dtype=float) + 180.0) % 360.0 - 180.0
+    order = np.argsort(wrapped, kind="stable")
+    return wrapped[order], order
+
+
+def _scale(ds: Any, var: str) -> float:
+    units = str(ds[var].attrs.get("units", "m s-1")).strip().lower()
+    if units not in UNIT_SCALES:
+        raise DatasetError(
+            f"variable {var!r} has units {units!r}; understood: m s-1, m/s, cm s-1, cm/s "
+            "(and their spelled-out forms)",
+            ("field",),
+        )
+    return UNIT_SCALES[units]
+
+
+def _nearest(values: np.ndarray, wanted: Any) -> int:
+    diff = np.abs(np.asarray(values) - wanted)
+    return int(np.argmin(diff))
+
+
+def select(ds: Any, u: str | None = None, v: str | None = None, time: str | None = None,
+           depth: float | None = None) -> CurrentSlice:
+    """The current at one time (nearest to ``time``, default the first) and depth (nearest
+    to ``depth``, default the shallowest), as a ``CurrentSlice`` in m/s."""
+    east, north = velocity_names(ds, u, v)
+    axes = _axes(ds, east)
+    if _axes(ds, north) != axes:
+        raise DatasetError(f"{east!r} and {north!r} have different dimensions", ("field",))
+    pick: dict[str, int] = {}
+    if "time" in axes:
+        times = ds[axes["time"]].values
+        if time is None or not np.issubdtype(times.dtype, np.datetime64):
+            pick[axes["time"]] = 0
+        else:
+            wanted = np.datetime64(_utc_naive(time), "s")
+            pick[axes["time"]] = _nearest(times.astype("datetime64[s]").astype(np.int64),
+                                          wanted.astype(np.int64))
+    if "depth" in axes:
+        depths = np.asarray(ds[axes["depth"]].values, dtype=float)
+        pick[axes["depth"]] = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
+    lon, order = _lon_order(ds[axes["lon"]].values)
+    lat = np.asarray(ds[axes["lat"]].values, dtype=float)
+    lat_order = np.argsort(lat, kind="stable")
+    arrays = []
+    for var in (east, north):
+        da = ds[var].isel(pick).transpose(axes["lat"], axes["lon"])
+        values = np.asarray(da.values, dtype=float) * _scale(ds, var)
+        arrays.append(values[np.ix_(lat_order, order)])
+    lat = lat[lat_order]
+    if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
+        raise DatasetError("longitude and latitude must each hold at least 2 distinct values",
+                           ("field",))
+    return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1])
+
+
+def _utc_naive(text: str) -> str:
+    from datetime import UTC, datetime
+
+    instant = datetime.fromisoformat(text.replace("Z", "+00:00"))
+    if instant.tzinfo is not None:
+        instant = instant.astimezone(UTC).replace(tzinfo=None)
+    return instant.isoformat()
+
+
+def read(data: bytes, u: str | None = None, v: str | None = None, time: str | None = None,
+         depth: float | None = None) -> CurrentSlice:
+    """`select` on the NetCDF ``data``."""
+    return select(open_netcdf(data), u, v, time, depth)
+
+
+def info(data: bytes, dataset_id: str) -> dict[str, Any]:
+    """The API's metadata object for the NetCDF ``data`` (raises DatasetError when unusable).
+
+    The whole read is exercised once (a slice selected) so that a file accepted here also
+    plans later."""
+    ds = open_netcdf(data)
+    meta = describe(ds)
+    select(ds)
+    return {"id": dataset_id, **meta, "bytes": len(data)}
+

@@ -1,0 +1,238 @@
+"""Geographic scenarios in the planner's local metric frame, and their results back in WGS 84.
+
+The pure planner knows metres only. This module is the boundary: it projects a scenario's
+region, positions and obstacles with `schemas.frames` (azimuthal equidistant, centred on the
+region), resamples a current dataset onto the planning grid, and turns what must not be
+crossed (land, GeoJSON polygons with holes, the parts of the projected box outside a lon/lat
+region) into one `planning.CellMask` aligned with the planning cells.
+
+Currents are resampled at the planning cells' corners: the planner then interpolates them
+bilinearly at every move's midpoint, which is (to second order in the cell size) the dataset's
+own bilinear lon/lat interpolation there. Each vector is rotated from true east/north into the
+projection's axes (their angle, the meridian convergence, reaches a few degrees at the edge of
+the largest region).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from driftfleet.schemas.frames import Frame
+from driftfleet.schemas.scenario import (
+    DatasetField,
+    GeoJSONObstacle,
+    PlanningInputs,
+    PolygonObstacle,
+    RectangleObstacle,
+    Scenario,
+    metric_bounds,
+)
+from driftfleet.workers import currents, planning
+from driftfleet.workers.datasets import DatasetStore, current_slice
+from driftfleet.workers.errors import PlanningError
+
+ROTATION_STEP_DEG = 1e-4
+"""Finite-difference step giving the local directions of true east and north."""
+
+
+def needs_mask(inputs: Scenario | PlanningInputs) -> bool:
+    """Whether the planning cells need a mask (anything beyond local rectangles/polygons)."""
+    return (inputs.crs == "EPSG:4326" or isinstance(inputs.field, DatasetField)
+            or any(isinstance(o, GeoJSONObstacle) for o in inputs.obstacles))
+
+
+def to_local(inputs: Scenario | PlanningInputs, points: np.ndarray) -> np.ndarray:
+    """Positions in the scenario's frame ([lon, lat] for EPSG:4326) as planning metres."""
+    p = np.asarray(points, dtype=float).reshape(-1, 2)
+    frame = inputs.frame
+    return frame.to_local(p) if inputs.crs == "EPSG:4326" and frame is not None else p
+
+
+def _shapes(inputs: Scenario | PlanningInputs, geographic: bool) -> list[Any]:
+    """The obstacles to rasterise, as shapely geometries in the scenario's frame: every one for
+    an EPSG:4326 scenario, the GeoJSON ones otherwise (rectangles and polygons of a local frame
+    keep the planner's own exact tests)."""
+    import shapely
+    from shapely.geometry import shape
+
+    out = []
+    for o in inputs.obstacles:
+        if isinstance(o, GeoJSONObstacle):
+            out.append(shape(o.geometry.model_dump()))
+        elif geographic and isinstance(o, RectangleObstacle):
+            out.append(shapely.box(o.x[0], o.y[0], o.x[1], o.y[1]))
+        elif geographic and isinstance(o, PolygonObstacle):
+            out.append(shapely.Polygon(o.vertices))
+    return out
+
+
+def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """East/north vectors at ``lonlat`` in the projection's x/y axes."""
+    here = frame.to_local(lonlat)
+    d = ROTATION_STEP_DEG
+    east = frame.to_local(lonlat + [d, 0.0]) - here
+    north = frame.to_local(lonlat + [0.0, d]) - here
+    east /= np.linalg.norm(east, axis=1, keepdims=True)
+    north /= np.linalg.norm(north, axis=1, keepdims=True)
+    return uv[:, :1] * east + uv[:, 1:] * north
+
+
+def _corner_and_centre_points(region: planning.Region, cell: float,
+                              shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    ny, nx = shape
+    gy, gx = np.mgrid[0 : ny + 1, 0 : nx + 1]
+    corners = np.column_stack([region.x_min + gx.ravel() * cell, region.y_min + gy.ravel() * cell])
+    cy, cx = np.mgrid[0:ny, 0:nx]
+    centres = np.column_stack([region.x_min + (cx.ravel() + 0.5) * cell,
+                               region.y_min + (cy.ravel() + 0.5) * cell])
+    return corners, centres
+
+
+def dataset_slice(inputs: Scenario | PlanningInputs,
+                  datasets: DatasetStore | None) -> currents.CurrentSlice | None:
+    """The scenario's dataset slice, or None when its field is not a dataset."""
+    f = inputs.field
+    if not isinstance(f, DatasetField):
+        return None
+    return current_slice(datasets, f.id, f.u, f.v, f.time, f.depth)
+
+
+def _check_coverage(data: currents.CurrentSlice, inputs: Scenario | PlanningInputs,
+                    lonlat: np.ndarray) -> None:
+    lon0, lat0, lon1, lat1 = data.bounds
+    if inputs.crs == "EPSG:4326":
+        r = inputs.region
+        lo, hi = (r.x_min, r.y_min), (r.x_max, r.y_max)
+    else:
+        lo, hi = tuple(lonlat.min(axis=0)), tuple(lonlat.max(axis=0))
+    if lo[0] < lon0 or lo[1] < lat0 or hi[0] > lon1 or hi[1] > lat1:
+        raise PlanningError(
+            f"the dataset covers lon [{lon0:g}, {lon1:g}], lat [{lat0:g}, {lat1:g}] but the "
+            f"region spans lon [{lo[0]:g}, {hi[0]:g}], lat [{lo[1]:g}, {hi[1]:g}]",
+            ("field",),
+        )
+
+
+def planning_spec(inputs: Scenario | PlanningInputs, stencil_field: Any,
+                  kept: tuple[planning.Obstacle, ...],
+                  datasets: DatasetStore | None) -> planning.PlanningSpec:
+    """The planner's view of a scenario that needs projecting, a dataset or a mask.
+
+    ``stencil_field`` is the planning field of a non-dataset field and ``kept`` the obstacles
+    the planner tests exactly (both from `workers.convert`).
+    """
+    frame = inputs.frame
+    geographic = inputs.crs == "EPSG:4326"
+    region = planning.Region(*metric_bounds(inputs.crs, inputs.region))
+    cell = inputs.grid.cell_size
+    shape = planning.PlanningSpec(region, cell, inputs.grid.stencil,
+                                  planning.UniformField((0.0, 0.0))).shape
+    corners, centres = _corner_and_centre_points(region, cell, shape)
+    blocked = np.zeros(centres.shape[0], dtype=bool)
+    data = dataset_slice(inputs, datasets)
+    centres_ll = corners_ll = None
+    if frame is not None and (geographic or data is not None):
+        centres_ll = frame.to_lonlat(centres)
+    if geographic:
+        assert centres_ll is not None
+        blocked |= ~_region_contains(inputs, centres_ll)
+    shapes = _shapes(inputs, geographic)
+    if shapes:
+        import shapely
+
+        union = shapely.union_all(shapes)
+        shapely.prepare(union)
+        xy = centres_ll if geographic else centres
+        assert xy is not None
+        blocked |= shapely.intersects_xy(union, xy[:, 0], xy[:, 1])
+    field = stencil_field
+    if data is not None:
+        assert frame is not None and centres_ll is not None
+        f = inputs.field
+        assert isinstance(f, DatasetField)
+        corners_ll = frame.to_lonlat(corners)
+        _check_coverage(data, inputs, corners_ll if not geographic else centres_ll)
+        uv = np.nan_to_num(data.sample(corners_ll, land_still=f.land == "still"))
+        uv = _rotate(frame, corners_ll, uv)
+        ny, nx = shape
+        field = planning.GridField(origin=(region.x_min, region.y_min), spacing=cell,
+                                   u=uv[:, 0].reshape(ny + 1, nx + 1),
+                                   v=uv[:, 1].reshape(ny + 1, nx + 1))
+        if f.land == "obstacle":
+            blocked |= land_cells(data, corners_ll, centres_ll, shape)
+    obstacles = kept
+    if blocked.any():
+        obstacles = (*kept, planning.CellMask((region.x_min, region.y_min), cell,
+                                              blocked.reshape(shape)))
+    return planning.PlanningSpec(region=region, cell_size=cell, stencil=inputs.grid.stencil,
+                                 field=field, obstacles=obstacles)
+
+
+def land_cells(data: currents.CurrentSlice, corners_ll: np.ndarray, centres_ll: np.ndarray,
+               shape: tuple[int, int]) -> np.ndarray:
+    """Planning cells touching land: the centre or a corner has no data nearby. Routes run
+    between free cells' centres, so blocking every cell land reaches keeps them off it."""
+    ny, nx = shape
+    corner = data.is_land(corners_ll).reshape(ny + 1, nx + 1)
+    touched = corner[:-1, :-1] | corner[1:, :-1] | corner[:-1, 1:] | corner[1:, 1:]
+    return (data.is_land(centres_ll).reshape(ny, nx) | touched).ravel()
+
+
+def _region_contains(inputs: Scenario | PlanningInputs, lonlat: np.ndarray) -> np.ndarray:
+    r = inputs.region
+    return ((lonlat[:, 0] >= r.x_min) & (lonlat[:, 0] <= r.x_max)
+            & (lonlat[:, 1] >= r.y_min) & (lonlat[:, 1] <= r.y_max))
+
+
+def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
+    """Name any target or vehicle inside a GeoJSON obstacle or on the dataset's land.
+
+    Raises
+    ------
+    PlanningError
+        Path ``(kind, index, "position")`` of the first offending position.
+    """
+    import shapely
+
+    geographic = scenario.crs == "EPSG:4326"
+    shapes = _shapes(scenario, geographic)
+    union = shapely.union_all(shapes) if shapes else None
+    data = dataset_slice(scenario, datasets)
+    frame = scenario.frame
+    land_ok = data is None or not isinstance(scenario.field, DatasetField) or (
+        scenario.field.land == "still")
+    groups: tuple[tuple[str, list[Any]], ...] = (("targets", list(scenario.targets)),
+                                                 ("vehicles", list(scenario.vehicles)))
+    for kind, items in groups:
+        noun = kind[:-1]
+        p = np.array([item.position for item in items], dtype=float).reshape(-1, 2)
+        if union is not None:
+            hit = shapely.intersects_xy(union, p[:, 0], p[:, 1])
+            for i in np.flatnonzero(hit)[:1]:
+                raise PlanningError(f"{noun} {items[i].id!r} at {p[i].tolist()} is inside an "
+                                    "obstacle", (kind, int(i), "position"))
+        if data is not None and not land_ok and frame is not None:
+            lonlat = p if geographic else frame.to_lonlat(p)
+            for i in np.flatnonzero(data.is_land(lonlat))[:1]:
+                raise PlanningError(
+                    f"{noun} {items[i].id!r} at {p[i].tolist()} is on land: the dataset has no "
+                    "current there", (kind, int(i), "position"))
+
+
+def to_wgs84(collection: dict[str, Any], frame: Frame, positions_geographic: bool) -> dict[str,
+                                                                                          Any]:
+    """The route FeatureCollection with every coordinate in WGS 84 [lon, lat] (RFC 7946).
+
+    Route lines come from the planner (local metres); target and idle-vehicle points come from
+    the scenario, already [lon, lat] when ``positions_geographic``.
+    """
+    for feature in collection["features"]:
+        geometry = feature["geometry"]
+        coords = np.asarray(geometry["coordinates"], dtype=float).reshape(-1, 2)
+        if geometry["type"] == "LineString":
+            geometry["coordinates"] = frame.to_lonlat(coords).round(8).tolist()
+        elif not positions_geographic:
+            geometry["coordinates"] = frame.to_lonlat(coords).round(8)[0].tolist()
+    return collection
