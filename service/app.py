@@ -26,7 +26,9 @@ field with obstacles (Bai, Yan, Cao & Xue 2019, and beyond): time-optimal paths 
 current, task assignment (DTAA, GA, greedy, exact, HGS), a certified lower bound and q.
 
 Submit a scenario to `POST /v1/jobs`, poll `GET /v1/jobs/{id}`, fetch routes as GeoJSON from
-`GET /v1/jobs/{id}/result`. Units: metres, seconds, m/s in a local east/north frame."""
+`GET /v1/jobs/{id}/result` (also GPX or QGroundControl plans). Units: metres, seconds, m/s
+in a local east/north frame, or WGS 84 [lon, lat] with `"crs": "EPSG:4326"`; upload NetCDF
+currents to `POST /v1/datasets`."""
 
 
 def _static_dir() -> Path:
@@ -48,8 +50,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         title="driftfleet",
         version=__version__,
         description=DESCRIPTION
-        + f"\n\nLimits: request bodies up to {settings.max_body_bytes} bytes; the scenario "
-        "schema states every other limit.",
+        + f"\n\nLimits: request bodies up to {settings.max_body_bytes} bytes, dataset uploads "
+        f"up to {settings.max_dataset_bytes} bytes; the scenario schema states every other "
+        "limit.",
         docs_url=None,
         redoc_url=None,
         lifespan=lifespan,
@@ -60,7 +63,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _install_docs(app)
     _install_openapi(app, settings)
     _install_error_handlers(app, settings)
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes,
+                       overrides={"/v1/datasets": settings.max_dataset_bytes})
     return app
 
 

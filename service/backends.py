@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 from driftfleet.service.settings import Settings
+from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 
 QUEUED, RUNNING, SUCCEEDED, FAILED = "queued", "running", "succeeded", "failed"
 EMBEDDED_MAX_JOBS = 1000
@@ -35,6 +36,7 @@ class JobView:
 
 class Backend(Protocol):
     kind: str
+    datasets: DatasetStore
 
     def submit(self, payload: dict[str, Any], owner: str | None) -> str: ...
 
@@ -86,6 +88,7 @@ class EmbeddedBackend:
 
         self.settings = settings
         self.store = MemoryStore()
+        self.datasets: DatasetStore = MemoryDatasets()
         self.pool = ThreadPoolExecutor(
             max_workers=settings.embedded_workers, thread_name_prefix="driftfleet-job"
         )
@@ -117,7 +120,7 @@ class EmbeddedBackend:
             record.progress = fraction
 
         timeout = self.settings.job_timeout_s
-        ctx = Context(store=self.store, progress=throttled(write),
+        ctx = Context(store=self.store, datasets=self.datasets, progress=throttled(write),
                       deadline=record.started + timeout, timeout_s=timeout)
         try:
             returned = execute(payload, ctx)
@@ -181,6 +184,7 @@ class RQBackend:
             socket_timeout=settings.redis_timeout_s,
             health_check_interval=10,
         )
+        self.datasets: DatasetStore = RedisDatasets(self.connection, settings.dataset_ttl_s)
         self.serializer = JSONSerializer
         self.queue = Queue(
             settings.queue_name, connection=self.connection, serializer=JSONSerializer

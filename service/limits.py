@@ -10,20 +10,25 @@ Scope = dict[str, Any]
 
 class BodySizeLimit:
     """ASGI middleware: 413 when Content-Length, or the bytes actually received, exceed the
-    limit. The body is buffered (it is small by definition) and replayed to the app."""
+    limit. The body is buffered (it is bounded by definition) and replayed to the app.
+    ``overrides`` maps a path prefix to its own limit (dataset uploads are larger)."""
 
-    def __init__(self, app: Any, max_bytes: int) -> None:
+    def __init__(self, app: Any, max_bytes: int, overrides: dict[str, int] | None = None) -> None:
         self.app = app
         self.max_bytes = max_bytes
+        self.overrides = overrides or {}
 
     async def __call__(self, scope: Scope, receive: Any, send: Any) -> None:
         if scope["type"] != "http" or scope["method"] in ("GET", "HEAD", "OPTIONS"):
             await self.app(scope, receive, send)
             return
+        path = str(scope.get("path", ""))
+        limit = next((n for prefix, n in self.overrides.items() if path.startswith(prefix)),
+                     self.max_bytes)
         headers = dict(scope.get("headers") or [])
         declared = headers.get(b"content-length")
-        if declared is not None and declared.isdigit() and int(declared) > self.max_bytes:
-            await self._refuse(send)
+        if declared is not None and declared.isdigit() and int(declared) > limit:
+            await self._refuse(send, limit)
             return
         chunks, size = [], 0
         while True:
@@ -32,8 +37,8 @@ class BodySizeLimit:
                 return
             chunk = message.get("body", b"")
             size += len(chunk)
-            if size > self.max_bytes:
-                await self._refuse(send)
+            if size > limit:
+                await self._refuse(send, limit)
                 return
             chunks.append(chunk)
             if not message.get("more_body", False):
@@ -50,9 +55,9 @@ class BodySizeLimit:
 
         await self.app(scope, replay, send)
 
-    async def _refuse(self, send: Any) -> None:
+    async def _refuse(self, send: Any, limit: int) -> None:
         body = json.dumps(
-            {"detail": f"request body exceeds the limit of {self.max_bytes} bytes"}
+            {"detail": f"request body exceeds the limit of {limit} bytes"}
         ).encode()
         await send(
             {

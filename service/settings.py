@@ -18,6 +18,9 @@ __all__ = ["DEFAULT_REDIS_TIMEOUT_S", "DEFAULT_RETRY_AFTER_S", "Settings", "get_
 class Settings(WorkerSettings):
     api_keys: str = Field("", description="Comma-separated API keys; empty = open")
     max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
+    max_dataset_bytes: int = Field(limits.DEFAULT_MAX_DATASET_BYTES, gt=0,
+                                   description="Largest NetCDF upload to POST /v1/datasets")
+    dataset_ttl_s: int = Field(30 * 24 * 3600, gt=0, description="How long Redis keeps a dataset")
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
 

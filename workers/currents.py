@@ -124,8 +124,9 @@ def open_netcdf(data: bytes) -> Any:
                                  decode_times=True) as ds:
                 return ds.load()
         except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
+            reason = str(exc).replace(repr(path), "the file").replace(path, "the file")
             raise DatasetError(
-                f"not a readable NetCDF file (classic or NetCDF-4): {exc}"[:300], ("field",)
+                f"not a readable NetCDF file (classic or NetCDF-4): {reason}"[:300], ("field",)
             ) from None
     finally:
         os.unlink(path)
@@ -217,14 +218,21 @@ def describe(ds: Any, u: str | None = None, v: str | None = None) -> dict[str, A
     east, north = velocity_names(ds, u, v)
     axes = _axes(ds, east)
     lon, lat = _lon_order(ds[axes["lon"]].values)[0], np.sort(ds[axes["lat"]].values)
+    depths = ds[axes["depth"]].values if "depth" in axes else []
     return {
         "u": east,
         "v": north,
-        "bounds": [float(lon[0]), float(lat[0]), float(lon[-1]), float(lat[-1])],
+        "bounds": [_shortest(lon[0]), _shortest(lat[0]), _shortest(lon[-1]), _shortest(lat[-1])],
         "shape": [int(lat.size), int(lon.size)],
         "times": _iso(ds[axes["time"]].values) if "time" in axes else [],
-        "depths": [float(d) for d in ds[axes["depth"]].values] if "depth" in axes else [],
+        "depths": [_shortest(d) for d in depths],
     }
+
+
+def _shortest(x: Any) -> float:
+    """A coordinate as the shortest decimal of its own precision (float32 4.7, not
+    4.699999809265137)."""
+    return float(str(x))
 
 
 def _lon_order(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -2,8 +2,9 @@
 
 from fastapi import APIRouter
 
-from driftfleet.service.routes import health, jobs
+from driftfleet.service.routes import datasets, health, jobs
 
 api_router = APIRouter(prefix="/v1")
 api_router.include_router(jobs.router)
+api_router.include_router(datasets.router)
 api_router.include_router(health.router)

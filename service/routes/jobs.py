@@ -1,15 +1,15 @@
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
-from fastapi.responses import JSONResponse
 
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
 from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import Backend, JobView
+from driftfleet.service.formats import ResultFormat, result_response
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -82,15 +82,18 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
     responses={
         **ERRORS,
         404: {"description": "Unknown job (or another key's)"},
-        409: {"description": "Job not finished, or failed (detail says which and why)"},
+        409: {"description": "Job not finished, or failed, or a GPX/QGC export of a local "
+              "(not geographic) result (detail says which and why)"},
     },
-    summary="Routes as GeoJSON (default) or the summary alone",
+    summary="Routes as GeoJSON (default), the summary alone, GPX 1.1 or a QGroundControl plan",
 )
 def result(
     request: Request,
     job_id: str,
     owner: Owner,
-    format: Annotated[Literal["geojson", "summary"], Query()] = "geojson",
+    format: Annotated[ResultFormat, Query()] = "geojson",
+    vehicle: Annotated[str | None, Query(max_length=64,
+                                         description="format=qgc: whose plan")] = None,
 ) -> Any:
     view = _find(request, job_id, owner, with_result=True)
     if view.status == "failed":
@@ -99,6 +102,4 @@ def result(
         raise HTTPException(
             409, {"code": "not_ready", "message": f"job is {view.status}", "status": view.status}
         )
-    # The job layer built (and the tests validate) this document; returning it as a response
-    # skips re-validating a possibly large GeoJSON against the declared model on every GET.
-    return JSONResponse(view.result["summary"] if format == "summary" else view.result)
+    return result_response(view.result, format, vehicle)

@@ -1,0 +1,37 @@
+"""The result in the format asked for: GeoJSON (``application/geo+json`` when in WGS 84), the
+summary, GPX 1.1 or a QGroundControl plan (geographic results only: 409 otherwise)."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from fastapi import HTTPException
+from fastapi.responses import JSONResponse, Response
+
+from driftfleet.workers import exports
+
+ResultFormat = Literal["geojson", "summary", "gpx", "qgc"]
+GEOJSON_MEDIA_TYPE = "application/geo+json"
+GPX_MEDIA_TYPE = "application/gpx+xml"
+
+
+def result_response(result: dict[str, Any], format: ResultFormat,
+                    vehicle: str | None) -> Response:
+    """The response for a finished job's ``result`` (the stored FeatureCollection)."""
+    # The job layer built (and the tests validate) this document; returning it as a response
+    # skips re-validating a possibly large GeoJSON against the declared model on every GET.
+    if format == "summary":
+        return JSONResponse(result["summary"])
+    if format == "geojson":
+        geographic = result["summary"].get("crs") == "EPSG:4326"
+        return JSONResponse(result, media_type=GEOJSON_MEDIA_TYPE if geographic else None)
+    try:
+        if format == "gpx":
+            return Response(exports.gpx(result), media_type=GPX_MEDIA_TYPE)
+        if vehicle is None:
+            raise exports.ExportError(
+                "format=qgc answers one vehicle's plan: add &vehicle=<id>; routed vehicles: "
+                f"{exports.routed_vehicles(result)}")
+        return JSONResponse(exports.qgc_plan(result, vehicle))
+    except exports.ExportError as exc:
+        raise HTTPException(409, {"code": "export_unavailable", "message": str(exc)}) from None
