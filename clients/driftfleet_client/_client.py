@@ -13,6 +13,7 @@ import time
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import replace
 from importlib import metadata
+from pathlib import Path
 from typing import IO, Any, Generic, Literal, TypeVar, overload
 from urllib.parse import quote
 
@@ -31,6 +32,7 @@ from driftfleet_client._exceptions import (
 from driftfleet_client._retry import RetryPolicy
 from driftfleet_client.models import (
     Algorithm,
+    DatasetInfo,
     ErrorInfo,
     FeatureCollection,
     Health,
@@ -56,6 +58,8 @@ API_KEY_ENV = "DRIFTFLEET_API_KEY"
 API_KEY_HEADER = "X-API-Key"
 DEFAULT_TIMEOUT = httpx.Timeout(30.0, connect=5.0)
 """Per HTTP request; waiting for a job is governed by ``wait(timeout=...)`` instead."""
+NETCDF_MEDIA_TYPE = "application/x-netcdf"
+ExportFormat = Literal["gpx", "qgc"]
 DEFAULT_POLL_INTERVAL = 0.5
 """Seconds between status polls in ``wait()`` and ``solve()``."""
 
@@ -150,14 +154,41 @@ class _BaseClient(Generic[_HttpT]):
         *,
         json: object | None = None,
         params: Mapping[str, str] | None = None,
+        content: bytes | None = None,
+        content_type: str | None = None,
     ) -> httpx.Request:
         headers = {"Accept": "application/json", "User-Agent": USER_AGENT}
         if self.api_key:
             headers[API_KEY_HEADER] = self.api_key
+        if content_type is not None:
+            headers["Content-Type"] = content_type
         extra: dict[str, Any] = {} if self._timeout is None else {"timeout": self._timeout}
         return self._client.build_request(
-            method, self.base_url + path, json=json, params=params, headers=headers, **extra
+            method, self.base_url + path, json=json, params=params, headers=headers,
+            content=content, **extra
         )
+
+    def _upload_request(self, dataset: str | os.PathLike[str] | bytes) -> httpx.Request:
+        data = dataset if isinstance(dataset, bytes) else Path(dataset).read_bytes()
+        return self._build("POST", "/v1/datasets", content=data,
+                           content_type=NETCDF_MEDIA_TYPE)
+
+    @staticmethod
+    def _dataset_path(dataset_id: str) -> str:
+        return f"/v1/datasets/{quote(dataset_id, safe='')}"
+
+    def _export_request(self, job_id: str, format: ExportFormat,
+                        vehicle: str | None) -> httpx.Request:
+        if format not in ("gpx", "qgc"):
+            raise ValueError(f"format must be 'gpx' or 'qgc', got {format!r}")
+        params = {"format": format, **({"vehicle": vehicle} if vehicle is not None else {})}
+        return self._build("GET", self._job_path(job_id, "/result"), params=params)
+
+    @staticmethod
+    def _export_text(response: httpx.Response) -> str:
+        if not response.is_success:
+            raise status_error(response)
+        return response.text
 
     def _retry_delay(
         self,
@@ -445,6 +476,41 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         request = self._build("GET", self._job_path(job_id, "/result"), params={"format": format})
         return self._parse_result(job_id, format, self._send(request))
 
+    def upload_dataset(self, dataset: str | os.PathLike[str] | bytes) -> DatasetInfo:
+        """Upload NetCDF currents: ``POST /v1/datasets`` (a path or the file's bytes).
+
+        Returns
+        -------
+        DatasetInfo
+            Its id (use it as ``"field": {"kind": "dataset", "id": ...}``), the variables
+            found, bounds, shape, times and depths.
+
+        Raises
+        ------
+        UnprocessableEntityError
+            Not NetCDF, or no recognisable current (the message says what was looked for).
+        APIStatusError
+            413 over the service's dataset size limit, and other failures.
+        """
+        return self._parse(DatasetInfo, self._send(self._upload_request(dataset)))
+
+    def dataset(self, dataset_id: str) -> DatasetInfo:
+        """An uploaded dataset's metadata: ``GET /v1/datasets/{id}``."""
+        request = self._build("GET", self._dataset_path(dataset_id))
+        return self._parse(DatasetInfo, self._send(request))
+
+    def export(self, job_id: str, format: ExportFormat, vehicle: str | None = None) -> str:
+        """A geographic result as a GPX 1.1 document or one vehicle's QGroundControl plan
+        (``format="qgc"``, ``vehicle`` required), as text ready to write to a file.
+
+        Raises
+        ------
+        ConflictError
+            The result is in local metres (no ``crs``/``origin``), the job has not finished,
+            or the vehicle has no route.
+        """
+        return self._export_text(self._send(self._export_request(job_id, format, vehicle)))
+
     def wait(
         self,
         job_id: str,
@@ -645,6 +711,20 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         self._check_format(format)
         request = self._build("GET", self._job_path(job_id, "/result"), params={"format": format})
         return self._parse_result(job_id, format, await self._send(request))
+
+    async def upload_dataset(self, dataset: str | os.PathLike[str] | bytes) -> DatasetInfo:
+        """Upload NetCDF currents; see `DriftFleetClient.upload_dataset`."""
+        return self._parse(DatasetInfo, await self._send(self._upload_request(dataset)))
+
+    async def dataset(self, dataset_id: str) -> DatasetInfo:
+        """An uploaded dataset's metadata; see `DriftFleetClient.dataset`."""
+        request = self._build("GET", self._dataset_path(dataset_id))
+        return self._parse(DatasetInfo, await self._send(request))
+
+    async def export(self, job_id: str, format: ExportFormat, vehicle: str | None = None) -> str:
+        """GPX or a QGroundControl plan; see `DriftFleetClient.export`."""
+        request = self._export_request(job_id, format, vehicle)
+        return self._export_text(await self._send(request))
 
     async def wait(
         self,
