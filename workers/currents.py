@@ -230,9 +230,10 @@ def describe(ds: Any, u: str | None = None, v: str | None = None) -> dict[str, A
 
 
 def _shortest(x: Any) -> float:
-    """A coordinate as the shortest decimal of its own precision (float32 4.7, not
-    4.699999809265137)."""
-    return float(str(x))
+    """A coordinate for people: a float32 value as its shortest decimal (4.7, not
+    4.699999809265137); coverage checks allow for the difference."""
+    value = float(x)
+    return float(str(np.float32(value))) if float(np.float32(value)) == value else value
 
 
 def _lon_order(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -33,6 +33,8 @@ from driftfleet.workers import currents, planning
 from driftfleet.workers.datasets import DatasetStore, current_slice
 from driftfleet.workers.errors import PlanningError
 
+COVERAGE_TOLERANCE_DEG = 1e-5
+"""Slack of the coverage check: metadata shows float32 bounds as their shortest decimal."""
 ROTATION_STEP_DEG = 1e-4
 """Finite-difference step giving the local directions of true east and north."""
 
@@ -107,7 +109,8 @@ def _check_coverage(data: currents.CurrentSlice, inputs: Scenario | PlanningInpu
         lo, hi = (r.x_min, r.y_min), (r.x_max, r.y_max)
     else:
         lo, hi = tuple(lonlat.min(axis=0)), tuple(lonlat.max(axis=0))
-    if lo[0] < lon0 or lo[1] < lat0 or hi[0] > lon1 or hi[1] > lat1:
+    tol = COVERAGE_TOLERANCE_DEG
+    if lo[0] < lon0 - tol or lo[1] < lat0 - tol or hi[0] > lon1 + tol or hi[1] > lat1 + tol:
         raise PlanningError(
             f"the dataset covers lon [{lon0:g}, {lon1:g}], lat [{lat0:g}, {lat1:g}] but the "
             f"region spans lon [{lo[0]:g}, {hi[0]:g}], lat [{lo[1]:g}, {hi[1]:g}]",
