@@ -28,8 +28,12 @@ CHUNK_TTL_S = 3600
 
 
 def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
-    r, cell = inputs["region"], inputs["grid"]["cell_size"]
-    return math.ceil((r["x_max"] - r["x_min"]) / cell) * math.ceil((r["y_max"] - r["y_min"]) / cell)
+    from driftfleet.schemas.scenario import Region, metric_bounds
+
+    # A geographic region is in degrees: count cells over its projected box in metres.
+    x0, y0, x1, y1 = metric_bounds(inputs.get("crs", "local"), Region(**inputs["region"]))
+    cell = inputs["grid"]["cell_size"]
+    return math.ceil((x1 - x0) / cell) * math.ceil((y1 - y0) / cell)
 
 
 class RQFanout:

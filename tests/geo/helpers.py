@@ -44,8 +44,8 @@ def cmems_bytes(fmt: str = "NETCDF4") -> bytes:
 
 def hycom_layout(ds: Any) -> Any:
     """The same currents as HYCOM writes them: water_u/water_v without CF standard names, in
-    cm/s, longitudes 0..360 in increasing order, dims (time, depth, lat, lon), two depth levels (the requested one
-    second), latitudes north to south."""
+    cm/s, longitudes 0..360 in increasing order, dims (time, depth, lat, lon), two depth
+    levels (the shallowest second), latitudes north to south."""
     import xarray as xr
 
     out = ds.rename({"uo": "water_u", "vo": "water_v", "latitude": "lat", "longitude": "lon"})

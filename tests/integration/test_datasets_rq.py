@@ -1,0 +1,78 @@
+"""A dataset uploaded to the API reaches RQ workers in other processes through Redis, fan-out
+chunk jobs included, and plans exactly as in-process."""
+
+from __future__ import annotations
+
+import uuid
+from typing import Any
+
+from fastapi.testclient import TestClient
+
+from driftfleet.service.app import create_app
+from driftfleet.workers.jobs import execute
+from driftfleet.workers.pipeline import Context
+from tests.conftest import start_worker, stop, wait_status
+from tests.geo.helpers import cmems_bytes, scenario_with, store_with
+
+
+def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_conn: Any) -> None:
+    # Small fan-out thresholds: the parent job splits its fields into chunk jobs, which the
+    # second worker process takes, reading the dataset from Redis on its own.
+    settings = rq_settings.model_copy(update={"fanout_min_cells": 1000,
+                                              "fanout_chunk_targets": 2})
+    data = cmems_bytes()
+    workers = [start_worker(settings, f"geo-{uuid.uuid4().hex[:6]}") for _ in range(2)]
+    try:
+        with TestClient(create_app(settings)) as client:
+            upload = client.post("/v1/datasets", content=data,
+                                 headers={"Content-Type": "application/x-netcdf"})
+            assert upload.status_code == 201, upload.text
+            dataset_id = upload.json()["id"]
+            assert redis_conn.get(f"driftfleet:dataset:{dataset_id}") == data
+            request = {"scenario": scenario_with(dataset_id), "algorithm": "dtaa", "seed": 0}
+            job = client.post("/v1/jobs", json=request).json()
+            status = wait_status(client, job["id"], timeout=90)
+            assert status["status"] == "succeeded", status
+            fc = client.get(f"/v1/jobs/{job['id']}/result").json()
+            from rq.job import Job
+            from rq.serializers import JSONSerializer
+
+            parent = Job.fetch(job["id"], connection=redis_conn, serializer=JSONSerializer)
+            assert parent.meta["fanout"]["chunks"] >= 2, parent.meta
+            assert client.get(f"/v1/datasets/{dataset_id}").status_code == 200
+    finally:
+        for worker in workers:
+            stop(worker)
+    assert fc["summary"]["crs"] == "EPSG:4326"
+    store, _ = store_with(data)
+    local = execute(request, Context(datasets=store))["result"]
+    assert fc["features"] == local["features"]
+    assert fc["summary"]["routes"] == local["summary"]["routes"]
+
+
+def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: Any) -> None:
+    """The fan-out chunk job alone, on a real worker: it finds the dataset in Redis."""
+    from rq import Queue
+    from rq.serializers import JSONSerializer
+
+    from driftfleet.schemas.scenario import Scenario
+    from driftfleet.workers import cache, convert
+    from driftfleet.workers.datasets import RedisDatasets
+    from driftfleet.workers.pipeline import planning_inputs
+    from driftfleet.workers.rq_worker import PromptSimpleWorker
+
+    data = cmems_bytes()
+    store, (dataset_id,) = store_with(data)
+    RedisDatasets(redis_conn).put(dataset_id, data, {"id": dataset_id}, None)
+    scenario = Scenario.model_validate(scenario_with(dataset_id))
+    inputs = planning_inputs(scenario)
+    points = convert.target_points(scenario)[:2]
+    keys = [cache.field_key(cache.graph_key(inputs, 1.5), p) for p in points]
+    queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
+    job = queue.enqueue_call("driftfleet.workers.jobs.plan_fields", args=(
+        {"planning": inputs, "speed": 1.5, "points": points.tolist(), "keys": keys},))
+    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
+        burst=True)
+    job.refresh()
+    assert job.return_value() == {"stored": 2}, job.latest_result()
+    assert cache.RedisStore(redis_conn).contains_all(keys)
