@@ -13,6 +13,11 @@ from driftfleet.workers import exports
 ResultFormat = Literal["geojson", "summary", "gpx", "qgc"]
 GEOJSON_MEDIA_TYPE = "application/geo+json"
 GPX_MEDIA_TYPE = "application/gpx+xml"
+EXPORT_CONTENT: dict[str, Any] = {
+    GEOJSON_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/FeatureCollection"}},
+    GPX_MEDIA_TYPE: {"schema": {"type": "string", "description": "GPX 1.1 document"}},
+}
+"""What else a 200 result may be: geographic GeoJSON, GPX (QGC plans are JSON)."""
 
 
 def result_response(result: dict[str, Any], format: ResultFormat,

@@ -37,6 +37,8 @@ COVERAGE_TOLERANCE_DEG = 1e-5
 """Slack of the coverage check: metadata shows float32 bounds as their shortest decimal."""
 ROTATION_STEP_DEG = 1e-4
 """Finite-difference step giving the local directions of true east and north."""
+ROTATION_NODES = 64
+"""Points per axis where those directions are computed exactly (interpolated in between)."""
 
 
 def needs_mask(inputs: Scenario | PlanningInputs) -> bool:
@@ -70,14 +72,36 @@ def _shapes(inputs: Scenario | PlanningInputs, geographic: bool) -> list[Any]:
     return out
 
 
-def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray) -> np.ndarray:
-    """East/north vectors at ``lonlat`` in the projection's x/y axes."""
-    here = frame.to_local(lonlat)
+def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """East/north vectors at the ``shape`` lattice of [lon, lat] points ``lonlat`` in the
+    projection's x/y axes. The local directions of true east and north vary smoothly, so they
+    are computed exactly on at most ROTATION_NODES x ROTATION_NODES of the points and
+    interpolated bilinearly in between (projecting costs ~1 us a point)."""
+    from scipy.interpolate import RegularGridInterpolator
+
+    rows, cols = shape
+    step = max(1, int(np.ceil(max(rows, cols) / ROTATION_NODES)))
+    jj = np.unique(np.r_[0:rows:step, rows - 1])
+    ii = np.unique(np.r_[0:cols:step, cols - 1])
+    sub = lonlat.reshape(rows, cols, 2)[np.ix_(jj, ii)].reshape(-1, 2)
+    here = frame.to_local(sub)
     d = ROTATION_STEP_DEG
-    east = frame.to_local(lonlat + [d, 0.0]) - here
-    north = frame.to_local(lonlat + [0.0, d]) - here
-    east /= np.linalg.norm(east, axis=1, keepdims=True)
-    north /= np.linalg.norm(north, axis=1, keepdims=True)
+    axes = []
+    for offset in ([d, 0.0], [0.0, d]):
+        vec = frame.to_local(sub + offset) - here
+        axes.append(vec / np.linalg.norm(vec, axis=1, keepdims=True))
+    gj, gi = np.mgrid[0:rows, 0:cols]
+    at = np.column_stack([gj.ravel(), gi.ravel()])
+    components = []
+    for vec in axes:
+        for c in (0, 1):
+            if jj.size < 2 or ii.size < 2:  # a one-cell-wide grid: the same everywhere
+                components.append(np.full(at.shape[0], vec[:, c].mean()))
+                continue
+            grid = vec[:, c].reshape(jj.size, ii.size)
+            components.append(RegularGridInterpolator((jj, ii), grid)(at))
+    east = np.column_stack(components[:2])
+    north = np.column_stack(components[2:])
     return uv[:, :1] * east + uv[:, 1:] * north
 
 
@@ -158,8 +182,8 @@ def planning_spec(inputs: Scenario | PlanningInputs, stencil_field: Any,
         corners_ll = frame.to_lonlat(corners)
         _check_coverage(data, inputs, corners_ll if not geographic else centres_ll)
         uv = np.nan_to_num(data.sample(corners_ll, land_still=f.land == "still"))
-        uv = _rotate(frame, corners_ll, uv)
         ny, nx = shape
+        uv = _rotate(frame, corners_ll, uv, (ny + 1, nx + 1))
         field = planning.GridField(origin=(region.x_min, region.y_min), spacing=cell,
                                    u=uv[:, 0].reshape(ny + 1, nx + 1),
                                    v=uv[:, 1].reshape(ny + 1, nx + 1))

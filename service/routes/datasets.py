@@ -44,8 +44,8 @@ def _store(request: Request) -> datasets.DatasetStore:
         "requestBody": {
             "required": True,
             "description": "The bytes of a NetCDF file (CMEMS, HYCOM, ...)",
-            "content": {"application/x-netcdf": {"schema": {"type": "string",
-                                                            "format": "binary"}}},
+            "content": {media: {"schema": {"type": "string", "format": "binary"}}
+                        for media in ("application/x-netcdf", "application/octet-stream")},
         }
     },
 )

@@ -9,7 +9,7 @@ from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
 from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import Backend, JobView
-from driftfleet.service.formats import ResultFormat, result_response
+from driftfleet.service.formats import EXPORT_CONTENT, ResultFormat, result_response
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -81,6 +81,7 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
     response_model=FeatureCollection | Summary,
     responses={
         **ERRORS,
+        200: {"content": EXPORT_CONTENT},
         404: {"description": "Unknown job (or another key's)"},
         409: {"description": "Job not finished, or failed, or a GPX/QGC export of a local "
               "(not geographic) result (detail says which and why)"},
