@@ -11,6 +11,7 @@ from starlette.concurrency import run_in_threadpool
 
 from driftfleet.schemas.scenario import DATASET_ID_PATTERN
 from driftfleet.service.backends import Backend
+from driftfleet.service.routes.jobs import ERRORS
 from driftfleet.service.security import Owner
 from driftfleet.workers import currents, datasets
 from driftfleet_client.models import DatasetInfo
@@ -18,10 +19,6 @@ from driftfleet_client.models import DatasetInfo
 router = APIRouter(prefix="/datasets", tags=["datasets"])
 
 DATASET_ID = re.compile(DATASET_ID_PATTERN)
-ERRORS: dict[int | str, dict[str, Any]] = {
-    401: {"description": "Missing or invalid X-API-Key (only when keys are configured)"},
-    503: {"description": "Redis unreachable; retry after Retry-After seconds"},
-}
 
 
 def _store(request: Request) -> datasets.DatasetStore:

@@ -132,3 +132,22 @@ def test_sdk_upload_solve_export(client: TestClient, tmp_path: Any) -> None:
         assert json.loads(sdk.export(job.id, "qgc", vehicle=vehicle))["fileType"] == "Plan"
         with pytest.raises(UnprocessableEntityError):
             sdk.upload_dataset(b"junk")
+
+
+def test_async_sdk_upload_and_describe() -> None:
+    import asyncio
+
+    import httpx
+
+    from driftfleet_client import AsyncDriftFleetClient
+
+    app = create_app(Settings(redis_url=None))
+
+    async def run() -> None:
+        transport = httpx.ASGITransport(app=app)
+        async with (httpx.AsyncClient(transport=transport, base_url="http://t") as http,
+                    AsyncDriftFleetClient(http_client=http) as sdk):
+            info = await sdk.upload_dataset(cmems_bytes())
+            assert (await sdk.dataset(info.id)).shape == (37, 49)
+
+    asyncio.run(run())
