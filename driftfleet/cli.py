@@ -65,25 +65,14 @@ def summary_table(fc: dict[str, Any]) -> str:
 
 
 def _use_currents(request: dict[str, Any], args: argparse.Namespace) -> Any:
-    """Replace the scenario's field by the NetCDF file of ``--currents`` (keeping a dataset
-    field's other choices), and hold the file in an in-memory dataset store."""
-    from driftfleet.workers import currents, datasets
+    """Replace the scenario's field by the NetCDF file of ``--currents``; the dataset store
+    that holds it (empty without ``--currents``)."""
+    from driftfleet.workers import datasets
 
-    store = datasets.MemoryDatasets()
     if not args.currents:
-        return store
-    data = Path(args.currents).read_bytes()
-    dataset_id = datasets.dataset_id(data)
-    store.put(dataset_id, data, currents.info(data, dataset_id), None)
-    old = request["scenario"].get("field") or {}
-    field = {k: old[k] for k in ("u", "v", "time", "depth", "land")
-             if old.get("kind") == "dataset" and k in old}
-    field.update(kind="dataset", id=dataset_id)
-    if args.time is not None:
-        field["time"] = args.time
-    if args.depth is not None:
-        field["depth"] = args.depth
-    request["scenario"]["field"] = field
+        return datasets.MemoryDatasets()
+    request["scenario"], store = datasets.with_currents(
+        request["scenario"], Path(args.currents).read_bytes(), args.time, args.depth)
     return store
 
 

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ValidationError
@@ -41,7 +43,9 @@ def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa"
 
 def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
           options: Mapping[str, Any] | None = None, *,
-          progress: Callable[[float], None] | None = None) -> FeatureCollection:
+          progress: Callable[[float], None] | None = None,
+          currents: str | os.PathLike[str] | bytes | None = None, time: str | None = None,
+          depth: float | None = None) -> FeatureCollection:
     """Path-plan and assign ``scenario`` in-process and return the routes with their summary.
 
     Parameters
@@ -55,6 +59,9 @@ def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed
         Algorithm options (README "Algorithm options").
     progress : callable, optional
         Called with the fraction done, from 0 to 1.
+    currents : path or bytes, optional
+        A NetCDF file of currents (CMEMS, HYCOM, ...) replacing the scenario's field, at the
+        instant nearest ``time`` (ISO 8601) and the depth nearest ``depth`` (m).
 
     Returns
     -------
@@ -75,8 +82,20 @@ def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed
     >>> import json, driftfleet
     >>> fc = driftfleet.solve(json.load(open("examples/paper.json")), seed=0)  # doctest: +SKIP
     """
+    from driftfleet.workers import datasets
+
+    store = datasets.MemoryDatasets()
+    if currents is not None:
+        data = currents if isinstance(currents, bytes) else Path(currents).read_bytes()
+        plain = scenario.model_dump(mode="json") if isinstance(scenario, BaseModel) else scenario
+        try:
+            scenario, store = datasets.with_currents(dict(plain), data, time, depth)
+        except MissionError as exc:
+            raise exc.in_request() from None
     request = job_request(scenario, algorithm, seed, options)
-    ctx = Context(progress=progress) if progress is not None else Context()
+    ctx = Context(datasets=store)
+    if progress is not None:
+        ctx.progress = progress
     try:
         result = solve_request(request, ctx)
     except MissionError as exc:

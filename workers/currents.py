@@ -192,6 +192,13 @@ def _axes(ds: Any, var: str) -> dict[str, str]:
             )
         roles[role] = str(dim)
     for needed in ("lon", "lat"):
+        if needed in roles and roles[needed] not in ds.coords:
+            raise DatasetError(
+                f"variable {var!r} has a {needed}itude dimension {roles[needed]!r} without a 1-D "
+                f"{needed}itude coordinate (curvilinear grids are not supported: regrid to "
+                "1-D longitude/latitude first)",
+                ("field",),
+            )
         if needed not in roles:
             raise DatasetError(
                 f"variable {var!r} has no {needed}itude dimension (looked for a 1-D coordinate "

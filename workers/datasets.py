@@ -93,6 +93,31 @@ class RedisDatasets:
         return bytes(value) if value is not None else None
 
 
+def with_currents(scenario: dict[str, Any], data: bytes, time: str | None = None,
+                  depth: float | None = None) -> tuple[dict[str, Any], MemoryDatasets]:
+    """``scenario`` (a wire dict) with its field replaced by the NetCDF ``data`` (keeping a
+    dataset field's other choices), and a memory store holding it: what the CLI's
+    ``--currents`` and ``driftfleet.solve(currents=...)`` do.
+
+    Raises
+    ------
+    DatasetError
+        ``data`` is not NetCDF or holds no usable current.
+    """
+    store = MemoryDatasets()
+    found = dataset_id(data)
+    store.put(found, data, currents.info(data, found), None)
+    old = scenario.get("field") or {}
+    field = {k: old[k] for k in ("u", "v", "time", "depth", "land")
+             if old.get("kind") == "dataset" and k in old}
+    field.update(kind="dataset", id=found)
+    if time is not None:
+        field["time"] = time
+    if depth is not None:
+        field["depth"] = depth
+    return {**scenario, "field": field}, store
+
+
 _SLICES: OrderedDict[tuple[Any, ...], currents.CurrentSlice] = OrderedDict()
 _SLICES_LOCK = threading.Lock()
 

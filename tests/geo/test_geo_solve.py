@@ -239,3 +239,23 @@ def test_exports_refuse_local_results() -> None:
         exports.gpx(fc)
     with pytest.raises(exports.ExportError, match="local metres"):
         exports.qgc_plan(fc, "V1")
+
+
+def test_driftfleet_solve_with_currents_matches_the_job_path() -> None:
+    import driftfleet
+
+    _, fc = solved()
+    again = driftfleet.solve(example().SCENARIO, currents=cmems_bytes())
+    assert again.summary.crs == "EPSG:4326"
+    assert again.summary.routes == fc["summary"]["routes"]
+    assert again.summary.objective == pytest.approx(fc["summary"]["objective"])
+
+
+def test_curvilinear_grids_are_refused_not_misread() -> None:
+    from driftfleet.workers import currents
+    from tests.geo.helpers import to_bytes
+
+    ds = example().cmems_dataset().rename({"latitude": "y", "longitude": "x"})
+    ds = ds.drop_vars(["x", "y"])  # dims left without 1-D coordinates, as NEMO's (y, x)
+    with pytest.raises(currents.DatasetError, match="curvilinear"):
+        currents.info(to_bytes(ds), "x")
