@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -39,6 +41,8 @@ UNIT_SCALES = {
     "centimeter/second": 0.01, "centimeters/second": 0.01,
 }
 """Velocity units understood (lower case), and their factor to m/s; no units means m/s."""
+MAX_SLICE_NODES = 16_000_000
+"""Nodes of one time/depth slice (two float64 arrays of this size, 256 MB)."""
 LON_NAMES = ("longitude", "lon", "nav_lon", "x")
 LAT_NAMES = ("latitude", "lat", "nav_lat", "y")
 TIME_NAMES = ("time", "t", "time_counter")
@@ -110,8 +114,10 @@ class CurrentSlice:
         return ~water | ~inside
 
 
-def open_netcdf(data: bytes) -> Any:
-    """An xarray Dataset of the NetCDF bytes (classic or NetCDF-4), loaded into memory."""
+@contextmanager
+def opened(data: bytes) -> Iterator[Any]:
+    """The NetCDF bytes (classic or NetCDF-4) as a lazy xarray Dataset: only what is used
+    (coordinates, one slice) is ever read, so a small compressed file cannot balloon."""
     import xarray as xr
 
     # The netCDF4 library reads both formats but only from a path: a private temporary file.
@@ -120,14 +126,15 @@ def open_netcdf(data: bytes) -> Any:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         try:
-            with xr.open_dataset(path, engine="netcdf4", mask_and_scale=True,
-                                 decode_times=True) as ds:
-                return ds.load()
+            ds = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True, decode_times=True,
+                                 cache=False)
         except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
             reason = str(exc).replace(repr(path), "the file").replace(path, "the file")
             raise DatasetError(
                 f"not a readable NetCDF file (classic or NetCDF-4): {reason}"[:300], ("field",)
             ) from None
+        with ds:
+            yield ds
     finally:
         os.unlink(path)
 
@@ -244,10 +251,12 @@ def _shortest(x: Any) -> float:
 
 
 def _lon_order(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudes wrapped to [-180, 180) and the permutation that sorts them."""
+    """Longitudes wrapped to [-180, 180), sorted and without repeats, and the columns that
+    hold them."""
     wrapped = (np.asarray(lon, dtype=float) + 180.0) % 360.0 - 180.0
-    order = np.argsort(wrapped, kind="stable")
-    return wrapped[order], order
+    # A global grid may hold both 0 and 360 (or -180 and 180): one column each is enough.
+    unique, order = np.unique(wrapped, return_index=True)
+    return unique, order
 
 
 def _scale(ds: Any, var: str) -> float:
@@ -295,6 +304,10 @@ def select(ds: Any, u: str | None = None, v: str | None = None, time: str | None
         values = np.asarray(da.values, dtype=float) * _scale(ds, var)
         arrays.append(values[np.ix_(lat_order, order)])
     lat = lat[lat_order]
+    if lon.size * lat.size > MAX_SLICE_NODES:
+        raise DatasetError(
+            f"the grid has {lat.size} x {lon.size} nodes, more than {MAX_SLICE_NODES:,}: crop "
+            "it to the region (e.g. with copernicusmarine subset or ncks -d)", ("field",))
     if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
         raise DatasetError("longitude and latitude must each hold at least 2 distinct values",
                            ("field",))
@@ -313,7 +326,8 @@ def _utc_naive(text: str) -> str:
 def read(data: bytes, u: str | None = None, v: str | None = None, time: str | None = None,
          depth: float | None = None) -> CurrentSlice:
     """`select` on the NetCDF ``data``."""
-    return select(open_netcdf(data), u, v, time, depth)
+    with opened(data) as ds:
+        return select(ds, u, v, time, depth)
 
 
 def info(data: bytes, dataset_id: str) -> dict[str, Any]:
@@ -321,8 +335,8 @@ def info(data: bytes, dataset_id: str) -> dict[str, Any]:
 
     The whole read is exercised once (a slice selected) so that a file accepted here also
     plans later."""
-    ds = open_netcdf(data)
-    meta = describe(ds)
-    select(ds)
+    with opened(data) as ds:
+        meta = describe(ds)
+        select(ds)
     return {"id": dataset_id, **meta, "bytes": len(data)}
 

@@ -54,20 +54,21 @@ def test_cmems_and_hycom_layouts_give_the_same_planning_field() -> None:
 
 
 def test_variables_found_and_described() -> None:
-    ds = currents.open_netcdf(to_bytes(hycom_layout(example().cmems_dataset())))
-    meta = currents.describe(ds)
+    with currents.opened(to_bytes(hycom_layout(example().cmems_dataset()))) as ds:
+        meta = currents.describe(ds)
     assert (meta["u"], meta["v"]) == ("water_u", "water_v")
     assert meta["depths"] == [10.0, 0.0] and meta["times"][0] == "2024-06-01T00:00:00Z"
     assert meta["shape"] == [37, 49] and meta["bounds"] == [3.9, 42.9, 4.7, 43.5]
-    cm = currents.describe(currents.open_netcdf(cmems_bytes()))
+    with currents.opened(cmems_bytes()) as ds:
+        cm = currents.describe(ds)
     assert (cm["u"], cm["v"]) == ("uo", "vo")
 
 
 def test_time_and_depth_are_nearest_and_default_first_and_shallowest() -> None:
-    ds = currents.open_netcdf(to_bytes(hycom_layout(example().cmems_dataset())))
-    first = currents.select(ds)
-    deep = currents.select(ds, depth=8.0)
-    late = currents.select(ds, time="2024-06-01T20:00:00Z")
+    with currents.opened(to_bytes(hycom_layout(example().cmems_dataset()))) as ds:
+        first = currents.select(ds)
+        deep = currents.select(ds, depth=8.0)
+        late = currents.select(ds, time="2024-06-01T20:00:00Z")
     j, i = np.unravel_index(np.nanargmax(np.abs(first.u)), first.u.shape)
     assert deep.u[j, i] == pytest.approx(0.5 * first.u[j, i], rel=1e-5)
     assert late.u[j, i] == pytest.approx(1.1 * first.u[j, i], rel=1e-5)  # 10 % stronger at 24 h
@@ -114,3 +115,11 @@ def test_netcdf_classic_reads_too() -> None:
 def test_bad_files_say_what_was_looked_for(make, message: str) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(currents.DatasetError, match=message):
         currents.info(make(), "x")
+
+
+def test_global_grid_with_both_0_and_360_reads() -> None:
+    ds = example().cmems_dataset()
+    lon = np.linspace(0, 360, ds.sizes["longitude"])
+    ds = ds.assign_coords(longitude=("longitude", lon, ds["longitude"].attrs))
+    data = currents.read(to_bytes(ds))
+    assert data.lon.size == ds.sizes["longitude"] - 1 and data.lon[0] == -180.0
