@@ -1,7 +1,8 @@
 """Route GeoJSON (RFC 7946) from planned legs: a LineString per vehicle route, a Point per target.
 
-Coordinates are local metres (x east, y north), not WGS 84 longitude/latitude; the summary's
-``units`` member says so, as RFC 7946 section 4 allows by prior arrangement.
+Coordinates are local metres (x east, y north); the summary's ``units`` and ``crs`` members
+say so, as RFC 7946 section 4 allows by prior arrangement. For geographic scenarios the
+pipeline then converts every coordinate to WGS 84 (`workers.geo.to_wgs84`).
 """
 
 from __future__ import annotations
