@@ -248,9 +248,30 @@ def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
                     "current there", (kind, int(i), "position"))
 
 
+def _true_headings(frame: Frame, lonlat: np.ndarray, heading: list[float | None]) -> list[
+        float | None]:
+    """Headings (rad from east, counter-clockwise) measured in the projection's axes, re-measured
+    from true east: the projection turns (and, away from its centre, shears) directions by up to
+    a few degrees at the edge of the largest region."""
+    here = frame.to_local(lonlat)
+    d = ROTATION_STEP_DEG
+    east = frame.to_local(lonlat + [d, 0.0]) - here
+    north = frame.to_local(lonlat + [0.0, d]) - here
+    out: list[float | None] = []
+    for k, h in enumerate(heading):
+        if h is None:
+            out.append(None)
+            continue
+        # The heading's direction as a combination a * east + b * north of the local axes.
+        a, b = np.linalg.solve(np.column_stack([east[k], north[k]]), [np.cos(h), np.sin(h)])
+        out.append(float(np.arctan2(b * np.linalg.norm(north[k]), a * np.linalg.norm(east[k]))))
+    return out
+
+
 def to_wgs84(collection: dict[str, Any], frame: Frame, positions_geographic: bool) -> dict[str,
                                                                                           Any]:
-    """The route FeatureCollection with every coordinate in WGS 84 [lon, lat] (RFC 7946).
+    """The route FeatureCollection with every coordinate in WGS 84 [lon, lat] (RFC 7946) and
+    every heading measured from true east.
 
     Route lines come from the planner (local metres); target and idle-vehicle points come from
     the scenario, already [lon, lat] when ``positions_geographic``.
@@ -259,7 +280,11 @@ def to_wgs84(collection: dict[str, Any], frame: Frame, positions_geographic: boo
         geometry = feature["geometry"]
         coords = np.asarray(geometry["coordinates"], dtype=float).reshape(-1, 2)
         if geometry["type"] == "LineString":
-            geometry["coordinates"] = frame.to_lonlat(coords).round(8).tolist()
+            lonlat = frame.to_lonlat(coords)
+            geometry["coordinates"] = lonlat.round(8).tolist()
+            if "heading" in feature["properties"]:
+                props = feature["properties"]
+                props["heading"] = _true_headings(frame, lonlat, props["heading"])
         elif not positions_geographic:
             geometry["coordinates"] = frame.to_lonlat(coords).round(8)[0].tolist()
     return collection

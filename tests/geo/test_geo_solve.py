@@ -259,3 +259,26 @@ def test_curvilinear_grids_are_refused_not_misread() -> None:
     ds = ds.drop_vars(["x", "y"])  # dims left without 1-D coordinates, as NEMO's (y, x)
     with pytest.raises(currents.DatasetError, match="curvilinear"):
         currents.info(to_bytes(ds), "x")
+
+
+def test_headings_are_from_true_east_and_solve_eq_1() -> None:
+    """Each segment's heading against eq. (1) solved independently at the segment's midpoint
+    (geodesic azimuth, scipy currents): equal on most segments (long merged segments differ,
+    the planner steering by the current where they start)."""
+    _, fc = solved()
+    field = IndependentCurrents()
+    diffs = []
+    for feature in routes(fc):
+        c = np.asarray(feature["geometry"]["coordinates"])
+        p = feature["properties"]
+        for k in range(len(c) - 1):
+            az, _, length = GEOD.inv(*c[k], *c[k + 1])
+            lon, lat, mid_az = GEOD.fwd(c[k][0], c[k][1], az, length / 2)
+            back = np.radians(mid_az + 180)
+            d = np.array([np.sin(back), np.cos(back)])
+            w = field(np.array([lon]), np.array([lat]))[0]
+            cross = w[0] * d[1] - w[1] * d[0]
+            water = (w @ d + np.sqrt(p["speed"] ** 2 - cross**2)) * d - w
+            psi = np.arctan2(water[1], water[0])
+            diffs.append(abs((p["heading"][k] - psi + np.pi) % (2 * np.pi) - np.pi))
+    assert np.median(np.degrees(diffs)) < 0.5
