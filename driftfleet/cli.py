@@ -64,9 +64,11 @@ def summary_table(fc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _solve_locally(request: dict[str, Any], quiet: bool) -> dict[str, Any] | None:
-    """The result of solving ``request`` in-process (a tqdm bar on a terminal), or None after
-    printing the error's code, field path and message."""
+def _solve_locally(request: dict[str, Any], quiet: bool, currents: str | None = None,
+                   time: str | None = None, depth: float | None = None) -> dict[str, Any] | None:
+    """The result of solving ``request`` in-process (a tqdm bar on a terminal), with the
+    currents of a NetCDF file if given, or None after printing the error's code, field path
+    and message."""
     from tqdm import tqdm
 
     from driftfleet.inprocess import solve
@@ -81,26 +83,55 @@ def _solve_locally(request: dict[str, Any], quiet: bool) -> dict[str, Any] | Non
 
         try:
             return solve(request["scenario"], request["algorithm"], request["seed"],
-                         request["options"], progress=progress).model_dump(mode="json")
+                         request["options"], progress=progress, currents=currents, time=time,
+                         depth=depth).model_dump(mode="json")
         except MissionError as exc:
-            path = ".".join(map(str, exc.path))
+            path = "--currents" if exc.path == ("currents",) else ".".join(map(str, exc.path))
             print(f"error ({exc.code}) at {path or '-'}: {exc.message}", file=sys.stderr)
             return None
 
 
+def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
+    """Write the result as GeoJSON, GPX (one file) or QGroundControl plans (one
+    ``OUT/<vehicle>.plan`` per routed vehicle); the paths written."""
+    from driftfleet.workers import exports
+
+    if fmt == "geojson":
+        Path(out).write_text(json.dumps(fc, allow_nan=False))
+        return [out]
+    if fmt == "gpx":
+        Path(out).write_text(exports.gpx(fc))
+        return [out]
+    folder = Path(out)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for vehicle in exports.routed_vehicles(fc):
+        path = folder / f"{vehicle}.plan"
+        path.write_text(json.dumps(exports.qgc_plan(fc, vehicle), indent=1))
+        written.append(str(path))
+    return written
+
+
 def cmd_solve(args: argparse.Namespace) -> int:
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
-    fc = _solve_locally(request, args.quiet)
+    fc = _solve_locally(request, args.quiet, args.currents, args.time, args.depth)
     if fc is None:
         return EXIT_INVALID
+    written: list[str] = []
     if args.out:
-        Path(args.out).write_text(json.dumps(fc, allow_nan=False))
+        from driftfleet.workers.exports import ExportError
+
+        try:
+            written = write_output(fc, args.out, args.format)
+        except ExportError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_INVALID
     if args.json:
         print(json.dumps(fc["summary"], indent=2, allow_nan=False))
     else:
         print(summary_table(fc))
-        if args.out:
-            print(f"\nroutes written to {args.out}")
+        if written:
+            print(f"\nroutes written to {', '.join(written)}")
     return 0
 
 
@@ -201,10 +232,18 @@ def build_parser() -> argparse.ArgumentParser:
     def add_request_args(p: argparse.ArgumentParser) -> None:
         add_choices(p)
         p.add_argument("--json", action="store_true", help="print the summary object")
-        p.add_argument("--out", help="write the routes GeoJSON here")
+        p.add_argument("--out", help="write the routes here (GeoJSON unless --format)")
 
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
+    p.add_argument("--currents", metavar="FILE.nc",
+                   help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field")
+    p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
+    p.add_argument("--depth", type=float, help="depth of the currents, m (nearest; default "
+                   "the shallowest)")
+    p.add_argument("--format", choices=("geojson", "gpx", "qgc"), default="geojson",
+                   help="--out as GeoJSON, GPX 1.1, or QGroundControl plans (--out is then a "
+                   "folder receiving <vehicle>.plan)")
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("plot", help="draw the routes over the field and obstacles as a PNG")

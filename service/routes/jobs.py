@@ -1,10 +1,9 @@
 from __future__ import annotations
 
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
-from fastapi.responses import JSONResponse
 
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
 from driftfleet.schemas.jobs import (
@@ -17,6 +16,7 @@ from driftfleet.schemas.jobs import (
 )
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import Backend, JobView
+from driftfleet.service.formats import EXPORT_CONTENT, ResultFormat, result_response
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -102,18 +102,20 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
     response_model=FeatureCollection | Summary,
     responses={
         **ERRORS,
+        200: {"content": EXPORT_CONTENT},
         404: {"description": "Unknown job (or another key's)"},
-        409: {"description": "Job not finished, or failed (detail says which and why)"},
+        409: {"description": "Job not finished, or failed, or a GPX/QGC export of a local "
+              "(not geographic) result (detail says which and why)"},
     },
-    summary="Routes as GeoJSON (default) or the summary alone",
+    summary="Routes as GeoJSON (default), the summary alone, GPX 1.1 or a QGroundControl plan",
 )
 def result(
     request: Request,
     job_id: str,
     owner: Owner,
-    format: Annotated[Literal["geojson", "summary"], Query()] = "geojson",
+    format: Annotated[ResultFormat, Query()] = "geojson",
+    vehicle: Annotated[str | None, Query(max_length=64,
+                                         description="format=qgc: whose plan")] = None,
 ) -> Any:
     fc = _require_succeeded(_find(request, job_id, owner, with_result=True))
-    # The job layer built (and the tests validate) this document; returning it as a response
-    # skips re-validating a possibly large GeoJSON against the declared model on every GET.
-    return JSONResponse(fc["summary"] if format == "summary" else fc)
+    return result_response(fc, format, vehicle)

@@ -15,7 +15,8 @@ from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 
 RESPONSE_MODELS = [sdk.ErrorInfo, sdk.JobAccepted, sdk.JobStatus, sdk.Health, sdk.Runtime,
-                   sdk.Summary, sdk.Geometry, sdk.Feature, sdk.FeatureCollection]
+                   sdk.Summary, sdk.Geometry, sdk.Feature, sdk.FeatureCollection,
+                   sdk.JobLinks, sdk.DatasetInfo]
 
 
 @pytest.fixture(scope="module")
