@@ -59,3 +59,10 @@ class AssignmentError(MissionError):
     communication network, instance too large for the exact solver...)."""
 
     code = "assignment_error"
+
+
+class InfeasibleError(MissionError):
+    """No assignment the solver could find meets the vehicles' endurances; the message names
+    the targets that could not be served and the capability that should have served them."""
+
+    code = "infeasible"

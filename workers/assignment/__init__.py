@@ -13,21 +13,34 @@ Example
 """
 
 from driftfleet.workers.assignment.bounds import lower_bound, paper_lower_bound
-from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.solution import Solution, check_routes, objective, route_time
-from driftfleet.workers.assignment.solve import ALGORITHMS, solve
+from driftfleet.workers.assignment.problem import OBJECTIVES, Problem
+from driftfleet.workers.assignment.solution import (
+    Solution,
+    check_routes,
+    makespan,
+    objective,
+    route_duration,
+    route_time,
+    total_time,
+)
+from driftfleet.workers.assignment.solve import ALGORITHMS, UNCONSTRAINED_ONLY, solve
 from driftfleet.workers.assignment.split import SubProblem, split
 
 __all__ = [
     "ALGORITHMS",
+    "OBJECTIVES",
+    "UNCONSTRAINED_ONLY",
     "Problem",
     "Solution",
     "SubProblem",
     "check_routes",
     "lower_bound",
+    "makespan",
     "objective",
     "paper_lower_bound",
+    "route_duration",
     "route_time",
     "solve",
     "split",
+    "total_time",
 ]

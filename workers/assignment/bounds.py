@@ -13,6 +13,15 @@ optimum.
   and (b) the assignment relaxation in which each target takes one predecessor (a target or a
   vehicle) and every node has at most one successor. Every feasible set of open routes is
   feasible for both relaxations.
+
+With mission constraints the certified bounds extend soundly. Total time: the travel bound,
+plus every target's service time (each visit takes it), plus the cheapest final leg to a
+recovery point (some route is non-empty and ends with one). Makespan: the larger of the
+longest single-target route (some vehicle must serve each target: at best the fastest one on
+a route of its own, travel, service and final leg) and the total-time bound shared over the
+``|R_q|`` vehicles (the longest route is at least the mean). Endurances only remove solutions,
+so both stay below the constrained optimum. The overall makespan bound is the largest over
+capabilities, the total-time bound the sum.
 """
 
 from __future__ import annotations
@@ -120,15 +129,46 @@ def certified_bound(costs: SubCosts) -> float:
     return max(arborescence_bound(costs), assignment_bound(costs))
 
 
+def mission_extra(costs: SubCosts) -> float:
+    """What every solution adds to its travel time: all service times and at least the
+    cheapest final leg (0 without targets, or with open routes)."""
+    if costs.n == 0:
+        return 0.0
+    return float(costs.service.sum()) + float(costs.end.min())
+
+
+def total_bound(costs: SubCosts) -> float:
+    """Certified bound on the total time (travel, service, final legs) of one sub-problem."""
+    return certified_bound(costs) + mission_extra(costs)
+
+
+def makespan_bound(costs: SubCosts) -> float:
+    """Certified bound on the longest route duration of one sub-problem (module docstring)."""
+    if costs.n == 0:
+        return 0.0
+    single = float(costs.alone().min(axis=0).max())
+    return max(single, total_bound(costs) / costs.m)
+
+
 def lower_bound(problem: Problem) -> float:
-    """Certified lower bound on the optimum of eq. (2), summed over capabilities.
+    """Certified lower bound on the optimum of ``problem.objective`` over all capabilities.
 
     Raises
     ------
     AssignmentError
         As :func:`workers.assignment.split.split`.
     """
-    return float(sum(certified_bound(sub_costs(problem, s)) for s in split(problem)))
+    costs = [sub_costs(problem, s) for s in split(problem)]
+    return objective_bound(costs, problem.objective)
+
+
+def objective_bound(costs: list[SubCosts], objective: str) -> float:
+    """Certified bound on ``objective`` from the sub-problems' costs: summed total-time
+    bounds, or the largest makespan bound. Without constraints, :func:`certified_bound`
+    summed, exactly."""
+    if objective == "makespan":
+        return max((makespan_bound(c) for c in costs), default=0.0)
+    return float(sum(total_bound(c) for c in costs))
 
 
 def paper_lower_bound(problem: Problem) -> float:

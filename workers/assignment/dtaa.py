@@ -16,6 +16,12 @@ the lowest target index among equal bids. With this rule the consensus is the gl
 ``(bid, vehicle)``, so on a connected network the assignment equals the centralised extended
 Prim auction (Theorem 2), which :func:`centralised_assignment` computes for tests.
 
+With mission constraints (service time, recovery points, endurance, makespan) the bids and
+the ordering follow the documented extension of :mod:`workers.assignment.insertion`: a vehicle
+bids the cheapest feasible insertion into its own ordered route (``inf`` when its endurance
+would break), the winner inserts there, and no ordering step follows. The auction itself
+(rounds, tie-breaking, consensus) is unchanged. Without constraints the paper's rules run.
+
 Vectorisation: each ``(c_jr, beta_jr)`` pair is always some vehicle's own bid, so a state is
 stored as that bid's rank in the per-target order of ``(own bid, vehicle)``; a round is then a
 single integer ``min`` over neighbours.
@@ -23,24 +29,28 @@ single integer ``min`` over neighbours.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.csgraph import connected_components
 
+from driftfleet.workers.assignment.insertion import InsertionRoutes
 from driftfleet.workers.assignment.ordering import order_targets
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 
 @dataclass(frozen=True)
 class AuctionResult:
-    """Assigned targets per local vehicle, in the order won, plus communication stats."""
+    """Assigned targets per local vehicle, in the order won, plus communication stats and the
+    targets nobody could bid for (only with endurances; otherwise that is an error)."""
 
     assigned: tuple[tuple[int, ...], ...]
     rounds: int
     messages: int
+    unassigned: tuple[int, ...] = ()
 
 
 def communication_graph(positions: np.ndarray, communication_range: float | None) -> np.ndarray:
@@ -100,7 +110,10 @@ def check_connected(problem: Problem) -> np.ndarray:
 
 
 def distributed_auction(
-    costs: SubCosts, members: np.ndarray, adjacency: np.ndarray
+    costs: SubCosts,
+    members: np.ndarray,
+    adjacency: np.ndarray,
+    routes: InsertionRoutes | None = None,
 ) -> AuctionResult:
     """Simulate Algorithm 2 for one sub-problem over the whole fleet.
 
@@ -112,6 +125,9 @@ def distributed_auction(
         ``(mq,)`` fleet indices of the local vehicles, ascending.
     adjacency : numpy.ndarray
         ``(m, m)`` boolean communication graph of the whole fleet, self-loops included.
+    routes : InsertionRoutes, optional
+        With mission constraints: the vehicles' ordered routes, which supply the bids and
+        receive every won target; targets nobody can fit end the auction and are returned.
 
     Raises
     ------
@@ -122,7 +138,18 @@ def distributed_auction(
     nq = costs.n
     # own[i, r]: eq. (7) for every fleet vehicle; infinite without the capability.
     own = np.full((m, nq), np.inf)
-    own[members] = costs.start
+    rebid: Callable[[int, int], None]
+    if routes is None:
+        own[members] = costs.start
+
+        def rebid(v: int, r_star: int) -> None:
+            own[members[v]] = np.minimum(own[members[v]], costs.vehicle_between(v)[r_star])
+    else:
+        own[members] = np.vstack([routes.bids(v) for v in range(costs.m)])
+
+        def rebid(v: int, r_star: int) -> None:
+            routes.insert(v, r_star)
+            own[members[v]] = routes.bids(v)
     local_of = {int(g): v for v, g in enumerate(members)}
     assigned: list[list[int]] = [[] for _ in members]
     unassigned = np.arange(nq)
@@ -157,14 +184,18 @@ def distributed_auction(
             raise RuntimeError("DTAA vehicles disagree on r*; the network is not connected")
         u = int(pick[0])
         if not np.isfinite(c[0, u]):
+            if routes is not None:
+                break
             raise AssignmentError("no vehicle can reach any of the remaining targets", ("targets",))
         winner = int(beta[0, u])
         r_star = int(unassigned[u])
         v = local_of[winner]
         assigned[v].append(r_star)
-        own[winner] = np.minimum(own[winner], costs.vehicle_between(v)[r_star])
+        rebid(v, r_star)
         unassigned = np.delete(unassigned, u)
-    return AuctionResult(tuple(tuple(a) for a in assigned), rounds, messages)
+    return AuctionResult(
+        tuple(tuple(a) for a in assigned), rounds, messages, tuple(int(j) for j in unassigned)
+    )
 
 
 def _neighbour_min(
@@ -225,6 +256,8 @@ def solve_dtaa(problem: Problem, subs: list[SubProblem]) -> tuple[list[list[int]
     ------
     AssignmentError
         If the communication network is disconnected, or a target cannot be reached.
+    InfeasibleError
+        If with endurances some targets fit no vehicle's route.
     """
     adjacency = check_connected(problem)
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
@@ -234,9 +267,17 @@ def solve_dtaa(problem: Problem, subs: list[SubProblem]) -> tuple[list[list[int]
             continue
         costs = sub_costs(problem, sub)
         members = np.asarray(sub.vehicles, dtype=np.int64)
-        result = distributed_auction(costs, members, adjacency)
+        grown = InsertionRoutes(costs, problem.objective) if problem.constrained else None
+        result = distributed_auction(costs, members, adjacency, grown)
         rounds += result.rounds
         messages += result.messages
-        for v, route in enumerate(order_assignment(costs, result.assigned)):
+        if result.unassigned:
+            raise infeasible(
+                problem, sub, list(result.unassigned),
+                "dtaa's insertion auction found no vehicle whose endurance fits them (a "
+                "complete assignment may still exist: try exact or hgs)",
+            )
+        ordered = grown.routes if grown is not None else order_assignment(costs, result.assigned)
+        for v, route in enumerate(ordered):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
     return routes, rounds, messages

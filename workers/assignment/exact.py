@@ -7,6 +7,14 @@ all subsets of one size). The optimum is then ``F_mq(T_q)`` with
 ``F_v(S) = min_{U subset S} F_{v-1}(S \\ U) + g_v(U)``, which enumerates the 3^n pairs
 ``(S, U)`` once per vehicle. Both stages are exact, so this is ground truth for the tests.
 Memory and time grow as 3^n: sub-problems above ``max_targets`` targets are refused.
+
+Mission constraints fit the same tables: service times are added to the legs into each
+target, ``g_v(S)`` adds the final leg to ``v``'s recovery point and is ``inf`` beyond ``v``'s
+endurance. For the makespan the convolution takes ``max`` instead of ``+``, giving the optimal
+makespan ``M``; the routes are then the least total time among assignments whose every route
+lasts at most ``M`` (the convolution again with ``g`` capped at ``M``), so ties in the makespan
+are broken by the total time, exactly. Across capabilities ``M`` is the largest sub-problem
+optimum, and every sub-problem is solved with that cap.
 """
 
 from __future__ import annotations
@@ -16,7 +24,7 @@ from functools import lru_cache
 import numpy as np
 
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 DEFAULT_MAX_TARGETS = 12
@@ -38,8 +46,9 @@ def open_path_table(costs: SubCosts) -> tuple[np.ndarray, np.ndarray]:
     full = 1 << n
     dp = np.full((mq, full, n), np.inf)
     bits = 1 << np.arange(n)
-    dp[:, bits, np.arange(n)] = costs.start
-    between = costs.between[costs.profile]  # (mq, n, n), per vehicle's profile
+    # Adding a zero service time leaves every float as it was: no constraint, same tables.
+    dp[:, bits, np.arange(n)] = costs.start + costs.service[None, :]
+    between = _legs(costs)  # (mq, n, n), per vehicle's profile, service included
     popcount = np.array([bin(s).count("1") for s in range(full)])
     for size in range(1, n):
         masks = np.flatnonzero(popcount == size)
@@ -52,9 +61,14 @@ def open_path_table(costs: SubCosts) -> tuple[np.ndarray, np.ndarray]:
             vals = (src + between[:, None, :, j]).min(axis=2)
             dest = todo | bits[j]
             dp[:, dest, j] = np.minimum(dp[:, dest, j], vals)
-    g = dp.min(axis=2)
+    g = (dp + costs.end[:, None, :]).min(axis=2)
+    g[g > costs.endurance[:, None]] = np.inf
     g[:, 0] = 0.0
     return dp, g
+
+
+def _legs(costs: SubCosts) -> np.ndarray:
+    return costs.between[costs.profile] + costs.service[None, None, :]
 
 
 @lru_cache(maxsize=4)
@@ -73,12 +87,34 @@ def _subset_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return s, u, starts
 
 
-def exact_routes(costs: SubCosts) -> tuple[list[list[int]], float]:
-    """Optimal routes (local indices) and their total time for one sub-problem."""
+def optimal_makespan(costs: SubCosts) -> float:
+    """The least possible longest route duration of one sub-problem (``inf``: none fits)."""
+    n = costs.n
+    if n == 0:
+        return 0.0
+    _, g = open_path_table(costs)
+    s, u, starts = _subset_pairs(n)
+    table = g[0]
+    for v in range(1, costs.m):
+        table = np.minimum.reduceat(np.maximum(table[s ^ u], g[v][u]), starts)
+    return float(table[(1 << n) - 1])
+
+
+def exact_routes(costs: SubCosts, cap: float = np.inf) -> tuple[list[list[int]], float]:
+    """Optimal routes (local indices) and their total time for one sub-problem, among the
+    assignments whose every route lasts at most ``cap`` seconds.
+
+    Raises
+    ------
+    AssignmentError
+        If no assignment has a finite total time (within the endurances and ``cap``).
+    """
     n, mq = costs.n, costs.m
     if n == 0:
         return [[] for _ in range(mq)], 0.0
     dp, g = open_path_table(costs)
+    if np.isfinite(cap):
+        g[g > cap] = np.inf
     s, u, starts = _subset_pairs(n)
     tables = [g[0]]
     for v in range(1, mq):
@@ -117,8 +153,8 @@ def _path(dp: np.ndarray, mask: int, costs: SubCosts, v: int) -> list[int]:
     # Reverse Held-Karp: find the last target, then the predecessor achieving the value.
     if mask == 0:
         return []
-    between = costs.vehicle_between(v)
-    j = int(np.argmin(dp[mask]))
+    between = costs.vehicle_between(v) + costs.service[None, :]
+    j = int(np.argmin(dp[mask] + costs.end[v]))
     path = [j]
     while mask != (1 << j):
         prev_mask = mask ^ (1 << j)
@@ -138,6 +174,8 @@ def solve_exact(
     AssignmentError
         Path ``("algorithm",)`` if a sub-problem has more than ``max_targets`` targets, path
         ``("options", "max_targets")`` if ``max_targets`` exceeds the hard limit.
+    InfeasibleError
+        If no assignment of some capability's targets meets the endurances.
     """
     if not 0 <= max_targets <= HARD_MAX_TARGETS:
         raise AssignmentError(
@@ -152,11 +190,19 @@ def solve_exact(
                 f"greedy or hgs instead)",
                 ("algorithm",),
             )
+    work = [(sub, sub_costs(problem, sub)) for sub in subs if sub.targets]
+    for sub, costs in work:
+        if np.isfinite(costs.endurance).any() and not np.isfinite(optimal_makespan(costs)):
+            raise infeasible(
+                problem, sub, list(range(costs.n)),
+                "no assignment of them meets the vehicles' endurances (exact search)",
+            )
+    cap = np.inf
+    if problem.objective == "makespan":
+        cap = max((optimal_makespan(costs) for _, costs in work), default=0.0)
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
-    for sub in subs:
-        if not sub.targets:
-            continue
-        local, _ = exact_routes(sub_costs(problem, sub))
+    for sub, costs in work:
+        local, _ = exact_routes(costs, cap)
         for v, route in enumerate(local):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
     return routes

@@ -7,6 +7,13 @@ to that vehicle's route and move the vehicle's end there. Unlike DTAA's auction 
 from every node already in ``o_j``, eq. 7) a vehicle only ever bids from where it currently
 is, and routes are built in visiting order, so no ordering step follows. Ties go to the lowest
 target index, then the lowest vehicle index.
+
+With mission constraints the rule extends naturally: the cost of appending target ``r`` is
+its travel time plus its service time plus the change of the final leg to the recovery point
+(``t(end, r) + s_r + t(r, home) - t(end, home)``), or, for the ``makespan`` objective, the
+route's duration after the append (the vehicle that would finish earliest takes it); an
+append that would exceed the vehicle's endurance is refused. Without constraints the paper's
+rule runs unchanged.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 
@@ -42,12 +49,55 @@ def greedy_routes(costs: SubCosts) -> list[list[int]]:
     return routes
 
 
+def constrained_greedy_routes(costs: SubCosts, objective: str) -> tuple[list[list[int]], list[int]]:
+    """Greedy with mission constraints (module docstring); local routes and the targets no
+    vehicle could append within its endurance."""
+    mq = costs.m
+    bid = costs.start.copy()
+    free = np.ones(costs.n, dtype=bool)
+    routes: list[list[int]] = [[] for _ in range(mq)]
+    duration = np.zeros(mq)
+    home = np.zeros(mq)  # final leg of each current route (0 while empty: it stays put)
+    for _ in range(costs.n):
+        after = duration[:, None] + bid + costs.service[None, :] + costs.end - home[:, None]
+        key = after if objective == "makespan" else after - duration[:, None]
+        ok = free[None, :] & (after <= costs.endurance[:, None])
+        masked = np.where(ok, key, np.inf)
+        r, v = np.unravel_index(int(np.argmin(masked.T)), masked.T.shape)
+        if not np.isfinite(masked[v, r]):
+            break
+        v, r = int(v), int(r)
+        routes[v].append(r)
+        free[r] = False
+        bid[v] = costs.vehicle_between(v)[r]
+        duration[v] = costs.route_duration(v, routes[v])
+        home[v] = costs.end[v, r]
+    return routes, [int(j) for j in np.flatnonzero(free)]
+
+
 def solve_greedy(problem: Problem, subs: list[SubProblem]) -> list[list[int]]:
-    """Greedy routes per fleet vehicle (global target indices)."""
+    """Greedy routes per fleet vehicle (global target indices).
+
+    Raises
+    ------
+    InfeasibleError
+        If with endurances some targets fit no vehicle's route.
+    """
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
     for sub in subs:
         if not sub.targets:
             continue
-        for v, route in enumerate(greedy_routes(sub_costs(problem, sub))):
+        costs = sub_costs(problem, sub)
+        if problem.constrained:
+            local, left = constrained_greedy_routes(costs, problem.objective)
+            if left:
+                raise infeasible(
+                    problem, sub, left,
+                    "greedy found no vehicle whose endurance fits them (a complete "
+                    "assignment may still exist: try exact or hgs)",
+                )
+        else:
+            local = greedy_routes(costs)
+        for v, route in enumerate(local):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
     return routes

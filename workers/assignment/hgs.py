@@ -18,6 +18,20 @@ Modelling of one sub-problem as a PyVRP instance:
   makes the iteration count, hence the result, depend on machine load);
 * ``warm_start`` starts from the centralised DTAA solution (equal to DTAA's on a connected
   network, and available even when the radio network is not), so HGS never does worse than it.
+
+With mission constraints (:func:`constrained_routes`) the model changes only where it must:
+each vehicle gets its own end depot (its recovery point; an open route's end depot is reached
+at no cost), clients carry their service durations, and a vehicle type's ``shift_duration``
+is its endurance. Durations are scaled *up* (ceil) and the limit *down* (floor), so a route
+PyVRP deems feasible is feasible in float seconds too; distances, hence the objective PyVRP
+minimises, stay rounded to nearest. The warm start is the insertion auction DTAA then runs.
+The makespan is minimised by bisection on a common route-duration limit ``L`` (each vehicle's
+limit ``min(endurance, L)``): start from the total-time solution (makespan ``hi``) and the
+certified makespan bound (``lo``), halve ``[lo, hi]`` up to ``MAKESPAN_STEPS`` times, each
+step a PyVRP run warm-started from the best routes so far, keep ``hi`` at the best makespan
+found and stop once ``hi - lo <= MAKESPAN_GAP * hi``. PyVRP failing at ``L`` is no proof that
+``L`` is infeasible, so this is a heuristic; among routes of similar makespan it prefers the
+smaller total time, because every step minimises the total time under the limit.
 """
 
 from __future__ import annotations
@@ -32,9 +46,11 @@ import pyvrp
 from pyvrp.search import NeighbourhoodParams
 from pyvrp.stop import MaxIterations, MaxRuntime
 
+from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
+from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
+from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 SCALE_TOP = 10_000_000
@@ -44,6 +60,10 @@ DEFAULT_TIME_LIMIT = 2.0
 MAX_TIME_LIMIT = 3600.0
 MAX_ITERATIONS = 10_000_000
 MAX_NEIGHBOURS = 1_000
+MAKESPAN_STEPS = 8
+"""Bisection steps on the route-duration limit for the makespan (each one PyVRP run)."""
+MAKESPAN_GAP = 0.005
+"""Bisection stops once the limit is known to within this fraction of the best makespan."""
 
 
 @dataclass(frozen=True)
@@ -136,11 +156,61 @@ def build_data(costs: SubCosts) -> tuple[pyvrp.ProblemData, float]:
     return data, scale
 
 
-def _scaled(times: np.ndarray, scale: float) -> np.ndarray:
+def _scaled(
+    times: np.ndarray, scale: float, rounding: Callable[[np.ndarray], np.ndarray] = np.rint
+) -> np.ndarray:
     out = np.full(times.shape, PROHIBITIVE, dtype=np.int64)
     ok = np.isfinite(times)
-    out[ok] = np.rint(times[ok] * scale).astype(np.int64)
+    out[ok] = rounding(times[ok] * scale).astype(np.int64)
     return out
+
+
+def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.ProblemData:
+    """The PyVRP instance of one sub-problem with service durations, one end depot per
+    vehicle and shift durations ``min(endurance, limit)`` (module docstring)."""
+    n, mq = costs.n, costs.m
+    finite = np.concatenate(
+        [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
+    )
+    finite = finite[np.isfinite(finite)]
+    top = float(finite.max()) if finite.size else 1.0
+    scale = SCALE_TOP / top if top > 0 else 1.0
+    size = 2 * mq + n  # start depots, end depots, clients
+    c0 = 2 * mq
+    distances: list[Any] = []
+    durations: list[Any] = []
+    for p in range(costs.between.shape[0]):
+        for rounding, out in ((np.rint, distances), (np.ceil, durations)):
+            mat = np.full((size, size), PROHIBITIVE, dtype=np.int64)
+            np.fill_diagonal(mat, 0)
+            mat[:mq, c0:] = _scaled(costs.start, scale, rounding)
+            mat[c0:, c0:] = _scaled(costs.between[p], scale, rounding)
+            mat[c0:, mq:c0] = _scaled(costs.end.T, scale, rounding)  # client j -> end of v
+            mat[np.arange(mq), mq + np.arange(mq)] = 0  # an unused vehicle goes nowhere
+            out.append(mat)
+    locations = [pyvrp.Location(0.0, 0.0) for _ in range(size)]
+    depots = [pyvrp.Depot(location=k) for k in range(2 * mq)]
+    service = np.ceil(costs.service * scale).astype(np.int64)
+    clients = [
+        pyvrp.Client(location=c0 + j, service_duration=int(service[j])) for j in range(n)
+    ]
+    shift = np.minimum(costs.endurance, limit)
+    vehicle_types = [
+        pyvrp.VehicleType(
+            num_available=1,
+            start_depot=v,
+            end_depot=mq + v,
+            profile=int(costs.profile[v]),
+            shift_duration=(
+                int(np.floor(shift[v] * scale)) if np.isfinite(shift[v]) else _NO_LIMIT
+            ),
+        )
+        for v in range(mq)
+    ]
+    return pyvrp.ProblemData(locations, clients, depots, vehicle_types, distances, durations)
+
+
+_NO_LIMIT = int(np.iinfo(np.int64).max)
 
 
 def hgs_routes(
@@ -151,11 +221,35 @@ def hgs_routes(
     report: Callable[[float], None] | None = None,
 ) -> tuple[list[list[int]], int]:
     """Solve one sub-problem with PyVRP; local routes and the iterations run."""
-    n, mq = costs.n, costs.m
     data, _ = build_data(costs)
-    init = None
+    start = None
     if params.warm_start:
         start = order_assignment(costs, centralised_assignment(costs))
+    best, iterations = _run(data, costs, params, seed, time_limit, start, report)
+    if not best.is_complete():
+        raise AssignmentError("hgs: PyVRP found no solution visiting every target", ("targets",))
+    return _local_routes(best, costs.m), iterations
+
+
+def _local_routes(best: pyvrp.Solution, mq: int) -> list[list[int]]:
+    routes: list[list[int]] = [[] for _ in range(mq)]
+    for route in best.routes():
+        routes[route.vehicle_type()] = [a.idx for a in route if a.is_client()]
+    return routes
+
+
+def _run(
+    data: pyvrp.ProblemData,
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    start: list[list[int]] | None,
+    report: Callable[[float], None] | None,
+) -> tuple[pyvrp.Solution, int]:
+    n = costs.n
+    init = None
+    if start is not None:
         init = pyvrp.Solution(data, [pyvrp.Route(data, r, v) for v, r in enumerate(start) if r])
     limit = params.max_iterations
     inner: Callable[[int], bool] = MaxRuntime(time_limit) if limit is None else MaxIterations(limit)
@@ -178,13 +272,60 @@ def hgs_routes(
         params=solve_params,
         initial_solution=init,
     )
-    best = result.best
-    if not best.is_complete():
-        raise AssignmentError("hgs: PyVRP found no solution visiting every target", ("targets",))
-    routes: list[list[int]] = [[] for _ in range(mq)]
-    for route in best.routes():
-        routes[route.vehicle_type()] = [a.idx for a in route if a.is_client()]
-    return routes, int(result.num_iterations)
+    return result.best, int(result.num_iterations)
+
+
+def constrained_routes(
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    objective: str,
+    report: Callable[[float], None] | None = None,
+) -> tuple[list[list[int]] | None, int]:
+    """Solve one sub-problem with mission constraints (module docstring); local routes, or
+    ``None`` when PyVRP found no routes within the endurances, and the iterations run."""
+    runs = 1 + (MAKESPAN_STEPS if objective == "makespan" else 0)
+    share = time_limit / runs
+    start = None
+    if params.warm_start:
+        grown, left = insertion_routes(costs, objective)
+        start = grown if not left else None
+    done = [0]
+
+    def step_report(f: float) -> None:
+        if report is not None:
+            report(min(1.0, (done[0] + f) / runs))
+
+    def attempt(limit: float, start: list[list[int]] | None) -> tuple[list[list[int]] | None, int]:
+        best, iterations = _run(
+            build_constrained_data(costs, limit), costs, params, seed, share, start, step_report
+        )
+        done[0] += 1
+        if not (best.is_complete() and best.is_feasible()):
+            return None, iterations
+        return _local_routes(best, costs.m), iterations
+
+    routes, iterations = attempt(np.inf, start)
+    if routes is None or objective != "makespan":
+        return routes, iterations
+    hi = max(costs.route_duration(v, r) for v, r in enumerate(routes))
+    lo = makespan_bound(costs)
+    for _ in range(MAKESPAN_STEPS):
+        if hi - lo <= MAKESPAN_GAP * hi:
+            break
+        limit = 0.5 * (lo + hi)
+        found, iters = attempt(limit, routes)
+        iterations += iters
+        if found is None:
+            lo = limit
+            continue
+        span = max(costs.route_duration(v, r) for v, r in enumerate(found))
+        if span < hi:
+            routes, hi = found, span
+        else:  # found within the limit by PyVRP's integers, not better in float seconds
+            lo = limit
+    return routes, iterations
 
 
 def solve_hgs(
@@ -204,6 +345,8 @@ def solve_hgs(
     ------
     AssignmentError
         If PyVRP finds no complete solution.
+    InfeasibleError
+        If with endurances PyVRP finds no feasible solution.
     """
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
     work = [s for s in subs if s.targets]
@@ -218,9 +361,19 @@ def solve_hgs(
             if progress is not None:
                 progress(min(1.0, base + share * f))
 
-        local, iters = hgs_routes(
-            sub_costs(problem, sub), params, seed, params.time_limit * share, report
-        )
+        costs = sub_costs(problem, sub)
+        if problem.constrained:
+            found, iters = constrained_routes(
+                costs, params, seed, params.time_limit * share, problem.objective, report
+            )
+            if found is None:
+                raise infeasible(
+                    problem, sub, list(range(costs.n)),
+                    "PyVRP found no assignment of them within the vehicles' endurances",
+                )
+            local = found
+        else:
+            local, iters = hgs_routes(costs, params, seed, params.time_limit * share, report)
         iterations += iters
         done += len(sub.targets)
         for v, route in enumerate(local):

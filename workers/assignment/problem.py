@@ -3,11 +3,20 @@
 Node numbering follows the paper: targets are nodes ``0..n-1`` and vehicle start positions
 are nodes ``n..n+m-1``. Only columns for targets are stored because no route ever *enters* a
 vehicle's start (routes are open: eq. (2) sums legs that end at targets).
+
+Mission constraints extend the paper's model: a service time per target, an endurance per
+vehicle (bound on its route's travel plus service time), a recovery point per vehicle (the
+route's final leg, from its last target, is ``end_times``) and the objective, eq. (2) with
+service (``total_time``) or the latest route finish (``makespan``). A vehicle without targets
+stays where it is: its route is empty and lasts 0 s, with or without a recovery point. With
+the defaults (no service, infinite endurance, zero end legs, ``total_time``) the problem is the
+paper's and every solver takes its original path.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -45,6 +54,17 @@ class Problem:
         ``(m, 2)`` metres, used only for DTAA's communication graph.
     communication_range : float or None
         Radio range in metres; ``None`` means every vehicle hears every other.
+    service : numpy.ndarray, optional
+        ``(n,)`` seconds each visit to a target takes (default 0).
+    endurance : numpy.ndarray, optional
+        ``(m,)`` seconds: the most travel plus service time a vehicle's route may take
+        (default ``inf``).
+    end_times : numpy.ndarray, optional
+        ``(m, n)``: ``end_times[k, j]`` is the time from target ``j`` to vehicle ``k``'s
+        recovery point with ``k``'s profile, 0 for an open route (default: all open).
+    objective : {"total_time", "makespan"}
+        What the solvers minimise: the sum of the route durations (eq. 2 plus service) or
+        the largest one.
 
     Raises
     ------
@@ -60,6 +80,11 @@ class Problem:
     profiles: np.ndarray
     vehicle_positions: np.ndarray
     communication_range: float | None = None
+    # None means the default; __post_init__ always stores an array, hence the typing.
+    service: np.ndarray = None  # type: ignore[assignment]
+    endurance: np.ndarray = None  # type: ignore[assignment]
+    end_times: np.ndarray = None  # type: ignore[assignment]
+    objective: Literal["total_time", "makespan"] = "total_time"
 
     def __post_init__(self) -> None:
         target_ids = tuple(str(t) for t in self.target_ids)
@@ -143,7 +168,17 @@ class Problem:
                     ("communication_range",),
                 )
 
+        service, endurance, end_times = self._mission_arrays(n, m, vehicle_ids)
+        if self.objective not in OBJECTIVES:
+            raise AssignmentError(
+                f"objective must be one of {', '.join(OBJECTIVES)}, got {self.objective!r}",
+                ("objective",),
+            )
+
         for name, value in (
+            ("service", _frozen(service)),
+            ("endurance", _frozen(endurance)),
+            ("end_times", _frozen(end_times)),
             ("target_ids", target_ids),
             ("vehicle_ids", vehicle_ids),
             ("demands", demands),
@@ -154,6 +189,61 @@ class Problem:
             ("communication_range", rng),
         ):
             object.__setattr__(self, name, value)
+
+    def _mission_arrays(
+        self, n: int, m: int, vehicle_ids: tuple[str, ...]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        service = np.zeros(n) if self.service is None else np.asarray(self.service, float)
+        if service.shape != (n,) or not (np.isfinite(service) & (service >= 0)).all():
+            raise AssignmentError(
+                f"service must be {n} finite non-negative seconds", ("targets",)
+            )
+        endurance = (
+            np.full(m, np.inf) if self.endurance is None else np.asarray(self.endurance, float)
+        )
+        if endurance.shape != (m,) or np.isnan(endurance).any() or (endurance <= 0).any():
+            bad = int(np.flatnonzero(~(endurance > 0))[0]) if endurance.shape == (m,) else 0
+            raise AssignmentError(
+                f"endurance must be {m} positive seconds (inf for none), vehicle "
+                f"{vehicle_ids[bad]} has {endurance.ravel()[bad] if endurance.size else None}",
+                ("vehicles", bad, "endurance"),
+            )
+        end_times = (
+            np.zeros((m, n)) if self.end_times is None else np.asarray(self.end_times, float)
+        )
+        if end_times.shape != (m, n) or np.isnan(end_times).any() or (end_times < 0).any():
+            raise AssignmentError(
+                f"end_times must have shape ({m}, {n}) and hold non-negative seconds",
+                ("vehicles",),
+            )
+        return service, endurance, end_times
+
+    @property
+    def constrained(self) -> bool:
+        """Whether any mission constraint or a non-default objective is set; if not, every
+        solver runs exactly the paper's model."""
+        return bool(
+            self.objective != "total_time"
+            or self.service.any()
+            or np.isfinite(self.endurance).any()
+            or self.end_times.any()
+        )
+
+    def constraints_used(self) -> list[str]:
+        """The mission constraints set, named as in the scenario with a first example, e.g.
+        ``["endurance (vehicle V1)", "objective makespan"]``, for refusal messages."""
+        used = []
+        for name, values, ids, what in (
+            ("endurance", np.isfinite(self.endurance), self.vehicle_ids, "vehicle"),
+            ("end", self.end_times.any(axis=1), self.vehicle_ids, "vehicle"),
+            ("service_time", self.service > 0, self.target_ids, "target"),
+        ):
+            hits = np.flatnonzero(values)
+            if hits.size:
+                used.append(f"{name} ({what} {ids[int(hits[0])]})")
+        if self.objective != "total_time":
+            used.append(f"objective {self.objective}")
+        return used
 
     @property
     def n_targets(self) -> int:
@@ -168,6 +258,9 @@ class Problem:
     def vehicle_node(self, k: int) -> int:
         """Row of ``times`` holding vehicle ``k``'s start position."""
         return self.n_targets + k
+
+
+OBJECTIVES = ("total_time", "makespan")
 
 
 def _check_unique(ids: tuple[str, ...], what: str) -> None:

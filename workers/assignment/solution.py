@@ -1,4 +1,5 @@
-"""The result of an assignment run, and the objective (eq. 2) and feasibility checks on it."""
+"""The result of an assignment run, and the objectives (eq. 2 with service time, or the
+makespan) and the feasibility checks on it."""
 
 from __future__ import annotations
 
@@ -22,9 +23,11 @@ class Solution:
     routes : tuple of tuple of int
         Per vehicle index ``k``, the ordered global target indices it visits.
     objective : float
-        Eq. (2) in seconds; each leg uses the vehicle's own speed profile.
+        The chosen objective in seconds: eq. (2) plus service time (``total_time``), or the
+        latest route finish (``makespan``); each leg uses the vehicle's own speed profile.
     lower_bound, q : float
-        Certified bound (never above the optimum) and ``objective / lower_bound``.
+        Certified bound of the chosen objective (never above the optimum) and
+        ``objective / lower_bound``.
     paper_lower_bound, paper_q : float
         Extended-Prim ``f^a`` of Algorithm 1 and ``objective / f^a`` (eq. 16).
     runtime_s : float
@@ -33,6 +36,9 @@ class Solution:
         GA generations or PyVRP iterations, summed over sub-problems.
     rounds, messages : int or None
         DTAA's synchronous rounds and point-to-point messages.
+    objective_kind : {"total_time", "makespan"}
+    total_time, makespan : float
+        Both objectives of these routes, whichever was minimised.
     """
 
     algorithm: str
@@ -47,6 +53,9 @@ class Solution:
     iterations: int | None = None
     rounds: int | None = None
     messages: int | None = None
+    objective_kind: str = "total_time"
+    total_time: float = float("nan")
+    makespan: float = float("nan")
 
     def routes_by_id(self, problem: Problem) -> dict[str, list[str]]:
         """Routes keyed by vehicle id with target ids, e.g. ``{"V1": ["T3", "T1"], "V2": []}``."""
@@ -65,9 +74,32 @@ def route_time(problem: Problem, k: int, route: Sequence[int]) -> float:
     return float(times[problem.vehicle_node(k), r[0]] + times[r[:-1], r[1:]].sum())
 
 
+def route_duration(problem: Problem, k: int, route: Sequence[int]) -> float:
+    """Travel plus service time of vehicle ``k`` along ``route``, including the final leg to
+    its recovery point; 0 for an empty route (the vehicle stays put)."""
+    if len(route) == 0:
+        return 0.0
+    r = np.asarray(route, dtype=np.int64)
+    return route_time(problem, k, route) + float(problem.service[r].sum()) + float(
+        problem.end_times[k, r[-1]]
+    )
+
+
+def total_time(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
+    """Eq. (2) extended: the summed durations (travel, service, final legs) of all routes."""
+    return float(sum(route_duration(problem, k, r) for k, r in enumerate(routes)))
+
+
+def makespan(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
+    """The latest route finish: the longest route duration."""
+    return float(max(route_duration(problem, k, r) for k, r in enumerate(routes)))
+
+
 def objective(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
-    """Eq. (2): the total travel time of all vehicles' open routes."""
-    return float(sum(route_time(problem, k, r) for k, r in enumerate(routes)))
+    """The objective ``problem.objective`` names; with no constraints, eq. (2) exactly."""
+    if problem.objective == "makespan":
+        return makespan(problem, routes)
+    return total_time(problem, routes)
 
 
 def ratio(value: float, bound: float) -> float:
@@ -80,6 +112,9 @@ def ratio(value: float, bound: float) -> float:
 def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
     """Check constraints (3)-(4): every demand is served exactly once by a vehicle of its
     capability, and no vehicle serves a target twice or one without its capability.
+
+    Also checks every route against its vehicle's endurance (to a relative 1e-9, as
+    solvers sum legs in their own order).
 
     Raises
     ------
@@ -105,6 +140,14 @@ def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
                     ("routes", k),
                 )
             served[(t, cap)] = served.get((t, cap), 0) + 1
+        limit = problem.endurance[k]
+        if np.isfinite(limit) and route_duration(problem, k, route) > limit * (1 + 1e-9):
+            raise AssignmentError(
+                f"vehicle {problem.vehicle_ids[k]}'s route takes "
+                f"{route_duration(problem, k, route):.6g} s, beyond its endurance of "
+                f"{limit:g} s",
+                ("routes", k),
+            )
     for t, demand in enumerate(problem.demands):
         for j, cap in enumerate(demand):
             if served.get((t, cap), 0) != 1:

@@ -7,18 +7,28 @@ from collections.abc import Callable, Mapping
 from numbers import Integral, Real
 from typing import Any
 
-from driftfleet.workers.assignment.bounds import certified_bound, prim_bound
+from driftfleet.workers.assignment.bounds import mission_extra, objective_bound, prim_bound
 from driftfleet.workers.assignment.dtaa import solve_dtaa
 from driftfleet.workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
 from driftfleet.workers.assignment.ga import GAParams, solve_ga
 from driftfleet.workers.assignment.greedy import solve_greedy
 from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.solution import Solution, check_routes, objective, ratio
+from driftfleet.workers.assignment.solution import (
+    Solution,
+    check_routes,
+    makespan,
+    objective,
+    ratio,
+    total_time,
+)
 from driftfleet.workers.assignment.split import split, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
+UNCONSTRAINED_ONLY = ("ga",)
+"""Algorithms that refuse every mission constraint and the makespan objective (the GA's
+chromosome decoding knows only open routes and total travel time)."""
 
 # Accepted options per algorithm and their types; bool is checked apart because it is an int.
 OPTIONS: dict[str, dict[str, type]] = {
@@ -70,10 +80,13 @@ def solve(
     Raises
     ------
     AssignmentError
-        ``("algorithm",)`` for an unknown algorithm or an instance too large for ``exact``;
+        ``("algorithm",)`` for an unknown algorithm, an instance too large for ``exact``, or
+        mission constraints given to an algorithm that cannot honour them;
         ``("options", name)`` for an unknown or invalid option; ``("targets", i, "demands",
         j)`` for a demand no vehicle can serve; ``("communication_range",)`` if DTAA's
         network is disconnected.
+    InfeasibleError
+        If with endurances no assignment (that the algorithm could find) serves every target.
     """
     if algorithm not in ALGORITHMS:
         raise AssignmentError(
@@ -81,6 +94,12 @@ def solve(
             ("algorithm",),
         )
     opts = _check_options(algorithm, dict(options or {}))
+    if algorithm in UNCONSTRAINED_ONLY and problem.constrained:
+        raise AssignmentError(
+            f"{algorithm} does not support mission constraints; this problem sets "
+            f"{', '.join(problem.constraints_used())} (use dtaa, greedy, exact or hgs)",
+            ("algorithm",),
+        )
     subs = split(problem)
 
     t0 = time.perf_counter()
@@ -104,8 +123,11 @@ def solve(
             f"{algorithm} found no solution with finite travel time", ("targets",)
         )
     costs = [sub_costs(problem, s) for s in subs]
-    lb = float(sum(certified_bound(c) for c in costs))
-    plb = float(sum(prim_bound(c) for c in costs))
+    lb = objective_bound(costs, problem.objective)
+    # The paper's f^a bounds travel only; with service and final legs its total-time
+    # counterpart adds what every solution adds (nothing without constraints).
+    plb = float(sum(prim_bound(c) + mission_extra(c) for c in costs))
+    paper_q = ratio(value, plb) if problem.objective == "total_time" else float("nan")
     if progress is not None:
         progress(1.0)
     return Solution(
@@ -116,11 +138,14 @@ def solve(
         lower_bound=lb,
         q=ratio(value, lb),
         paper_lower_bound=plb,
-        paper_q=ratio(value, plb),
+        paper_q=paper_q,
         runtime_s=runtime,
         iterations=iterations,
         rounds=rounds,
         messages=messages,
+        objective_kind=problem.objective,
+        total_time=total_time(problem, routes),
+        makespan=makespan(problem, routes),
     )
 
 

@@ -14,7 +14,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order
 
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.errors import AssignmentError, UnreachableError
+from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
 
 
 @dataclass(frozen=True)
@@ -49,11 +49,30 @@ class SubCosts:
         ``(Pq, nq, nq)``: target to target, one slice per profile used in ``R_q``.
     profile : numpy.ndarray
         ``(mq,)`` index into ``between`` for each local vehicle.
+    service : numpy.ndarray
+        ``(nq,)`` service time of each target (default 0).
+    end : numpy.ndarray
+        ``(mq, nq)``: target ``j`` to vehicle ``v``'s recovery point (default 0: open).
+    endurance : numpy.ndarray
+        ``(mq,)`` longest route duration, travel plus service (default ``inf``).
     """
 
     start: np.ndarray
     between: np.ndarray
     profile: np.ndarray
+    # None means the default; __post_init__ always stores an array, hence the typing.
+    service: np.ndarray = None  # type: ignore[assignment]
+    end: np.ndarray = None  # type: ignore[assignment]
+    endurance: np.ndarray = None  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        mq, nq = self.start.shape
+        if self.service is None:
+            object.__setattr__(self, "service", np.zeros(nq))
+        if self.end is None:
+            object.__setattr__(self, "end", np.zeros((mq, nq)))
+        if self.endurance is None:
+            object.__setattr__(self, "endurance", np.full(mq, np.inf))
 
     @property
     def n(self) -> int:
@@ -74,6 +93,20 @@ class SubCosts:
         r = np.asarray(route, dtype=np.int64)
         legs = self.vehicle_between(v)[r[:-1], r[1:]]
         return float(self.start[v, r[0]] + legs.sum())
+
+    def route_duration(self, v: int, route: tuple[int, ...] | list[int]) -> float:
+        """Travel plus service time of local vehicle ``v`` along ``route``, final leg to its
+        recovery point included; 0 for an empty route (the vehicle stays put)."""
+        if len(route) == 0:
+            return 0.0
+        r = np.asarray(route, dtype=np.int64)
+        return self.route_time(v, route) + float(self.service[r].sum()) + float(
+            self.end[v, r[-1]]
+        )
+
+    def alone(self) -> np.ndarray:
+        """``(mq, nq)`` duration of the route of vehicle ``v`` serving target ``j`` alone."""
+        return self.start + self.service[None, :] + self.end
 
     def min_between(self) -> np.ndarray:
         """Per edge the minimum over the profiles in ``R_q``: the graph ``G_q`` the bounds
@@ -113,7 +146,40 @@ def split(problem: Problem) -> list[SubProblem]:
     subs = [SubProblem(cap, tuple(members[cap]), tuple(caps[cap])) for cap in caps]
     for sub in subs:
         _check_reachable(problem, sub)
+    for sub in subs:
+        _check_endurance(problem, sub)
     return subs
+
+
+def infeasible(
+    problem: Problem, sub: SubProblem, local: list[int] | np.ndarray, why: str
+) -> InfeasibleError:
+    """The error for targets ``local`` (local indices) of ``sub`` left unserved: names them,
+    the capability and the vehicles that could not take them, and says ``why``."""
+    ids = [problem.target_ids[sub.targets[j]] for j in local]
+    vehicles = [problem.vehicle_ids[k] for k in sub.vehicles]
+    first = sub.targets[int(local[0])] if len(local) else None
+    return InfeasibleError(
+        f"targets {ids} (capability {sub.capability!r}, vehicles {vehicles}) cannot be "
+        f"served: {why}",
+        ("targets", first) if first is not None else ("targets",),
+    )
+
+
+def _check_endurance(problem: Problem, sub: SubProblem) -> None:
+    # A target no vehicle can serve even on a route of its own is certainly infeasible,
+    # whatever the algorithm: say so before any solver runs.
+    if not sub.targets or not np.isfinite(problem.endurance[list(sub.vehicles)]).any():
+        return
+    costs = sub_costs(problem, sub)
+    fits = costs.alone() <= costs.endurance[:, None]
+    lonely = np.flatnonzero(~fits.any(axis=0))
+    if lonely.size:
+        raise infeasible(
+            problem, sub, lonely,
+            "no vehicle's endurance covers even a route to that target alone (travel, "
+            "service and the leg to its recovery point)",
+        )
 
 
 def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
@@ -131,6 +197,9 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
             len(used), len(targets), len(targets)
         ),
         profile=local.astype(np.int64).reshape(-1),
+        service=problem.service[targets],
+        end=problem.end_times[vehicles][:, targets].reshape(len(vehicles), len(targets)),
+        endurance=problem.endurance[vehicles],
     )
 
 
