@@ -30,6 +30,7 @@ if TYPE_CHECKING:
     from driftfleet.schemas import FeatureCollection, JobRequest, Scenario, Summary
     from driftfleet.workers.errors import (
         AssignmentError,
+        InfeasibleError,
         InvalidInputError,
         MissionError,
         PlanningError,
@@ -39,6 +40,7 @@ if TYPE_CHECKING:
 __all__ = [
     "AssignmentError",
     "FeatureCollection",
+    "InfeasibleError",
     "InvalidInputError",
     "JobRequest",
     "MissionError",
@@ -54,6 +56,7 @@ _LAZY = {
     "solve": "driftfleet.inprocess",
     "InvalidInputError": "driftfleet.workers.errors",
     "AssignmentError": "driftfleet.workers.errors",
+    "InfeasibleError": "driftfleet.workers.errors",
     "MissionError": "driftfleet.workers.errors",
     "PlanningError": "driftfleet.workers.errors",
     "UnreachableError": "driftfleet.workers.errors",

@@ -13,22 +13,27 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from driftfleet_client.models import ALGORITHMS
+from driftfleet_client.models import ALGORITHMS, OBJECTIVES
 
 EXIT_INVALID = 2
 EXIT_FAILED = 3
 
 
-def _load_request(path: str, algorithm: str, seed: int, options: list[str]) -> dict[str, Any]:
-    """A scenario file (or a whole job request) plus the command-line choices."""
+def _load_request(path: str, algorithm: str, seed: int, options: list[str],
+                  objective: str | None = None) -> dict[str, Any]:
+    """A scenario file (or a whole job request) plus the command-line choices; the objective
+    is the flag's, else the job request's, else ``total_time``."""
     text = sys.stdin.read() if path == "-" else Path(path).read_text()
     data = json.loads(text)
-    scenario = data["scenario"] if "scenario" in data and "targets" not in data else data
+    is_request = "scenario" in data and "targets" not in data
+    scenario = data["scenario"] if is_request else data
     parsed: dict[str, Any] = {}
     for item in options:
         name, _, value = item.partition("=")
         parsed[name] = json.loads(value) if value else True
-    return {"scenario": scenario, "algorithm": algorithm, "seed": seed, "options": parsed}
+    chosen = objective or (data.get("objective") if is_request else None) or "total_time"
+    return {"scenario": scenario, "algorithm": algorithm, "seed": seed, "options": parsed,
+            "objective": chosen}
 
 
 def _fmt(x: Any, digits: int = 1) -> str:
@@ -37,13 +42,19 @@ def _fmt(x: Any, digits: int = 1) -> str:
     return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
 
 
+def _objective_label(summary: dict[str, Any]) -> str:
+    if summary.get("objective_kind") == "makespan":
+        return f"makespan; total time {_fmt(summary.get('total_time'))} s"
+    return f"total time, eq. 2 with service; makespan {_fmt(summary.get('makespan'))} s"
+
+
 def summary_table(fc: dict[str, Any]) -> str:
     """A readable summary of a FeatureCollection result."""
     s = fc["summary"]
     rt = s["runtime_s"]
     lines = [
         f"algorithm          {s['algorithm']} (seed {s['seed']})",
-        f"objective          {_fmt(s['objective'])} s  (total travel time, eq. 2)",
+        f"objective          {_fmt(s['objective'])} s  ({_objective_label(s)})",
         f"lower bound        {_fmt(s['lower_bound'])} s  (certified)   q = {_fmt(s['q'], 3)}",
         f"paper bound        {_fmt(s['paper_lower_bound'])} s  (extended Prim)   "
         f"paper q = {_fmt(s['paper_q'], 3)}",
@@ -70,7 +81,8 @@ def cmd_solve(args: argparse.Namespace) -> int:
     from driftfleet.workers.jobs import execute
     from driftfleet.workers.pipeline import Context
 
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [],
+                            args.objective)
     show = not args.quiet and sys.stderr.isatty()
     with tqdm(total=1.0, disable=not show, unit="job", bar_format="{l_bar}{bar}| {elapsed}") as bar:
 
@@ -135,12 +147,13 @@ def cmd_worker(args: argparse.Namespace) -> int:
 def cmd_submit(args: argparse.Namespace) -> int:
     from driftfleet_client import DriftFleetClient, DriftFleetError, JobFailedError
 
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [])
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [],
+                            args.objective)
     try:
         with DriftFleetClient(base_url=args.url, api_key=args.api_key) as client:
             fc = client.solve(request["scenario"], algorithm=args.algorithm, seed=args.seed,
-                              options=request["options"], progress=not args.quiet,
-                              timeout=args.timeout)
+                              options=request["options"], objective=request["objective"],
+                              progress=not args.quiet, timeout=args.timeout)
     except JobFailedError as exc:
         print(f"job failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -169,6 +182,8 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("file", help="scenario JSON file (or a job request), - for stdin")
         p.add_argument("--algorithm", "-a", choices=ALGORITHMS, default="dtaa")
         p.add_argument("--seed", type=int, default=0)
+        p.add_argument("--objective", choices=OBJECTIVES, default=None,
+                       help="what to minimise (default total_time)")
         p.add_argument("--option", "-o", action="append", metavar="NAME=VALUE",
                        help="algorithm option, e.g. -o time_limit=5 (repeatable)")
         p.add_argument("--json", action="store_true", help="print the summary object")

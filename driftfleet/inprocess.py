@@ -23,7 +23,8 @@ def invalid_input(exc: ValidationError) -> InvalidInputError:
 
 
 def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
-                options: Mapping[str, Any] | None = None) -> JobRequest:
+                options: Mapping[str, Any] | None = None,
+                objective: str = "total_time") -> JobRequest:
     """The validated job request for a scenario (a dict or a ``Scenario``).
 
     Raises
@@ -34,13 +35,14 @@ def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa"
     data = scenario.model_dump(mode="json") if isinstance(scenario, BaseModel) else scenario
     try:
         return JobRequest.model_validate({"scenario": data, "algorithm": algorithm,
-                                          "seed": seed, "options": dict(options or {})})
+                                          "seed": seed, "options": dict(options or {}),
+                                          "objective": objective})
     except ValidationError as exc:
         raise invalid_input(exc) from None
 
 
 def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
-          options: Mapping[str, Any] | None = None, *,
+          options: Mapping[str, Any] | None = None, *, objective: str = "total_time",
           progress: Callable[[float], None] | None = None) -> FeatureCollection:
     """Path-plan and assign ``scenario`` in-process and return the routes with their summary.
 
@@ -53,6 +55,8 @@ def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed
         Seed of the randomised algorithms; the same input and seed give the same result.
     options : dict, optional
         Algorithm options (README "Algorithm options").
+    objective : {"total_time", "makespan"}
+        What to minimise (README "Mission constraints").
     progress : callable, optional
         Called with the fraction done, from 0 to 1.
 
@@ -66,16 +70,17 @@ def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed
     ------
     InvalidInputError
         The input breaks the contract (``path`` names the first culprit).
-    PlanningError, UnreachableError, AssignmentError
+    PlanningError, UnreachableError, AssignmentError, InfeasibleError
         The scenario cannot be planned or assigned (a position in an obstacle, a demand no
-        vehicle can reach, a disconnected network...); ``path`` is relative to the request.
+        vehicle can reach, a disconnected network, endurances no assignment meets...);
+        ``path`` is relative to the request.
 
     Example
     -------
     >>> import json, driftfleet
     >>> fc = driftfleet.solve(json.load(open("examples/paper.json")), seed=0)  # doctest: +SKIP
     """
-    request = job_request(scenario, algorithm, seed, options)
+    request = job_request(scenario, algorithm, seed, options, objective)
     ctx = Context(progress=progress) if progress is not None else Context()
     try:
         result = solve_request(request, ctx)

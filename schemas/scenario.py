@@ -219,6 +219,10 @@ class Target(Model):
         max_length=limits.MAX_DEMANDS_PER_TARGET,
         description="Capabilities that must each visit this target once",
     )
+    service_time: Real = Field(
+        0.0, ge=0, le=limits.MAX_TIME,
+        description="Seconds each visiting vehicle spends at the target (a cast, a sample)",
+    )
 
 
 class Vehicle(Model):
@@ -226,6 +230,26 @@ class Vehicle(Model):
     position: Point
     capability: Identifier
     speed: Real = Field(1.0, gt=0, le=limits.MAX_SPEED, description="Speed through water, m/s")
+    endurance: Real | None = Field(
+        None, gt=0, le=limits.MAX_TIME,
+        description="Longest route, s: travel plus service time, final leg to `end` included; "
+        "null for no limit",
+    )
+    end: Point | None = Field(
+        None,
+        description="Recovery point [x, y] the route must finish at (the ship, a dock); null "
+        "for an open route. With a cost_matrix, the node '<vehicle id>:end' gives the times "
+        "to it",
+    )
+
+
+END_NODE_SUFFIX = ":end"
+"""A vehicle's recovery point is node ``<vehicle id>:end`` of a caller-given cost matrix."""
+
+
+def end_node(vehicle: Vehicle) -> str:
+    """The cost-matrix node of ``vehicle``'s recovery point."""
+    return vehicle.id + END_NODE_SUFFIX
 
 
 TimeEntry = Annotated[float, Strict(), Field(ge=0, le=limits.MAX_TIME)] | None
@@ -236,12 +260,15 @@ class CostMatrix(Model):
 
     nodes: list[Identifier] = Field(
         min_length=2,
-        max_length=limits.MAX_TARGETS + limits.MAX_VEHICLES,
-        description="Every target id and every vehicle id, each once",
+        max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES,
+        description="Every target id and every vehicle id, each once, and '<vehicle id>:end' "
+        "for each vehicle with an `end` (only the columns into these nodes are read)",
     )
     times: list[
-        Annotated[list[TimeEntry], Field(max_length=limits.MAX_TARGETS + limits.MAX_VEHICLES)]
-    ] = Field(max_length=limits.MAX_TARGETS + limits.MAX_VEHICLES, description="times[i][j], s")
+        Annotated[list[TimeEntry], Field(max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES)]
+    ] = Field(
+        max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES, description="times[i][j], s"
+    )
 
     @model_validator(mode="after")
     def _square(self) -> CostMatrix:
@@ -377,6 +404,13 @@ class Scenario(Model):
                          f"{kind[:-1]} {item.id!r} at {list(item.position)} is outside the region",
                          list(item.position))
                     )
+        for i, vehicle in enumerate(self.vehicles):
+            if vehicle.end is not None and not r.contains(vehicle.end):
+                errors.append(
+                    (("vehicles", i, "end"), "outside_region",
+                     f"vehicle {vehicle.id!r}'s end {list(vehicle.end)} is outside the region",
+                     list(vehicle.end))
+                )
         if isinstance(self.field, GridField):
             x0, y0, x1, y1 = self.field.extent
             # The planner samples the current anywhere in the region (cell centres, move
@@ -392,6 +426,13 @@ class Scenario(Model):
     def _check_cost_matrix(self, errors: list[ErrorItem]) -> None:
         assert self.cost_matrix is not None
         expected = {t.id for t in self.targets} | {v.id for v in self.vehicles}
+        ends = {end_node(v) for v in self.vehicles if v.end is not None}
+        for node in sorted(ends & expected):
+            errors.append(
+                (("cost_matrix", "nodes"), "ambiguous_node",
+                 f"{node!r} names both a target or vehicle and a recovery point", node)
+            )
+        expected |= ends
         given = set(self.cost_matrix.nodes)
         missing = sorted(expected - given)
         extra = sorted(given - expected)

@@ -18,6 +18,7 @@ from driftfleet.schemas.scenario import (
     RectangleObstacle,
     Scenario,
     UniformField,
+    end_node,
 )
 from driftfleet.workers import planning
 
@@ -83,3 +84,44 @@ def given_times(scenario: Scenario) -> np.ndarray:
     )
     n = len(scenario.targets)
     return full[np.ix_(order, order[:n])][None, :, :]
+
+
+def service_times(scenario: Scenario) -> np.ndarray:
+    """(n,) each target's service time, s."""
+    return np.array([t.service_time for t in scenario.targets], dtype=float).reshape(-1)
+
+
+def endurances(scenario: Scenario) -> np.ndarray:
+    """(m,) each vehicle's endurance, s; inf where none is set."""
+    return np.array(
+        [math.inf if v.endurance is None else v.endurance for v in scenario.vehicles], dtype=float
+    ).reshape(-1)
+
+
+def end_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct recovery points (E, 2) and each vehicle's index into them (-1: open route)."""
+    points: list[tuple[float, float]] = []
+    index = []
+    for v in scenario.vehicles:
+        if v.end is None:
+            index.append(-1)
+            continue
+        if v.end not in points:
+            points.append(v.end)
+        index.append(points.index(v.end))
+    return np.array(points, dtype=float).reshape(-1, 2), np.array(index, dtype=np.int64)
+
+
+def given_end_times(scenario: Scenario) -> np.ndarray:
+    """(m, n) from the caller's cost matrix: target j to vehicle k's ``<id>:end`` node, inf
+    for null; 0 for a vehicle without an end (an open route)."""
+    assert scenario.cost_matrix is not None
+    cm = scenario.cost_matrix
+    index = {node: i for i, node in enumerate(cm.nodes)}
+    rows = [index[t.id] for t in scenario.targets]
+    out = np.zeros((len(scenario.vehicles), len(rows)))
+    for k, v in enumerate(scenario.vehicles):
+        if v.end is not None:
+            col = index[end_node(v)]
+            out[k] = [math.inf if cm.times[i][col] is None else cm.times[i][col] for i in rows]
+    return out

@@ -19,8 +19,12 @@ def _finite_or_none(values: np.ndarray) -> list[float | None]:
     return [float(x) if math.isfinite(x) else None for x in values]
 
 
-def join_legs(legs: Sequence[Route]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One polyline from consecutive legs: shared joints appear once, ETAs accumulate."""
+def join_legs(
+    legs: Sequence[Route], waits: Sequence[float] | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """One polyline from consecutive legs: shared joints appear once, ETAs accumulate, and
+    ``waits[k]`` seconds (the service at the end of leg ``k``) pass before leg ``k + 1``; the
+    joint's ETA is the arrival."""
     points: list[np.ndarray] = []
     etas: list[np.ndarray] = []
     headings: list[np.ndarray] = []
@@ -33,7 +37,7 @@ def join_legs(legs: Sequence[Route]) -> tuple[np.ndarray, np.ndarray, np.ndarray
         points.append(leg.points[start:])
         etas.append(leg.eta[start:] + offset)
         headings.append(np.array(leg.heading[start:], dtype=float))
-        offset += leg.travel_time
+        offset += leg.travel_time + (waits[k] if waits is not None else 0.0)
     return np.concatenate(points), np.concatenate(etas), np.concatenate(headings)
 
 
@@ -47,7 +51,10 @@ def feature_collection(
     """Assemble the contract's FeatureCollection.
 
     ``vehicles`` and ``targets`` are the scenario's wire dicts; ``legs[k]`` are vehicle k's
-    planned legs in order and ``routes[k]`` its ordered target indices.
+    planned legs in order (one per target, then the leg to its ``end`` if it has one) and
+    ``routes[k]`` its ordered target indices. ETAs include the targets' service times;
+    ``arrival`` and ``departure`` give them per visited target, and ``travel_time`` is the
+    route's whole duration (travel and service, up to the arrival at ``end`` if any).
     """
     features: list[dict[str, Any]] = []
     visited_by: list[dict[str, str]] = [{} for _ in targets]
@@ -62,9 +69,16 @@ def feature_collection(
             "targets": [targets[j]["id"] for j in routes[k]],
         }
         if legs[k]:
-            points, eta, heading = join_legs(legs[k])
+            service = [float(targets[j].get("service_time", 0.0)) for j in routes[k]]
+            waits = service + [0.0] * (len(legs[k]) - len(service))
+            points, eta, heading = join_legs(legs[k], waits)
             geometry = {"type": "LineString", "coordinates": points.round(6).tolist()}
-            properties["travel_time"] = float(eta[-1])
+            properties["travel_time"] = float(eta[-1]) + waits[-1]
+            arrival = np.cumsum([0.0] + [leg.travel_time + w for leg, w in
+                                         zip(legs[k], waits, strict=True)])[1:] - waits
+            properties["arrival"] = [float(a) for a in arrival[: len(service)]]
+            properties["departure"] = [float(a + w) for a, w in zip(arrival, service,
+                                                                     strict=False)]
             properties["eta"] = _finite_or_none(eta)
             properties["heading"] = _finite_or_none(heading)
             properties["leg_times"] = [float(leg.travel_time) for leg in legs[k]]

@@ -19,7 +19,8 @@ from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.result import UNITS
 from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import assignment, cache, convert, planning
-from driftfleet.workers.errors import MissionError
+from driftfleet.workers.assignment.problem import Objective
+from driftfleet.workers.errors import MissionError, PlanningError
 from driftfleet.workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -126,11 +127,13 @@ def target_fields(
     ctx: Context,
     stats: PlanStats,
     progress: Callable[[float], None],
+    points: np.ndarray | None = None,
 ) -> tuple[planning.StencilGraph, planning.TargetFields]:
-    """Every target's field for one speed: from the cache where present, planned otherwise."""
+    """Every target's field for one speed (or those of ``points``, e.g. recovery points):
+    from the cache where present, planned otherwise."""
     inputs = planning_inputs(scenario)
     gkey = cache.graph_key(inputs, speed)
-    points = convert.target_points(scenario)
+    points = convert.target_points(scenario) if points is None else points
     keys = [cache.field_key(gkey, p) for p in points]
     rows: dict[str, tuple[np.ndarray, np.ndarray]] = {}
     for key, value in zip(keys, ctx.store.get_many(keys), strict=True):
@@ -200,7 +203,57 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     return np.stack(layers), planned
 
 
-def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
+@dataclass
+class EndLegs:
+    """Times from every target to each vehicle's recovery point, ``(m, n)`` (0 for an open
+    route), and per speed profile the (graph, fields) of the recovery points, for geometry."""
+
+    times: np.ndarray
+    index: np.ndarray  # (m,) vehicle k's recovery point in the fields, -1 for none
+    planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]]
+
+
+def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
+    """The legs into the recovery points: one time-to-go field per distinct point and speed
+    (cached like the targets' fields), or the ``<vehicle id>:end`` columns of a given matrix.
+
+    Raises
+    ------
+    PlanningError
+        A recovery point in an obstacle, path ``("vehicles", k, "end")``.
+    """
+    n, m = len(scenario.targets), len(scenario.vehicles)
+    points, index = convert.end_points(scenario)
+    if scenario.cost_matrix is not None:
+        return EndLegs(convert.given_end_times(scenario), index, {})
+    times = np.zeros((m, n))
+    planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]] = {}
+    if not len(points):
+        return EndLegs(times, index, planned)
+    spec = convert.planning_spec(scenario)
+    owners = [int(np.flatnonzero(index == e)[0]) for e in range(len(points))]
+    try:
+        planning.check_positions(spec, points, [scenario.vehicles[k].id for k in owners],
+                                 "vehicles")
+    except PlanningError as exc:
+        e = int(exc.path[1]) if len(exc.path) > 1 else 0
+        raise PlanningError(exc.message.replace("vehicle", "end point of vehicle", 1),
+                            ("vehicles", owners[e], "end")) from None
+    speeds, profiles = convert.speed_profiles(scenario)
+    for p in sorted({int(profiles[k]) for k in range(m) if index[k] >= 0}):
+        graph, fields = target_fields(scenario, spec, speeds[p], ctx, stats,
+                                      lambda f: ctx.report(COST_MATRIX_SHARE), points)
+        into = planning.times_from(graph, fields, convert.target_points(scenario))  # (n, E)
+        for k in np.flatnonzero((profiles == p) & (index >= 0)):
+            times[k] = into[:, index[k]]
+        planned[p] = (graph, fields)
+    return EndLegs(times, index, planned)
+
+
+def problem_of(scenario: Scenario, times: np.ndarray, end_times: np.ndarray | None = None,
+               objective: Objective = "total_time") -> assignment.Problem:
+    """The pure assignment problem of ``scenario`` with its travel times (and the legs to
+    the recovery points, when any)."""
     _, profiles = convert.speed_profiles(scenario)
     return assignment.Problem(
         times=times,
@@ -211,12 +264,18 @@ def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
         profiles=profiles,
         vehicle_positions=convert.vehicle_points(scenario),
         communication_range=scenario.communication_range,
+        service=convert.service_times(scenario),
+        endurance=convert.endurances(scenario),
+        end_times=np.zeros((len(profiles), len(scenario.targets))) if end_times is None
+        else end_times,
+        objective=objective,
     )
 
 
 def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
-               planned: list[Any]) -> list[list[planning.Route]]:
-    """Each vehicle's legs as planned polylines (straight segments for a given cost matrix)."""
+               planned: list[Any], ends: EndLegs | None = None) -> list[list[planning.Route]]:
+    """Each vehicle's legs as planned polylines (straight segments for a given cost matrix),
+    the final leg to its recovery point included when it has one and a route."""
     _, profiles = convert.speed_profiles(scenario)
     targets = convert.target_points(scenario)
     vehicles = convert.vehicle_points(scenario)
@@ -233,6 +292,15 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
                 time_ = times[profiles[k], here_node, j]
                 legs.append(planning.straight_route(here_point, targets[j], time_))
             here_point, here_node = targets[j], j
+        if ends is not None and route and ends.index[k] >= 0:
+            home = scenario.vehicles[k].end
+            assert home is not None
+            if ends.planned:
+                graph, fields = ends.planned[int(profiles[k])]
+                legs.append(planning.route(graph, fields, int(ends.index[k]), here_point))
+            else:
+                legs.append(planning.straight_route(here_point, np.asarray(home, dtype=float),
+                                                    ends.times[k, route[-1]]))
         out.append(legs)
     return out
 
@@ -243,18 +311,22 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     scenario = request.scenario
     stats = PlanStats()
     times, planned = plan(scenario, ctx, stats)
-    problem = problem_of(scenario, times)
+    ends = plan_ends(scenario, ctx, stats)
+    problem = problem_of(scenario, times, ends.times, request.objective)
 
     def assignment_progress(fraction: float) -> None:
         ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
 
     solution = assignment.solve(problem, request.algorithm, seed=request.seed,
                                 options=dict(request.options), progress=assignment_progress)
-    legs = route_legs(scenario, solution, times, planned)
+    legs = route_legs(scenario, solution, times, planned, ends)
     summary = {
         "algorithm": solution.algorithm,
         "seed": solution.seed,
         "objective": solution.objective,
+        "objective_kind": solution.objective_kind,
+        "total_time": solution.total_time,
+        "makespan": solution.makespan,
         "lower_bound": solution.lower_bound,
         "q": finite_or_none(solution.q),
         "paper_lower_bound": solution.paper_lower_bound,

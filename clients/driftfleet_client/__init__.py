@@ -44,6 +44,7 @@ from driftfleet_client._exceptions import (
 from driftfleet_client._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
 from driftfleet_client.models import (
     ALGORITHMS,
+    OBJECTIVES,
     ErrorInfo,
     Feature,
     FeatureCollection,
@@ -56,6 +57,7 @@ from driftfleet_client.models import (
 
 __all__ = [
     "ALGORITHMS",
+    "OBJECTIVES",
     "ErrorInfo",
     "Feature",
     "FeatureCollection",

@@ -37,6 +37,7 @@ from driftfleet_client.models import (
     JobAccepted,
     JobState,
     JobStatus,
+    Objective,
     Summary,
 )
 
@@ -200,6 +201,7 @@ class _BaseClient(Generic[_HttpT]):
         algorithm: Algorithm | None,
         seed: int | None,
         options: Mapping[str, float | bool] | None,
+        objective: Objective | None = None,
     ) -> dict[str, Any]:
         """The POST /v1/jobs body; explicit arguments override what the request carries."""
         data = request.model_dump(mode="json") if isinstance(request, BaseModel) else request
@@ -221,6 +223,8 @@ class _BaseClient(Generic[_HttpT]):
             body["seed"] = seed
         if options is not None:
             body["options"] = dict(options)
+        if objective is not None:  # otherwise the body's own, or the service's default
+            body["objective"] = objective
         return body
 
     @staticmethod
@@ -380,6 +384,8 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         algorithm: Algorithm | None = None,
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
+        *,
+        objective: Objective | None = None,
     ) -> JobAccepted:
         """Queue a job: ``POST /v1/jobs``.
 
@@ -389,6 +395,8 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             What to solve. A bare scenario gets ``algorithm="dtaa"``, ``seed=0``, no options.
         algorithm, seed, options : optional
             Override the request's values when given.
+        objective : {"total_time", "makespan"}, optional
+            What to minimise; the request's value (default ``total_time``) otherwise.
 
         Returns
         -------
@@ -402,7 +410,7 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         APIStatusError, APIConnectionError
             Other failures, after retries.
         """
-        body = self._job_body(request, algorithm, seed, options)
+        body = self._job_body(request, algorithm, seed, options, objective)
         return self._parse(JobAccepted, self._send(self._build("POST", "/v1/jobs", json=body)))
 
     def status(self, job_id: str) -> JobStatus:
@@ -499,6 +507,7 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
         *,
+        objective: Objective | None = None,
         progress: bool = True,
         timeout: float | None = None,
         poll_interval: float = DEFAULT_POLL_INTERVAL,
@@ -510,7 +519,7 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         ----------
         scenario : Scenario, JobRequest or dict
             What to solve; see `submit`.
-        algorithm, seed, options : optional
+        algorithm, seed, options, objective : optional
             As for `submit`.
         progress : bool
             Draw a tqdm bar fed by the job's progress.
@@ -531,7 +540,7 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         JobFailedError, JobTimeoutError
             As for `wait`.
         """
-        accepted = self.submit(scenario, algorithm, seed, options)
+        accepted = self.submit(scenario, algorithm, seed, options, objective=objective)
         bar = _Progress(accepted.id, progress, progress_file)
         try:
             self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)
@@ -620,9 +629,11 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         algorithm: Algorithm | None = None,
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
+        *,
+        objective: Objective | None = None,
     ) -> JobAccepted:
         """Queue a job; see `DriftFleetClient.submit`."""
-        body = self._job_body(request, algorithm, seed, options)
+        body = self._job_body(request, algorithm, seed, options, objective)
         response = await self._send(self._build("POST", "/v1/jobs", json=body))
         return self._parse(JobAccepted, response)
 
@@ -676,13 +687,14 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
         *,
+        objective: Objective | None = None,
         progress: bool = True,
         timeout: float | None = None,
         poll_interval: float = DEFAULT_POLL_INTERVAL,
         progress_file: IO[str] | None = None,
     ) -> FeatureCollection:
         """Submit, wait (drawing a progress bar) and fetch; see `DriftFleetClient.solve`."""
-        accepted = await self.submit(scenario, algorithm, seed, options)
+        accepted = await self.submit(scenario, algorithm, seed, options, objective=objective)
         bar = _Progress(accepted.id, progress, progress_file)
         try:
             await self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)

@@ -15,6 +15,10 @@ from pydantic import BaseModel, ConfigDict, Field
 ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
 """Every task-assignment algorithm the service knows (the one list; the CLI offers these)."""
 Algorithm = Literal["dtaa", "ga", "greedy", "exact", "hgs"]
+OBJECTIVES = ("total_time", "makespan")
+"""What the assignment minimises: the summed route durations (travel plus service, eq. 2) or
+the latest route finish."""
+Objective = Literal["total_time", "makespan"]
 
 UNITS = "metres and seconds in a local east/north frame (x east, y north)"
 
@@ -72,12 +76,23 @@ class Summary(Model):
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
     algorithm: Algorithm
     seed: int
-    objective: float = Field(description="Total travel time, eq. (2), s")
-    lower_bound: float = Field(description="Certified: never above the true optimum")
+    objective: float = Field(
+        description="Value of the chosen objective, s: total time (eq. 2 plus service "
+        "time) or makespan"
+    )
+    objective_kind: Objective = Field("total_time", description="The objective minimised")
+    total_time: float | None = Field(
+        None, description="Summed route durations (travel, service, final legs), s"
+    )
+    makespan: float | None = Field(None, description="Longest route duration, s")
+    lower_bound: float = Field(
+        description="Certified bound of the chosen objective: never above the true optimum"
+    )
     q: float | None = Field(description="objective / lower_bound; null when the bound is 0")
     paper_lower_bound: float = Field(description="Extended Prim, Algorithm 1 of the paper")
     paper_q: float | None = Field(
-        description="objective / paper_lower_bound, eq. (16); null when that bound is 0"
+        description="objective / paper_lower_bound, eq. (16); null when that bound is 0 or "
+        "the objective is the makespan"
     )
     routes: dict[str, list[str]] = Field(description="Ordered targets per vehicle")
     runtime_s: Runtime

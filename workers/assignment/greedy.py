@@ -63,10 +63,10 @@ def constrained_greedy_routes(costs: SubCosts, objective: str) -> tuple[list[lis
         key = after if objective == "makespan" else after - duration[:, None]
         ok = free[None, :] & (after <= costs.endurance[:, None])
         masked = np.where(ok, key, np.inf)
-        r, v = np.unravel_index(int(np.argmin(masked.T)), masked.T.shape)
-        if not np.isfinite(masked[v, r]):
+        rr, vv = np.unravel_index(int(np.argmin(masked.T)), masked.T.shape)
+        if not np.isfinite(masked[vv, rr]):
             break
-        v, r = int(v), int(r)
+        v, r = int(vv), int(rr)
         routes[v].append(r)
         free[r] = False
         bid[v] = costs.vehicle_between(v)[r]

@@ -22,6 +22,8 @@ import numpy as np
 
 from driftfleet.workers.errors import AssignmentError
 
+Objective = Literal["total_time", "makespan"]
+
 
 def _frozen(array: np.ndarray) -> np.ndarray:
     # A private read-only copy keeps the frozen dataclass honest: callers cannot mutate the
@@ -84,7 +86,7 @@ class Problem:
     service: np.ndarray = None  # type: ignore[assignment]
     endurance: np.ndarray = None  # type: ignore[assignment]
     end_times: np.ndarray = None  # type: ignore[assignment]
-    objective: Literal["total_time", "makespan"] = "total_time"
+    objective: Objective = "total_time"
 
     def __post_init__(self) -> None:
         target_ids = tuple(str(t) for t in self.target_ids)
