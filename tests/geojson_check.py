@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import pytest
 import shapely.geometry
 
 from driftfleet.schemas.result import FeatureCollection
@@ -34,12 +35,19 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
             if props["role"] == "route":
                 assert feature["geometry"]["type"] == "LineString"
                 assert coords[0] == start
-                last = targets[props["targets"][-1]]["position"]
+                last_target = targets[props["targets"][-1]]
+                end = vehicles[props["vehicle"]].get("end")
+                last = end if end is not None else last_target["position"]
                 assert math.dist(coords[-1], last) < 1e-6
                 eta = props["eta"]
                 assert len(eta) == len(coords)
                 assert all(b >= a for a, b in zip(eta, eta[1:], strict=False))
-                assert math.isclose(eta[-1], props["travel_time"], rel_tol=1e-9)
+                # Without a recovery point the route ends with the last target's service.
+                wait = 0.0 if end is not None else last_target.get("service_time", 0.0)
+                assert math.isclose(eta[-1] + wait, props["travel_time"], rel_tol=1e-9)
+                service = [targets[t].get("service_time", 0.0) for t in props["targets"]]
+                assert [d - a for a, d in zip(props["arrival"], props["departure"],
+                                              strict=True)] == pytest.approx(service)
             else:
                 assert props["targets"] == []
     assert seen_vehicles == set(vehicles)
@@ -49,4 +57,9 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
         for f in fc["features"]
         if f["properties"]["role"] != "target"
     )
-    assert math.isclose(total, fc["summary"]["objective"], rel_tol=1e-6)
+    summary = fc["summary"]
+    assert math.isclose(total, summary.get("total_time", summary["objective"]), rel_tol=1e-6)
+    if "makespan" in summary:
+        longest = max(f["properties"]["travel_time"] for f in fc["features"]
+                      if f["properties"]["role"] != "target")
+        assert math.isclose(longest, summary["makespan"], rel_tol=1e-6)
