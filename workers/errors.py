@@ -63,6 +63,12 @@ class AssignmentError(MissionError):
 
 class InfeasibleError(MissionError):
     """No assignment the solver could find meets the vehicles' endurances; the message names
-    the targets that could not be served and the capability that should have served them."""
+    the targets that could not be served and the capability that should have served them.
+    ``proven`` is true when no assignment exists at all (not just none the solver found)."""
 
     code = "infeasible"
+
+    def __init__(self, message: str, path: tuple[str | int, ...] = (),
+                 proven: bool = False) -> None:
+        super().__init__(message, path)
+        self.proven = proven

@@ -170,3 +170,16 @@ def test_explicit_defaults_are_unconstrained() -> None:
     for algorithm in ("dtaa", "greedy", "exact", "ga"):
         a, b = solve(base, algorithm, seed=2), solve(same, algorithm, seed=2)
         assert (a.routes, a.objective, a.lower_bound) == (b.routes, b.objective, b.lower_bound)
+
+
+def test_certified_bound_proves_infeasibility_before_any_solver() -> None:
+    problem, _ = mission(0, "total_time")
+    alone = (problem.times[0, 6, :] + problem.service + problem.end_times[0]).max()  # V1
+    # Every target fits V1 alone, V2 hardly moves: the two endurances sum to less than the
+    # certified total-time bound.
+    tight = replace(problem, endurance=np.array([1.01 * alone, 1.0]))
+    assert lower_bound(replace(tight, endurance=None)) > 1.01 * alone + 1.0
+    for algorithm in ("dtaa", "exact"):
+        with pytest.raises(InfeasibleError, match="certified bound") as info:
+            solve(tight, algorithm)
+        assert info.value.proven

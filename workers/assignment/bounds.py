@@ -150,6 +150,23 @@ def makespan_bound(costs: SubCosts) -> float:
     return max(single, total_bound(costs) / costs.m)
 
 
+def endurance_shortfall(costs: SubCosts) -> str | None:
+    """Why the endurances of one sub-problem certainly cannot be met, or ``None``: the
+    total-time bound exceeds the summed endurances, or the makespan bound the largest one
+    (every feasible solution has total <= sum and makespan <= max of the endurances)."""
+    if costs.n == 0 or not np.isfinite(costs.endurance).any():
+        return None
+    total = total_bound(costs)
+    if total > costs.endurance.sum():
+        return (f"together they need at least {total:.6g} s (certified bound) but the "
+                f"endurances sum to {costs.endurance.sum():.6g} s")
+    span = makespan_bound(costs)
+    if span > costs.endurance.max():
+        return (f"some route must last at least {span:.6g} s (certified bound) but the "
+                f"largest endurance is {costs.endurance.max():.6g} s")
+    return None
+
+
 def lower_bound(problem: Problem) -> float:
     """Certified lower bound on the optimum of ``problem.objective`` over all capabilities.
 

@@ -196,6 +196,7 @@ def solve_exact(
             raise infeasible(
                 problem, sub, list(range(costs.n)),
                 "no assignment of them meets the vehicles' endurances (exact search)",
+                proven=True,
             )
     cap = np.inf
     if problem.objective == "makespan":

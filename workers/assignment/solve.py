@@ -7,7 +7,12 @@ from collections.abc import Callable, Mapping
 from numbers import Integral, Real
 from typing import Any
 
-from driftfleet.workers.assignment.bounds import mission_extra, objective_bound, prim_bound
+from driftfleet.workers.assignment.bounds import (
+    endurance_shortfall,
+    mission_extra,
+    objective_bound,
+    prim_bound,
+)
 from driftfleet.workers.assignment.dtaa import solve_dtaa
 from driftfleet.workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
 from driftfleet.workers.assignment.ga import GAParams, solve_ga
@@ -22,7 +27,7 @@ from driftfleet.workers.assignment.solution import (
     ratio,
     total_time,
 )
-from driftfleet.workers.assignment.split import split, sub_costs
+from driftfleet.workers.assignment.split import infeasible, split, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
 ALGORITHMS = ("dtaa", "ga", "greedy", "exact", "hgs")
@@ -101,6 +106,10 @@ def solve(
             ("algorithm",),
         )
     subs = split(problem)
+    for sub in subs if problem.constrained else ():
+        why = endurance_shortfall(sub_costs(problem, sub))
+        if why is not None:
+            raise infeasible(problem, sub, list(range(len(sub.targets))), why, proven=True)
 
     t0 = time.perf_counter()
     iterations = rounds = messages = None

@@ -152,10 +152,12 @@ def split(problem: Problem) -> list[SubProblem]:
 
 
 def infeasible(
-    problem: Problem, sub: SubProblem, local: list[int] | np.ndarray, why: str
+    problem: Problem, sub: SubProblem, local: list[int] | np.ndarray, why: str,
+    proven: bool = False,
 ) -> InfeasibleError:
     """The error for targets ``local`` (local indices) of ``sub`` left unserved: names them,
-    the capability and the vehicles that could not take them, and says ``why``."""
+    the capability and the vehicles that could not take them, and says ``why``; ``proven``
+    when no assignment can exist."""
     ids = [problem.target_ids[sub.targets[j]] for j in local]
     vehicles = [problem.vehicle_ids[k] for k in sub.vehicles]
     first = sub.targets[int(local[0])] if len(local) else None
@@ -163,6 +165,7 @@ def infeasible(
         f"targets {ids} (capability {sub.capability!r}, vehicles {vehicles}) cannot be "
         f"served: {why}",
         ("targets", first) if first is not None else ("targets",),
+        proven=proven,
     )
 
 
@@ -179,6 +182,7 @@ def _check_endurance(problem: Problem, sub: SubProblem) -> None:
             problem, sub, lonely,
             "no vehicle's endurance covers even a route to that target alone (travel, "
             "service and the leg to its recovery point)",
+            proven=True,
         )
 
 
