@@ -183,3 +183,15 @@ def test_certified_bound_proves_infeasibility_before_any_solver() -> None:
         with pytest.raises(InfeasibleError, match="certified bound") as info:
             solve(tight, algorithm)
         assert info.value.proven
+
+
+@pytest.mark.parametrize("seed", [2, 4, 5, 8])
+def test_hgs_makespan_with_several_capabilities_matches_exact(seed: int) -> None:
+    # Instances where, without the re-solve of the capability that does not set the
+    # makespan, hgs's total time was 4-11 % above exact's (which breaks ties by it).
+    base = random_problem(16, 4, 2, seed=seed, multi_demand=0.2)
+    problem = replace(base, service=np.full(16, SERVICE), objective="makespan")
+    exact = solve(problem, "exact")
+    hgs = solve(problem, "hgs", seed=1, options=HGS)
+    assert hgs.makespan <= exact.makespan * 1.02
+    assert hgs.total_time <= exact.total_time * 1.02

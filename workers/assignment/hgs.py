@@ -31,7 +31,9 @@ certified makespan bound (``lo``), halve ``[lo, hi]`` up to ``MAKESPAN_STEPS`` t
 step a PyVRP run warm-started from the best routes so far, keep ``hi`` at the best makespan
 found and stop once ``hi - lo <= MAKESPAN_GAP * hi``. PyVRP failing at ``L`` is no proof that
 ``L`` is infeasible, so this is a heuristic; among routes of similar makespan it prefers the
-smaller total time, because every step minimises the total time under the limit.
+smaller total time, because every step minimises the total time under the limit. With several
+capabilities the sub-problems not setting the overall makespan are re-solved once more for
+the least total time within it (a tenth of the time limit is kept for that).
 """
 
 from __future__ import annotations
@@ -275,6 +277,33 @@ def _run(
     return result.best, int(result.num_iterations)
 
 
+def limited_routes(
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    limit: float,
+    start: list[list[int]] | None,
+    report: Callable[[float], None] | None = None,
+) -> tuple[list[list[int]] | None, int]:
+    """One PyVRP run minimising the total time with every route within ``min(endurance,
+    limit)``; local routes (``None`` if PyVRP found none feasible) and the iterations."""
+    data = build_constrained_data(costs, limit)
+    best, iterations = _run(data, costs, params, seed, time_limit, start, report)
+    if not (best.is_complete() and best.is_feasible()):
+        return None, iterations
+    return _local_routes(best, costs.m), iterations
+
+
+def longest(costs: SubCosts, routes: list[list[int]]) -> float:
+    """The longest route duration of ``routes`` (local indices)."""
+    return max(costs.route_duration(v, r) for v, r in enumerate(routes))
+
+
+def _total(costs: SubCosts, routes: list[list[int]]) -> float:
+    return sum(costs.route_duration(v, r) for v, r in enumerate(routes))
+
+
 def constrained_routes(
     costs: SubCosts,
     params: HGSParams,
@@ -293,23 +322,19 @@ def constrained_routes(
         start = grown if not left else None
     done = [0]
 
-    def step_report(f: float) -> None:
-        if report is not None:
-            report(min(1.0, (done[0] + f) / runs))
-
     def attempt(limit: float, start: list[list[int]] | None) -> tuple[list[list[int]] | None, int]:
-        best, iterations = _run(
-            build_constrained_data(costs, limit), costs, params, seed, share, start, step_report
-        )
+        def step(f: float) -> None:
+            if report is not None:
+                report(min(1.0, (done[0] + f) / runs))
+
+        out = limited_routes(costs, params, seed, share, limit, start, step)
         done[0] += 1
-        if not (best.is_complete() and best.is_feasible()):
-            return None, iterations
-        return _local_routes(best, costs.m), iterations
+        return out
 
     routes, iterations = attempt(np.inf, start)
     if routes is None or objective != "makespan":
         return routes, iterations
-    hi = max(costs.route_duration(v, r) for v, r in enumerate(routes))
+    hi = longest(costs, routes)
     lo = makespan_bound(costs)
     for _ in range(MAKESPAN_STEPS):
         if hi - lo <= MAKESPAN_GAP * hi:
@@ -320,7 +345,7 @@ def constrained_routes(
         if found is None:
             lo = limit
             continue
-        span = max(costs.route_duration(v, r) for v, r in enumerate(found))
+        span = longest(costs, found)
         if span < hi:
             routes, hi = found, span
         else:  # found within the limit by PyVRP's integers, not better in float seconds
@@ -351,8 +376,14 @@ def solve_hgs(
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
     work = [s for s in subs if s.targets]
     total = sum(len(s.targets) for s in work)
+    # With several capabilities, the makespan keeps one more run per sub-problem to lower
+    # its total time under the common makespan (see _share_makespan).
+    polish = problem.objective == "makespan" and len(work) > 1
+    runs = 1 + MAKESPAN_STEPS
+    budget = params.time_limit * (runs / (runs + 1) if polish else 1.0)
     done = 0
     iterations = 0
+    solved: list[tuple[SubProblem, SubCosts, list[list[int]]]] = []
     for sub in work:
         share = len(sub.targets) / total
         base = done / total
@@ -364,7 +395,7 @@ def solve_hgs(
         costs = sub_costs(problem, sub)
         if problem.constrained:
             found, iters = constrained_routes(
-                costs, params, seed, params.time_limit * share, problem.objective, report
+                costs, params, seed, budget * share, problem.objective, report
             )
             if found is None:
                 raise infeasible(
@@ -376,6 +407,33 @@ def solve_hgs(
             local, iters = hgs_routes(costs, params, seed, params.time_limit * share, report)
         iterations += iters
         done += len(sub.targets)
+        solved.append((sub, costs, local))
+    if polish:
+        iterations += _share_makespan(solved, params, seed, (params.time_limit - budget) / total)
+    for sub, _, local in solved:
         for v, route in enumerate(local):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
     return routes, iterations
+
+
+def _share_makespan(
+    solved: list[tuple[SubProblem, SubCosts, list[list[int]]]],
+    params: HGSParams,
+    seed: int,
+    seconds_per_target: float,
+) -> int:
+    # The overall makespan is the largest sub-problem's; the others need not be as short as
+    # they can be, only within it: re-solve them for the least total time under that
+    # makespan, from their routes, and keep what is better (as exact breaks ties).
+    span = max(longest(costs, local) for _, costs, local in solved)
+    iterations = 0
+    for i, (sub, costs, local) in enumerate(solved):
+        if longest(costs, local) >= span:
+            continue
+        found, iters = limited_routes(
+            costs, params, seed, seconds_per_target * len(sub.targets), span, local
+        )
+        iterations += iters
+        if found is not None and _total(costs, found) < _total(costs, local):
+            solved[i] = (sub, costs, found)
+    return iterations
