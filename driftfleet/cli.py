@@ -56,7 +56,8 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"algorithm          {s['algorithm']} (seed {s['seed']})",
         f"objective          {_fmt(s['objective'])} s  ({_objective_label(s)})",
         f"lower bound        {_fmt(s['lower_bound'])} s  (certified)   q = {_fmt(s['q'], 3)}",
-        f"paper bound        {_fmt(s['paper_lower_bound'])} s  (extended Prim)   "
+        f"paper bound        {_fmt(s['paper_lower_bound'])} s  (extended Prim"
+        f"{', of the total time' if s.get('objective_kind') == 'makespan' else ''})   "
         f"paper q = {_fmt(s['paper_q'], 3)}",
         f"cost matrix        {_fmt(rt['cost_matrix'], 3)} s  (cache hit: {rt.get('cache_hit')}, "
         f"fields planned {rt.get('fields_computed', 0)}, reused {rt.get('fields_reused', 0)})",

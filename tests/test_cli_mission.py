@@ -33,3 +33,12 @@ def test_solve_ga_with_endurance_names_algorithm_and_constraint(tmp_path: Path) 
     assert r.returncode == 2
     assert "at algorithm" in r.stderr and "ga does not support" in r.stderr
     assert "endurance" in r.stderr
+
+
+def test_mission_example_solves_with_both_objectives() -> None:
+    for objective in ("total_time", "makespan"):
+        r = cli("solve", "examples/mission.json", "-a", "exact", "--objective", objective,
+                "--json")
+        assert r.returncode == 0, r.stderr
+        summary = json.loads(r.stdout)
+        assert summary["objective"] == summary[objective]

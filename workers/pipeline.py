@@ -209,7 +209,7 @@ class EndLegs:
     route), and per speed profile the (graph, fields) of the recovery points, for geometry."""
 
     times: np.ndarray
-    index: np.ndarray  # (m,) vehicle k's recovery point in the fields, -1 for none
+    index: np.ndarray  # (m,) vehicle k's recovery point in its profile's fields, -1: none
     planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]]
 
 
@@ -240,14 +240,16 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
         raise PlanningError(exc.message.replace("vehicle", "end point of vehicle", 1),
                             ("vehicles", owners[e], "end")) from None
     speeds, profiles = convert.speed_profiles(scenario)
+    local = np.full(m, -1, dtype=np.int64)
     for p in sorted({int(profiles[k]) for k in range(m) if index[k] >= 0}):
+        mine = np.flatnonzero((profiles == p) & (index >= 0))
+        used, local[mine] = np.unique(index[mine], return_inverse=True)  # this speed's points
         graph, fields = target_fields(scenario, spec, speeds[p], ctx, stats,
-                                      lambda f: ctx.report(COST_MATRIX_SHARE), points)
-        into = planning.times_from(graph, fields, convert.target_points(scenario))  # (n, E)
-        for k in np.flatnonzero((profiles == p) & (index >= 0)):
-            times[k] = into[:, index[k]]
+                                      lambda f: ctx.report(COST_MATRIX_SHARE), points[used])
+        into = planning.times_from(graph, fields, convert.target_points(scenario))  # (n, E_p)
+        times[mine] = into[:, local[mine]].T
         planned[p] = (graph, fields)
-    return EndLegs(times, index, planned)
+    return EndLegs(times, local, planned)
 
 
 def problem_of(scenario: Scenario, times: np.ndarray, end_times: np.ndarray | None = None,

@@ -39,12 +39,14 @@ the least total time within it (a tenth of the time limit is kept for that).
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 import pyvrp
+from pyvrp.exceptions import PenaltyBoundWarning
 from pyvrp.search import NeighbourhoodParams
 from pyvrp.stop import MaxIterations, MaxRuntime
 
@@ -289,7 +291,11 @@ def limited_routes(
     """One PyVRP run minimising the total time with every route within ``min(endurance,
     limit)``; local routes (``None`` if PyVRP found none feasible) and the iterations."""
     data = build_constrained_data(costs, limit)
-    best, iterations = _run(data, costs, params, seed, time_limit, start, report)
+    with warnings.catch_warnings():
+        # Bisection probes limits that may well be infeasible; PyVRP's warning that its
+        # penalties hit their bound says just that, and the answer below reports it.
+        warnings.simplefilter("ignore", PenaltyBoundWarning)
+        best, iterations = _run(data, costs, params, seed, time_limit, start, report)
     if not (best.is_complete() and best.is_feasible()):
         return None, iterations
     return _local_routes(best, costs.m), iterations
