@@ -230,6 +230,7 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
     planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]] = {}
     if not len(points):
         return EndLegs(times, index, planned)
+    started = time.perf_counter()
     spec = convert.planning_spec(scenario)
     owners = [int(np.flatnonzero(index == e)[0]) for e in range(len(points))]
     try:
@@ -249,6 +250,7 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
         into = planning.times_from(graph, fields, convert.target_points(scenario))  # (n, E_p)
         times[mine] = into[:, local[mine]].T
         planned[p] = (graph, fields)
+    stats.seconds += time.perf_counter() - started  # part of the cost matrix's time
     return EndLegs(times, local, planned)
 
 
