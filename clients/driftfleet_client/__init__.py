@@ -44,6 +44,7 @@ from driftfleet_client._exceptions import (
 from driftfleet_client._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
 from driftfleet_client.models import (
     ALGORITHMS,
+    OBJECTIVES,
     DatasetInfo,
     ErrorInfo,
     Feature,
@@ -58,6 +59,7 @@ from driftfleet_client.models import (
 __all__ = [
     "ALGORITHMS",
     "DatasetInfo",
+    "OBJECTIVES",
     "ErrorInfo",
     "Feature",
     "FeatureCollection",
