@@ -155,6 +155,52 @@ def cmd_submit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _service(args: argparse.Namespace, call: Any) -> int:
+    """Run ``call(client)`` against the service; print its API errors like the server words
+    them (``404 Not Found: job_not_found: no job 'x'``)."""
+    from driftfleet_client import DriftFleetClient, DriftFleetError
+
+    try:
+        with DriftFleetClient(base_url=args.url, api_key=args.api_key) as client:
+            call(client)
+    except DriftFleetError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
+def jobs_table(jobs: list[Any]) -> str:
+    """One line per job: id, status, progress, submission time, error code."""
+    lines = [f"{'id':<32}  {'status':<9}  {'progress':>8}  {'submitted (UTC)':<19}  error"]
+    for job in jobs:
+        when = job.created_at.strftime("%Y-%m-%d %H:%M:%S") if job.created_at else "-"
+        error = f"{job.error.code}: {job.error.message}" if job.error else ""
+        lines.append(f"{job.id:<32}  {job.status.value:<9}  {job.progress:>8.0%}  {when:<19}  "
+                     f"{error}".rstrip())
+    return "\n".join(lines)
+
+
+def cmd_jobs(args: argparse.Namespace) -> int:
+    def show(client: Any) -> None:
+        page = client.jobs(limit=args.limit, cursor=args.cursor)
+        if args.json:
+            print(page.model_dump_json(indent=2))
+            return
+        print(jobs_table(page.jobs))
+        if page.next_cursor:
+            print(f"\nolder jobs: driftfleet jobs --cursor {page.next_cursor}")
+
+    return _service(args, show)
+
+
+def cmd_cancel(args: argparse.Namespace) -> int:
+    def cancel(client: Any) -> None:
+        for job_id in args.ids:
+            print(f"{job_id}  {client.cancel(job_id).status.value}")
+
+    return _service(args, cancel)
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from driftfleet.paper.study import main as paper_main
 
@@ -193,12 +239,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-level", default="info")
     p.set_defaults(func=cmd_worker)
 
+    def add_service_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument("--url", default="http://127.0.0.1:8000")
+        p.add_argument("--api-key", default=None, help="default: $DRIFTFLEET_API_KEY")
+
     p = sub.add_parser("submit", help="submit a scenario to a running service through the SDK")
     add_request_args(p)
-    p.add_argument("--url", default="http://127.0.0.1:8000")
-    p.add_argument("--api-key", default=None)
+    add_service_args(p)
     p.add_argument("--timeout", type=float, default=None, help="seconds to wait for the result")
     p.set_defaults(func=cmd_submit)
+
+    p = sub.add_parser("jobs", help="list your jobs on a service, newest first")
+    add_service_args(p)
+    p.add_argument("--limit", type=int, default=None, help="jobs per page (1-100, default 20)")
+    p.add_argument("--cursor", default=None, help="next page: the cursor printed by the last")
+    p.add_argument("--json", action="store_true", help="print the page as JSON")
+    p.set_defaults(func=cmd_jobs)
+
+    p = sub.add_parser("cancel", help="cancel queued or running jobs on a service")
+    add_service_args(p)
+    p.add_argument("ids", nargs="+", metavar="ID")
+    p.set_defaults(func=cmd_cancel)
 
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True)

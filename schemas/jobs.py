@@ -10,12 +10,16 @@ from driftfleet.schemas import limits
 from driftfleet.schemas.scenario import Model, Scenario
 from driftfleet_client.models import (
     ALGORITHMS,
+    FINISHED_STATES,
     Algorithm,
     ErrorInfo,
+    ErrorResponse,
     Health,
     JobAccepted,
+    JobList,
     JobState,
     JobStatus,
+    ValidationIssue,
 )
 
 OptionValue = (
@@ -39,12 +43,16 @@ class JobRequest(Model):
 
 __all__ = [
     "ALGORITHMS",
+    "FINISHED_STATES",
     "Algorithm",
     "ErrorInfo",
+    "ErrorResponse",
     "Health",
     "JobAccepted",
+    "JobList",
     "JobRequest",
     "JobState",
     "JobStatus",
     "OptionValue",
+    "ValidationIssue",
 ]

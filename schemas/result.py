@@ -8,9 +8,17 @@ from driftfleet_client.models import (
     UNITS,
     Feature,
     FeatureCollection,
+    FeatureProperties,
     Geometry,
+    IdleVehicleProperties,
+    LineString,
+    Point,
+    RouteProperties,
     Runtime,
     Summary,
+    TargetProperties,
 )
 
-__all__ = ["UNITS", "Feature", "FeatureCollection", "Geometry", "Runtime", "Summary"]
+__all__ = ["UNITS", "Feature", "FeatureCollection", "FeatureProperties", "Geometry",
+           "IdleVehicleProperties", "LineString", "Point", "RouteProperties", "Runtime",
+           "Summary", "TargetProperties"]

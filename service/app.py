@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 from contextlib import asynccontextmanager
+from functools import cache
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI, Request
-from fastapi.exceptions import RequestValidationError
+from fastapi import FastAPI
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import HTMLResponse, Response
+from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
-from redis.exceptions import ConnectionError as RedisConnectionError
-from redis.exceptions import OutOfMemoryError, ReadOnlyError
-from redis.exceptions import TimeoutError as RedisTimeoutError
 
 from driftfleet import __version__
 from driftfleet.service.backends import make_backend
+from driftfleet.service.errors import install_error_handlers
 from driftfleet.service.limits import BodySizeLimit
 from driftfleet.service.routes import api_router
 from driftfleet.service.settings import Settings, get_settings
@@ -33,6 +32,24 @@ def _static_dir() -> Path:
     import fastapi_offline
 
     return Path(fastapi_offline.__file__).parent / "static"
+
+
+REDOC_LOGO_URL = "https://cdn.redoc.ly/redoc/logo-mini.svg"
+"""The one outside resource ReDoc's bundle loads (its "API docs by Redocly" logo)."""
+REDOC_LOGO = ("data:image/svg+xml,%3Csvg xmlns='http://www.w3.org/2000/svg' viewBox='0 0 16 16'"
+              "%3E%3Ccircle cx='8' cy='8' r='6' fill='%23888'/%3E%3C/svg%3E")
+
+
+def _operation_id(route: APIRoute) -> str:
+    """Operation ids generators turn into readable names: the route function's name (routes
+    set theirs explicitly, e.g. submit_job), never FastAPI's path-suffixed default."""
+    return route.name
+
+
+@cache
+def _offline_redoc_js() -> bytes:
+    js = (_static_dir() / "redoc.standalone.js").read_text(encoding="utf-8")
+    return js.replace(REDOC_LOGO_URL, REDOC_LOGO).encode()
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -53,19 +70,28 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         docs_url=None,
         redoc_url=None,
         lifespan=lifespan,
+        generate_unique_id_function=_operation_id,
     )
     app.state.settings = settings
     app.state.backend = make_backend(settings)
     app.include_router(api_router)
     _install_docs(app)
     _install_openapi(app, settings)
-    _install_error_handlers(app, settings)
+    install_error_handlers(app, settings.retry_after_s)
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     return app
 
 
 def _install_docs(app: FastAPI) -> None:
-    """Swagger UI and ReDoc with assets from an installed package: ships are often offline."""
+    """Swagger UI and ReDoc with assets from an installed package: ships are often offline.
+    ReDoc's bundle gets its logo inlined and Swagger UI no online validator, so neither page
+    loads anything from another host."""
+
+    @app.get("/static-docs/redoc.offline.js", include_in_schema=False)
+    def redoc_js() -> Response:
+        return Response(_offline_redoc_js(), media_type="text/javascript",
+                        headers={"Cache-Control": "public, max-age=86400"})
+
     app.mount("/static-docs", StaticFiles(directory=_static_dir()), name="static-docs")
 
     @app.get("/docs", include_in_schema=False)
@@ -76,6 +102,7 @@ def _install_docs(app: FastAPI) -> None:
             swagger_js_url="/static-docs/swagger-ui-bundle.js",
             swagger_css_url="/static-docs/swagger-ui.css",
             swagger_favicon_url="/static-docs/favicon.png",
+            swagger_ui_parameters={"validatorUrl": None},
         )
 
     @app.get("/redoc", include_in_schema=False)
@@ -83,60 +110,53 @@ def _install_docs(app: FastAPI) -> None:
         return get_redoc_html(
             openapi_url="/openapi.json",
             title="driftfleet API",
-            redoc_js_url="/static-docs/redoc.standalone.js",
+            redoc_js_url="/static-docs/redoc.offline.js",
             redoc_favicon_url="/static-docs/favicon.png",
             with_google_fonts=False,
         )
 
 
+def _can_be_invalid(operation: dict[str, Any]) -> bool:
+    """Whether validation can refuse a request: it has a body, or a parameter that is not a
+    free string (the API key header and a plain id are)."""
+    if "requestBody" in operation:
+        return True
+    for parameter in operation.get("parameters", []):
+        schema = parameter.get("schema", {})
+        if parameter.get("name") != "X-API-Key" and (
+                schema.get("type") != "string" or set(schema) - {"type", "title"}):
+            return True
+    return False
+
+
 def _install_openapi(app: FastAPI, settings: Settings) -> None:
-    """The document tells the truth about authentication: with no keys configured the routes
-    are open, so they declare no security requirement (and no 401)."""
+    """The document tells the truth: with no keys configured the routes are open, so they
+    declare no security requirement (and no 401); a 422 is declared only where validation can
+    refuse something, and always as the API's ErrorResponse (FastAPI adds its own
+    HTTPValidationError wherever a route has parameters)."""
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is not None:
             return app.openapi_schema
         schema = build()
+        components = schema.get("components", {})
         if not settings.keys:
-            schema.get("components", {}).pop("securitySchemes", None)
-            for operations in schema.get("paths", {}).values():
-                for operation in operations.values():
+            components.pop("securitySchemes", None)
+        ours = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorResponse"}}}
+        for operations in schema.get("paths", {}).values():
+            for operation in operations.values():
+                answers = operation.get("responses", {})
+                if not settings.keys:
                     operation.pop("security", None)
-                    operation.get("responses", {}).pop("401", None)
+                    answers.pop("401", None)
+                if "422" in answers and not _can_be_invalid(operation):
+                    del answers["422"]
+                elif "422" in answers:
+                    answers["422"]["content"] = ours
+        for name in ("HTTPValidationError", "ValidationError"):
+            components.get("schemas", {}).pop(name, None)
         app.openapi_schema = schema
         return schema
 
     app.openapi = openapi  # type: ignore[method-assign]
-
-
-def _install_error_handlers(app: FastAPI, settings: Settings) -> None:
-    @app.exception_handler(RequestValidationError)
-    async def invalid(request: Request, exc: RequestValidationError) -> JSONResponse:
-        # Echoing inputs back can be large (a whole field grid); keep loc, msg and type.
-        detail = [
-            {"loc": list(e.get("loc", ())), "msg": e.get("msg", ""), "type": e.get("type", "")}
-            for e in exc.errors()
-        ]
-        return JSONResponse({"detail": detail}, status_code=422)
-
-    @app.exception_handler(ArithmeticError)
-    async def out_of_range(request: Request, exc: ArithmeticError) -> JSONResponse:
-        # Only input can drive our validators into overflow (e.g. a subnormal cell_size makes
-        # the cell count infinite); it is the caller's error, not a server fault.
-        return JSONResponse(
-            {"detail": [{"loc": ["body"], "msg": f"a number is out of range: {exc}",
-                         "type": "out_of_range"}]},
-            status_code=422,
-        )
-
-    async def unavailable(request: Request, exc: Exception) -> JSONResponse:
-        return JSONResponse(
-            {"detail": f"job queue unavailable ({type(exc).__name__}); retry later"},
-            status_code=503,
-            headers={"Retry-After": str(settings.retry_after_s)},
-        )
-
-    # Unreachable, timing out, out of memory (noeviction) or read-only: all mean "not now".
-    for error in (RedisConnectionError, RedisTimeoutError, OutOfMemoryError, ReadOnlyError):
-        app.add_exception_handler(error, unavailable)

@@ -6,6 +6,9 @@ Both expose the same small interface to the routes and run the same job function
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
+import json
 import threading
 import time
 import uuid
@@ -16,9 +19,13 @@ from typing import Any, Protocol
 
 from driftfleet.service.settings import Settings
 
-QUEUED, RUNNING, SUCCEEDED, FAILED = "queued", "running", "succeeded", "failed"
+QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELED = (
+    "queued", "running", "succeeded", "failed", "canceled")
+FINISHED = frozenset({SUCCEEDED, FAILED, CANCELED})
 EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
+CANCEL_WAIT_S = 2.0
+"""How long a DELETE waits for a worker to confirm that it stopped a running job."""
 
 
 @dataclass
@@ -31,18 +38,62 @@ class JobView:
     owner: str | None
     error: dict[str, Any] | None = None
     result: dict[str, Any] | None = None
+    created: float | None = None
+    """Submission time, seconds since the epoch."""
+
+
+class IdempotencyConflictError(Exception):
+    """An Idempotency-Key already names a job submitted with another body."""
+
+    def __init__(self, job_id: str) -> None:
+        super().__init__(job_id)
+        self.job_id = job_id
 
 
 class Backend(Protocol):
     kind: str
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str: ...
+    def submit(self, payload: dict[str, Any], owner: str | None,
+               idempotency_key: str | None = None) -> tuple[str, bool]:
+        """Queue a job; (its id, True) or, for a key seen before with the same payload, (the
+        first job's id, False). Raises IdempotencyConflictError for another payload."""
+        ...
 
     def get(self, job_id: str, with_result: bool = False) -> JobView | None: ...
+
+    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
+            list[JobView], str | None]:
+        """The owner's jobs newest first, after ``cursor``; and the cursor of the next page."""
+        ...
+
+    def cancel(self, job_id: str) -> JobView | None:
+        """Cancel a queued or running job; the job as it is afterwards."""
+        ...
 
     def redis_status(self) -> str: ...
 
     def close(self) -> None: ...
+
+
+def fingerprint(payload: dict[str, Any]) -> str:
+    """What "the same body" means for Idempotency-Key: the validated request, canonically."""
+    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+
+
+def idempotency_slot(owner: str | None, key: str) -> str:
+    """Keys are per API key: two callers using the same Idempotency-Key never meet."""
+    return hashlib.sha256(f"{owner or '-'}\n{key}".encode()).hexdigest()
+
+
+def parse_cursor(cursor: str) -> tuple[int, str]:
+    """A page cursor, ``<submission time in microseconds>-<id>`` of the page's last job, as
+    (micros, id): the next page holds the jobs that sort after it."""
+    micros, _, job_id = cursor.partition("-")
+    return int(micros), job_id
+
+
+def canceled_error(job_id: str) -> dict[str, Any]:
+    return {"code": "canceled", "message": f"job {job_id!r} was canceled", "path": []}
 
 
 def outcome(returned: Any) -> tuple[str, dict[str, Any] | None, dict[str, Any] | None]:
@@ -58,15 +109,22 @@ def new_job_id() -> str:
     return uuid.uuid4().hex
 
 
+class JobCanceledError(Exception):
+    """Raised inside an embedded job's progress report once the job is canceled."""
+
+
 @dataclass
 class _Record:
     owner: str | None
     submitted: float
+    created: float
     status: str = QUEUED
     progress: float = 0.0
     started: float | None = None
     error: dict[str, Any] | None = None
     result: dict[str, Any] | None = field(default=None, repr=False)
+    idempotency: tuple[str, str] | None = None
+    """(slot, payload fingerprint) when submitted with an Idempotency-Key."""
 
 
 class EmbeddedBackend:
@@ -76,7 +134,8 @@ class EmbeddedBackend:
     that the pipeline checks at every progress report (every few GA generations, every 0.1 s
     of HGS, every tenth of the fields): a job past it stops and ends ``failed`` with code
     ``timeout``. Should one step overrun anyway, the job is still reported failed at its
-    deadline and its late result discarded.
+    deadline and its late result discarded. Canceling works the same way: a canceled job is
+    reported ``canceled`` at once and stops at its next progress report.
     """
 
     kind = "embedded"
@@ -90,18 +149,33 @@ class EmbeddedBackend:
             max_workers=settings.embedded_workers, thread_name_prefix="driftfleet-job"
         )
         self.jobs: OrderedDict[str, _Record] = OrderedDict()
+        self.idempotent: dict[str, str] = {}
+        """Idempotency slot -> job id."""
         self.lock = threading.Lock()
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+    def submit(self, payload: dict[str, Any], owner: str | None,
+               idempotency_key: str | None = None) -> tuple[str, bool]:
         job_id = new_job_id()
         with self.lock:
-            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic())
+            idempotency = None
+            if idempotency_key is not None:
+                idempotency = (idempotency_slot(owner, idempotency_key), fingerprint(payload))
+                first = self.jobs.get(self.idempotent.get(idempotency[0], ""))
+                if first is not None and first.idempotency is not None:
+                    if first.idempotency[1] != idempotency[1]:
+                        raise IdempotencyConflictError(self.idempotent[idempotency[0]])
+                    return self.idempotent[idempotency[0]], False
+                self.idempotent[idempotency[0]] = job_id
+            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic(),
+                                        created=time.time(), idempotency=idempotency)
             if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
-                done = [k for k, r in self.jobs.items() if r.status in (SUCCEEDED, FAILED)]
+                done = [k for k, r in self.jobs.items() if r.status in FINISHED]
                 for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
-                    del self.jobs[k]
+                    forgotten = self.jobs.pop(k)
+                    if forgotten.idempotency is not None:
+                        self.idempotent.pop(forgotten.idempotency[0], None)
         self.pool.submit(self._run, job_id, payload)
-        return job_id
+        return job_id, True
 
     def _run(self, job_id: str, payload: dict[str, Any]) -> None:
         from driftfleet.workers.jobs import execute, throttled
@@ -109,11 +183,13 @@ class EmbeddedBackend:
 
         with self.lock:
             record = self.jobs.get(job_id)
-            if record is None:
+            if record is None or record.status != QUEUED:  # forgotten or canceled
                 return
             record.status, record.started = RUNNING, time.monotonic()
 
         def write(fraction: float) -> None:
+            if record.status == CANCELED:
+                raise JobCanceledError(job_id)
             record.progress = fraction
 
         timeout = self.settings.job_timeout_s
@@ -124,7 +200,7 @@ class EmbeddedBackend:
         except Exception as exc:  # noqa: BLE001 - a crash must end the job, not the thread
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
         with self.lock:
-            if record.status != RUNNING:  # reported timed out meanwhile: keep that
+            if record.status != RUNNING:  # timed out or canceled meanwhile: keep that
                 return
             record.status, record.error, record.result = outcome(returned)
             if record.status == SUCCEEDED:
@@ -146,14 +222,37 @@ class EmbeddedBackend:
                     "message": f"job exceeded its timeout of {self.settings.job_timeout_s} s",
                     "path": [],
                 }
-            return JobView(
-                id=job_id,
-                status=record.status,
-                progress=record.progress,
-                owner=record.owner,
-                error=record.error,
-                result=record.result if with_result else None,
-            )
+            return self._view(job_id, record, with_result)
+
+    @staticmethod
+    def _view(job_id: str, record: _Record, with_result: bool = False) -> JobView:
+        return JobView(id=job_id, status=record.status, progress=record.progress,
+                       owner=record.owner, error=record.error,
+                       result=record.result if with_result else None, created=record.created)
+
+    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
+            list[JobView], str | None]:
+        with self.lock:
+            mine = [(round(r.created * 1e6), job_id) for job_id, r in self.jobs.items()
+                    if r.owner == owner]
+        mine.sort(reverse=True)
+        if cursor is not None:
+            after = parse_cursor(cursor)
+            mine = [entry for entry in mine if entry < after]
+        views = [view for _, job_id in mine[:limit] if (view := self.get(job_id)) is not None]
+        if len(mine) <= limit or not views:
+            return views, None
+        return views, f"{mine[limit - 1][0]}-{mine[limit - 1][1]}"
+
+    def cancel(self, job_id: str) -> JobView | None:
+        with self.lock:
+            record = self.jobs.get(job_id)
+            if record is None:
+                return None
+            if record.status in (QUEUED, RUNNING):
+                # A queued job never starts; a running one stops at its next progress report.
+                record.status, record.error = CANCELED, canceled_error(job_id)
+            return self._view(job_id, record)
 
     def redis_status(self) -> str:
         return "not_configured"
@@ -186,21 +285,79 @@ class RQBackend:
             settings.queue_name, connection=self.connection, serializer=JSONSerializer
         )
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+    def _key(self, *parts: str) -> str:
+        return ":".join(("driftfleet", self.settings.queue_name, *parts))
+
+    def _index(self, owner: str | None) -> str:
+        """The owner's jobs: a sorted set of ids scored by submission time (microseconds)."""
+        return self._key("jobs", owner or "-")
+
+    def submit(self, payload: dict[str, Any], owner: str | None,
+               idempotency_key: str | None = None) -> tuple[str, bool]:
+        from redis.exceptions import WatchError
+
+        slot = None if idempotency_key is None else self._key(
+            "idempotency", idempotency_slot(owner, idempotency_key))
+        body = fingerprint(payload)
+        while True:
+            with self.connection.pipeline() as pipe:
+                try:
+                    if slot is not None:
+                        # WATCH makes "the key is free" and "enqueue under it" one step: two
+                        # concurrent requests with one key cannot both enqueue.
+                        pipe.watch(slot)
+                        first = self._idempotent_job(pipe.get(slot), body)
+                        if first is not None:
+                            return first, False
+                        pipe.multi()
+                    job_id = self._enqueue(payload, owner, pipe, slot, body)
+                    pipe.execute()
+                    return job_id, True
+                except WatchError:
+                    continue
+
+    def _idempotent_job(self, stored: bytes | str | None, body: str) -> str | None:
+        """The job a stored Idempotency-Key record names, if it still exists."""
+        from rq.job import Job
+
+        if stored is None:
+            return None
+        record = json.loads(stored)
+        if not Job.exists(record["job"], connection=self.connection):
+            return None  # expired (or never enqueued): the key is free again
+        if record["body"] != body:
+            raise IdempotencyConflictError(record["job"])
+        return str(record["job"])
+
+    def _enqueue(self, payload: dict[str, Any], owner: str | None, pipe: Any,
+                 slot: str | None, body: str) -> str:
         from rq import Retry
 
         s = self.settings
-        job = self.queue.enqueue_call(
+        job_id, now = new_job_id(), time.time()
+        keep = max(s.result_ttl_s, s.failure_ttl_s)
+        self.queue.enqueue_call(
             "driftfleet.workers.jobs.solve",
             args=(payload,),
-            job_id=new_job_id(),
+            job_id=job_id,
             timeout=s.job_timeout_s,
             result_ttl=s.result_ttl_s,
             failure_ttl=s.failure_ttl_s,
             retry=Retry(max=s.retry_max, interval=s.retry_interval_s) if s.retry_max else None,
-            meta={"owner": owner, "progress": 0.0, "kind": "solve"},
+            meta={"owner": owner, "progress": 0.0, "kind": "solve", "created": now},
+            pipeline=pipe,
         )
-        return str(job.id)
+        if not pipe.explicit_transaction:
+            pipe.multi()
+        if slot is not None:
+            pipe.set(slot, json.dumps({"job": job_id, "body": body}), ex=keep)
+        index = self._index(owner)
+        micros = round(now * 1e6)
+        pipe.zadd(index, {job_id: micros})
+        # Jobs older than their longest lifetime are gone from Redis: drop them from the index.
+        pipe.zremrangebyscore(index, "-inf", micros - keep * 10**6)
+        pipe.expire(index, keep)
+        return job_id
 
     def get(self, job_id: str, with_result: bool = False) -> JobView | None:
         from rq.exceptions import NoSuchJobError
@@ -212,20 +369,100 @@ class RQBackend:
             return None
         if job.meta.get("kind") != "solve":
             return None
+        if job.get_status(refresh=False) == JobStatus.STARTED and self._reap_if_abandoned(job_id):
+            return self.get(job_id, with_result)
+        return self._view(job, with_result)
+
+    def _view(self, job: Any, with_result: bool = False) -> JobView:
+        from rq.job import JobStatus
+
         state = job.get_status(refresh=False)
         owner = job.meta.get("owner")
         progress = float(job.meta.get("progress", 0.0))
+        created = job.meta.get("created")
+        view = JobView(job.id, QUEUED, progress, owner, created=created)
         if state == JobStatus.FINISHED:
-            status, error, result = outcome(job.return_value())
-            return JobView(job_id, status, 1.0 if status == SUCCEEDED else progress, owner, error,
-                           result if with_result else None)
-        if state == JobStatus.STARTED and self._reap_if_abandoned(job_id):
-            return self.get(job_id, with_result)
-        if state == JobStatus.STARTED:
-            return JobView(job_id, RUNNING, progress, owner)
-        if state in (JobStatus.FAILED, JobStatus.STOPPED, JobStatus.CANCELED):
-            return JobView(job_id, FAILED, progress, owner, self._failure(job, state))
-        return JobView(job_id, QUEUED, progress, owner)  # queued, deferred, scheduled (retry)
+            view.status, view.error, result = outcome(job.return_value())
+            view.progress = 1.0 if view.status == SUCCEEDED else progress
+            view.result = result if with_result else None
+        elif state == JobStatus.STARTED:
+            view.status = RUNNING
+        elif state in (JobStatus.STOPPED, JobStatus.CANCELED):
+            view.status, view.error = CANCELED, canceled_error(job.id)
+        elif state == JobStatus.FAILED:
+            view.status, view.error = FAILED, self._failure(job)
+        return view  # otherwise queued, deferred or scheduled (a retry): queued
+
+    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
+            list[JobView], str | None]:
+        from rq.job import Job
+
+        index = self._index(owner)
+        after = parse_cursor(cursor) if cursor else None
+        page: list[tuple[JobView, int]] = []
+        while len(page) <= limit:  # one more than asked tells whether a next page exists
+            entries = self._older(index, after, limit + 1 - len(page))
+            if not entries:
+                break
+            ids = [job_id for job_id, _ in entries]
+            jobs = Job.fetch_many(ids, connection=self.connection, serializer=self.serializer)
+            gone = [job_id for job_id, job in zip(ids, jobs, strict=True) if job is None]
+            if gone:  # expired since: forget them
+                self.connection.zrem(index, *gone)
+            page += [(self._view(job), micros) for job, (_, micros)
+                     in zip(jobs, entries, strict=True) if job is not None]
+            after = (entries[-1][1], entries[-1][0])
+        if len(page) <= limit:
+            return [view for view, _ in page], None
+        view, micros = page[limit - 1]
+        return [view for view, _ in page[:limit]], f"{micros}-{view.id}"
+
+    def _older(self, index: str, after: tuple[int, str] | None, count: int
+               ) -> list[tuple[str, int]]:
+        """Up to ``count`` (id, micros) after ``after`` in newest-first order; ties in time go
+        by id, descending, as ZREVRANGEBYSCORE orders them."""
+        def decoded(raw: Any) -> list[tuple[str, int]]:
+            return [(member.decode(), int(score)) for member, score in raw]
+
+        if after is None:
+            return decoded(self.connection.zrevrangebyscore(
+                index, "+inf", "-inf", start=0, num=count, withscores=True))
+        micros, last = after
+        ties = decoded(self.connection.zrevrangebyscore(index, micros, micros, withscores=True))
+        entries = [entry for entry in ties if entry[0] < last][:count]
+        if len(entries) < count:
+            entries += decoded(self.connection.zrevrangebyscore(
+                index, f"({micros}", "-inf", start=0, num=count - len(entries), withscores=True))
+        return entries
+
+    def cancel(self, job_id: str) -> JobView | None:
+        from rq.command import send_stop_job_command
+        from rq.exceptions import InvalidJobOperation, NoSuchJobError
+        from rq.job import Job, JobStatus
+
+        try:
+            job = Job.fetch(job_id, connection=self.connection, serializer=self.serializer)
+        except NoSuchJobError:
+            return None
+        if job.get_status(refresh=False) not in (JobStatus.STARTED, JobStatus.FINISHED,
+                                                 JobStatus.FAILED, JobStatus.STOPPED,
+                                                 JobStatus.CANCELED):
+            with contextlib.suppress(InvalidJobOperation):
+                job.cancel()  # off the queue (or the retry schedule): it never starts
+        # A worker may have taken the job meanwhile (or had it already): ask it to kill the
+        # work-horse, and give it a moment to say so.
+        deadline = time.monotonic() + CANCEL_WAIT_S
+        asked = 0.0
+        while True:
+            state = job.get_status(refresh=True)
+            if state != JobStatus.STARTED or time.monotonic() > deadline:
+                break
+            if time.monotonic() - asked > 0.5:
+                send_stop_job_command(self.connection, job_id, serializer=self.serializer)
+                asked = time.monotonic()
+            time.sleep(0.02)
+        job.refresh()
+        return self._view(job)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
         """Retry (or fail) a ``started`` job whose heartbeat expired, i.e. whose worker died.
@@ -248,7 +485,7 @@ class RQBackend:
         return True
 
     @staticmethod
-    def _failure(job: Any, state: Any) -> dict[str, Any]:
+    def _failure(job: Any) -> dict[str, Any]:
         """The contract's error object for an RQ failure, from the text RQ recorded.
 
         RQ stores a traceback ending in ``JobTimeoutException: Task exceeded maximum timeout
@@ -256,21 +493,17 @@ class RQBackend:
         at ...`` when a dead worker's job is cleaned up with no retry left, and ``Work-horse
         terminated unexpectedly; waitpid returned ...`` when the forked work-horse died.
         """
-        from rq.job import JobStatus
-
         latest = job.latest_result()
         text = (getattr(latest, "exc_string", None) or "").strip()
         last = text.splitlines()[-1] if text else ""
-        if state in (JobStatus.STOPPED, JobStatus.CANCELED):
-            code, message = "canceled", f"job was {state.value}"
-        elif "JobTimeoutException" in text:
+        if "JobTimeoutException" in text:
             code, message = "timeout", f"job exceeded its timeout of {job.timeout} s"
         elif "AbandonedJobError" in text:
             code, message = "worker_died", "the worker running this job died and no retry is left"
         elif "Work-horse terminated" in text:
             code, message = "worker_died", f"the job's work-horse process died: {last[:300]}"
         else:
-            code, message = "internal_error", (last or f"job {state.value}")[:500]
+            code, message = "internal_error", (last or "job failed")[:500]
         return {"code": code, "message": message, "path": []}
 
     def redis_status(self) -> str:

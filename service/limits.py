@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-import json
 from typing import Any
+
+from driftfleet.service.errors import error_json
 
 Scope = dict[str, Any]
 
@@ -51,9 +52,8 @@ class BodySizeLimit:
         await self.app(scope, replay, send)
 
     async def _refuse(self, send: Any) -> None:
-        body = json.dumps(
-            {"detail": f"request body exceeds the limit of {self.max_bytes} bytes"}
-        ).encode()
+        body = error_json("payload_too_large",
+                          f"request body exceeds the limit of {self.max_bytes} bytes")
         await send(
             {
                 "type": "http.response.start",

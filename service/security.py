@@ -6,9 +6,10 @@ import hashlib
 import hmac
 from typing import Annotated
 
-from fastapi import Depends, HTTPException, Request, Security
+from fastapi import Depends, Request, Security
 from fastapi.security import APIKeyHeader
 
+from driftfleet.service.errors import ServiceError
 from driftfleet.service.settings import Settings
 
 API_KEY_HEADER = APIKeyHeader(name="X-API-Key", auto_error=False, description="API key")
@@ -25,12 +26,14 @@ def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
     if not keys:
         return None
     if given is None:
-        raise HTTPException(401, "missing X-API-Key header", headers={"WWW-Authenticate": "ApiKey"})
+        raise ServiceError(401, "missing_api_key", "missing X-API-Key header",
+                           ["header", "X-API-Key"], headers={"WWW-Authenticate": "ApiKey"})
     matched = False
     for key in keys:
         matched |= hmac.compare_digest(given.encode(), key.encode())
     if not matched:
-        raise HTTPException(401, "invalid API key", headers={"WWW-Authenticate": "ApiKey"})
+        raise ServiceError(401, "invalid_api_key", "invalid API key", ["header", "X-API-Key"],
+                           headers={"WWW-Authenticate": "ApiKey"})
     return owner_of(given)
 
 

@@ -111,7 +111,7 @@ def wait_status(client: Any, job_id: str, timeout: float = 120.0, headers: Any =
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         body = client.get(f"/v1/jobs/{job_id}", headers=headers).json()
-        if body["status"] in ("succeeded", "failed"):
+        if body["status"] in ("succeeded", "failed", "canceled"):
             return body
         time.sleep(0.05)
     raise AssertionError(f"job {job_id} did not finish within {timeout} s")

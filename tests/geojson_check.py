@@ -32,12 +32,15 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
             seen_vehicles.add(props["vehicle"])
             start = [float(c) for c in vehicles[props["vehicle"]]["position"]]
             if props["role"] == "route":
-                assert feature["geometry"]["type"] == "LineString"
-                assert coords[0] == start
+                line = coords if feature["geometry"]["type"] == "LineString" else [coords]
+                # Degenerate routes (every target at the start) are Points; lines never
+                # repeat a position, so every segment has a length.
+                assert all(a != b for a, b in zip(line, line[1:], strict=False))
+                assert line[0] == start
                 last = targets[props["targets"][-1]]["position"]
-                assert math.dist(coords[-1], last) < 1e-6
+                assert math.dist(line[-1], last) < 1e-6
                 eta = props["eta"]
-                assert len(eta) == len(coords)
+                assert len(eta) == len(line)
                 assert all(b >= a for a, b in zip(eta, eta[1:], strict=False))
                 assert math.isclose(eta[-1], props["travel_time"], rel_tol=1e-9)
             else:

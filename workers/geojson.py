@@ -37,6 +37,17 @@ def join_legs(legs: Sequence[Route]) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return np.concatenate(points), np.concatenate(etas), np.concatenate(headings)
 
 
+def distinct_waypoints(points: np.ndarray, eta: np.ndarray, heading: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Waypoints without repeats: a zero-length leg (a target at the vehicle's own position, or
+    two targets at one spot) would give a LineString with a zero-length segment, or of one
+    repeated position, which is no valid geometry. Of a run of repeats the last stays: its ETA
+    is when the vehicle leaves the spot, its heading that of the segment that leaves it."""
+    keep = np.ones(len(points), dtype=bool)
+    keep[:-1] = np.any(points[:-1] != points[1:], axis=1)
+    return points[keep], eta[keep], heading[keep]
+
+
 def feature_collection(
     vehicles: Sequence[dict[str, Any]],
     targets: Sequence[dict[str, Any]],
@@ -63,8 +74,11 @@ def feature_collection(
         }
         if legs[k]:
             points, eta, heading = join_legs(legs[k])
-            geometry = {"type": "LineString", "coordinates": points.round(6).tolist()}
             properties["travel_time"] = float(eta[-1])
+            points, eta, heading = distinct_waypoints(points.round(6), eta, heading)
+            geometry = (
+                {"type": "LineString", "coordinates": points.tolist()} if len(points) > 1
+                else {"type": "Point", "coordinates": points[0].tolist()})
             properties["eta"] = _finite_or_none(eta)
             properties["heading"] = _finite_or_none(heading)
             properties["leg_times"] = [float(leg.travel_time) for leg in legs[k]]

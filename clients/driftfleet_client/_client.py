@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import os
 import time
+import uuid
 from collections.abc import Awaitable, Callable, Mapping
 from dataclasses import replace
 from importlib import metadata
@@ -35,6 +36,7 @@ from driftfleet_client.models import (
     FeatureCollection,
     Health,
     JobAccepted,
+    JobList,
     JobState,
     JobStatus,
     Summary,
@@ -54,6 +56,7 @@ DEFAULT_BASE_URL = "http://127.0.0.1:8000"
 BASE_URL_ENV = "DRIFTFLEET_BASE_URL"
 API_KEY_ENV = "DRIFTFLEET_API_KEY"
 API_KEY_HEADER = "X-API-Key"
+IDEMPOTENCY_HEADER = "Idempotency-Key"
 DEFAULT_TIMEOUT = httpx.Timeout(30.0, connect=5.0)
 """Per HTTP request; waiting for a job is governed by ``wait(timeout=...)`` instead."""
 DEFAULT_POLL_INTERVAL = 0.5
@@ -149,11 +152,14 @@ class _BaseClient(Generic[_HttpT]):
         path: str,
         *,
         json: object | None = None,
-        params: Mapping[str, str] | None = None,
+        params: Mapping[str, str | int] | None = None,
+        idempotency_key: str | None = None,
     ) -> httpx.Request:
         headers = {"Accept": "application/json", "User-Agent": USER_AGENT}
         if self.api_key:
             headers[API_KEY_HEADER] = self.api_key
+        if idempotency_key:
+            headers[IDEMPOTENCY_HEADER] = idempotency_key
         extra: dict[str, Any] = {} if self._timeout is None else {"timeout": self._timeout}
         return self._client.build_request(
             method, self.base_url + path, json=json, params=params, headers=headers, **extra
@@ -177,7 +183,10 @@ class _BaseClient(Generic[_HttpT]):
                 return None
         elif not (
             isinstance(exc, httpx.TransportError)
-            and self.retry.should_retry_exception(exc, request.method)
+            # A POST with an Idempotency-Key is as safe to resend as a GET: the service
+            # answers the first job for a repeated key instead of queueing another.
+            and self.retry.should_retry_exception(
+                exc, request.method, keyed=IDEMPOTENCY_HEADER in request.headers)
         ):
             return None
         return self.retry.delay(retries, self._rng, response)
@@ -243,19 +252,30 @@ class _BaseClient(Generic[_HttpT]):
                 f"answer does not match {model.__name__}: {exc}", response=response, body=data
             ) from exc
 
+    @staticmethod
+    def _submit_request(body: dict[str, Any], idempotency_key: str | None) -> dict[str, Any]:
+        # One key per submit call, reused by its retries: a resent POST cannot make two jobs.
+        return {"json": body, "idempotency_key": idempotency_key or uuid.uuid4().hex}
+
+    @staticmethod
+    def _list_params(limit: int | None, cursor: str | None) -> dict[str, str | int]:
+        params: dict[str, str | int] = {}
+        if limit is not None:
+            params["limit"] = limit
+        if cursor is not None:
+            params["cursor"] = cursor
+        return params
+
     @classmethod
     def _parse_result(
         cls, job_id: str, format: ResultFormat, response: httpx.Response
     ) -> FeatureCollection | Summary:
         if response.status_code == 409:
             error = status_error(response)
-            detail = error.body.get("detail") if isinstance(error.body, dict) else None
-            if isinstance(detail, dict) and detail.get("status") == JobState.failed.value:
-                info = ErrorInfo(
-                    code=str(detail.get("code", "failed")),
-                    message=str(detail.get("message", "")),
-                    path=list(detail.get("path") or []),
-                )
+            if error.error is not None and error.error.job_status in (
+                    JobState.failed, JobState.canceled):
+                info = ErrorInfo(code=error.error.code, message=error.error.message,
+                                 path=error.error.path)
                 raise JobFailedError(job_id, info) from error
             raise error
         if format == "summary":
@@ -269,8 +289,9 @@ class _BaseClient(Generic[_HttpT]):
 
     @staticmethod
     def _finished(status: JobStatus) -> bool:
-        """True when the job succeeded; raises JobFailedError when it failed."""
-        if status.status is JobState.failed:
+        """True when the job succeeded; raises JobFailedError when it failed or was
+        canceled."""
+        if status.status in (JobState.failed, JobState.canceled):
             raise JobFailedError(
                 status.id,
                 status.error
@@ -380,6 +401,8 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         algorithm: Algorithm | None = None,
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
+        *,
+        idempotency_key: str | None = None,
     ) -> JobAccepted:
         """Queue a job: ``POST /v1/jobs``.
 
@@ -389,6 +412,10 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             What to solve. A bare scenario gets ``algorithm="dtaa"``, ``seed=0``, no options.
         algorithm, seed, options : optional
             Override the request's values when given.
+        idempotency_key : str, optional
+            Sent as ``Idempotency-Key``; a fresh random one by default, so retries of this call
+            (on a dropped connection too) never queue the job twice. Pass your own to make a
+            resubmission after a crash of your program land on the same job.
 
         Returns
         -------
@@ -403,7 +430,44 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             Other failures, after retries.
         """
         body = self._job_body(request, algorithm, seed, options)
-        return self._parse(JobAccepted, self._send(self._build("POST", "/v1/jobs", json=body)))
+        built = self._build("POST", "/v1/jobs", **self._submit_request(body, idempotency_key))
+        return self._parse(JobAccepted, self._send(built))
+
+    def jobs(self, limit: int | None = None, cursor: str | None = None) -> JobList:
+        """One page of this key's jobs, newest first: ``GET /v1/jobs``.
+
+        Parameters
+        ----------
+        limit : int, optional
+            Jobs per page (1 to 100; the service's default is 20).
+        cursor : str, optional
+            ``next_cursor`` of the previous page.
+
+        Returns
+        -------
+        JobList
+            ``.jobs`` and ``.next_cursor`` (None on the last page).
+        """
+        request = self._build("GET", "/v1/jobs", params=self._list_params(limit, cursor))
+        return self._parse(JobList, self._send(request))
+
+    def cancel(self, job_id: str) -> JobStatus:
+        """Cancel a queued or running job: ``DELETE /v1/jobs/{id}``.
+
+        Returns
+        -------
+        JobStatus
+            The job afterwards, normally ``canceled`` (a job that finished in the meantime
+            shows how it finished).
+
+        Raises
+        ------
+        ConflictError
+            The job had already succeeded or failed (``code == "already_finished"``).
+        NotFoundError
+            Unknown job id.
+        """
+        return self._parse(JobStatus, self._send(self._build("DELETE", self._job_path(job_id))))
 
     def status(self, job_id: str) -> JobStatus:
         """The job's state and progress: ``GET /v1/jobs/{id}``.
@@ -620,11 +684,23 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         algorithm: Algorithm | None = None,
         seed: int | None = None,
         options: Mapping[str, float | bool] | None = None,
+        *,
+        idempotency_key: str | None = None,
     ) -> JobAccepted:
         """Queue a job; see `DriftFleetClient.submit`."""
         body = self._job_body(request, algorithm, seed, options)
-        response = await self._send(self._build("POST", "/v1/jobs", json=body))
-        return self._parse(JobAccepted, response)
+        built = self._build("POST", "/v1/jobs", **self._submit_request(body, idempotency_key))
+        return self._parse(JobAccepted, await self._send(built))
+
+    async def jobs(self, limit: int | None = None, cursor: str | None = None) -> JobList:
+        """One page of this key's jobs, newest first; see `DriftFleetClient.jobs`."""
+        request = self._build("GET", "/v1/jobs", params=self._list_params(limit, cursor))
+        return self._parse(JobList, await self._send(request))
+
+    async def cancel(self, job_id: str) -> JobStatus:
+        """Cancel a queued or running job; see `DriftFleetClient.cancel`."""
+        response = await self._send(self._build("DELETE", self._job_path(job_id)))
+        return self._parse(JobStatus, response)
 
     async def status(self, job_id: str) -> JobStatus:
         """The job's state and progress; see `DriftFleetClient.status`."""

@@ -26,8 +26,9 @@ from __future__ import annotations
 from typing import Any
 
 import httpx
+from pydantic import ValidationError
 
-from driftfleet_client.models import ErrorInfo, JobStatus
+from driftfleet_client.models import ErrorInfo, ErrorResponse, JobStatus
 
 __all__ = [
     "APIConnectionError",
@@ -84,16 +85,22 @@ class APIStatusError(APIError):
         The HTTP status.
     response : httpx.Response
         The full answer, headers included.
+    error : ErrorResponse or None
+        The API's error body (``code``, ``message``, ``path``...), None when the answer was
+        not one (e.g. a proxy's HTML page).
     code : str or None
-        The machine-readable ``detail.code`` when the API sent one (e.g. ``not_ready``).
+        Shortcut for ``error.code``, e.g. ``not_ready``, ``job_not_found``.
+    path : list
+        Shortcut for ``error.path``: where in the request the culprit is.
     """
 
     def __init__(self, message: str, *, response: httpx.Response, body: object | None) -> None:
         super().__init__(message, response.request, body=body)
         self.response = response
         self.status_code = response.status_code
-        detail = body.get("detail") if isinstance(body, dict) else None
-        self.code: str | None = detail.get("code") if isinstance(detail, dict) else None
+        self.error: ErrorResponse | None = _error_response(body)
+        self.code: str | None = self.error.code if self.error else None
+        self.path: list[str | int] = self.error.path if self.error else []
 
 
 class BadRequestError(APIStatusError):
@@ -122,8 +129,9 @@ class UnprocessableEntityError(APIStatusError):
     Attributes
     ----------
     errors : list of dict
-        FastAPI-style entries ``{"loc": [...], "msg": str, "type": str}``, one per culprit;
-        ``loc`` is the path inside the request body, e.g. ``["body", "scenario", "targets", 3]``.
+        FastAPI-style entries ``{"loc": [...], "msg": str, "type": str}``, one per culprit
+        (the body's ``detail``); ``loc`` is the path inside the request, e.g. ``["body",
+        "scenario", "targets", 3]``. ``path`` is the first culprit's, from the request root.
     """
 
     def __init__(self, message: str, *, response: httpx.Response, body: object | None) -> None:
@@ -237,20 +245,25 @@ _BY_STATUS: dict[int, type[APIStatusError]] = {
 }
 
 
+def _error_response(body: object | None) -> ErrorResponse | None:
+    """The API's error model, tolerating members a newer service adds."""
+    if not isinstance(body, dict):
+        return None
+    try:
+        return ErrorResponse.model_validate(body, extra="allow")
+    except ValidationError:
+        return None
+
+
 def _message(response: httpx.Response, body: object | None) -> str:
-    """A one-line reason built from FastAPI's ``detail`` in any of its three shapes."""
-    detail = body.get("detail") if isinstance(body, dict) else body
-    if isinstance(detail, dict):
-        reason = str(detail.get("message") or detail.get("code") or detail)
-    elif isinstance(detail, list):
-        reason = "; ".join(
-            ".".join(str(p) for p in e.get("loc", [])) + ": " + str(e.get("msg", ""))
-            if isinstance(e, dict)
-            else str(e)
-            for e in detail
-        )
+    """A one-line reason: the API's ``code`` and ``message``, else whatever the body says."""
+    error = _error_response(body)
+    if error is not None:
+        reason = f"{error.code}: {error.message}"
+    elif isinstance(body, dict) and body.get("detail"):
+        reason = str(body["detail"])  # a FastAPI app that is not driftfleet, say
     else:
-        reason = str(detail) if detail else response.reason_phrase
+        reason = str(body) if body else response.reason_phrase
     return f"{response.status_code} {response.reason_phrase}: {reason}"
 
 

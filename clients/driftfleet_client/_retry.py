@@ -80,7 +80,8 @@ class RetryPolicy:
 
     A request is resent at most ``max_retries`` times, when the answer is 429 or 503, or when
     no answer came and resending is safe: always if the connection was never made, and for
-    idempotent methods (GET) also when it broke or timed out after sending.
+    idempotent methods (GET, and a POST with an Idempotency-Key) also when it broke or timed
+    out after sending.
 
     Parameters
     ----------
@@ -124,11 +125,14 @@ class RetryPolicy:
         return response.status_code in self.retry_statuses
 
     @staticmethod
-    def should_retry_exception(exc: httpx.TransportError, method: str) -> bool:
-        """Whether resending after this transport error cannot duplicate work."""
+    def should_retry_exception(exc: httpx.TransportError, method: str, *,
+                               keyed: bool = False) -> bool:
+        """Whether resending after this transport error cannot duplicate work: ``keyed`` says
+        the request carries an ``Idempotency-Key``, which makes any method safe to resend."""
         if isinstance(exc, _NEVER_SENT):
             return True
-        return method.upper() in IDEMPOTENT_METHODS and isinstance(exc, _MAYBE_SENT)
+        idempotent = keyed or method.upper() in IDEMPOTENT_METHODS
+        return idempotent and isinstance(exc, _MAYBE_SENT)
 
     def delay(
         self, retry: int, rng: random.Random, response: httpx.Response | None = None

@@ -7,8 +7,9 @@ document. They need pydantic only.
 
 from __future__ import annotations
 
+from datetime import datetime
 from enum import StrEnum
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -30,13 +31,55 @@ class JobState(StrEnum):
     running = "running"
     succeeded = "succeeded"
     failed = "failed"
+    canceled = "canceled"
+
+
+FINISHED_STATES = frozenset({JobState.succeeded, JobState.failed, JobState.canceled})
+"""States a job never leaves."""
 
 
 class ErrorInfo(Model):
+    """Why a job failed (``JobStatus.error``)."""
+
     code: str = Field(description="Machine-readable reason, e.g. unreachable, timeout")
     message: str
     path: list[str | int] = Field(
         default_factory=list, description="Where in the request the culprit is"
+    )
+
+
+class ValidationIssue(Model):
+    """One culprit of a 422, in FastAPI's shape."""
+
+    loc: list[str | int] = Field(description='Path from the request root, e.g. ["body", '
+                                 '"scenario", "targets", 3, "position"]')
+    msg: str
+    type: str = Field(description="pydantic's error type, e.g. greater_than, missing")
+
+
+class ErrorResponse(Model):
+    """The body of every non-2xx answer of the API (except a degraded health check, which
+    answers its Health object).
+
+    ``code`` is stable and machine-readable: ``missing_api_key``, ``invalid_api_key`` (401);
+    ``not_found``, ``job_not_found`` (404); ``method_not_allowed`` (405); ``not_ready``,
+    ``idempotency_key_reused``, ``already_finished`` and, for a failed or canceled job's
+    result, the job's own error code (409); ``payload_too_large`` (413); ``invalid_input``
+    (422); ``rate_limited`` (429); ``queue_unavailable`` (503); ``bad_request`` (400).
+    """
+
+    code: str = Field(description="Machine-readable reason; see the list above")
+    message: str = Field(description="What is wrong, for people: ids quoted, points as lists")
+    path: list[str | int] = Field(
+        default_factory=list,
+        description='Where in the request the culprit is, e.g. ["scenario", "targets", 3, '
+        '"position"]; empty when no field is at fault',
+    )
+    detail: list[ValidationIssue] | None = Field(
+        None, description="422 only: every culprit (the first is also in path and message)"
+    )
+    job_status: JobState | None = Field(
+        None, description="409 about a job: the state it is in"
     )
 
 
@@ -50,6 +93,16 @@ class JobStatus(Model):
     status: JobState
     progress: float = Field(ge=0.0, le=1.0)
     error: ErrorInfo | None = None
+    created_at: datetime | None = Field(None, description="When the job was submitted (UTC)")
+
+
+class JobList(Model):
+    """One page of the caller's jobs, newest first."""
+
+    jobs: list[JobStatus]
+    next_cursor: str | None = Field(
+        None, description="Pass as ?cursor= for the next (older) page; null on the last page"
+    )
 
 
 class Health(Model):
@@ -87,10 +140,73 @@ class Summary(Model):
     units: str = UNITS
 
 
-class Geometry(BaseModel):
+class Point(BaseModel):
     model_config = ConfigDict(allow_inf_nan=False)
-    type: Literal["LineString", "Point"]
-    coordinates: Any
+    type: Literal["Point"]
+    coordinates: list[float] = Field(min_length=2, max_length=3)
+
+
+class LineString(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=False)
+    type: Literal["LineString"]
+    coordinates: list[Annotated[list[float], Field(min_length=2, max_length=3)]] = Field(
+        min_length=2, description="At least two distinct positions (RFC 7946 3.1.4)"
+    )
+
+
+Geometry = Annotated[Point | LineString, Field(discriminator="type")]
+
+
+class _Properties(BaseModel):
+    # Newer services may add members: keep them. Item access keeps ``properties["vehicle"]``
+    # working as it did when properties were a plain dict.
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    def __getitem__(self, key: str) -> Any:
+        try:
+            return getattr(self, key)
+        except AttributeError:
+            raise KeyError(key) from None
+
+
+class RouteProperties(_Properties):
+    """A routed vehicle: its path follows the planned waypoints."""
+
+    role: Literal["route"]
+    vehicle: str
+    capability: str
+    speed: float
+    targets: list[str] = Field(description="Visited in this order")
+    travel_time: float = Field(description="Arrival at the last target, s")
+    eta: list[float | None] = Field(description="Per waypoint (each coordinate), s")
+    heading: list[float | None] = Field(
+        description="Per waypoint: heading to steer through the water on the segment that "
+        "starts there (rad, eq. 1); null at the end"
+    )
+    leg_times: list[float] = Field(description="Travel time of each leg, s")
+
+
+class IdleVehicleProperties(_Properties):
+    """A vehicle with nothing to do: a Point at its position."""
+
+    role: Literal["idle_vehicle"]
+    vehicle: str
+    capability: str
+    speed: float
+    targets: list[str] = Field(max_length=0)
+    travel_time: float
+
+
+class TargetProperties(_Properties):
+    role: Literal["target"]
+    target: str
+    demands: list[str]
+    visited_by: dict[str, str] = Field(description="Capability -> the vehicle serving it")
+
+
+FeatureProperties = Annotated[
+    RouteProperties | IdleVehicleProperties | TargetProperties, Field(discriminator="role")
+]
 
 
 class Feature(BaseModel):
@@ -98,7 +214,7 @@ class Feature(BaseModel):
     type: Literal["Feature"] = "Feature"
     id: str | None = None
     geometry: Geometry
-    properties: dict[str, Any]
+    properties: FeatureProperties
 
 
 class FeatureCollection(BaseModel):

@@ -9,6 +9,7 @@ router = APIRouter(tags=["health"])
 
 @router.get(
     "/health",
+    operation_id="get_health",
     response_model=Health,
     responses={503: {"model": Health, "description": "Redis unreachable"}},
     summary="Liveness, queue kind and Redis reachability (no API key needed)",

@@ -1,28 +1,38 @@
 from __future__ import annotations
 
 import re
+from datetime import UTC, datetime
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi import APIRouter, Body, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
-from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.jobs import (
+    ErrorInfo,
+    JobAccepted,
+    JobList,
+    JobRequest,
+    JobState,
+    JobStatus,
+)
 from driftfleet.schemas.result import FeatureCollection, Summary
-from driftfleet.service.backends import Backend, JobView
+from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
+from driftfleet.service.errors import ServiceError, responses
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
-ERRORS: dict[int | str, dict[str, Any]] = {
-    401: {"description": "Missing or invalid X-API-Key (only when keys are configured)"},
-    413: {"description": "Request body over the configured limit"},
-    503: {"description": "Queue (Redis) unreachable; retry after Retry-After seconds"},
-}
-
-
 JOB_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 """What a job id can look like (ours are uuid4 hex); anything else is simply not found."""
+IDEMPOTENCY_KEY = r"^[\x21-\x7e]{1,255}$"
+"""Printable ASCII without spaces (a UUID, say), as in the IETF Idempotency-Key draft."""
+CURSOR = r"^[0-9]{1,20}-[A-Za-z0-9_-]{1,64}$"
+MAX_PAGE = 100
+ResultFormat = Literal["geojson", "summary"]
+
+LOCATION = {"Location": {"description": "The job's URL, /v1/jobs/{id}",
+                         "schema": {"type": "string"}}}
 
 
 def _backend(request: Request) -> Backend:
@@ -34,18 +44,30 @@ def _find(request: Request, job_id: str, owner: str | None, with_result: bool = 
     view = _backend(request).get(job_id, with_result=with_result) if JOB_ID.match(job_id) else None
     # Another key's job is indistinguishable from a missing one.
     if view is None or view.owner != owner:
-        raise HTTPException(404, f"no job {job_id!r}")
+        raise ServiceError(404, "job_not_found", f"no job {job_id!r}")
     return view
+
+
+def _status(view: JobView) -> JobStatus:
+    return JobStatus(
+        id=view.id,
+        status=JobState(view.status),
+        progress=min(1.0, max(0.0, view.progress)),
+        error=ErrorInfo(**view.error) if view.error else None,
+        created_at=None if view.created is None else datetime.fromtimestamp(view.created, UTC),
+    )
 
 
 @router.post(
     "",
+    operation_id="submit_job",
     status_code=202,
     response_model=JobAccepted,
     responses={
-        **ERRORS,
-        400: {"description": "Body is not decodable (e.g. not UTF-8)"},
-        422: {"description": "Invalid request; detail lists each field path and what is wrong"},
+        202: {"description": "Queued (or, for a repeated Idempotency-Key, the first job)",
+              "headers": LOCATION},
+        **responses(400, 401, 409, 413, 422, 503, descriptions={
+            409: "Idempotency-Key already used with another body"}),
     },
     summary="Submit a scenario to plan and assign",
 )
@@ -54,51 +76,98 @@ def submit(
     response: Response,
     owner: Owner,
     job: Annotated[JobRequest, Body(openapi_examples=JOB_REQUEST_EXAMPLE)],
+    idempotency_key: Annotated[str | None, Header(
+        alias="Idempotency-Key", pattern=IDEMPOTENCY_KEY,
+        description="Resending the same body with the same key answers the first job instead "
+        "of queueing another (for 24 h or while the job is kept); another body is 409")] = None,
 ) -> JobAccepted:
-    job_id = _backend(request).submit(job.model_dump(mode="json"), owner)
+    try:
+        job_id, created = _backend(request).submit(job.model_dump(mode="json"), owner,
+                                                   idempotency_key)
+    except IdempotencyConflictError as exc:
+        raise ServiceError(409, "idempotency_key_reused",
+                           f"Idempotency-Key {idempotency_key!r} was used for job "
+                           f"{exc.job_id!r} with another body", ["header", "Idempotency-Key"]
+                           ) from None
     response.headers["Location"] = f"/v1/jobs/{job_id}"
-    return JobAccepted(id=job_id, status=JobState.queued)
+    # A repeated key answers the first job as it is now.
+    view = None if created else _backend(request).get(job_id)
+    return JobAccepted(id=job_id, status=JobState(view.status if view else "queued"))
+
+
+@router.get(
+    "",
+    operation_id="list_jobs",
+    response_model=JobList,
+    responses=responses(401, 422, 503),
+    summary="The caller's jobs, newest first, a page at a time",
+)
+def list_jobs(
+    request: Request,
+    owner: Owner,
+    limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Jobs per page")] = 20,
+    cursor: Annotated[str | None, Query(
+        pattern=CURSOR, description="next_cursor of the previous page")] = None,
+) -> JobList:
+    views, next_cursor = _backend(request).list_jobs(owner, limit, cursor)
+    return JobList(jobs=[_status(v) for v in views], next_cursor=next_cursor)
 
 
 @router.get(
     "/{job_id}",
+    operation_id="get_job",
     response_model=JobStatus,
-    responses={**ERRORS, 404: {"description": "Unknown job (or another key's)"}},
+    responses=responses(401, 404, 503),
     summary="Job status and progress",
 )
 def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
+    return _status(_find(request, job_id, owner))
+
+
+@router.delete(
+    "/{job_id}",
+    operation_id="cancel_job",
+    response_model=JobStatus,
+    responses=responses(401, 404, 409, 503, descriptions={
+        409: "The job had already succeeded or failed"}),
+    summary="Cancel a queued or running job (its status becomes canceled)",
+)
+def cancel(request: Request, job_id: str, owner: Owner) -> JobStatus:
     view = _find(request, job_id, owner)
-    return JobStatus(
-        id=view.id,
-        status=JobState(view.status),
-        progress=min(1.0, max(0.0, view.progress)),
-        error=ErrorInfo(**view.error) if view.error else None,
-    )
+    if view.status in FINISHED and view.status != "canceled":
+        raise ServiceError(409, "already_finished", f"job {job_id!r} already {view.status}",
+                           job_status=view.status)
+    after = _backend(request).cancel(job_id) or view
+    return _status(after)
 
 
 @router.get(
     "/{job_id}/result",
+    operation_id="get_job_result",
     response_model=FeatureCollection | Summary,
-    responses={
-        **ERRORS,
-        404: {"description": "Unknown job (or another key's)"},
-        409: {"description": "Job not finished, or failed (detail says which and why)"},
-    },
+    responses=responses(401, 404, 409, 422, 503, descriptions={
+        409: "Job not finished, failed or canceled (code and job_status say which)"}),
     summary="Routes as GeoJSON (default) or the summary alone",
 )
 def result(
     request: Request,
     job_id: str,
     owner: Owner,
-    format: Annotated[Literal["geojson", "summary"], Query()] = "geojson",
+    output: Annotated[ResultFormat | None, Query(
+        description="geojson (default) or summary; the same as format")] = None,
+    format: Annotated[ResultFormat | None, Query(include_in_schema=False)] = None,
 ) -> Any:
+    # The contract's name is format; output, its documented twin, spares generated clients a
+    # parameter that shadows Python's format() (they would call it format_).
+    chosen = output or format or "geojson"
     view = _find(request, job_id, owner, with_result=True)
-    if view.status == "failed":
-        raise HTTPException(409, {**(view.error or {}), "status": "failed"})
+    if view.status in ("failed", "canceled"):
+        error = view.error or {"code": view.status, "message": f"job {job_id!r} {view.status}"}
+        raise ServiceError(409, error["code"], error["message"], error.get("path", ()),
+                           job_status=view.status)
     if view.status != "succeeded" or view.result is None:
-        raise HTTPException(
-            409, {"code": "not_ready", "message": f"job is {view.status}", "status": view.status}
-        )
+        raise ServiceError(409, "not_ready", f"job {job_id!r} is {view.status}",
+                           job_status=view.status)
     # The job layer built (and the tests validate) this document; returning it as a response
     # skips re-validating a possibly large GeoJSON against the declared model on every GET.
-    return JSONResponse(view.result["summary"] if format == "summary" else view.result)
+    return JSONResponse(view.result["summary"] if chosen == "summary" else view.result)

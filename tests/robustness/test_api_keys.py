@@ -66,7 +66,7 @@ def test_a_job_is_visible_only_to_its_key(keyed: TestClient) -> None:
         assert other.status_code == 404
         # Indistinguishable from an id that does not exist.
         missing = keyed.get(path.replace(job_id, "f" * 32), headers=B)
-        assert other.json()["detail"].replace(job_id, "f" * 32) == missing.json()["detail"]
+        assert other.json()["message"].replace(job_id, "f" * 32) == missing.json()["message"]
 
 
 def test_open_when_no_keys() -> None:

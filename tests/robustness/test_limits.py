@@ -30,7 +30,7 @@ def test_oversized_body_is_413_before_parsing(rq_settings: Any, redis_conn: Any)
         # Not even JSON: a 413, not a 422, shows nothing parsed it.
         r = client.post("/v1/jobs", content=b"x" * (65 * 1024),
                         headers={"content-type": "application/json"})
-        assert r.status_code == 413 and str(64 * 1024) in r.json()["detail"]
+        assert r.status_code == 413 and str(64 * 1024) in r.json()["message"]
         assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 0
 
         # Chunked, without Content-Length: counted as it arrives.
@@ -106,7 +106,7 @@ def test_job_timeout_fails_the_job_with_a_reason(rq_settings: Any, redis_conn: A
             job = Job.fetch(job_id, connection=redis_conn, serializer=JSONSerializer)
             assert len(job.results()) == 1 and not job.retries_left, took
             r = client.get(f"/v1/jobs/{job_id}/result")
-            assert r.status_code == 409 and r.json()["detail"]["code"] == "timeout"
+            assert r.status_code == 409 and r.json()["code"] == "timeout"
             # The API and the worker carry on.
             ok = client.post("/v1/jobs", json={"scenario": matrix_scenario()}).json()["id"]
             assert wait_status(client, ok, timeout=30)["status"] == "succeeded"

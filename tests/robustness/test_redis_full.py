@@ -31,6 +31,6 @@ def test_full_redis_answers_503_then_recovers(redis_server: RedisServer) -> None
         r = client.post("/v1/jobs", json={"scenario": matrix_scenario()})
         assert r.status_code == 503, r.text
         assert int(r.headers["Retry-After"]) > 0
-        assert "OutOfMemoryError" in r.json()["detail"]
+        assert "OutOfMemoryError" in r.json()["message"]
         conn.config_set("maxmemory", 0)  # the operator makes room
         assert client.post("/v1/jobs", json={"scenario": matrix_scenario()}).status_code == 202

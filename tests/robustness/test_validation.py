@@ -274,5 +274,5 @@ def test_job_time_checks_fail_the_job_naming_the_culprit(
         assert fragment in status["error"]["message"], status["error"]["message"]
     assert "Traceback" not in status["error"]["message"]
     result = results[name]
-    assert result.status_code == 409 and result.json()["detail"]["status"] == "failed"
+    assert result.status_code == 409 and result.json()["job_status"] == "failed"
     assert good["status"] == "succeeded"

@@ -112,7 +112,7 @@ def test_obstacle_position_fails_the_job_naming_it(client: TestClient) -> None:
     assert status["error"]["path"][:3] == ["scenario", "targets", 2]
     assert "T3" in status["error"]["message"]
     r = client.get(f"/v1/jobs/{job['id']}/result")
-    assert r.status_code == 409 and r.json()["detail"]["status"] == "failed"
+    assert r.status_code == 409 and r.json()["job_status"] == "failed"
 
 
 def test_walled_in_target_is_unreachable_error(client: TestClient) -> None:
@@ -136,7 +136,7 @@ def test_body_over_limit_is_413_before_parsing() -> None:
         r = c.post("/v1/jobs", content=b"{" + b" " * 5000,
                    headers={"content-type": "application/json"})
         assert r.status_code == 413
-        assert "1000" in r.json()["detail"]
+        assert "1000" in r.json()["message"] and r.json()["code"] == "payload_too_large"
 
 
 def test_health_embedded(client: TestClient) -> None:
