@@ -19,6 +19,7 @@ from driftfleet_client.models import (
     JobList,
     JobState,
     JobStatus,
+    ResultFormat,
     ValidationIssue,
 )
 
@@ -54,5 +55,6 @@ __all__ = [
     "JobState",
     "JobStatus",
     "OptionValue",
+    "ResultFormat",
     "ValidationIssue",
 ]

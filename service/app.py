@@ -131,9 +131,9 @@ def _can_be_invalid(operation: dict[str, Any]) -> bool:
 
 def _install_openapi(app: FastAPI, settings: Settings) -> None:
     """The document tells the truth: with no keys configured the routes are open, so they
-    declare no security requirement (and no 401); a 422 is declared only where validation can
-    refuse something, and always as the API's ErrorResponse (FastAPI adds its own
-    HTTPValidationError wherever a route has parameters)."""
+    declare no security requirement (and no 401); without Redis nothing answers 503; a 422 is
+    declared only where validation can refuse something, and always as the API's ErrorResponse
+    (FastAPI adds its own HTTPValidationError wherever a route has parameters)."""
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
@@ -150,6 +150,8 @@ def _install_openapi(app: FastAPI, settings: Settings) -> None:
                 if not settings.keys:
                     operation.pop("security", None)
                     answers.pop("401", None)
+                if not settings.redis_url:
+                    answers.pop("503", None)
                 if "422" in answers and not _can_be_invalid(operation):
                     del answers["422"]
                 elif "422" in answers:

@@ -34,6 +34,13 @@ class JobState(StrEnum):
     canceled = "canceled"
 
 
+class ResultFormat(StrEnum):
+    """What ``GET /v1/jobs/{id}/result`` answers."""
+
+    geojson = "geojson"
+    summary = "summary"
+
+
 FINISHED_STATES = frozenset({JobState.succeeded, JobState.failed, JobState.canceled})
 """States a job never leaves."""
 

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import re
 from datetime import UTC, datetime
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
@@ -15,6 +15,7 @@ from driftfleet.schemas.jobs import (
     JobRequest,
     JobState,
     JobStatus,
+    ResultFormat,
 )
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
@@ -29,7 +30,6 @@ IDEMPOTENCY_KEY = r"^[\x21-\x7e]{1,255}$"
 """Printable ASCII without spaces (a UUID, say), as in the IETF Idempotency-Key draft."""
 CURSOR = r"^[0-9]{1,20}-[A-Za-z0-9_-]{1,64}$"
 MAX_PAGE = 100
-ResultFormat = Literal["geojson", "summary"]
 
 LOCATION = {"Location": {"description": "The job's URL, /v1/jobs/{id}",
                          "schema": {"type": "string"}}}
@@ -153,13 +153,13 @@ def result(
     request: Request,
     job_id: str,
     owner: Owner,
-    output: Annotated[ResultFormat | None, Query(
-        description="geojson (default) or summary; the same as format")] = None,
+    output: Annotated[ResultFormat, Query(description="The same as format")] = (
+        ResultFormat.geojson),
     format: Annotated[ResultFormat | None, Query(include_in_schema=False)] = None,
 ) -> Any:
     # The contract's name is format; output, its documented twin, spares generated clients a
     # parameter that shadows Python's format() (they would call it format_).
-    chosen = output or format or "geojson"
+    chosen = format if format is not None and "output" not in request.query_params else output
     view = _find(request, job_id, owner, with_result=True)
     if view.status in ("failed", "canceled"):
         error = view.error or {"code": view.status, "message": f"job {job_id!r} {view.status}"}
@@ -170,4 +170,4 @@ def result(
                            job_status=view.status)
     # The job layer built (and the tests validate) this document; returning it as a response
     # skips re-validating a possibly large GeoJSON against the declared model on every GET.
-    return JSONResponse(view.result["summary"] if chosen == "summary" else view.result)
+    return JSONResponse(view.result["summary"] if chosen is ResultFormat.summary else view.result)
