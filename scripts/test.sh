@@ -25,6 +25,11 @@ if ! redis_up; then
   for _ in $(seq 1 50); do redis_up && break; sleep 0.1; done
   redis_up || { echo "redis-server did not start"; exit 1; }
 fi
+# The offline-docs test renders /docs and /redoc in headless Chromium (Debian's package).
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
+  echo "chromium missing: installing it with apt-get"
+  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
+fi
 export DRIFTFLEET_TEST_REDIS_URL="redis://$REDIS_HOST:$REDIS_PORT/15"
 
 .venv/bin/ruff check .
