@@ -107,6 +107,22 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         summary = json.loads(r.stdout)
         assert summary["algorithm"] == "dtaa" and summary["objective"] > 0
         assert_valid_result(json.loads(out.read_text()), small_scenario())
+
+        url = f"http://127.0.0.1:{port}"
+        done = json.loads(cli("jobs", "--url", url, "--json").stdout)["jobs"][0]
+        assert done["status"] == "succeeded"
+        long = httpx.post(f"{url}/v1/jobs", json={
+            "scenario": small_scenario(), "algorithm": "ga",
+            "options": {"generations": 10**6}}).json()["id"]
+        r = cli("cancel", long, "--url", url)
+        assert r.returncode == 0 and r.stdout.split() == [long, "canceled"], r.stderr
+        table = cli("jobs", "--url", url, "--limit", "1")
+        assert table.returncode == 0
+        assert long in table.stdout and "canceled" in table.stdout
+        assert "older jobs: driftfleet jobs --cursor" in table.stdout
+        r = cli("cancel", done["id"], "--url", url)
+        assert r.returncode == 3
+        assert f"already_finished: job '{done['id']}' already succeeded" in r.stderr
     finally:
         server.terminate()
         server.wait(20)

@@ -137,6 +137,7 @@ class DroppingServer:
         self._sock.settimeout(0.1)
         self.url = f"http://127.0.0.1:{self._sock.getsockname()[1]}"
         self.requests = 0
+        self.idempotency_keys: list[str | None] = []
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, daemon=True)
 
@@ -166,6 +167,10 @@ class DroppingServer:
                     data += chunk
                 if data:
                     self.requests += 1
+                    head = data.split(b"\r\n\r\n", 1)[0].decode("latin-1").lower()
+                    keys = [line.split(":", 1)[1].strip() for line in head.split("\r\n")
+                            if line.startswith("idempotency-key:")]
+                    self.idempotency_keys.append(keys[0] if keys else None)
 
 
 # Wire bodies shared by the tests.
@@ -186,8 +191,10 @@ FEATURES: dict[str, Any] = {
         {
             "type": "Feature",
             "geometry": {"type": "LineString", "coordinates": [[0, 0], [10, 0], [20, 0]]},
-            "properties": {"vehicle": "V1", "capability": "A", "targets": ["T1", "T2"],
-                           "travel_time": 30.0},
+            "properties": {"role": "route", "vehicle": "V1", "capability": "A", "speed": 1.0,
+                           "targets": ["T1", "T2"], "travel_time": 30.0,
+                           "eta": [0.0, 10.0, 30.0], "heading": [0.0, 0.0, None],
+                           "leg_times": [10.0, 20.0]},
         }
     ],
     "summary": SUMMARY,

@@ -17,8 +17,10 @@ from driftfleet.service.settings import Settings
 from driftfleet_client import (
     AsyncDriftFleetClient,
     AuthenticationError,
+    ConflictError,
     DriftFleetClient,
     JobFailedError,
+    JobState,
     NotFoundError,
     PayloadTooLargeError,
     UnprocessableEntityError,
@@ -148,3 +150,40 @@ async def test_async_solve_over_a_live_server(serve: Callable[[FastAPI], str]) -
                 unreachable_scenario(), progress=False, poll_interval=POLL, timeout=WAIT_S
             )
         assert info.value.code == "unreachable"
+
+
+def test_jobs_cancel_and_idempotent_submit(client: DriftFleetClient) -> None:
+    first = client.submit(TINY_SCENARIO, idempotency_key="sdk-1")
+    assert client.submit(TINY_SCENARIO, idempotency_key="sdk-1").id == first.id
+    with pytest.raises(ConflictError) as info:
+        client.submit(TINY_SCENARIO, seed=4, idempotency_key="sdk-1")
+    assert info.value.code == "idempotency_key_reused"
+    client.wait(first.id, poll_interval=POLL, timeout=WAIT_S)
+    long = client.submit(TINY_SCENARIO, algorithm="ga", options={"generations": 10**6})
+    canceled = client.cancel(long.id)
+    assert canceled.status is JobState.canceled and canceled.error is not None
+    with pytest.raises(JobFailedError) as failed:
+        client.wait(long.id, poll_interval=POLL)
+    assert failed.value.code == "canceled"
+    with pytest.raises(JobFailedError):
+        client.result(long.id)
+    page = client.jobs(limit=1)
+    assert [j.id for j in page.jobs] == [long.id] and page.next_cursor
+    assert [j.id for j in client.jobs(cursor=page.next_cursor).jobs] == [first.id]
+    with pytest.raises(ConflictError) as info:
+        client.cancel(first.id)
+    assert info.value.code == "already_finished"
+
+
+@pytest.mark.anyio
+async def test_async_jobs_and_cancel() -> None:
+    import httpx
+
+    app = app_with()
+    async with (
+        httpx.AsyncClient(transport=httpx.ASGITransport(app=app), base_url="http://app") as http,
+        AsyncDriftFleetClient(http_client=http, max_retries=0) as client,
+    ):
+        job = await client.submit(TINY_SCENARIO, algorithm="ga", options={"generations": 10**6})
+        assert (await client.cancel(job.id)).status is JobState.canceled
+        assert [j.id for j in (await client.jobs()).jobs] == [job.id]

@@ -50,11 +50,16 @@ def test_422_parses_the_errors_list(scripted: Scripted) -> None:
          "type": "outside_region"},
         {"loc": ["body", "seed"], "msg": "must be >= 0", "type": "greater_than_equal"},
     ]
-    scripted.on(*SUBMIT, Reply(422, {"detail": detail}))
+    message = "scenario.targets.1.position: outside the region; seed: must be >= 0"
+    scripted.on(*SUBMIT, Reply(422, {"code": "invalid_input", "message": message,
+                                     "path": ["scenario", "targets", 1, "position"],
+                                     "detail": detail}))
     with client_for(scripted) as client, pytest.raises(UnprocessableEntityError) as info:
         client.submit(TINY_SCENARIO)
     assert info.value.errors == detail
-    assert "body.scenario.targets.1.position: outside the region" in str(info.value)
+    assert info.value.code == "invalid_input"
+    assert info.value.path == ["scenario", "targets", 1, "position"]
+    assert f"invalid_input: {message}" in str(info.value)
 
 
 def test_401_raises_authentication_error_and_the_key_is_sent(
@@ -89,16 +94,17 @@ def test_503_is_a_server_error() -> None:
 
 
 def test_result_not_ready_raises_conflict_with_code(scripted: Scripted) -> None:
-    scripted.on(*RESULT, Reply(409, {"detail": {"code": "not_ready", "message": "job is running",
-                                                "status": "running"}}))
+    scripted.on(*RESULT, Reply(409, {"code": "not_ready", "message": "job 'j1' is running",
+                                     "path": [], "job_status": "running"}))
     with client_for(scripted) as client, pytest.raises(ConflictError) as info:
         client.result("j1")
     assert info.value.code == "not_ready"
-    assert "job is running" in str(info.value)
+    assert info.value.error is not None and info.value.error.job_status == "running"
+    assert "job 'j1' is running" in str(info.value)
 
 
 def test_result_of_a_failed_job_raises_job_failed(scripted: Scripted) -> None:
-    scripted.on(*RESULT, Reply(409, {"detail": {**UNREACHABLE, "status": "failed"}}))
+    scripted.on(*RESULT, Reply(409, {**UNREACHABLE, "job_status": "failed"}))
     with client_for(scripted) as client, pytest.raises(JobFailedError) as info:
         client.result("j1")
     assert info.value.error.code == "unreachable"

@@ -8,6 +8,7 @@ import time
 from datetime import UTC, datetime, timedelta
 from email.utils import format_datetime
 
+import httpx
 import pytest
 
 from driftfleet_client import (
@@ -156,17 +157,28 @@ def test_submit_is_retried_when_the_connection_was_never_made(
     assert len(delays) == 2
 
 
-def test_submit_is_not_resent_once_the_server_may_have_seen_it(delays: list[float]) -> None:
+def test_submit_is_resent_with_one_idempotency_key(delays: list[float]) -> None:
     with DroppingServer() as server, DriftFleetClient(server.url, sleep=delays.append) as client:
         with pytest.raises(APIConnectionError):
             client.submit(TINY_SCENARIO)
-        # Resending could queue the same job twice.
-        assert server.requests == 1
-        assert delays == []
+        # The server may have seen the POST, but its Idempotency-Key makes a resend land on
+        # the same job; every attempt of one call carries the same key.
+        assert server.requests == 1 + 3 and len(delays) == 3
+        assert len(set(server.idempotency_keys)) == 1 and server.idempotency_keys[0]
+        with pytest.raises(APIConnectionError):
+            client.submit(TINY_SCENARIO)
+        assert len(set(server.idempotency_keys)) == 2  # another call, another key
         with pytest.raises(APIConnectionError):
             client.status("j1")
         # A GET is idempotent, so it is resent.
-        assert server.requests == 1 + 1 + 3
+        assert server.requests == 4 + 4 + 4
+
+
+def test_the_retry_policy_resends_only_what_cannot_duplicate_work() -> None:
+    dropped = httpx.RemoteProtocolError("dropped")
+    assert not RetryPolicy.should_retry_exception(dropped, "POST")
+    assert RetryPolicy.should_retry_exception(dropped, "POST", keyed=True)
+    assert RetryPolicy.should_retry_exception(dropped, "GET")
 
 
 def test_read_timeout_raises_api_timeout_error(scripted: Scripted) -> None:

@@ -150,8 +150,9 @@ def test_docs_are_served_offline(client: TestClient) -> None:
     assert "/static-docs/swagger-ui-bundle.js" in html and "cdn" not in html.lower()
     assert client.get("/static-docs/swagger-ui-bundle.js").status_code == 200
     redoc = client.get("/redoc").text
-    assert "/static-docs/redoc.standalone.js" in redoc and "fonts.googleapis" not in redoc
-    assert client.get("/static-docs/redoc.standalone.js").status_code == 200
+    assert "/static-docs/redoc.offline.js" in redoc and "fonts.googleapis" not in redoc
+    js = client.get("/static-docs/redoc.offline.js")
+    assert js.status_code == 200 and "cdn.redoc.ly" not in js.text
     schema = client.get("/openapi.json").json()
     scenario = schema["components"]["schemas"]["Scenario"]
     assert scenario["properties"]["targets"]["maxItems"] == 500
