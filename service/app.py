@@ -116,24 +116,10 @@ def _install_docs(app: FastAPI) -> None:
         )
 
 
-def _can_be_invalid(operation: dict[str, Any]) -> bool:
-    """Whether validation can refuse a request: it has a body, or a parameter that is not a
-    free string (the API key header and a plain id are)."""
-    if "requestBody" in operation:
-        return True
-    for parameter in operation.get("parameters", []):
-        schema = parameter.get("schema", {})
-        if parameter.get("name") != "X-API-Key" and (
-                schema.get("type") != "string" or set(schema) - {"type", "title"}):
-            return True
-    return False
-
-
 def _install_openapi(app: FastAPI, settings: Settings) -> None:
     """The document tells the truth: with no keys configured the routes are open, so they
     declare no security requirement (and no 401); without Redis nothing answers 503; a 422 is
-    declared only where validation can refuse something, and always as the API's ErrorResponse
-    (FastAPI adds its own HTTPValidationError wherever a route has parameters)."""
+    the API's ErrorResponse, not the HTTPValidationError FastAPI declares by default."""
     build = app.openapi
 
     def openapi() -> dict[str, Any]:
@@ -152,9 +138,7 @@ def _install_openapi(app: FastAPI, settings: Settings) -> None:
                     answers.pop("401", None)
                 if not settings.redis_url:
                     answers.pop("503", None)
-                if "422" in answers and not _can_be_invalid(operation):
-                    del answers["422"]
-                elif "422" in answers:
+                if "422" in answers:
                     answers["422"]["content"] = ours
         for name in ("HTTPValidationError", "ValidationError"):
             components.get("schemas", {}).pop(name, None)

@@ -8,6 +8,7 @@ ASGI layers (the body-size limit) that answer before any route runs.
 from __future__ import annotations
 
 import json
+import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -51,7 +52,7 @@ class ServiceError(Exception):
     def __init__(self, status: int, code: str, message: str, path: Sequence[str | int] = (),
                  headers: Mapping[str, str] | None = None, **extra: Any) -> None:
         super().__init__(message)
-        self.status, self.code, self.message = status, code, message
+        self.status_code, self.code, self.message = status, code, message
         self.path, self.headers, self.extra = list(path), dict(headers or {}), extra
 
 
@@ -77,6 +78,26 @@ def responses(*statuses: int, descriptions: Mapping[int, str] | None = None
             for status in statuses}
 
 
+def refuse_unknown_query(request: Request) -> None:
+    """A route dependency: a query parameter the route does not declare is a 422 (as unknown
+    body members are), not silently ignored, so a misspelt ``limt=5`` cannot go unnoticed."""
+    route = request.scope.get("route")
+    if getattr(route, "dependant", None) is None:
+        return
+    known: set[str] = set()
+    pending = [route.dependant]  # type: ignore[union-attr]
+    while pending:  # the route's parameters and those of its dependencies
+        dependant = pending.pop()
+        known |= {param.alias for param in dependant.query_params}
+        pending += dependant.dependencies
+    unknown = sorted(set(request.query_params) - known)
+    if unknown:
+        raise ServiceError(422, "invalid_input", f"unknown query parameter {unknown[0]!r}",
+                           ["query", unknown[0]], detail=[
+                               {"loc": ["query", name], "msg": "unknown query parameter",
+                                "type": "extra_forbidden"} for name in unknown])
+
+
 def _answer(status: int, body: dict[str, Any], headers: Mapping[str, str] | None = None
             ) -> JSONResponse:
     return JSONResponse(body, status_code=status, headers=dict(headers or {}))
@@ -96,19 +117,35 @@ def validation_message(issues: Sequence[Mapping[str, Any]], limit: int = 10) -> 
     return text + (f"; and {more} more" if more > 0 else "")
 
 
+def _allowed(request: Request) -> str:
+    """Every method of the path, from the OpenAPI document: Starlette names only those of the
+    first route on the path, and GET and POST /v1/jobs are two routes."""
+    methods: set[str] = set()
+    for template, operations in request.app.openapi().get("paths", {}).items():
+        pattern = re.sub(r"\\\{[^/]+?\\\}", "[^/]+", re.escape(template))
+        if re.fullmatch(pattern, request.url.path):
+            methods |= {method.upper() for method in operations}
+    if "GET" in methods:
+        methods.add("HEAD")  # Starlette answers HEAD wherever it answers GET
+    return ", ".join(sorted(methods))
+
+
 def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
     """Make every error the app can produce an `ErrorResponse`."""
 
     @app.exception_handler(ServiceError)
     async def service_error(request: Request, exc: ServiceError) -> JSONResponse:
-        return _answer(exc.status, error_body(exc.code, exc.message, exc.path, **exc.extra),
+        return _answer(exc.status_code, error_body(exc.code, exc.message, exc.path, **exc.extra),
                        exc.headers)
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         code = CODE_BY_STATUS.get(exc.status_code, f"http_{exc.status_code}")
         message = exc.detail if isinstance(exc.detail, str) else str(exc.detail)
-        return _answer(exc.status_code, error_body(code, message), exc.headers)
+        headers = dict(exc.headers or {})
+        if exc.status_code == 405:
+            headers["Allow"] = _allowed(request)
+        return _answer(exc.status_code, error_body(code, message), headers)
 
     @app.exception_handler(RequestValidationError)
     async def invalid(request: Request, exc: RequestValidationError) -> JSONResponse:

@@ -4,7 +4,7 @@ import re
 from datetime import UTC, datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Header, Query, Request, Response
+from fastapi import APIRouter, Body, Depends, Header, Query, Request, Response
 from fastapi.responses import JSONResponse
 
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
@@ -19,10 +19,10 @@ from driftfleet.schemas.jobs import (
 )
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
-from driftfleet.service.errors import ServiceError, responses
+from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.security import Owner
 
-router = APIRouter(prefix="/jobs", tags=["jobs"])
+router = APIRouter(prefix="/jobs", tags=["jobs"], dependencies=[Depends(refuse_unknown_query)])
 
 JOB_ID = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 """What a job id can look like (ours are uuid4 hex); anything else is simply not found."""

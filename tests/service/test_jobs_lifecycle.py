@@ -121,6 +121,7 @@ def test_cancel_queued_and_running_jobs(client: TestClient) -> None:
         ("GET", "/v1/jobs", {}, 401, "missing_api_key"),
         ("GET", "/v1/jobs", {"X-API-Key": "wrong"}, 401, "invalid_api_key"),
         ("GET", "/v1/jobs?limit=x", A, 422, "invalid_input"),
+        ("GET", "/v1/jobs?limt=5", A, 422, "invalid_input"),
     ],
 )
 def test_every_error_is_an_error_response(client: TestClient, method: str, path: str,
@@ -150,6 +151,5 @@ def test_openapi_document_fits_generators(client: TestClient) -> None:
             # Only a request with a body can be too large; without Redis nothing is 503.
             assert ("413" in op["responses"]) == (method == "post"), (method, path)
             assert "503" not in op["responses"], (method, path)
-    assert "422" not in doc["paths"]["/v1/jobs/{job_id}"]["get"]["responses"]
     properties = doc["components"]["schemas"]["Feature"]["properties"]["properties"]
     assert properties["discriminator"]["propertyName"] == "role"
