@@ -21,6 +21,7 @@ from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from driftfleet.schemas.jobs import ErrorResponse
+from driftfleet.workers.errors import issues_message
 
 CODE_BY_STATUS = {
     400: "bad_request",
@@ -109,14 +110,6 @@ def _where(loc: Sequence[str | int]) -> list[str | int]:
     return list(loc[1:]) if loc and loc[0] == "body" else list(loc)
 
 
-def validation_message(issues: Sequence[Mapping[str, Any]], limit: int = 10) -> str:
-    """``path: msg`` for the first ``limit`` culprits, ``; `` separated (the CLI's format)."""
-    text = "; ".join(f"{'.'.join(map(str, _where(e['loc']))) or 'body'}: {e['msg']}"
-                     for e in issues[:limit])
-    more = len(issues) - limit
-    return text + (f"; and {more} more" if more > 0 else "")
-
-
 def _allowed(request: Request) -> str:
     """Every method of the path, from the OpenAPI document: Starlette names only those of the
     first route on the path, and GET and POST /v1/jobs are two routes."""
@@ -155,8 +148,8 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
             for e in exc.errors()
         ]
         path = _where(issues[0]["loc"]) if issues else []
-        return _answer(422, error_body("invalid_input", validation_message(issues), path,
-                                       detail=issues))
+        message = issues_message([{**e, "loc": _where(e["loc"])} for e in issues])
+        return _answer(422, error_body("invalid_input", message, path, detail=issues))
 
     @app.exception_handler(ArithmeticError)
     async def out_of_range(request: Request, exc: ArithmeticError) -> JSONResponse:

@@ -57,6 +57,33 @@ def test_solve_bad_input_exits_2_naming_the_field(tmp_path: Path) -> None:
     assert "Traceback" not in r.stderr
 
 
+OBSTACLE_MESSAGE = "target 'T3' at [410, 400] is inside an obstacle"
+"""How the CLI, the API's job errors and its 409s all word this (ids quoted, points as lists)."""
+
+
+def test_solve_job_error_is_worded_as_the_api_words_it(tmp_path: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+    from tests.conftest import wait_status
+
+    scenario = small_scenario()
+    scenario["targets"][2]["position"] = [410, 400]  # inside the obstacle [400,420]x[350,500]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(scenario))
+    r = cli("solve", str(path))
+    assert r.returncode == 2
+    assert r.stderr.strip() == (
+        f"error (planning_error) at scenario.targets.2.position: {OBSTACLE_MESSAGE}")
+    with TestClient(create_app(Settings(redis_url=None))) as client:
+        job_id = client.post("/v1/jobs", json={"scenario": scenario}).json()["id"]
+        assert wait_status(client, job_id)["error"]["message"] == OBSTACLE_MESSAGE
+        result = client.get(f"/v1/jobs/{job_id}/result").json()
+        assert result["message"] == OBSTACLE_MESSAGE
+        assert result["path"] == ["scenario", "targets", 2, "position"]
+
+
 def test_missing_file_is_a_clear_error() -> None:
     r = cli("solve", "/nonexistent/scenario.json")
     assert r.returncode == 2 and "No such file" in r.stderr and "Traceback" not in r.stderr

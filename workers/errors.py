@@ -7,9 +7,29 @@ API into a 4xx body, so a caller can point at the offending field without parsin
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping, Sequence
+
+
+def point(xy: Iterable[float]) -> str:
+    """A position as messages write it everywhere (API, CLI, job errors): a list, ``[410, 400]``;
+    ids are quoted with ``!r`` (``'T3'``)."""
+    return "[" + ", ".join(f"{float(c):g}" for c in xy) + "]"
+
+
+def issues_message(issues: Sequence[Mapping[str, object]], limit: int = 10) -> str:
+    """``path: msg`` of the first ``limit`` validation issues (``loc`` from the request root),
+    ``; `` separated: the one wording of invalid input in the API, the CLI and job errors."""
+    def where(loc: object) -> str:
+        return ".".join(map(str, loc)) if isinstance(loc, list | tuple) and loc else "body"
+
+    text = "; ".join(f"{where(e.get('loc'))}: {e.get('msg', '')}" for e in issues[:limit])
+    more = len(issues) - limit
+    return text + (f"; and {more} more" if more > 0 else "")
+
 
 class MissionError(ValueError):
-    """Base of every error the planner or the solvers raise on bad or infeasible input."""
+    """Base of every error the planner or the solvers raise on bad or infeasible input.
+    Messages quote ids (``'T3'``) and write positions as lists (`point`)."""
 
     code = "invalid_input"
 

@@ -56,7 +56,7 @@ def test_targets_reaching_only_each_other_are_rejected():
         split(problem(times, [["A"], ["A"], ["A"]], ["A", "A"]))
     assert err.value.code == "unreachable"
     assert err.value.path == ("targets", 0, "demands", 0)
-    assert err.value.message == "target T1 cannot be reached by any vehicle with capability 'A'"
+    assert err.value.message == "target 'T1' cannot be reached by any vehicle with capability 'A'"
 
 
 def test_the_chain_must_stay_inside_the_capability():

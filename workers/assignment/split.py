@@ -105,7 +105,7 @@ def split(problem: Problem) -> list[SubProblem]:
         for j, cap in enumerate(demand):
             if cap not in caps:
                 raise AssignmentError(
-                    f"target {problem.target_ids[i]} demands capability {cap!r}, which no "
+                    f"target {problem.target_ids[i]!r} demands capability {cap!r}, which no "
                     f"vehicle has (vehicle capabilities: {sorted(caps)})",
                     ("targets", i, "demands", j),
                 )
@@ -172,7 +172,7 @@ def _check_reachable(problem: Problem, sub: SubProblem) -> None:
     for j in np.flatnonzero(~servable(sub_costs(problem, sub)))[:1]:
         i = sub.targets[j]
         raise UnreachableError(
-            f"target {problem.target_ids[i]} cannot be reached by any vehicle with "
+            f"target {problem.target_ids[i]!r} cannot be reached by any vehicle with "
             f"capability {sub.capability!r}",
             ("targets", i, "demands", problem.demands[i].index(sub.capability)),
         )

@@ -83,7 +83,7 @@ def cost_matrix(
     for i in np.flatnonzero(~(np.isfinite(speeds_in) & (speeds_in > 0)))[:1]:
         name = vehicle_ids[i] if vehicle_ids is not None else str(i)
         raise PlanningError(
-            f"vehicle {name} has speed {speeds_in[i]}; it must be positive",
+            f"vehicle {name!r} has speed {speeds_in[i]}; it must be positive",
             ("vehicles", int(i), "speed"),
         )
     target_ids = list(target_ids) if target_ids is not None else [str(i) for i in range(n)]

@@ -13,7 +13,7 @@ from math import ceil
 
 import numpy as np
 
-from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError, point
 
 from .fields import Field
 from .obstacles import Obstacle, inside_any
@@ -207,20 +207,20 @@ def check_positions(
     outside = ~finite | ~spec.region.contains(np.where(finite[:, None], p, 0.0))
     for i in np.flatnonzero(outside)[:1]:
         raise PlanningError(
-            f"{noun} {ids[i]} at {tuple(p[i].tolist())} is outside the region",
+            f"{noun} {ids[i]!r} at {point(p[i])} is outside the region",
             (kind, int(i), "position"),
         )
     in_obstacle = inside_any(spec.obstacles, p)
     for i in np.flatnonzero(in_obstacle)[:1]:
         raise PlanningError(
-            f"{noun} {ids[i]} at {tuple(p[i].tolist())} is inside an obstacle",
+            f"{noun} {ids[i]!r} at {point(p[i])} is inside an obstacle",
             (kind, int(i), "position"),
         )
     grid = grid if grid is not None else rasterise(spec)
     in_blocked = grid.vertex_of(p) < 0
     for i in np.flatnonzero(in_blocked)[:1]:
         raise PlanningError(
-            f"{noun} {ids[i]} at {tuple(p[i].tolist())} lies in a grid cell blocked by an "
+            f"{noun} {ids[i]!r} at {point(p[i])} lies in a grid cell blocked by an "
             f"obstacle (cell size {spec.cell_size:g}); move it or use smaller cells",
             (kind, int(i), "position"),
         )

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError, point
 
 from .graph import StencilGraph
 from .kinematics import move_headings
@@ -90,8 +90,7 @@ def route(
     end = fields.points[target_index]
     if not np.isfinite(total):
         raise PlanningError(
-            f"target {target_index} at {tuple(end.tolist())} cannot be reached from "
-            f"{tuple(start[0].tolist())}",
+            f"target {target_index} at {point(end)} cannot be reached from {point(start[0])}",
             ("targets", int(target_index)),
         )
     pts = [start[0]]

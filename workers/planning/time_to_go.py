@@ -28,7 +28,7 @@ import numpy as np
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
 
-from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.errors import PlanningError, point
 
 from .graph import StencilGraph
 from .joins import direct_times, end_joins, start_joins
@@ -61,7 +61,7 @@ def _check_in_free_cells(graph: StencilGraph, points: np.ndarray, kind: str) -> 
     bad = ~graph.spec.region.contains(points) | (graph.vertex_of(points) < 0)
     for i in np.flatnonzero(bad)[:1]:
         raise PlanningError(
-            f"point {tuple(points[i].tolist())} is outside the region or in a blocked cell",
+            f"point {point(points[i])} is outside the region or in a blocked cell",
             (kind, int(i), "position"),
         )
 
