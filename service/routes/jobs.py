@@ -79,7 +79,8 @@ def submit(
     idempotency_key: Annotated[str | None, Header(
         alias="Idempotency-Key", pattern=IDEMPOTENCY_KEY,
         description="Resending the same body with the same key answers the first job instead "
-        "of queueing another (for 24 h or while the job is kept); another body is 409")] = None,
+        "of queueing another, for as long as that job is kept; another body is 409. Keys "
+        "are per API key")] = None,
 ) -> JobAccepted:
     try:
         job_id, created = _backend(request).submit(job.model_dump(mode="json"), owner,
