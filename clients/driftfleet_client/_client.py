@@ -426,6 +426,9 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         ------
         UnprocessableEntityError
             The scenario is invalid; ``.errors`` holds each culprit's ``loc``.
+        ConflictError
+            ``idempotency_key`` was already used with another body
+            (``code == "idempotency_key_reused"``).
         APIStatusError, APIConnectionError
             Other failures, after retries.
         """
