@@ -70,5 +70,9 @@ def test_documents_match_the_configuration() -> None:
     assert "security" not in post_open and "401" not in post_open["responses"]
     assert post_keyed["security"] == [{"APIKeyHeader": []}] and "401" in post_keyed["responses"]
     assert "security" not in keyed_doc["paths"]["/v1/health"]["get"]
-    for code in ("202", "400", "413", "422", "503"):
+    for code in ("202", "400", "409", "413", "422", "503"):
         assert code in post_open["responses"], code
+    # The operations schemathesis fuzzes include listing and canceling, keyed or not.
+    for method, path in (("get", "/v1/jobs"), ("delete", "/v1/jobs/{job_id}")):
+        assert "401" in keyed_doc["paths"][path][method]["responses"]
+        assert "503" in open_doc["paths"][path][method]["responses"]
