@@ -31,8 +31,11 @@ IDEMPOTENCY_KEY = r"^[\x21-\x7e]{1,255}$"
 CURSOR = r"^[0-9]{1,20}-[A-Za-z0-9_-]{1,64}$"
 MAX_PAGE = 100
 
-LOCATION = {"Location": {"description": "The job's URL, /v1/jobs/{id}",
-                         "schema": {"type": "string"}}}
+ACCEPTED_HEADERS = {
+    "Location": {"description": "The job's URL, /v1/jobs/{id}", "schema": {"type": "string"}},
+    "Idempotent-Replayed": {"description": "true when a repeated Idempotency-Key answered "
+                            "the job it first created", "schema": {"type": "string"}},
+}
 
 
 def _backend(request: Request) -> Backend:
@@ -65,7 +68,7 @@ def _status(view: JobView) -> JobStatus:
     response_model=JobAccepted,
     responses={
         202: {"description": "Queued (or, for a repeated Idempotency-Key, the first job)",
-              "headers": LOCATION},
+              "headers": ACCEPTED_HEADERS},
         **responses(400, 401, 409, 413, 422, 503, descriptions={
             409: "Idempotency-Key already used with another body"}),
     },
@@ -91,6 +94,8 @@ def submit(
                            f"{exc.job_id!r} with another body", ["header", "Idempotency-Key"]
                            ) from None
     response.headers["Location"] = f"/v1/jobs/{job_id}"
+    if not created:
+        response.headers["Idempotent-Replayed"] = "true"
     # A repeated key answers the first job as it is now.
     view = None if created else _backend(request).get(job_id)
     return JobAccepted(id=job_id, status=JobState(view.status if view else "queued"))

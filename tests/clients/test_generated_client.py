@@ -36,17 +36,13 @@ def server() -> Iterator[LiveServer]:
     live.stop()
 
 
-@pytest.fixture(scope="module")
-def generated(server: LiveServer, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
-    """Generate the client from the served document and import it."""
-    import httpx
-
-    root = tmp_path_factory.mktemp("generated")
-    document = root / "openapi.json"
-    document.write_text(json.dumps(httpx.get(f"{server.url}/openapi.json").json()))
+def generate(document: dict[str, Any], root: Path) -> None:
+    """Run openapi-python-client on ``document``: it must succeed without a single warning."""
+    path = root / "openapi.json"
+    path.write_text(json.dumps(document))
     tools = str(Path(sys.executable).parent)  # openapi-python-client and the ruff it runs
     run = subprocess.run(
-        [os.path.join(tools, "openapi-python-client"), "generate", "--path", str(document),
+        [os.path.join(tools, "openapi-python-client"), "generate", "--path", str(path),
          "--meta", "none", "--output-path", str(root / PACKAGE)],
         capture_output=True, text=True, timeout=120,
         env={**os.environ, "PATH": tools + os.pathsep + os.environ.get("PATH", "")},
@@ -54,6 +50,15 @@ def generated(server: LiveServer, tmp_path_factory: pytest.TempPathFactory) -> I
     output = run.stdout + run.stderr
     assert run.returncode == 0, output
     assert "warning" not in output.lower(), output
+
+
+@pytest.fixture(scope="module")
+def generated(server: LiveServer, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    """Generate the client from the served document and import it."""
+    import httpx
+
+    root = tmp_path_factory.mktemp("generated")
+    generate(httpx.get(f"{server.url}/openapi.json").json(), root)
     sys.path.insert(0, str(root))
     try:
         yield importlib.import_module(PACKAGE)
@@ -151,3 +156,14 @@ def test_error_bodies_parse_as_error_response(client: Any) -> None:
     finished = cancel_job.sync_detailed(job_id=first.parsed.id, client=client)
     assert finished.status_code == 409 and finished.parsed.code == "already_finished"
     assert finished.parsed.job_status == models.JobState.SUCCEEDED
+
+
+def test_the_keyed_document_generates_without_warnings(tmp_path: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    keyed = create_app(Settings(redis_url="redis://127.0.0.1:1/0", api_keys="k"))
+    document = TestClient(keyed).get("/openapi.json").json()
+    assert "401" in document["paths"]["/v1/jobs"]["get"]["responses"]
+    generate(document, tmp_path)
+    source = (tmp_path / PACKAGE / "api" / "jobs" / "cancel_job.py").read_text()
+    assert "ErrorResponse" in source and "409" in source

@@ -45,6 +45,8 @@ def test_idempotency_key_same_body_same_job_other_body_409(client: TestClient) -
     assert first.status_code == again.status_code == 202
     assert again.json()["id"] == first.json()["id"]
     assert again.headers["Location"] == first.headers["Location"]
+    assert again.headers["Idempotent-Replayed"] == "true"
+    assert "Idempotent-Replayed" not in first.headers
     error = _error(_submit(client, A, "order-17", seed=9), 409, "idempotency_key_reused")
     assert f"'{first.json()['id']}'" in error.message and error.path == [
         "header", "Idempotency-Key"]
