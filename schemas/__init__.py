@@ -1,17 +1,28 @@
 """Wire models: the contract (README "Scenario", "Result summary", "HTTP API"). Imports only
 driftfleet.limits and the SDK's response models (driftfleet_client.models), which it re-exports."""
 
-from driftfleet.schemas.jobs import ErrorInfo, Health, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.jobs import (
+    ErrorInfo,
+    ErrorResponse,
+    Health,
+    JobAccepted,
+    JobList,
+    JobRequest,
+    JobState,
+    JobStatus,
+)
 from driftfleet.schemas.result import Feature, FeatureCollection, Runtime, Summary
 from driftfleet.schemas.scenario import CostMatrix, Scenario, Target, Vehicle
 
 __all__ = [
     "CostMatrix",
     "ErrorInfo",
+    "ErrorResponse",
     "Feature",
     "FeatureCollection",
     "Health",
     "JobAccepted",
+    "JobList",
     "JobRequest",
     "JobState",
     "JobStatus",

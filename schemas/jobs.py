@@ -10,15 +10,20 @@ from driftfleet import limits
 from driftfleet.schemas.scenario import ErrorItem, Model, Scenario, raise_at
 from driftfleet_client.models import (
     ALGORITHMS,
+    FINISHED_STATES,
     OBJECTIVES,
     Algorithm,
     ErrorInfo,
+    ErrorResponse,
     Health,
     JobAccepted,
     JobLinks,
+    JobList,
     JobState,
     JobStatus,
     Objective,
+    ResultFormat,
+    ValidationIssue,
 )
 
 OptionValue = (
@@ -94,15 +99,20 @@ __all__ = [
     "ALGORITHMS",
     "OBJECTIVES",
     "UNCONSTRAINED_ONLY",
+    "FINISHED_STATES",
     "Algorithm",
     "ErrorInfo",
+    "ErrorResponse",
     "Health",
     "JobAccepted",
     "JobLinks",
+    "JobList",
     "JobRequest",
     "JobState",
     "JobStatus",
     "Objective",
     "OptionValue",
     "constraints_used",
+    "ResultFormat",
+    "ValidationIssue",
 ]

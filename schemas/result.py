@@ -9,9 +9,17 @@ from driftfleet_client.models import (
     UNITS,
     Feature,
     FeatureCollection,
+    FeatureProperties,
     Geometry,
+    IdleVehicleProperties,
+    LineString,
+    Point,
+    RouteProperties,
     Runtime,
     Summary,
+    TargetProperties,
 )
 
-__all__ = ["GEO_UNITS", "UNITS", "Feature", "FeatureCollection", "Geometry", "Runtime", "Summary"]
+__all__ = ["GEO_UNITS", "UNITS", "Feature", "FeatureCollection", "FeatureProperties", "Geometry",
+           "IdleVehicleProperties", "LineString", "Point", "RouteProperties", "Runtime",
+           "Summary", "TargetProperties"]

@@ -25,8 +25,8 @@ if ! redis_up; then
   for _ in $(seq 1 50); do redis_up && break; sleep 0.1; done
   redis_up || { echo "redis-server did not start"; exit 1; }
 fi
-# The map page's tests render it in a real browser (headless Chromium, from Debian).
-if ! command -v chromium >/dev/null 2>&1; then
+# The map page's and the offline docs' tests render in headless Chromium (Debian's package).
+if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/null 2>&1; then
   echo "chromium missing: installing it with apt-get"
   apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium
 fi

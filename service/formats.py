@@ -3,14 +3,13 @@ summary, GPX 1.1 or a QGroundControl plan (geographic results only: 409 otherwis
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
-from fastapi import HTTPException
 from fastapi.responses import JSONResponse, Response
 
+from driftfleet.service.errors import ServiceError
 from driftfleet.workers import exports
 
-ResultFormat = Literal["geojson", "summary", "gpx", "qgc"]
 GEOJSON_MEDIA_TYPE = "application/geo+json"
 GPX_MEDIA_TYPE = "application/gpx+xml"
 EXPORT_CONTENT: dict[str, Any] = {
@@ -20,7 +19,7 @@ EXPORT_CONTENT: dict[str, Any] = {
 """What else a 200 result may be: geographic GeoJSON, GPX (QGC plans are JSON)."""
 
 
-def result_response(result: dict[str, Any], format: ResultFormat,
+def result_response(result: dict[str, Any], format: str,
                     vehicle: str | None) -> Response:
     """The response for a finished job's ``result`` (the stored FeatureCollection)."""
     # The job layer built (and the tests validate) this document; returning it as a response
@@ -39,4 +38,4 @@ def result_response(result: dict[str, Any], format: ResultFormat,
                 f"{exports.routed_vehicles(result)}")
         return JSONResponse(exports.qgc_plan(result, vehicle))
     except exports.ExportError as exc:
-        raise HTTPException(409, {"code": "export_unavailable", "message": str(exc)}) from None
+        raise ServiceError(409, "export_unavailable", str(exc)) from None

@@ -7,6 +7,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import httpx
+
 from tests.geojson_check import assert_valid_result
 from tests.helpers.processes import ROOT, free_port, start_api
 from tests.helpers.scenarios import matrix_scenario, small_scenario
@@ -58,6 +60,33 @@ def test_solve_bad_input_exits_2_naming_the_field(tmp_path: Path) -> None:
     assert "Traceback" not in r.stderr
 
 
+OBSTACLE_MESSAGE = "target 'T3' at [410, 400] is inside an obstacle"
+"""How the CLI, the API's job errors and its 409s all word this (ids quoted, points as lists)."""
+
+
+def test_solve_job_error_is_worded_as_the_api_words_it(tmp_path: Path) -> None:
+    from fastapi.testclient import TestClient
+
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+    from tests.conftest import wait_status
+
+    scenario = small_scenario()
+    scenario["targets"][2]["position"] = [410, 400]  # inside the obstacle [400,420]x[350,500]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(scenario))
+    r = cli("solve", str(path))
+    assert r.returncode == 2
+    assert r.stderr.strip() == (
+        f"error (planning_error) at scenario.targets.2.position: {OBSTACLE_MESSAGE}")
+    with TestClient(create_app(Settings(redis_url=None))) as client:
+        job_id = client.post("/v1/jobs", json={"scenario": scenario}).json()["id"]
+        assert wait_status(client, job_id)["error"]["message"] == OBSTACLE_MESSAGE
+        result = client.get(f"/v1/jobs/{job_id}/result").json()
+        assert result["message"] == OBSTACLE_MESSAGE
+        assert result["path"] == ["scenario", "targets", 2, "position"]
+
+
 def test_missing_file_is_a_clear_error() -> None:
     r = cli("solve", "/nonexistent/scenario.json")
     assert r.returncode == 2 and "No such file" in r.stderr and "Traceback" not in r.stderr
@@ -82,3 +111,19 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         summary = json.loads(r.stdout)
         assert summary["algorithm"] == "dtaa" and summary["objective"] > 0
         assert_valid_result(json.loads(out.read_text()), small_scenario())
+
+        url = f"http://127.0.0.1:{port}"
+        done = json.loads(cli("jobs", "--url", url, "--json").stdout)["jobs"][0]
+        assert done["status"] == "succeeded"
+        long = httpx.post(f"{url}/v1/jobs", json={
+            "scenario": small_scenario(), "algorithm": "ga",
+            "options": {"generations": 10**6}}).json()["id"]
+        r = cli("cancel", long, "--url", url)
+        assert r.returncode == 0 and r.stdout.split() == [long, "canceled"], r.stderr
+        table = cli("jobs", "--url", url, "--limit", "1")
+        assert table.returncode == 0
+        assert long in table.stdout and "canceled" in table.stdout
+        assert "older jobs: driftfleet jobs --cursor" in table.stdout
+        r = cli("cancel", done["id"], "--url", url)
+        assert r.returncode == 3
+        assert f"already_finished: job '{done['id']}' already succeeded" in r.stderr

@@ -42,6 +42,17 @@ def join_legs(
     return np.concatenate(points), np.concatenate(etas), np.concatenate(headings)
 
 
+def distinct_waypoints(points: np.ndarray, eta: np.ndarray, heading: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Waypoints without repeats: a zero-length leg (a target at the vehicle's own position, or
+    two targets at one spot) would give a LineString with a zero-length segment, or of one
+    repeated position, which is no valid geometry. Of a run of repeats the last stays: its ETA
+    is when the vehicle leaves the spot, its heading that of the segment that leaves it."""
+    keep = np.ones(len(points), dtype=bool)
+    keep[:-1] = np.any(points[:-1] != points[1:], axis=1)
+    return points[keep], eta[keep], heading[keep]
+
+
 def feature_collection(
     vehicles: Sequence[dict[str, Any]],
     targets: Sequence[dict[str, Any]],
@@ -73,13 +84,16 @@ def feature_collection(
             service = [float(targets[j].get("service_time", 0.0)) for j in routes[k]]
             waits = service + [0.0] * (len(legs[k]) - len(service))
             points, eta, heading = join_legs(legs[k], waits)
-            geometry = {"type": "LineString", "coordinates": points.round(6).tolist()}
             properties["travel_time"] = float(eta[-1]) + waits[-1]
             arrival = np.cumsum([0.0] + [leg.travel_time + w for leg, w in
                                          zip(legs[k], waits, strict=True)])[1:] - waits
             properties["arrival"] = [float(a) for a in arrival[: len(service)]]
             properties["departure"] = [float(a + w) for a, w in zip(arrival, service,
                                                                      strict=False)]
+            points, eta, heading = distinct_waypoints(points.round(6), eta, heading)
+            geometry = (
+                {"type": "LineString", "coordinates": points.tolist()} if len(points) > 1
+                else {"type": "Point", "coordinates": points[0].tolist()})
             properties["eta"] = _finite_or_none(eta)
             properties["heading"] = _finite_or_none(heading)
             properties["leg_times"] = [float(leg.travel_time) for leg in legs[k]]

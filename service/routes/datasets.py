@@ -5,18 +5,18 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Request, Response
-from fastapi.responses import JSONResponse
+from fastapi import APIRouter, Depends, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from driftfleet.schemas.scenario import DATASET_ID_PATTERN
 from driftfleet.service.backends import Backend
-from driftfleet.service.routes.jobs import ERRORS
+from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.security import Owner
 from driftfleet.workers import currents, datasets
 from driftfleet_client.models import DatasetInfo
 
-router = APIRouter(prefix="/datasets", tags=["datasets"])
+router = APIRouter(prefix="/datasets", tags=["datasets"],
+                   dependencies=[Depends(refuse_unknown_query)])
 
 DATASET_ID = re.compile(DATASET_ID_PATTERN)
 
@@ -28,21 +28,28 @@ def _store(request: Request) -> datasets.DatasetStore:
 
 @router.post(
     "",
+    operation_id="upload_dataset",
     status_code=201,
     response_model=DatasetInfo,
     responses={
-        **ERRORS,
-        413: {"description": "File over DRIFTFLEET_MAX_DATASET_BYTES (default 64 MiB)"},
-        422: {"description": "Not NetCDF, or no recognisable current; detail says what was "
-              "looked for"},
+        201: {"description": "Stored (or already stored: the id is the content's hash)",
+              "headers": {"Location": {"description": "The dataset's URL, /v1/datasets/{id}",
+                                       "schema": {"type": "string"}}}},
+        **responses(401, 413, 422, 503, descriptions={
+            413: "File over DRIFTFLEET_MAX_DATASET_BYTES (default 64 MiB)",
+            422: "Not NetCDF, or no recognisable current; the message says what was looked "
+                 "for"}),
     },
     summary="Upload ocean currents (NetCDF classic or NetCDF-4)",
     openapi_extra={
         "requestBody": {
             "required": True,
-            "description": "The bytes of a NetCDF file (CMEMS, HYCOM, ...)",
-            "content": {media: {"schema": {"type": "string", "format": "binary"}}
-                        for media in ("application/x-netcdf", "application/octet-stream")},
+            # application/x-netcdf (the contract's) is accepted just the same; the document
+            # names only octet-stream, the binary type client generators understand.
+            "description": "The bytes of a NetCDF file (CMEMS, HYCOM, ...), sent as "
+                           "application/x-netcdf or application/octet-stream",
+            "content": {"application/octet-stream": {"schema": {"type": "string",
+                                                                "format": "binary"}}},
         }
     },
 )
@@ -53,8 +60,8 @@ async def upload(request: Request, response: Response, owner: Owner) -> Any:
         # Decoding a NetCDF file takes a while: off the event loop.
         meta = await run_in_threadpool(currents.info, data, dataset_id)
     except currents.DatasetError as exc:
-        return JSONResponse({"detail": [{"loc": ["body"], "msg": exc.message,
-                                         "type": exc.code}]}, status_code=422)
+        raise ServiceError(422, exc.code, exc.message, ["body"], detail=[
+            {"loc": ["body"], "msg": exc.message, "type": exc.code}]) from None
     await run_in_threadpool(_store(request).put, dataset_id, data, meta, owner)
     response.headers["Location"] = f"/v1/datasets/{dataset_id}"
     return DatasetInfo.model_validate(meta)
@@ -62,12 +69,13 @@ async def upload(request: Request, response: Response, owner: Owner) -> Any:
 
 @router.get(
     "/{dataset_id}",
+    operation_id="get_dataset",
     response_model=DatasetInfo,
-    responses={**ERRORS, 404: {"description": "Unknown dataset (or another key's)"}},
+    responses=responses(401, 404, 503, descriptions={404: "Unknown dataset (or another key's)"}),
     summary="What an uploaded dataset holds",
 )
 def describe(request: Request, dataset_id: str, owner: Owner) -> Any:
     meta = _store(request).meta(dataset_id, owner) if DATASET_ID.match(dataset_id) else None
     if meta is None:
-        raise HTTPException(404, f"no dataset {dataset_id!r}")
+        raise ServiceError(404, "dataset_not_found", f"no dataset {dataset_id!r}")
     return DatasetInfo.model_validate(meta)

@@ -20,7 +20,8 @@ from typing import Any
 from fastapi import APIRouter, Request
 from fastapi.responses import HTMLResponse
 
-from driftfleet.service.routes.jobs import ERRORS, _find, _require_succeeded
+from driftfleet.service.errors import responses
+from driftfleet.service.routes.jobs import find, require_succeeded
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -63,22 +64,26 @@ def map_page(layers: dict[str, Any]) -> tuple[str, str]:
 @router.get(
     "/{job_id}/map",
     response_class=HTMLResponse,
+    operation_id="get_job_map",
     responses={
-        **ERRORS,
         200: {"content": {"text/html": {}},
               "description": "A self-contained HTML page (no external requests): the current "
               "field, obstacles, every route with its direction and ETAs, targets with ids and "
               "demands, and a legend with objective, bound and q"},
-        404: {"description": "Unknown job (or another key's)"},
-        409: {"description": "Job not finished, or failed (detail says which and why)"},
+        # Errors are JSON (ErrorResponse), not the page's text/html.
+        **{status: {"description": answer["description"], "content": {"application/json": {
+            "schema": {"$ref": "#/components/schemas/ErrorResponse"}}}}
+           for status, answer in responses(401, 404, 409, 503, descriptions={
+               409: "Job not finished, failed or canceled (code and job_status say which)"},
+           ).items()},
     },
     summary="Map of the result (HTML)",
 )
 def job_map(request: Request, job_id: str, owner: Owner) -> HTMLResponse:
     from driftfleet.workers.map_layers import map_layers
 
-    view = _find(request, job_id, owner, with_result=True, with_request=True)
-    result = _require_succeeded(view)
+    view = find(request, job_id, owner, with_result=True, with_request=True)
+    result = require_succeeded(view)
     assert view.request is not None, "every backend keeps a job's request with its result"
     page, policy = map_page(map_layers(view.request["scenario"], result))
     return HTMLResponse(page, headers={"Content-Security-Policy": policy,

@@ -14,9 +14,11 @@ import driftfleet_client.models as sdk
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 
-RESPONSE_MODELS = [sdk.ErrorInfo, sdk.JobAccepted, sdk.JobStatus, sdk.Health, sdk.Runtime,
-                   sdk.Summary, sdk.Geometry, sdk.Feature, sdk.FeatureCollection,
-                   sdk.JobLinks, sdk.DatasetInfo]
+RESPONSE_MODELS = [sdk.ErrorInfo, sdk.ErrorResponse, sdk.ValidationIssue, sdk.JobAccepted,
+                   sdk.JobStatus, sdk.JobList, sdk.JobLinks, sdk.Health, sdk.Runtime,
+                   sdk.Summary, sdk.Point, sdk.LineString, sdk.RouteProperties,
+                   sdk.IdleVehicleProperties, sdk.TargetProperties, sdk.Feature,
+                   sdk.FeatureCollection, sdk.DatasetInfo]
 
 
 @pytest.fixture(scope="module")

@@ -51,7 +51,7 @@ def test_upload_describe_visibility_and_limits(client: TestClient) -> None:
     assert other.status_code == 404
     assert client.get("/v1/datasets/" + "0" * 64).status_code == 404
     too_big = client.post("/v1/datasets", content=b"\0" * 200_001, headers=NETCDF)
-    assert too_big.status_code == 413 and "200000" in too_big.json()["detail"]
+    assert too_big.status_code == 413 and "200000" in too_big.json()["message"]
 
 
 @pytest.mark.parametrize(
@@ -88,7 +88,7 @@ def test_geographic_job_geojson_gpx_qgc(client: TestClient) -> None:
     plan = client.get(f"/v1/jobs/{job_id}/result", params={"format": "qgc", "vehicle": vehicle})
     assert plan.status_code == 200 and plan.json()["fileType"] == "Plan"
     missing = client.get(f"/v1/jobs/{job_id}/result", params={"format": "qgc"})
-    assert missing.status_code == 409 and "vehicle" in missing.json()["detail"]["message"]
+    assert missing.status_code == 409 and "vehicle" in missing.json()["message"]
 
 
 def test_local_results_refuse_exports_with_409(client: TestClient) -> None:
@@ -99,7 +99,7 @@ def test_local_results_refuse_exports_with_409(client: TestClient) -> None:
     for params in ({"format": "gpx"}, {"format": "qgc", "vehicle": "V1"}):
         answer = client.get(f"/v1/jobs/{job_id}/result", params=params)
         assert answer.status_code == 409
-        assert "local metres" in answer.json()["detail"]["message"]
+        assert "local metres" in answer.json()["message"]
 
 
 def test_unknown_dataset_fails_the_job_with_its_path(client: TestClient) -> None:

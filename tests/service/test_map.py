@@ -59,7 +59,7 @@ def test_map_is_404_for_unknown_jobs_and_409_for_failed_ones(client: TestClient)
     job = client.post("/v1/jobs", json={"scenario": scenario}).json()
     assert wait_status(client, job["id"])["status"] == "failed"
     r = client.get(f"/v1/jobs/{job['id']}/map")
-    assert r.status_code == 409 and r.json()["detail"]["status"] == "failed"
+    assert r.status_code == 409 and r.json()["job_status"] == "failed"
 
 
 def test_map_is_409_while_the_job_runs() -> None:
@@ -73,7 +73,7 @@ def test_map_is_409_while_the_job_runs() -> None:
         job = client.post("/v1/jobs", json={"scenario": small_scenario()}).json()
         r = client.get(f"/v1/jobs/{job['id']}/map")
         assert r.status_code == 409
-        assert r.json()["detail"]["code"] == "not_ready"
+        assert r.json()["code"] == "not_ready"
 
 
 def test_map_is_visible_to_its_key_only() -> None:
