@@ -13,6 +13,11 @@ MAX_TARGETS = 500
 MAX_VEHICLES = 100
 MAX_OBSTACLES = 500
 MAX_POLYGON_VERTICES = 1_000
+MAX_POLYGON_ROW_CROSSINGS = 20_000_000
+"""Sum over every polygon edge of (|dy| / cell_size + 1): the (edge, cell row) pairs the
+rasteriser visits, which is what its time grows with (about 0.25 s per million on one core,
+so about 5 s at the limit). 500 polygons of 1,000 vertices fit on a 1,000 x 1,000 grid when
+each spans a few dozen rows, not when every edge crosses the whole region."""
 MAX_FIELD_NODES_PER_AXIS = 1_000
 """Side of a `grid` current field (u and v are at most this many rows and columns)."""
 MAX_DEMANDS_PER_TARGET = 32

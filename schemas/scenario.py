@@ -280,6 +280,13 @@ class PlanningInputs(Model):
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
 
 
+OBSTACLES_DESCRIPTION = (
+    f"At most {limits.MAX_OBSTACLES} obstacles; polygon edges may cross at most "
+    f"{limits.MAX_POLYGON_ROW_CROSSINGS:,} cell rows in all (the sum over every polygon edge "
+    "of |dy| / cell_size + 1), which bounds the time spent rasterising them"
+)
+
+
 class Scenario(Model):
     name: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH)
     region: Region = Region()
@@ -287,7 +294,9 @@ class Scenario(Model):
     field: CurrentField | None = Field(
         None, description="Required unless cost_matrix is given"
     )
-    obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
+    obstacles: list[Obstacle] = Field(
+        default_factory=list, max_length=limits.MAX_OBSTACLES, description=OBSTACLES_DESCRIPTION
+    )
     targets: list[Target] = Field(min_length=1, max_length=limits.MAX_TARGETS)
     vehicles: list[Vehicle] = Field(min_length=1, max_length=limits.MAX_VEHICLES)
     communication_range: Real | None = Field(
@@ -365,6 +374,16 @@ class Scenario(Model):
                  "use a larger cell_size, fewer targets or fewer distinct speeds",
                  self.grid.cell_size)
             )
+        crossings = self._row_crossings()
+        if cells <= limits.MAX_CELLS and crossings > limits.MAX_POLYGON_ROW_CROSSINGS:
+            errors.append(
+                (("obstacles",), "too_many_row_crossings",
+                 f"polygon edges cross {crossings:.0f} cell rows (sum of |dy| / cell_size + 1 "
+                 f"over every edge), more than the limit of "
+                 f"{limits.MAX_POLYGON_ROW_CROSSINGS}; use fewer or simpler polygons or a "
+                 "larger cell_size",
+                 len(self.obstacles))
+            )
         groups: tuple[tuple[str, Sequence[Target | Vehicle]], ...] = (
             ("targets", self.targets),
             ("vehicles", self.vehicles),
@@ -388,6 +407,16 @@ class Scenario(Model):
                      f"[{r.x_min}, {r.x_max}] x [{r.y_min}, {r.y_max}]",
                      None)
                 )
+
+    def _row_crossings(self) -> float:
+        """Sum over every polygon edge of |dy| / cell_size + 1 (see the limit's reason)."""
+        total = 0.0
+        for obstacle in self.obstacles:
+            if isinstance(obstacle, PolygonObstacle):
+                ys = [p[1] for p in obstacle.vertices]
+                rise = sum(abs(b - a) for a, b in zip(ys, ys[1:] + ys[:1], strict=True))
+                total += rise / self.grid.cell_size + len(ys)
+        return total
 
     def _check_cost_matrix(self, errors: list[ErrorItem]) -> None:
         assert self.cost_matrix is not None

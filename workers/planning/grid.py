@@ -16,7 +16,7 @@ import numpy as np
 from driftfleet.workers.errors import PlanningError
 
 from .fields import Field
-from .obstacles import Obstacle, inside_any
+from .obstacles import Obstacle, blocked_cells, inside_any
 from .stencil import STENCILS
 
 #: Largest raster we build; the schema layer caps it too, this is the last line of defence.
@@ -151,22 +151,21 @@ def rasterise(spec: PlanningSpec) -> CellGrid:
             ("grid", "cell_size"),
         )
     origin = (float(spec.region.x_min), float(spec.region.y_min))
-    gy, gx = np.mgrid[0:ny, 0:nx]
-    centres = np.stack(
-        [
-            origin[0] + (gx.ravel() + 0.5) * spec.cell_size,
-            origin[1] + (gy.ravel() + 0.5) * spec.cell_size,
-        ],
-        axis=1,
-    )
-    blocked = ~spec.region.contains(centres) | inside_any(spec.obstacles, centres)
-    blocked = blocked.reshape(ny, nx)
+    # Cell centres by column and by row: a raster test then runs row by row (see
+    # `obstacles.blocked_cells`) instead of point by point.
+    xs = origin[0] + (np.arange(nx) + 0.5) * spec.cell_size
+    ys = origin[1] + (np.arange(ny) + 0.5) * spec.cell_size
+    r = spec.region
+    in_region = ((ys >= r.y_min) & (ys <= r.y_max))[:, None] & (
+        (xs >= r.x_min) & (xs <= r.x_max)
+    )[None, :]
+    blocked = ~in_region | blocked_cells(spec.obstacles, xs, ys)
     index = np.full((ny, nx), -1, dtype=np.int32)
     free_iy, free_ix = np.nonzero(~blocked)
     index[free_iy, free_ix] = np.arange(free_ix.shape[0], dtype=np.int32)
     for arr in (blocked, index, free_ix, free_iy):
         arr.setflags(write=False)
-    free_centres = centres[~blocked.ravel()]
+    free_centres = np.stack([xs[free_ix], ys[free_iy]], axis=1)
     free_centres.setflags(write=False)
     return CellGrid(origin, float(spec.cell_size), blocked, index, free_ix, free_iy, free_centres)
 

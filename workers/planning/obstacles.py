@@ -2,19 +2,63 @@
 
 Containment is *closed* (a point on an obstacle's boundary is inside): a vehicle parked on a
 quay wall is treated as in the wall, which is the safe reading of an ambiguous position.
+
+Two forms of the same test: `contains` for arbitrary points (positions), and `cells_inside`
+for the centres of a raster (the grid's rows and columns), which fills each cell row between
+the crossings of that row's centre line with the edges (an even-odd scanline fill), so its cost
+grows with the edge-row crossings, not with cells x edges.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
 
 from driftfleet.workers.errors import PlanningError
 
-# (point, edge) pairs evaluated at once by `Polygon.contains`: ~20 temporaries of this many
-# float64 values bound its working memory (about 40 MB).
+# (point, edge) pairs evaluated at once by `Polygon.contains` (and (row, edge) pairs by
+# `Polygon.cells_inside`): ~20 temporaries of this many float64 values bound its working
+# memory (about 40 MB).
 _PAIR_CHUNK = 1 << 18
+_EPS = float(np.finfo(float).eps)
+
+
+def _search(grid: np.ndarray, values: np.ndarray, side: str) -> np.ndarray:
+    """``np.searchsorted(grid, values, side)`` for a non-decreasing, nearly uniform ``grid``
+    (raster centres) and finite ``values``, without a binary search: numpy's costs ~90 ns per
+    unsorted value in cache misses. The index is guessed from the spacing, then corrected
+    until exact, so any sorted grid gives the same answer (uneven ones only take longer)."""
+    n = grid.size
+    if n < 2:
+        return np.searchsorted(grid, values, side)  # type: ignore[call-overload]
+    step = (grid[-1] - grid[0]) / (n - 1)
+    if not step > 0:
+        return np.searchsorted(grid, values, side)  # type: ignore[call-overload]
+    guess = np.clip(np.ceil((values - grid[0]) / step), 0, n).astype(np.intp)
+    # "left": the first index whose value is >= v; "right": the first one > v.
+    def before(k: np.ndarray, v: np.ndarray) -> np.ndarray:  # grid[k] comes before v?
+        return grid[k] < v if side == "left" else grid[k] <= v
+
+    while True:
+        down = (guess > 0) & ~before(np.maximum(guess - 1, 0), values)
+        up = (guess < n) & before(np.minimum(guess, n - 1), values)
+        if not (down.any() or up.any()):
+            return guess
+        guess = guess - down + up
+
+
+def _pairs(first: np.ndarray, count: np.ndarray) -> Iterator[tuple[np.ndarray, np.ndarray]]:
+    """(item, offset) index pairs, ``offset`` running over ``first[item] .. + count[item]``,
+    in chunks of at most ``_PAIR_CHUNK`` pairs (so memory stays bounded)."""
+    count = np.maximum(count, 0)
+    ends = np.cumsum(count)
+    total = int(ends[-1]) if ends.size else 0
+    for s0 in range(0, total, _PAIR_CHUNK):
+        pair = np.arange(s0, min(total, s0 + _PAIR_CHUNK), dtype=np.int64)
+        item = np.searchsorted(ends, pair, side="right")
+        yield item, first[item] + (pair - (ends[item] - count[item]))
 
 
 @dataclass(frozen=True)
@@ -43,6 +87,13 @@ class Rectangle:
             & (p[:, 1] >= self.y[0])
             & (p[:, 1] <= self.y[1])
         )
+
+    def cells_inside(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """``(len(ys), len(xs))`` mask of the raster centres ``(xs[j], ys[i])`` inside; the
+        same as `contains` on those points."""
+        col = (xs >= self.x[0]) & (xs <= self.x[1])
+        row = (ys >= self.y[0]) & (ys <= self.y[1])
+        return row[:, None] & col[None, :]
 
 
 @dataclass(frozen=True)
@@ -125,6 +176,84 @@ class Polygon:
         out[cand] = (crossings % 2 == 1) | on_edge
         return out
 
+    def cells_inside(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        """``(len(ys), len(xs))`` mask of the raster centres ``(xs[j], ys[i])`` inside (or on)
+        the polygon, for non-decreasing ``xs`` and ``ys``: exactly `contains` on those points.
+
+        Scanline fill: the edges straddling a row's centre line cross it at ``x_cross`` (the
+        same expression as `contains`), and a centre is inside when an odd number of
+        crossings lies to its right, counted for a whole row at once by a reversed cumulative
+        sum over the columns. Cells on an edge (within `contains`'s slack) can only lie in a
+        narrow band around each edge-row crossing, or along a near-horizontal edge; only the
+        cells of that band are given the exact on-edge test. The work is proportional to the
+        (row, edge) pairs the polygon's edges span plus the cells of those bands.
+        """
+        xs = np.asarray(xs, dtype=float).ravel()
+        ys = np.asarray(ys, dtype=float).ravel()
+        out = np.zeros((ys.size, xs.size), dtype=bool)
+        v = np.asarray(self.vertices, dtype=float)
+        w = np.roll(v, -1, axis=0)
+        ax, ay, bx, by = v[:, 0], v[:, 1], w[:, 0], w[:, 1]
+        # Outside the box `contains` answers "outside" (see there): only its cells matter.
+        margin = 1e-9 * (1.0 + float(np.abs(v).max()))
+        lo, hi = v.min(axis=0) - margin, v.max(axis=0) + margin
+        c0, c1 = np.searchsorted(xs, lo[0], "left"), np.searchsorted(xs, hi[0], "right")
+        r0, r1 = np.searchsorted(ys, lo[1], "left"), np.searchsorted(ys, hi[1], "right")
+        if c0 >= c1 or r0 >= r1:
+            return out
+        cx, cy = xs[c0:c1], ys[r0:r1]
+        ncol = cx.size
+        # Every (edge, row) pair within the edge's y range plus `contains`'s on-edge slack:
+        # a superset of the straddling pairs, min(ay, by) <= cy < max(ay, by).
+        first = np.searchsorted(cy, np.minimum(ay, by) - 1e-12, "left")
+        stop = np.searchsorted(cy, np.maximum(ay, by) + 1e-12, "right")
+        reach = np.maximum(np.abs(ax), np.abs(bx)) + 1.0
+        hits = np.zeros(cy.size * (ncol + 1), dtype=np.int64)
+        on_edge: list[tuple[np.ndarray, np.ndarray]] = []
+        for e, r in _pairs(first, stop - first):
+            py = cy[r]
+            eax, eay, ebx, eby = ax[e], ay[e], bx[e], by[e]
+            dx, dy = ebx - eax, eby - eay
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x_cross = eax + (py - eay) * dx / dy  # `contains`'s expression
+            straddles = (eay > py) != (eby > py)
+            # A crossing right of the centres cx[:k] (those with cx < x_cross) counts for them.
+            k = _search(cx, x_cross[straddles], "left")
+            hits += np.bincount(r[straddles] * (ncol + 1) + k, minlength=hits.size)
+            # On-edge candidates: within the edge's x range and a band around the crossing
+            # that bounds the collinearity tolerance (widened for rounding); a horizontal
+            # edge's band is its whole x range.
+            scale = np.hypot(dx, dy) + 1e-300
+            slack = 2e-9 * (reach[e] + np.abs(py)) * scale
+            flat = dy == 0
+            with np.errstate(divide="ignore", invalid="ignore"):
+                half = np.where(flat, np.inf, slack / np.abs(dy) + 1e-12 * reach[e])
+                centre = np.where(flat, 0.0, x_cross)
+            # fmax/fmin: an inf - inf band (a nearly horizontal edge) falls back to the box.
+            x_lo = np.fmax(np.minimum(eax, ebx) - 1e-12, centre - half)
+            x_hi = np.fmin(np.maximum(eax, ebx) + 1e-12, centre + half)
+            j0 = _search(cx, x_lo, "left")
+            j1 = _search(cx, x_hi, "right")
+            for q, j in _pairs(j0, j1 - j0):
+                px, qy = cx[j], py[q]
+                qax, qay, qbx, qby = eax[q], eay[q], ebx[q], eby[q]
+                cross = (qbx - qax) * (qy - qay) - (qby - qay) * (px - qax)
+                on_line = np.abs(cross) / scale[q] <= 1e-9 * (1.0 + np.abs(px) + np.abs(qy))
+                in_box = (
+                    (px >= np.minimum(qax, qbx) - 1e-12)
+                    & (px <= np.maximum(qax, qbx) + 1e-12)
+                    & (qy >= np.minimum(qay, qby) - 1e-12)
+                    & (qy <= np.maximum(qay, qby) + 1e-12)
+                )
+                hit = on_line & in_box
+                on_edge.append((r[q[hit]], j[hit]))
+        right = np.cumsum(hits.reshape(cy.size, ncol + 1)[:, ::-1], axis=1)[:, ::-1]
+        inside = right[:, 1:] % 2 == 1
+        for rows, cols in on_edge:
+            inside[rows, cols] = True
+        out[r0:r1, c0:c1] = inside
+        return out
+
 
 Obstacle = Rectangle | Polygon
 
@@ -135,4 +264,13 @@ def inside_any(obstacles: tuple[Obstacle, ...], xy: np.ndarray) -> np.ndarray:
     mask = np.zeros(p.shape[0], dtype=bool)
     for obstacle in obstacles:
         mask |= obstacle.contains(p)
+    return mask
+
+
+def blocked_cells(obstacles: tuple[Obstacle, ...], xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """``(len(ys), len(xs))`` mask of the raster centres ``(xs[j], ys[i])`` inside at least
+    one obstacle (``xs`` and ``ys`` non-decreasing); the same as `inside_any` on them."""
+    mask = np.zeros((np.size(ys), np.size(xs)), dtype=bool)
+    for obstacle in obstacles:
+        mask |= obstacle.cells_inside(xs, ys)
     return mask
