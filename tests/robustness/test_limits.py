@@ -45,6 +45,18 @@ def test_oversized_body_is_413_before_parsing(rq_settings: Any, redis_conn: Any)
         assert ok.status_code == 202
 
 
+def _zigzags(scenario: dict[str, Any]) -> None:
+    """Sawtooth polygons (the closing edge on y = 0) whose every other edge spans the whole
+    1,000-row grid: 21 x ~1,000 edges x 1,000 rows, just over the crossing limit, though each
+    is within the vertex limit."""
+    scenario["grid"]["cell_size"] = 1.0
+    n = limits.MAX_POLYGON_VERTICES - 1  # odd: first and last vertex on y = 0
+    scenario["obstacles"] = [
+        {"kind": "polygon", "vertices": [[10 + k + i * 0.01, (k % 2) * 1000.0] for k in range(n)]}
+        for i in range(limits.MAX_POLYGON_ROW_CROSSINGS // (n * 1000) + 1)
+    ]
+
+
 def _ids(prefix: str, n: int) -> list[str]:
     return [f"{prefix}{i}" for i in range(n)]
 
@@ -63,8 +75,9 @@ def _ids(prefix: str, n: int) -> list[str]:
             for k in range(limits.MAX_POLYGON_VERTICES + 1)]}]),
          ["scenario", "obstacles", 0, "polygon", "vertices"]),
         (lambda s: s["grid"].update(cell_size=0.9), ["scenario", "grid", "cell_size"]),
+        (_zigzags, ["scenario", "obstacles"]),
     ],
-    ids=["targets", "vehicles", "polygon_vertices", "cells"],
+    ids=["targets", "vehicles", "polygon_vertices", "cells", "polygon_row_crossings"],
 )
 def test_schema_caps(client: TestClient, mutate: Any, loc: list) -> None:
     scenario = small_scenario()
@@ -81,6 +94,8 @@ def test_caps_are_in_the_openapi_document(client: TestClient) -> None:
     assert schemas["Scenario"]["properties"]["vehicles"]["maxItems"] == limits.MAX_VEHICLES
     assert schemas["PolygonObstacle"]["properties"]["vertices"]["maxItems"] == (
         limits.MAX_POLYGON_VERTICES)
+    assert f"{limits.MAX_POLYGON_ROW_CROSSINGS:,}" in schemas["Scenario"]["properties"][
+        "obstacles"]["description"]
     assert str(Settings().max_body_bytes) in client.get("/openapi.json").json()["info"][
         "description"]
 
