@@ -100,8 +100,19 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from driftfleet.service.app import create_app
+    from driftfleet.service.connections import guarded_protocol
+    from driftfleet.service.settings import get_settings
 
-    uvicorn.run(create_app(), host=args.host, port=args.port, log_level=args.log_level)
+    settings = get_settings()
+    # Slow or idle clients cannot hold connections: deadlines for headers, bodies and
+    # keep-alive, and a cap on open connections (README, Operating).
+    uvicorn.run(
+        create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
+        http=guarded_protocol(settings.headers_timeout_s, settings.body_timeout_s,
+                              settings.max_connections),
+        timeout_keep_alive=settings.keep_alive_s,
+        limit_concurrency=settings.max_connections,
+    )
     return 0
 
 

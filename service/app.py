@@ -16,8 +16,10 @@ from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 
 from driftfleet import __version__
+from driftfleet.schemas.jobs import JobRequest
 from driftfleet.service.backends import make_backend
-from driftfleet.service.limits import BodySizeLimit
+from driftfleet.service.bodies import BodyValidator
+from driftfleet.service.limits import BodyLimits
 from driftfleet.service.routes import api_router
 from driftfleet.service.settings import Settings, get_settings
 
@@ -43,6 +45,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> Any:
         yield
         app.state.backend.close()
+        app.state.body_validator.close()
 
     app = FastAPI(
         title="driftfleet",
@@ -56,11 +59,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.backend = make_backend(settings)
+    app.state.body_validator = BodyValidator(settings)
     app.include_router(api_router)
     _install_docs(app)
     _install_openapi(app, settings)
     _install_error_handlers(app, settings)
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(BodyLimits, max_bytes=settings.max_body_bytes,
+                       timeout_s=settings.body_timeout_s)
     return app
 
 
@@ -89,6 +94,33 @@ def _install_docs(app: FastAPI) -> None:
         )
 
 
+BODY_ERRORS: dict[str, dict[str, Any]] = {
+    "408": {"description": "Request body not received within DRIFTFLEET_BODY_TIMEOUT_S"},
+    "413": {"description": "Request body (decompressed) over the configured limit"},
+    "415": {"description": "Content-Encoding other than identity or gzip"},
+}
+"""What the body-reading layer (service.limits) may answer on any route with a body."""
+
+
+def _body_models(schema: dict[str, Any]) -> None:
+    """Routes that read their body themselves (off the event loop, service.bodies) refer to
+    their models by name; put those models in the components exactly as FastAPI would, by
+    documenting a probe route that declares them."""
+    from fastapi import APIRouter
+    from fastapi.openapi.utils import get_openapi
+
+    probe = APIRouter()
+
+    @probe.post("/probe")
+    def _probe(job: JobRequest) -> None:  # pragma: no cover - never routed
+        """Declares JobRequest for the document only."""
+
+    defs = get_openapi(title="probe", version="0", routes=probe.routes)["components"]["schemas"]
+    components = schema.setdefault("components", {}).setdefault("schemas", {})
+    for name, definition in defs.items():
+        components.setdefault(name, definition)
+
+
 def _install_openapi(app: FastAPI, settings: Settings) -> None:
     """The document tells the truth about authentication: with no keys configured the routes
     are open, so they declare no security requirement (and no 401)."""
@@ -98,6 +130,12 @@ def _install_openapi(app: FastAPI, settings: Settings) -> None:
         if app.openapi_schema is not None:
             return app.openapi_schema
         schema = build()
+        _body_models(schema)
+        for operations in schema.get("paths", {}).values():
+            for operation in operations.values():
+                if "requestBody" in operation:
+                    for code, response in BODY_ERRORS.items():
+                        operation.setdefault("responses", {}).setdefault(code, response)
         if not settings.keys:
             schema.get("components", {}).pop("securitySchemes", None)
             for operations in schema.get("paths", {}).values():

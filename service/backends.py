@@ -17,6 +17,8 @@ from typing import Any, Protocol
 from driftfleet.service.settings import Settings
 
 QUEUED, RUNNING, SUCCEEDED, FAILED = "queued", "running", "succeeded", "failed"
+Payload = dict[str, Any] | str
+"""A JobRequest: its wire dict, or its JSON text (what the API enqueues; see service.bodies)."""
 EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
 
@@ -36,7 +38,7 @@ class JobView:
 class Backend(Protocol):
     kind: str
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str: ...
+    def submit(self, payload: Payload, owner: str | None) -> str: ...
 
     def get(self, job_id: str, with_result: bool = False) -> JobView | None: ...
 
@@ -92,7 +94,7 @@ class EmbeddedBackend:
         self.jobs: OrderedDict[str, _Record] = OrderedDict()
         self.lock = threading.Lock()
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+    def submit(self, payload: Payload, owner: str | None) -> str:
         job_id = new_job_id()
         with self.lock:
             self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic())
@@ -103,7 +105,7 @@ class EmbeddedBackend:
         self.pool.submit(self._run, job_id, payload)
         return job_id
 
-    def _run(self, job_id: str, payload: dict[str, Any]) -> None:
+    def _run(self, job_id: str, payload: Payload) -> None:
         from driftfleet.workers.jobs import execute, throttled
         from driftfleet.workers.pipeline import Context
 
@@ -186,7 +188,7 @@ class RQBackend:
             settings.queue_name, connection=self.connection, serializer=JSONSerializer
         )
 
-    def submit(self, payload: dict[str, Any], owner: str | None) -> str:
+    def submit(self, payload: Payload, owner: str | None) -> str:
         from rq import Retry
 
         s = self.settings

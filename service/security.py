@@ -12,6 +12,9 @@ from fastapi.security import APIKeyHeader
 from driftfleet.service.settings import Settings
 
 API_KEY_HEADER = APIKeyHeader(name="X-API-Key", auto_error=False, description="API key")
+REFUSED = {"WWW-Authenticate": "ApiKey", "Connection": "close"}
+"""A refused request's body is never read (routes check the key before the body), so its
+connection cannot carry another request."""
 
 
 def owner_of(key: str) -> str:
@@ -25,12 +28,12 @@ def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
     if not keys:
         return None
     if given is None:
-        raise HTTPException(401, "missing X-API-Key header", headers={"WWW-Authenticate": "ApiKey"})
+        raise HTTPException(401, "missing X-API-Key header", headers=REFUSED)
     matched = False
     for key in keys:
         matched |= hmac.compare_digest(given.encode(), key.encode())
     if not matched:
-        raise HTTPException(401, "invalid API key", headers={"WWW-Authenticate": "ApiKey"})
+        raise HTTPException(401, "invalid API key", headers=REFUSED)
     return owner_of(given)
 
 

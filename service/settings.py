@@ -20,6 +20,17 @@ class Settings(WorkerSettings):
     max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
+    validation_processes: int = Field(
+        2, gt=0, le=64, description="Processes validating large job bodies (service.bodies)")
+    validation_queue: int = Field(
+        16, ge=0, le=1024, description="Large bodies that may wait for one; more: 503")
+    headers_timeout_s: float = Field(
+        10.0, gt=0, description="Time a connection has to send a request's headers")
+    body_timeout_s: float = Field(
+        20.0, gt=0, description="Time a request has to send its whole body (then 408)")
+    keep_alive_s: int = Field(5, gt=0, description="Idle time before a keep-alive closes")
+    max_connections: int = Field(
+        200, gt=0, description="Open connections beyond which new ones are closed at once")
 
     @property
     def keys(self) -> tuple[str, ...]:

@@ -33,12 +33,17 @@ PROGRESS_MIN_INTERVAL_S = 0.25
 """Least time between two progress writes to Redis, so a fast loop does not flood it."""
 
 
-def execute(payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
-    """Validate, solve and map errors to the outcome convention above."""
+def execute(payload: dict[str, Any] | str, ctx: Context) -> dict[str, Any]:
+    """Validate, solve and map errors to the outcome convention above. The payload is a
+    JobRequest's wire dict or its JSON text (the API enqueues the text it validated, so that
+    nothing large is parsed or serialised on its event loop)."""
     from driftfleet.inprocess import invalid_input
 
     try:
-        request = JobRequest.model_validate(payload)
+        if isinstance(payload, str):
+            request = JobRequest.model_validate_json(payload)
+        else:
+            request = JobRequest.model_validate(payload)
         return {"result": solve_request(request, ctx)}
     except ValidationError as exc:
         return {"error": invalid_input(exc).to_dict()}
@@ -96,8 +101,8 @@ def rq_context(job: Any) -> Context:
     )
 
 
-def solve(payload: dict[str, Any]) -> dict[str, Any]:
-    """RQ job: solve one JobRequest dict."""
+def solve(payload: dict[str, Any] | str) -> dict[str, Any]:
+    """RQ job: solve one JobRequest (dict or JSON text)."""
     from rq import get_current_job
 
     job = get_current_job()

@@ -3,13 +3,13 @@ from __future__ import annotations
 import re
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Body, HTTPException, Query, Request, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from fastapi.responses import JSONResponse
 
-from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
-from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobRequest, JobState, JobStatus
+from driftfleet.schemas.jobs import ErrorInfo, JobAccepted, JobState, JobStatus
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import Backend, JobView
+from driftfleet.service.bodies import JOB_REQUEST_BODY, JobPayload
 from driftfleet.service.security import Owner
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
@@ -48,14 +48,12 @@ def _find(request: Request, job_id: str, owner: str | None, with_result: bool = 
         422: {"description": "Invalid request; detail lists each field path and what is wrong"},
     },
     summary="Submit a scenario to plan and assign",
+    openapi_extra=JOB_REQUEST_BODY,
 )
-def submit(
-    request: Request,
-    response: Response,
-    owner: Owner,
-    job: Annotated[JobRequest, Body(openapi_examples=JOB_REQUEST_EXAMPLE)],
-) -> JobAccepted:
-    job_id = _backend(request).submit(job.model_dump(mode="json"), owner)
+def submit(request: Request, response: Response, owner: Owner, job: JobPayload) -> JobAccepted:
+    # `owner` before `job`: the key is checked before the body is read; the body arrives
+    # validated off the event loop as the job's payload (canonical JSON text).
+    job_id = _backend(request).submit(job, owner)
     response.headers["Location"] = f"/v1/jobs/{job_id}"
     return JobAccepted(id=job_id, status=JobState.queued)
 
