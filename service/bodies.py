@@ -88,8 +88,13 @@ def _validate_and_release(body: bytes) -> tuple[str, Any]:
             ctypes.CDLL("libc.so.6").malloc_trim(0)
 
 
-def _warm_up() -> None:
-    """Import the schema in a fresh worker process (the first request then waits less)."""
+def _start_process() -> None:
+    """In a fresh validation process: die with the API (Linux; a SIGKILLed API would
+    otherwise leave it behind) and import the schema (the first request then waits less)."""
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
     import driftfleet.schemas.jobs  # noqa: F401
 
 
@@ -108,7 +113,7 @@ class BodyValidator:
             # spawn, not fork: the API's process has threads (and Redis sockets) to not copy.
             self.pool = ProcessPoolExecutor(
                 self.processes, mp_context=multiprocessing.get_context("spawn"),
-                initializer=_warm_up,
+                initializer=_start_process,
             )
         return self.pool
 
@@ -137,8 +142,9 @@ class BodyValidator:
         raise HTTPException(400, detail)
 
     def close(self) -> None:
-        if self.pool is not None:
-            self.pool.shutdown(wait=False, cancel_futures=True)
+        if self.pool is not None:  # wait: the processes exit at once when idle
+            self.pool.shutdown(wait=True, cancel_futures=True)
+            self.pool = None
 
 
 def _is_json(content_type: str | None) -> bool:

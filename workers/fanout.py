@@ -6,10 +6,19 @@ the first group itself and then *steals back* every chunk that no worker has sta
 (an atomic LREM on the queue), waiting only for chunks another worker is running. So one worker
 alone never deadlocks waiting for itself, two workers split the work, and since every field is
 planned independently from the same graph the result is identical however the chunks land.
+
+A chunk is only worth running while its parent runs. A parent that fails (an exception, its
+timeout) removes its queued chunks on the way out; one that cannot (its worker was SIGKILLed)
+leaves them at the front of the queue, so a chunk first checks its parent (`parent_ended`)
+and, if the parent is no longer running (failed, canceled, timed out, gone, or queued again
+for a retry that will enqueue chunks of its own), plans nothing, removes its queued siblings
+(`drop_queued_chunks`) and itself: the jobs behind them wait for one quick skip, not for
+every orphan's planning.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -65,7 +74,6 @@ class RQFanout:
             local(points, keys)
             return
         from rq import Queue, Retry
-        from rq.job import JobStatus
 
         queue = Queue(
             self.job.origin, connection=self.job.connection, serializer=self.job.serializer
@@ -91,10 +99,28 @@ class RQFanout:
                 result_ttl=600,
                 failure_ttl=600,
                 retry=Retry(max=self.settings.retry_max) if self.settings.retry_max else None,
-                meta={"kind": "chunk", "parent": self.job.id},
+                meta={"kind": "chunk", "parent": self.job.id, "chunks": len(chunks)},
             )
             for c, (pts, ks) in enumerate(chunks[1:], start=1)
         ]
+        try:
+            self._gather(queue, jobs, chunks, local)
+        finally:
+            # On the way out with an error (e.g. our timeout), no chunk of ours may run on.
+            for chunk_job in jobs:
+                if queue.remove(chunk_job.id):
+                    chunk_job.delete()
+
+    def _gather(
+        self,
+        queue: Any,
+        jobs: list[Any],
+        chunks: list[tuple[np.ndarray, list[str]]],
+        local: Callable[[np.ndarray, Sequence[str]], None],
+    ) -> None:
+        """Plan the first chunk, steal back or wait for the others (see the module doc)."""
+        from rq.job import JobStatus
+
         local(*chunks[0])
         pending = list(zip(jobs, chunks[1:], strict=True))
         remote = 0
@@ -134,3 +160,34 @@ class RQFanout:
         self.job.save_meta()
         for chunk_job in jobs:
             chunk_job.delete()
+
+
+def parent_ended(chunk_job: Any) -> str | None:
+    """Why the chunk's parent no longer needs it (its status, or "gone"), or None while the
+    parent runs."""
+    from rq.job import Job
+
+    raw = chunk_job.connection.hget(Job.key_for(chunk_job.meta["parent"]), "status")
+    status = raw.decode() if raw else "gone"
+    return None if status == "started" else status
+
+
+def drop_queued_chunks(chunk_job: Any) -> int:
+    """Remove the chunk's siblings nobody has started from the queue and delete them; the
+    count removed. (Started ones check their parent themselves.)"""
+    from rq import Queue
+    from rq.exceptions import NoSuchJobError
+    from rq.job import Job
+
+    parent, count = chunk_job.meta["parent"], int(chunk_job.meta.get("chunks", 0))
+    queue = Queue(chunk_job.origin, connection=chunk_job.connection,
+                  serializer=chunk_job.serializer)
+    dropped = 0
+    for c in range(1, count):
+        sibling = f"{parent}-chunk-{c}"
+        if sibling != chunk_job.id and queue.remove(sibling):
+            dropped += 1
+            with contextlib.suppress(NoSuchJobError):  # expired meanwhile
+                Job.fetch(sibling, connection=chunk_job.connection,
+                          serializer=chunk_job.serializer).delete(remove_from_queue=False)
+    return dropped

@@ -118,10 +118,18 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
     """
     from rq import get_current_job
 
-    job = get_current_job()
-    assert job is not None
+    from driftfleet.workers.fanout import drop_queued_chunks, parent_ended
     from driftfleet.workers.settings import get_worker_settings
 
+    job = get_current_job()
+    assert job is not None
+    ended = parent_ended(job)
+    if ended is not None:
+        # Orphaned (see workers.fanout): plan nothing, take the queued siblings along, and
+        # leave no record (a result TTL of 0 deletes the job as soon as it returns).
+        dropped = drop_queued_chunks(job)
+        job.result_ttl = 0
+        return {"skipped": f"parent job is {ended}", "dropped_siblings": dropped}
     store = cache_store(job, get_worker_settings())
     inputs = payload["planning"]
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs))

@@ -135,3 +135,28 @@ def test_embedded_job_timeout() -> None:
         job_id = c.post("/v1/jobs", json=request).json()["id"]
         status = wait_status(c, job_id, timeout=30)
         assert status["status"] == "failed" and status["error"]["code"] == "timeout", status
+
+
+def test_gzip_bodies(rq_settings: Any, redis_conn: Any) -> None:
+    """gzip bodies are decoded; the limit applies to the decoded bytes; other encodings 415."""
+    import gzip
+    import json
+
+    settings = rq_settings.model_copy(update={"max_body_bytes": 64 * 1024})
+    json_gzip = {"content-type": "application/json", "content-encoding": "gzip"}
+    with TestClient(create_app(settings)) as client:
+        body = json.dumps({"scenario": matrix_scenario()}).encode()
+        ok = client.post("/v1/jobs", content=gzip.compress(body), headers=json_gzip)
+        assert ok.status_code == 202, ok.text
+        # 1 MiB of spaces is ~1 kB gzipped: under the limit as sent, over it decoded.
+        padded = body[:-1] + b" " * (1 << 20) + b"}"
+        r = client.post("/v1/jobs", content=gzip.compress(padded), headers=json_gzip)
+        assert r.status_code == 413 and str(64 * 1024) in r.json()["detail"], r.text
+        r = client.post("/v1/jobs", content=gzip.compress(body)[:-8], headers=json_gzip)
+        assert r.status_code == 400 and "gzip" in r.json()["detail"], r.text
+        r = client.post("/v1/jobs", content=b"not gzip at all", headers=json_gzip)
+        assert r.status_code == 400, r.text
+        r = client.post("/v1/jobs", content=body,
+                        headers={"content-type": "application/json", "content-encoding": "br"})
+        assert r.status_code == 415 and "br" in r.json()["detail"], r.text
+        assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 1  # only the first

@@ -1,0 +1,146 @@
+"""Slow and idle clients against a real server: a connection that never sends its headers,
+trickles its body, or idles after a response is closed by the server within its deadlines;
+over the connection cap new connections are closed at once; a keyless body is refused 401
+before it is read."""
+
+from __future__ import annotations
+
+import socket
+import time
+from typing import Any
+
+import pytest
+
+from tests.robustness.server import serve
+
+HEADERS_S, BODY_S, KEEP_ALIVE_S = 1.0, 2.0, 1
+ENV = {"DRIFTFLEET_HEADERS_TIMEOUT_S": str(HEADERS_S), "DRIFTFLEET_BODY_TIMEOUT_S": str(BODY_S),
+       "DRIFTFLEET_KEEP_ALIVE_S": str(KEEP_ALIVE_S), "DRIFTFLEET_MAX_CONNECTIONS": "20",
+       "DRIFTFLEET_API_KEYS": "key-alpha"}
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Any:
+    from driftfleet.service.settings import Settings
+    from tests.conftest import TEST_REDIS_URL
+
+    settings = Settings(redis_url=TEST_REDIS_URL, queue_name="slow-clients")
+    with serve(settings, **ENV) as (url, _):
+        yield url
+
+
+def connect(url: str) -> socket.socket:
+    host, port = url.removeprefix("http://").split(":")
+    sock = socket.create_connection((host, int(port)), timeout=10)
+    return sock
+
+
+def closed_after(sock: socket.socket, limit: float) -> tuple[float, bytes]:
+    """Read until the server closes the connection (or ``limit`` s pass): (time, bytes)."""
+    started = time.monotonic()
+    data = b""
+    sock.settimeout(0.2)
+    while time.monotonic() - started < limit:
+        try:
+            chunk = sock.recv(65536)
+        except TimeoutError:
+            continue
+        except ConnectionResetError:
+            break
+        if not chunk:
+            break
+        data += chunk
+    else:
+        raise AssertionError(f"connection still open after {limit} s")
+    return time.monotonic() - started, data
+
+
+def post_head(length: int, key: str | None = "key-alpha") -> bytes:
+    lines = ["POST /v1/jobs HTTP/1.1", "Host: test", "Content-Type: application/json",
+             f"Content-Length: {length}"]
+    if key:
+        lines.append(f"X-API-Key: {key}")
+    return ("\r\n".join(lines) + "\r\n\r\n").encode()
+
+
+def test_silent_connection_is_closed(server: str) -> None:
+    sock = connect(server)  # sends nothing at all
+    took, data = closed_after(sock, HEADERS_S + 3)
+    assert data == b"" and took < HEADERS_S + 1.5, took
+
+
+def test_trickled_headers_are_cut_off(server: str) -> None:
+    sock = connect(server)
+    sock.sendall(b"POST /v1/jobs HTTP/1.1\r\nHost: test\r\n")
+    started = time.monotonic()
+    while time.monotonic() - started < HEADERS_S + 3:
+        try:
+            sock.sendall(b"X-Slow: 1\r\n")  # one header line every 0.2 s, never the end
+        except OSError:
+            break
+        time.sleep(0.2)
+    closed_after(sock, 1)
+    assert time.monotonic() - started < HEADERS_S + 2
+
+
+def test_slow_body_is_answered_408_and_closed(server: str) -> None:
+    sock = connect(server)
+    sock.sendall(post_head(10_000))
+    started = time.monotonic()
+    data = b""
+    sock.settimeout(0.2)
+    while time.monotonic() - started < BODY_S + 4:
+        try:
+            sock.sendall(b" ")  # one byte every 0.2 s
+            data += sock.recv(65536)
+            if data.endswith(b"}") or not data:
+                break
+        except TimeoutError:
+            continue
+        except OSError:
+            break
+        time.sleep(0.2)
+    took = time.monotonic() - started
+    assert data.startswith(b"HTTP/1.1 408"), data[:200]
+    assert b"connection: close" in data.lower()
+    assert BODY_S - 0.5 < took < BODY_S + 2, took
+
+
+def test_idle_keep_alive_is_closed(server: str) -> None:
+    sock = connect(server)
+    sock.sendall(b"GET /v1/health HTTP/1.1\r\nHost: test\r\n\r\n")
+    took, data = closed_after(sock, KEEP_ALIVE_S + 3)
+    assert data.startswith(b"HTTP/1.1 200"), data[:100]
+    assert took < KEEP_ALIVE_S + 1.5, took
+
+
+def test_keyless_body_is_refused_before_it_is_read(server: str) -> None:
+    """Headers announce 3.5 MB that never come: the 401 is immediate, so nothing waited for
+    (let alone parsed) the body."""
+    timings = []
+    for key in (None, "wrong"):
+        sock = connect(server)
+        sock.sendall(post_head(3_500_000, key=key))
+        took, data = closed_after(sock, 2)
+        timings.append(took)
+        assert data.startswith(b"HTTP/1.1 401"), data[:200]
+        assert b"connection: close" in data.lower()
+    assert max(timings) < 0.5, timings
+    print(f"\nkeyless 401 with the body unsent: {[round(t * 1000, 1) for t in timings]} ms")
+
+
+def test_connection_cap(server: str) -> None:
+    held = [connect(server) for _ in range(20)]  # the cap: 20 open connections
+    try:
+        time.sleep(0.2)  # let the server accept them all
+        extra = connect(server)
+        took, data = closed_after(extra, 2)
+        assert data == b"" and took < 1, took
+    finally:
+        for sock in held:
+            sock.close()
+    time.sleep(0.2)  # the server notices the closes
+    fresh = connect(server)
+    fresh.sendall(b"GET /v1/health HTTP/1.1\r\nHost: test\r\nConnection: close\r\n\r\n")
+    _, data = closed_after(fresh, 2)
+    assert data.startswith(b"HTTP/1.1 200"), data[:100]
