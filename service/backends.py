@@ -170,19 +170,11 @@ class RQBackend:
     kind = "rq"
 
     def __init__(self, settings: Settings) -> None:
-        from redis import Redis
         from rq import Queue
         from rq.serializers import JSONSerializer
 
-        assert settings.redis_url is not None
         self.settings = settings
-        # Short socket timeouts: with Redis down the API must answer 503 within a second.
-        self.connection = Redis.from_url(
-            settings.redis_url,
-            socket_connect_timeout=settings.redis_timeout_s,
-            socket_timeout=settings.redis_timeout_s,
-            health_check_interval=10,
-        )
+        self.connection = redis_connection(settings)
         self.serializer = JSONSerializer
         self.queue = Queue(
             settings.queue_name, connection=self.connection, serializer=JSONSerializer
@@ -286,6 +278,28 @@ class RQBackend:
 
     def close(self) -> None:
         self.connection.close()
+
+
+def redis_connection(settings: Settings) -> Any:
+    """The API's queue connection: a short connect timeout (a Redis that is down refuses, or
+    misses it, so the API answers 503 within about a second), a read timeout longer than a
+    healthy Redis's stalls (a slow fsync delays a reply, it is not an outage), and one
+    immediate retry on a broken connection only (a stale pooled socket after a Redis restart).
+    Never a retry after a read timeout: the command may have run, and an enqueue run twice
+    would run the job twice."""
+    from redis import Redis
+    from redis.backoff import NoBackoff
+    from redis.exceptions import ConnectionError as RedisConnectionError
+    from redis.retry import Retry
+
+    assert settings.redis_url is not None
+    return Redis.from_url(
+        settings.redis_url,
+        socket_connect_timeout=settings.redis_timeout_s,
+        socket_timeout=settings.redis_read_timeout_s,
+        retry=Retry(NoBackoff(), 1, supported_errors=(RedisConnectionError,)),
+        health_check_interval=10,
+    )
 
 
 def make_backend(settings: Settings) -> Backend:

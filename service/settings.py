@@ -11,8 +11,13 @@ from driftfleet.schemas import limits
 from driftfleet.workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
 DEFAULT_RETRY_AFTER_S = 5
+DEFAULT_REDIS_READ_TIMEOUT_S = 5.0
+"""Longer than the stalls of a healthy Redis (an ``appendfsync always`` write waits for the
+disk: ~1 s seen under load), so they delay a reply instead of failing it with 503; a Redis
+that is down refuses the connection, or misses the 0.5 s connect timeout, at once."""
 
-__all__ = ["DEFAULT_REDIS_TIMEOUT_S", "DEFAULT_RETRY_AFTER_S", "Settings", "get_settings"]
+__all__ = ["DEFAULT_REDIS_READ_TIMEOUT_S", "DEFAULT_REDIS_TIMEOUT_S", "DEFAULT_RETRY_AFTER_S",
+           "Settings", "get_settings"]
 
 
 class Settings(WorkerSettings):
@@ -20,6 +25,9 @@ class Settings(WorkerSettings):
     max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
+    redis_read_timeout_s: float = Field(
+        DEFAULT_REDIS_READ_TIMEOUT_S, gt=0,
+        description="How long the API waits for a Redis reply (rides out fsync stalls)")
     validation_processes: int = Field(
         2, gt=0, le=64, description="Processes validating large job bodies (service.bodies)")
     validation_queue: int = Field(
