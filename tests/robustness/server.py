@@ -13,7 +13,7 @@ from typing import Any
 
 import httpx
 
-from tests.conftest import ROOT, worker_env
+from tests.conftest import ROOT, stop, worker_env
 from tests.robustness.conftest import free_port
 
 
@@ -48,9 +48,4 @@ def serve(settings: Any, **env: str) -> Iterator[tuple[str, subprocess.Popen[byt
             time.sleep(0.1)
         yield url, process
     finally:
-        process.terminate()
-        try:
-            process.wait(10)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(10)
+        stop(process)
