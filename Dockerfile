@@ -3,6 +3,8 @@
 #   docker run -p 8000:8000 driftfleet                      # API, embedded executor (no Redis)
 #   docker run -e REDIS_URL=redis://redis:6379/0 driftfleet api
 #   docker run -e REDIS_URL=redis://redis:6379/0 driftfleet worker
+# "api" is `driftfleet serve`: deadlines for slow clients and the connection cap come from
+# DRIFTFLEET_HEADERS_TIMEOUT_S, _BODY_TIMEOUT_S, _KEEP_ALIVE_S, _MAX_CONNECTIONS (README, Operating).
 
 FROM python:3.11-slim AS build
 WORKDIR /src
