@@ -111,7 +111,6 @@ def cmd_serve(args: argparse.Namespace) -> int:
         http=guarded_protocol(settings.headers_timeout_s, settings.body_timeout_s,
                               settings.max_connections),
         timeout_keep_alive=settings.keep_alive_s,
-        limit_concurrency=settings.max_connections,
     )
     return 0
 
