@@ -25,6 +25,7 @@ import gc
 import json
 import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from typing import Annotated, Any
 
 import anyio.to_thread
@@ -131,6 +132,13 @@ class BodyValidator:
             try:
                 future = self._pool().submit(_validate_and_release, body)
                 kind, detail = await asyncio.wrap_future(future)
+            except BrokenProcessPool as exc:
+                # A validation process died (e.g. the OOM killer): start afresh next time.
+                self._discard_pool()
+                raise HTTPException(
+                    503, "request validation was interrupted; retry later",
+                    headers={"Retry-After": str(self.retry_after_s)},
+                ) from exc
             finally:
                 self.pending -= 1
         if kind == "ok":
@@ -140,6 +148,11 @@ class BodyValidator:
         if kind == "out_of_range":
             raise ArithmeticError(detail)
         raise HTTPException(400, detail)
+
+    def _discard_pool(self) -> None:
+        pool, self.pool = self.pool, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:
         if self.pool is not None:  # wait: the processes exit at once when idle
