@@ -89,13 +89,21 @@ def _validate_and_release(body: bytes) -> tuple[str, Any]:
             ctypes.CDLL("libc.so.6").malloc_trim(0)
 
 
+VALIDATION_NICENESS = 5
+"""Validation is bulk work: on a busy machine the API's event loop gets the CPU first."""
+
+
 def _start_process() -> None:
     """In a fresh validation process: die with the API (Linux; a SIGKILLed API would
-    otherwise leave it behind) and import the schema (the first request then waits less)."""
+    otherwise leave it behind), yield the CPU to the API, and import the schema (the first
+    request then waits less)."""
+    import os
     import signal
 
     with contextlib.suppress(OSError, AttributeError):
         ctypes.CDLL("libc.so.6").prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    with contextlib.suppress(OSError):
+        os.nice(VALIDATION_NICENESS)
     import driftfleet.schemas.jobs  # noqa: F401
 
 
