@@ -14,9 +14,11 @@ from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
 
 from driftfleet import __version__
+from driftfleet.schemas.jobs import JobRequest
 from driftfleet.service.backends import make_backend
+from driftfleet.service.bodies import BodyValidator
 from driftfleet.service.errors import install_error_handlers
-from driftfleet.service.limits import BodySizeLimit
+from driftfleet.service.limits import BodyLimits
 from driftfleet.service.routes import api_router
 from driftfleet.service.settings import Settings, get_settings
 
@@ -63,6 +65,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> Any:
         yield
         app.state.backend.close()
+        app.state.body_validator.close()
 
     app = FastAPI(
         title="driftfleet",
@@ -78,11 +81,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.backend = make_backend(settings)
+    app.state.body_validator = BodyValidator(settings)
     app.include_router(api_router)
     _install_docs(app)
     _install_openapi(app, settings)
     install_error_handlers(app, settings.retry_after_s)
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes,
+    app.add_middleware(BodyLimits, max_bytes=settings.max_body_bytes,
+                       timeout_s=settings.body_timeout_s,
                        overrides={"/v1/datasets": settings.max_dataset_bytes})
     return app
 
@@ -121,6 +126,31 @@ def _install_docs(app: FastAPI) -> None:
         )
 
 
+BODY_ERRORS = {"408": "Request body not received within DRIFTFLEET_BODY_TIMEOUT_S",
+               "413": "Request body (decompressed) over the configured limit",
+               "415": "Content-Encoding other than identity or gzip"}
+"""What the body-reading layer (service.limits) may answer on any route with a body."""
+
+
+def _body_models(schema: dict[str, Any]) -> None:
+    """Routes that read their body themselves (off the event loop, service.bodies) refer to
+    their models by name; put those models in the components exactly as FastAPI would, by
+    documenting a probe route that declares them."""
+    from fastapi import APIRouter
+    from fastapi.openapi.utils import get_openapi
+
+    probe = APIRouter()
+
+    @probe.post("/probe")
+    def _probe(job: JobRequest) -> None:  # pragma: no cover - never routed
+        """Declares JobRequest for the document only."""
+
+    defs = get_openapi(title="probe", version="0", routes=probe.routes)["components"]["schemas"]
+    components = schema.setdefault("components", {}).setdefault("schemas", {})
+    for name, definition in defs.items():
+        components.setdefault(name, definition)
+
+
 def _install_openapi(app: FastAPI, settings: Settings) -> None:
     """The document tells the truth: with no keys configured the routes are open, so they
     declare no security requirement (and no 401); without Redis nothing answers 503; a 422 is
@@ -131,18 +161,24 @@ def _install_openapi(app: FastAPI, settings: Settings) -> None:
         if app.openapi_schema is not None:
             return app.openapi_schema
         schema = build()
+        _body_models(schema)
         components = schema.get("components", {})
         if not settings.keys:
             components.pop("securitySchemes", None)
         ours = {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorResponse"}}}
-        for operations in schema.get("paths", {}).values():
+        for path, operations in schema.get("paths", {}).items():
             for operation in operations.values():
-                answers = operation.get("responses", {})
+                answers = operation.setdefault("responses", {})
                 if not settings.keys:
                     operation.pop("security", None)
                     answers.pop("401", None)
-                if not settings.redis_url:
+                # Job bodies are validated by a bounded pool: saturated, it answers 503.
+                if not settings.redis_url and not (path == "/v1/jobs"
+                                                   and "requestBody" in operation):
                     answers.pop("503", None)
+                if "requestBody" in operation:
+                    for code, text in BODY_ERRORS.items():
+                        answers.setdefault(code, {"description": text, "content": ours})
                 if "422" in answers:
                     answers["422"]["content"] = ours
         for name in ("HTTPValidationError", "ValidationError"):

@@ -23,6 +23,8 @@ from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatas
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELED = (
     "queued", "running", "succeeded", "failed", "canceled")
 FINISHED = frozenset({SUCCEEDED, FAILED, CANCELED})
+Payload = dict[str, Any] | str
+"""A JobRequest: its wire dict, or its JSON text (what the API enqueues; see service.bodies)."""
 EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
 CANCEL_WAIT_S = 2.0
@@ -57,7 +59,7 @@ class Backend(Protocol):
     kind: str
     datasets: DatasetStore
 
-    def submit(self, payload: dict[str, Any], owner: str | None,
+    def submit(self, payload: Payload, owner: str | None,
                idempotency_key: str | None = None) -> tuple[str, bool]:
         """Queue a job; (its id, True) or, for a key seen before with the same payload, (the
         first job's id, False). Raises IdempotencyConflictError for another payload."""
@@ -80,9 +82,24 @@ class Backend(Protocol):
     def close(self) -> None: ...
 
 
-def fingerprint(payload: dict[str, Any]) -> str:
-    """What "the same body" means for Idempotency-Key: the validated request, canonically."""
-    return hashlib.sha256(json.dumps(payload, sort_keys=True).encode()).hexdigest()
+def fingerprint(payload: Payload) -> str:
+    """What "the same body" means for Idempotency-Key: the validated request, canonically
+    (the API hands over its canonical JSON text: the model's field order, so only the order of
+    ``options`` keys as sent can tell two equal requests apart)."""
+    text = payload if isinstance(payload, str) else json.dumps(payload, sort_keys=True)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def as_text(payload: Payload) -> str:
+    """A payload as compact JSON text (the API's already is)."""
+    return payload if isinstance(payload, str) else json.dumps(payload, separators=(",", ":"))
+
+
+def as_dict(payload: Any) -> dict[str, Any] | None:
+    """A stored payload (JSON text or a dict) as a dict."""
+    if payload is None:
+        return None
+    return json.loads(payload) if isinstance(payload, str) else dict(payload)
 
 
 def idempotency_slot(owner: str | None, key: str) -> str:
@@ -162,7 +179,7 @@ class EmbeddedBackend:
         """Idempotency slot -> job id."""
         self.lock = threading.Lock()
 
-    def submit(self, payload: dict[str, Any], owner: str | None,
+    def submit(self, payload: Payload, owner: str | None,
                idempotency_key: str | None = None) -> tuple[str, bool]:
         job_id = new_job_id()
         with self.lock:
@@ -176,7 +193,7 @@ class EmbeddedBackend:
                     return self.idempotent[idempotency[0]], False
                 self.idempotent[idempotency[0]] = job_id
             self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic(),
-                                        request=json.dumps(payload, separators=(",", ":")),
+                                        request=as_text(payload),
                                         created=time.time(), idempotency=idempotency)
             if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
                 done = [k for k, r in self.jobs.items() if r.status in FINISHED]
@@ -187,7 +204,7 @@ class EmbeddedBackend:
         self.pool.submit(self._run, job_id, payload)
         return job_id, True
 
-    def _run(self, job_id: str, payload: dict[str, Any]) -> None:
+    def _run(self, job_id: str, payload: Payload) -> None:
         from driftfleet.workers.jobs import execute, throttled
         from driftfleet.workers.pipeline import Context
 
@@ -281,19 +298,11 @@ class RQBackend:
     kind = "rq"
 
     def __init__(self, settings: Settings) -> None:
-        from redis import Redis
         from rq import Queue
         from rq.serializers import JSONSerializer
 
-        assert settings.redis_url is not None
         self.settings = settings
-        # Short socket timeouts: with Redis down the API must answer 503 within a second.
-        self.connection = Redis.from_url(
-            settings.redis_url,
-            socket_connect_timeout=settings.redis_timeout_s,
-            socket_timeout=settings.redis_timeout_s,
-            health_check_interval=10,
-        )
+        self.connection = redis_connection(settings)
         self.datasets: DatasetStore = RedisDatasets(self.connection, settings.dataset_ttl_s)
         self.serializer = JSONSerializer
         self.queue = Queue(
@@ -307,7 +316,7 @@ class RQBackend:
         """The owner's jobs: a sorted set of ids scored by submission time (microseconds)."""
         return self._key("jobs", owner or "-")
 
-    def submit(self, payload: dict[str, Any], owner: str | None,
+    def submit(self, payload: Payload, owner: str | None,
                idempotency_key: str | None = None) -> tuple[str, bool]:
         from redis.exceptions import WatchError
 
@@ -344,7 +353,7 @@ class RQBackend:
             raise IdempotencyConflictError(record["job"])
         return str(record["job"])
 
-    def _enqueue(self, payload: dict[str, Any], owner: str | None, pipe: Any,
+    def _enqueue(self, payload: Payload, owner: str | None, pipe: Any,
                  slot: str | None, body: str) -> str:
         from rq import Retry
 
@@ -397,7 +406,7 @@ class RQBackend:
         progress = float(job.meta.get("progress", 0.0))
         created = job.meta.get("created")
         view = JobView(job.id, QUEUED, progress, owner, created=created,
-                       request=job.args[0] if with_request and job.args else None)
+                       request=as_dict(job.args[0]) if with_request and job.args else None)
         if state == JobStatus.FINISHED:
             view.status, view.error, result = outcome(job.return_value())
             view.progress = 1.0 if view.status == SUCCEEDED else progress
@@ -534,6 +543,28 @@ class RQBackend:
 
     def close(self) -> None:
         self.connection.close()
+
+
+def redis_connection(settings: Settings) -> Any:
+    """The API's queue connection: a short connect timeout (a Redis that is down refuses, or
+    misses it, so the API answers 503 within about a second), a read timeout longer than a
+    healthy Redis's stalls (a slow fsync delays a reply, it is not an outage), and one
+    immediate retry on a broken connection only (a stale pooled socket after a Redis restart).
+    Never a retry after a read timeout: the command may have run, and an enqueue run twice
+    would run the job twice."""
+    from redis import Redis
+    from redis.backoff import NoBackoff
+    from redis.exceptions import ConnectionError as RedisConnectionError
+    from redis.retry import Retry
+
+    assert settings.redis_url is not None
+    return Redis.from_url(
+        settings.redis_url,
+        socket_connect_timeout=settings.redis_timeout_s,
+        socket_timeout=settings.redis_read_timeout_s,
+        retry=Retry(NoBackoff(), 1, supported_errors=(RedisConnectionError,)),
+        health_check_interval=10,
+    )
 
 
 def make_backend(settings: Settings) -> Backend:

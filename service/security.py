@@ -13,6 +13,9 @@ from driftfleet.service.errors import ServiceError
 from driftfleet.service.settings import Settings
 
 API_KEY_HEADER = APIKeyHeader(name="X-API-Key", auto_error=False, description="API key")
+REFUSED = {"WWW-Authenticate": "ApiKey", "Connection": "close"}
+"""A refused request's body is never read (routes check the key before the body), so its
+connection cannot carry another request."""
 
 
 def owner_of(key: str) -> str:
@@ -27,13 +30,13 @@ def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
         return None
     if given is None:
         raise ServiceError(401, "missing_api_key", "missing X-API-Key header",
-                           ["header", "X-API-Key"], headers={"WWW-Authenticate": "ApiKey"})
+                           ["header", "X-API-Key"], headers=REFUSED)
     matched = False
     for key in keys:
         matched |= hmac.compare_digest(given.encode(), key.encode())
     if not matched:
         raise ServiceError(401, "invalid_api_key", "invalid API key", ["header", "X-API-Key"],
-                           headers={"WWW-Authenticate": "ApiKey"})
+                           headers=REFUSED)
     return owner_of(given)
 
 

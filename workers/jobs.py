@@ -34,12 +34,17 @@ PROGRESS_MIN_INTERVAL_S = 0.25
 """Least time between two progress writes to Redis, so a fast loop does not flood it."""
 
 
-def execute(payload: dict[str, Any], ctx: Context) -> dict[str, Any]:
-    """Validate, solve and map errors to the outcome convention above."""
+def execute(payload: dict[str, Any] | str, ctx: Context) -> dict[str, Any]:
+    """Validate, solve and map errors to the outcome convention above. The payload is a
+    JobRequest's wire dict or its JSON text (the API enqueues the text it validated, so that
+    nothing large is parsed or serialised on its event loop)."""
     from driftfleet.inprocess import invalid_input
 
     try:
-        request = JobRequest.model_validate(payload)
+        if isinstance(payload, str):
+            request = JobRequest.model_validate_json(payload)
+        else:
+            request = JobRequest.model_validate(payload)
         return {"result": solve_request(request, ctx)}
     except ValidationError as exc:
         return {"error": invalid_input(exc).to_dict()}
@@ -98,8 +103,8 @@ def rq_context(job: Any) -> Context:
     )
 
 
-def solve(payload: dict[str, Any]) -> dict[str, Any]:
-    """RQ job: solve one JobRequest dict."""
+def solve(payload: dict[str, Any] | str) -> dict[str, Any]:
+    """RQ job: solve one JobRequest (dict or JSON text)."""
     from rq import get_current_job
 
     job = get_current_job()
@@ -115,10 +120,18 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
     """
     from rq import get_current_job
 
-    job = get_current_job()
-    assert job is not None
+    from driftfleet.workers.fanout import drop_queued_chunks, parent_ended
     from driftfleet.workers.settings import get_worker_settings
 
+    job = get_current_job()
+    assert job is not None
+    ended = parent_ended(job)
+    if ended is not None:
+        # Orphaned (see workers.fanout): plan nothing, take the queued siblings along, and
+        # leave no record (a result TTL of 0 deletes the job as soon as it returns).
+        dropped = drop_queued_chunks(job)
+        job.result_ttl = 0
+        return {"skipped": f"parent job is {ended}", "dropped_siblings": dropped}
     store = cache_store(job, get_worker_settings())
     inputs = payload["planning"]
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs),

@@ -4,21 +4,20 @@ import re
 from datetime import UTC, datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Body, Depends, Header, Query, Request, Response
+from fastapi import APIRouter, Depends, Header, Query, Request, Response
 
-from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
 from driftfleet.schemas.jobs import (
     ErrorInfo,
     JobAccepted,
     JobLinks,
     JobList,
-    JobRequest,
     JobState,
     JobStatus,
     ResultFormat,
 )
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
+from driftfleet.service.bodies import JOB_REQUEST_BODY, JobPayload
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.formats import EXPORT_CONTENT, result_response
 from driftfleet.service.security import Owner
@@ -90,12 +89,13 @@ def _status(view: JobView) -> JobStatus:
             409: "Idempotency-Key already used with another body"}),
     },
     summary="Submit a scenario to plan and assign",
+    openapi_extra=JOB_REQUEST_BODY,
 )
 def submit(
     request: Request,
     response: Response,
     owner: Owner,
-    job: Annotated[JobRequest, Body(openapi_examples=JOB_REQUEST_EXAMPLE)],
+    job: JobPayload,
     idempotency_key: Annotated[str | None, Header(
         alias="Idempotency-Key", pattern=IDEMPOTENCY_KEY,
         description="Resending the same body with the same key answers the first job instead "
@@ -103,8 +103,9 @@ def submit(
         "are per API key")] = None,
 ) -> JobAccepted:
     try:
-        job_id, created = _backend(request).submit(job.model_dump(mode="json"), owner,
-                                                   idempotency_key)
+        # `owner` before `job`: the key is checked before the body is read; the body arrives
+        # validated off the event loop as the job's payload (canonical JSON text).
+        job_id, created = _backend(request).submit(job, owner, idempotency_key)
     except IdempotencyConflictError as exc:
         raise ServiceError(409, "idempotency_key_reused",
                            f"Idempotency-Key {idempotency_key!r} was used for job "

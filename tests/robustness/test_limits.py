@@ -46,6 +46,18 @@ def test_oversized_body_is_413_before_parsing(rq_settings: Any, redis_conn: Any)
         assert ok.status_code == 202
 
 
+def _zigzags(scenario: dict[str, Any]) -> None:
+    """Sawtooth polygons (the closing edge on y = 0) whose every other edge spans the whole
+    1,000-row grid: 21 x ~1,000 edges x 1,000 rows, just over the crossing limit, though each
+    is within the vertex limit."""
+    scenario["grid"]["cell_size"] = 1.0
+    n = limits.MAX_POLYGON_VERTICES - 1  # odd: first and last vertex on y = 0
+    scenario["obstacles"] = [
+        {"kind": "polygon", "vertices": [[10 + k + i * 0.01, (k % 2) * 1000.0] for k in range(n)]}
+        for i in range(limits.MAX_POLYGON_ROW_CROSSINGS // (n * 1000) + 1)
+    ]
+
+
 def _ids(prefix: str, n: int) -> list[str]:
     return [f"{prefix}{i}" for i in range(n)]
 
@@ -64,8 +76,9 @@ def _ids(prefix: str, n: int) -> list[str]:
             for k in range(limits.MAX_POLYGON_VERTICES + 1)]}]),
          ["scenario", "obstacles", 0, "polygon", "vertices"]),
         (lambda s: s["grid"].update(cell_size=0.9), ["scenario", "grid", "cell_size"]),
+        (_zigzags, ["scenario", "obstacles"]),
     ],
-    ids=["targets", "vehicles", "polygon_vertices", "cells"],
+    ids=["targets", "vehicles", "polygon_vertices", "cells", "polygon_row_crossings"],
 )
 def test_schema_caps(client: TestClient, mutate: Any, loc: list) -> None:
     scenario = small_scenario()
@@ -82,6 +95,8 @@ def test_caps_are_in_the_openapi_document(client: TestClient) -> None:
     assert schemas["Scenario"]["properties"]["vehicles"]["maxItems"] == limits.MAX_VEHICLES
     assert schemas["PolygonObstacle"]["properties"]["vertices"]["maxItems"] == (
         limits.MAX_POLYGON_VERTICES)
+    assert f"{limits.MAX_POLYGON_ROW_CROSSINGS:,}" in schemas["Scenario"]["properties"][
+        "obstacles"]["description"]
     assert str(Settings().max_body_bytes) in client.get("/openapi.json").json()["info"][
         "description"]
 
@@ -121,3 +136,28 @@ def test_embedded_job_timeout() -> None:
         job_id = c.post("/v1/jobs", json=request).json()["id"]
         status = wait_status(c, job_id, timeout=30)
         assert status["status"] == "failed" and status["error"]["code"] == "timeout", status
+
+
+def test_gzip_bodies(rq_settings: Any, redis_conn: Any) -> None:
+    """gzip bodies are decoded; the limit applies to the decoded bytes; other encodings 415."""
+    import gzip
+    import json
+
+    settings = rq_settings.model_copy(update={"max_body_bytes": 64 * 1024})
+    json_gzip = {"content-type": "application/json", "content-encoding": "gzip"}
+    with TestClient(create_app(settings)) as client:
+        body = json.dumps({"scenario": matrix_scenario()}).encode()
+        ok = client.post("/v1/jobs", content=gzip.compress(body), headers=json_gzip)
+        assert ok.status_code == 202, ok.text
+        # 1 MiB of spaces is ~1 kB gzipped: under the limit as sent, over it decoded.
+        padded = body[:-1] + b" " * (1 << 20) + b"}"
+        r = client.post("/v1/jobs", content=gzip.compress(padded), headers=json_gzip)
+        assert r.status_code == 413 and str(64 * 1024) in r.json()["detail"], r.text
+        r = client.post("/v1/jobs", content=gzip.compress(body)[:-8], headers=json_gzip)
+        assert r.status_code == 400 and "gzip" in r.json()["detail"], r.text
+        r = client.post("/v1/jobs", content=b"not gzip at all", headers=json_gzip)
+        assert r.status_code == 400, r.text
+        r = client.post("/v1/jobs", content=body,
+                        headers={"content-type": "application/json", "content-encoding": "br"})
+        assert r.status_code == 415 and "br" in r.json()["detail"], r.text
+        assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 1  # only the first

@@ -150,8 +150,10 @@ def test_openapi_document_fits_generators(client: TestClient) -> None:
                 if int(status) >= 400:
                     assert answer["content"]["application/json"]["schema"] == error_ref, (
                         method, path, status)
-            # Only a request with a body can be too large; without Redis nothing is 503.
+            # Only a request with a body can be too large; without Redis only the job body
+            # validation (a bounded pool) can answer 503.
             assert ("413" in op["responses"]) == (method == "post"), (method, path)
-            assert "503" not in op["responses"], (method, path)
+            assert ("503" in op["responses"]) == (path == "/v1/jobs" and method == "post"), (
+                method, path)
     properties = doc["components"]["schemas"]["Feature"]["properties"]["properties"]
     assert properties["discriminator"]["propertyName"] == "role"
