@@ -171,7 +171,10 @@ def parent_ended(chunk_job: Any) -> str | None:
     parent runs."""
     from rq.job import Job
 
-    raw = chunk_job.connection.hget(Job.key_for(chunk_job.meta["parent"]), "status")
+    parent = chunk_job.meta.get("parent")
+    if parent is None:  # enqueued on its own (no fan-out parent to wait for)
+        return None
+    raw = chunk_job.connection.hget(Job.key_for(parent), "status")
     status = raw.decode() if raw else "gone"
     return None if status == "started" else status
 

@@ -152,12 +152,12 @@ def test_gzip_bodies(rq_settings: Any, redis_conn: Any) -> None:
         # 1 MiB of spaces is ~1 kB gzipped: under the limit as sent, over it decoded.
         padded = body[:-1] + b" " * (1 << 20) + b"}"
         r = client.post("/v1/jobs", content=gzip.compress(padded), headers=json_gzip)
-        assert r.status_code == 413 and str(64 * 1024) in r.json()["detail"], r.text
+        assert r.status_code == 413 and str(64 * 1024) in r.json()["message"], r.text
         r = client.post("/v1/jobs", content=gzip.compress(body)[:-8], headers=json_gzip)
-        assert r.status_code == 400 and "gzip" in r.json()["detail"], r.text
+        assert r.status_code == 400 and "gzip" in r.json()["message"], r.text
         r = client.post("/v1/jobs", content=b"not gzip at all", headers=json_gzip)
         assert r.status_code == 400, r.text
         r = client.post("/v1/jobs", content=body,
                         headers={"content-type": "application/json", "content-encoding": "br"})
-        assert r.status_code == 415 and "br" in r.json()["detail"], r.text
+        assert r.status_code == 415 and "br" in r.json()["message"], r.text
         assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 1  # only the first
