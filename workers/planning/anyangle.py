@@ -1,0 +1,500 @@
+"""The default planner: an any-angle (Theta*-style) time-to-go search on the cell raster.
+
+Why: a stencil restricts headings to 8/16/32 directions, so its travel times exceed the
+continuous optimum by a fixed angular error that smaller cells do not shrink (4.6 % at
+|w| = 0.54 v with 16 directions, and with |w| >= v it misses most of the reachable cone).
+Here a cell's route to the target is a chain of straight segments between cell centres of
+*any* direction: when the search (label-setting, like Dijkstra, on the reversed problem:
+time to go to the target) relaxes a neighbour ``n`` of the settled cell ``u``, it first tries
+the straight segment from ``n`` to ``u``'s own parent (the *grand-parent* rule of Theta*) and
+falls back to ``n -> u`` only when that segment is blocked or infeasible. In a uniform current
+without obstacles every cell then takes the target itself as parent: the exact straight-line
+optimum, in any direction, and for |w| >= v exactly the directions inside the reachable cone.
+
+What keeps a relaxation cheap:
+
+* **line of sight** in O(1) in open water: a 2-D prefix sum of blocked cells over the
+  segment's cell bounding box; only when that box holds a blocked cell does an exact walk of
+  the closed squares the segment touches decide (a segment through a corner touches both
+  side cells, so no route cuts a corner);
+* **segment time**: closed form in a uniform current; otherwise Gauss-Legendre quadrature of
+  ``dt = ds / v_net`` (eq. 5 at each node, the current varying along the segment): the
+  midpoint for a one-cell move, three nodes for longer segments. That is how the vehicle
+  executes the segment (it steers by eq. 1 to hold the straight course while the current
+  changes), so a route's time is its execution time. In a linear field the course is feasible
+  on the whole segment iff it is at both ends (``v_net`` is concave along it), which is
+  checked exactly;
+* numba-compiled kernels (``cache=True``, see ``jit``) with an indexed binary heap.
+
+The result has the stencil planner's shape (``TargetFields``: a time per free cell and the
+cell to head for next, ``-1`` = straight onto the target), so routes, caching, fan-out chunks
+and re-plans are unchanged. The exact target point is the search's root: cells of its 3 x 3
+block that see it start with the straight segment onto it, and the grand-parent rule extends
+that segment to any cell that sees it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from driftfleet.workers.errors import PlanningError
+
+from .fields import GridField, LinearField, UniformField
+from .grid import CellGrid, PlanningSpec, rasterise
+from .jit import njit
+
+#: Cell-size units within which a segment grazing a square counts as touching it (as the
+#: stencil planner's ``TOUCH_TOLERANCE``): through a shared corner it touches both side cells.
+TOUCH = 1e-9
+#: Segments up to this many cells long are timed at their midpoint, longer ones at 3 nodes.
+MIDPOINT_CELLS = 1.5
+
+_GL_NODES = (0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6))
+_GL_WEIGHTS = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
+_UNIFORM, _LINEAR, _GRID = 0, 1, 2
+
+
+@dataclass(frozen=True, eq=False)
+class AnyAngleGrid:
+    """The raster of one ``PlanningSpec`` prepared for vehicles of one water ``speed``.
+
+    Attributes
+    ----------
+    spec : PlanningSpec
+    speed : float
+    grid : CellGrid
+    blocked_sum : ndarray of int32, shape (ny + 1, nx + 1)
+        2-D prefix sum of blocked cells (the O(1) line-of-sight test).
+    """
+
+    spec: PlanningSpec
+    speed: float
+    grid: CellGrid
+    blocked_sum: np.ndarray
+
+    @property
+    def n_free(self) -> int:
+        """Number of free cells."""
+        return self.grid.n_free
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Centres of the free cells, shape ``(n_free, 2)``, in vertex order."""
+        return self.grid.centres
+
+    def vertex_of(self, xy: np.ndarray) -> np.ndarray:
+        """Vertex of the cell containing each point (-1 if blocked)."""
+        return self.grid.vertex_of(xy)
+
+
+def _field_args(spec: PlanningSpec) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:
+    f = spec.field
+    prm = np.zeros(6)
+    dummy = np.zeros((2, 2))
+    if isinstance(f, UniformField):
+        prm[:2] = f.velocity
+        return _UNIFORM, prm, dummy, dummy
+    if isinstance(f, LinearField):
+        (a, b), (c, d) = f.gradient
+        prm[:] = (a, b, c, d, f.offset[0], f.offset[1])
+        return _LINEAR, prm, dummy, dummy
+    assert isinstance(f, GridField)
+    prm[:3] = (f.origin[0], f.origin[1], f.spacing)
+    return _GRID, prm, np.ascontiguousarray(f.u), np.ascontiguousarray(f.v)
+
+
+def build_anyangle(spec: PlanningSpec, speed: float, grid: CellGrid | None = None) -> AnyAngleGrid:
+    """Prepare ``spec`` for the any-angle search at water speed ``speed`` (reuses ``grid``).
+
+    Raises
+    ------
+    PlanningError
+        If ``speed`` is not positive (path ``("vehicles",)``), the raster is too large (path
+        ``("grid", "cell_size")``) or a ``GridField`` does not cover the region (path
+        ``("field",)``).
+    """
+    speed = float(speed)
+    if not np.isfinite(speed) or speed <= 0:
+        raise PlanningError(f"vehicle speed must be positive, got {speed}", ("vehicles",))
+    grid = grid if grid is not None else rasterise(spec)
+    r = spec.region
+    # Every segment lies in the (convex) region, so a field covering its corners covers all.
+    spec.field.sample(np.array([[r.x_min, r.y_min], [r.x_max, r.y_max],
+                                [r.x_min, r.y_max], [r.x_max, r.y_min]]))
+    ny, nx = grid.shape
+    csum = np.zeros((ny + 1, nx + 1), dtype=np.int32)
+    csum[1:, 1:] = np.cumsum(np.cumsum(grid.blocked, axis=0, dtype=np.int32), axis=1)
+    csum.setflags(write=False)
+    return AnyAngleGrid(spec, speed, grid, csum)
+
+
+# --- kernels ---------------------------------------------------------------------------------
+
+
+@njit(cache=True)
+def _current(kind, prm, uu, vv, x, y):  # type: ignore[no-untyped-def]
+    if kind == _UNIFORM:
+        return prm[0], prm[1]
+    if kind == _LINEAR:
+        return prm[0] * x + prm[1] * y + prm[4], prm[2] * x + prm[3] * y + prm[5]
+    ny, nx = uu.shape
+    fx = min(max((x - prm[0]) / prm[2], 0.0), nx - 1.0)
+    fy = min(max((y - prm[1]) / prm[2], 0.0), ny - 1.0)
+    i0 = min(int(math.floor(fx)), nx - 2)
+    j0 = min(int(math.floor(fy)), ny - 2)
+    tx = fx - i0
+    ty = fy - j0
+    u = (1 - ty) * ((1 - tx) * uu[j0, i0] + tx * uu[j0, i0 + 1]) + ty * (
+        (1 - tx) * uu[j0 + 1, i0] + tx * uu[j0 + 1, i0 + 1]
+    )
+    v = (1 - ty) * ((1 - tx) * vv[j0, i0] + tx * vv[j0, i0 + 1]) + ty * (
+        (1 - tx) * vv[j0 + 1, i0] + tx * vv[j0 + 1, i0 + 1]
+    )
+    return u, v
+
+
+@njit(cache=True)
+def _vnet(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
+    """Eq. (5), larger root; 0 where the course is infeasible (as ``kinematics.net_speed``)."""
+    across = wx * uy - wy * ux
+    disc = speed * speed - across * across
+    if disc < 0.0:
+        return 0.0
+    s = wx * ux + wy * uy + math.sqrt(disc)
+    return s if s > 0.0 else 0.0
+
+
+@njit(cache=True)
+def _feasible(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
+    """``_vnet(...) > 0`` without the square root."""
+    across = wx * uy - wy * ux
+    disc = speed * speed - across * across
+    if disc < 0.0:
+        return False
+    along = wx * ux + wy * uy
+    return along > 0.0 or along * along < disc
+
+
+@njit(cache=True)
+def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):  # type: ignore[no-untyped-def]
+    """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible."""
+    dx = qx - px
+    dy = qy - py
+    length = math.sqrt(dx * dx + dy * dy)
+    if length == 0.0:
+        return 0.0
+    ux = dx / length
+    uy = dy / length
+    if kind == _UNIFORM:
+        s = _vnet(prm[0], prm[1], ux, uy, speed)
+        return length / s if s > 0.0 else np.inf
+    if length <= MIDPOINT_CELLS * cell:
+        wx, wy = _current(kind, prm, uu, vv, px + 0.5 * dx, py + 0.5 * dy)
+        s = _vnet(wx, wy, ux, uy, speed)
+        return length / s if s > 0.0 else np.inf
+    # Ends first: for a linear field feasibility there is feasibility on the whole segment.
+    wx, wy = _current(kind, prm, uu, vv, px, py)
+    if not _feasible(wx, wy, ux, uy, speed):
+        return np.inf
+    wx, wy = _current(kind, prm, uu, vv, qx, qy)
+    if not _feasible(wx, wy, ux, uy, speed):
+        return np.inf
+    total = 0.0
+    for i in range(3):
+        t = _GL_NODES[i]
+        wx, wy = _current(kind, prm, uu, vv, px + t * dx, py + t * dy)
+        s = _vnet(wx, wy, ux, uy, speed)
+        if s <= 0.0:
+            return np.inf
+        total += _GL_WEIGHTS[i] / s
+    return length * total
+
+
+@njit(cache=True)
+def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):  # type: ignore[no-untyped-def]
+    """Blocked cells in the cell bounding box of a segment (cell units), and the box."""
+    x0 = max(int(math.floor(min(ax, bx) - tol)), 0)
+    x1 = min(int(math.floor(max(ax, bx) + tol)), nx - 1)
+    y0 = max(int(math.floor(min(ay, by) - tol)), 0)
+    y1 = min(int(math.floor(max(ay, by) + tol)), ny - 1)
+    if x0 > x1 or y0 > y1:
+        return 0, x0, x1, y0, y1
+    count = csum[y1 + 1, x1 + 1] - csum[y0, x1 + 1] - csum[y1 + 1, x0] + csum[y0, x0]
+    return count, x0, x1, y0, y1
+
+
+@njit(cache=True)
+def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):  # type: ignore[no-untyped-def]
+    """Whether the segment ``p -> q`` touches no blocked closed square of the raster.
+
+    The prefix sum answers for the whole box at once; a box holding a blocked cell is halved
+    (its halves' boxes are tested the same way) until it is a few cells wide, and only there
+    are the touched squares walked, column by column. ``stack`` is scratch space, (64, 2).
+    """
+    ny, nx = blocked.shape
+    ax = (px - ox) / cell
+    ay = (py - oy) / cell
+    dx = (qx - ox) / cell - ax
+    dy = (qy - oy) / cell - ay
+    tol = TOUCH * (1.0 + max(max(abs(ax), abs(ax + dx)), max(abs(ay), abs(ay + dy))))
+    stack[0, 0] = 0.0
+    stack[0, 1] = 1.0
+    top = 1
+    while top > 0:
+        top -= 1
+        t0 = stack[top, 0]
+        t1 = stack[top, 1]
+        count, x0, x1, y0, y1 = _box_blocked(
+            ax + t0 * dx, ay + t0 * dy, ax + t1 * dx, ay + t1 * dy, tol, csum, nx, ny
+        )
+        if count == 0:
+            continue
+        if (x1 - x0 > 3 or y1 - y0 > 3) and top < 62:
+            mid = 0.5 * (t0 + t1)
+            stack[top, 0] = t0
+            stack[top, 1] = mid
+            stack[top + 1, 0] = mid
+            stack[top + 1, 1] = t1
+            top += 2
+            continue
+        for ix in range(x0, x1 + 1):
+            t_lo = t0
+            t_hi = t1
+            if abs(dx) > 1e-15:
+                ta = (ix - tol - ax) / dx
+                tb = (ix + 1 + tol - ax) / dx
+                t_lo = max(t0, min(ta, tb))
+                t_hi = min(t1, max(ta, tb))
+                if t_lo > t_hi:
+                    continue
+            ya = ay + t_lo * dy
+            yb = ay + t_hi * dy
+            r0 = max(int(math.floor(min(ya, yb) - tol)), y0)
+            r1 = min(int(math.floor(max(ya, yb) + tol)), y1)
+            for iy in range(r0, r1 + 1):
+                if blocked[iy, ix]:
+                    return False
+    return True
+
+
+@njit(cache=True)
+def _sift_up(heap, pos, key, i):  # type: ignore[no-untyped-def]
+    v = heap[i]
+    while i > 0:
+        p = (i - 1) >> 1
+        if key[heap[p]] <= key[v]:
+            break
+        heap[i] = heap[p]
+        pos[heap[i]] = i
+        i = p
+    heap[i] = v
+    pos[v] = i
+
+
+@njit(cache=True)
+def _pop(heap, pos, key, size):  # type: ignore[no-untyped-def]
+    top = heap[0]
+    pos[top] = -1
+    size -= 1
+    if size > 0:
+        v = heap[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and key[heap[c + 1]] < key[heap[c]]:
+                c += 1
+            if key[heap[c]] >= key[v]:
+                break
+            heap[i] = heap[c]
+            pos[heap[i]] = i
+            i = c
+        heap[i] = v
+        pos[v] = i
+    return top, size
+
+
+_DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
+_DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
+
+
+@njit(cache=True)
+def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+            speed, times, parent, heap, pos, closed, stack):
+    """One target's field into ``times`` / ``parent`` (``parent`` -1: straight onto it)."""
+    ny, nx = index.shape
+    n = times.shape[0]
+    for i in range(n):
+        times[i] = np.inf
+        parent[i] = -1
+        pos[i] = -1
+        closed[i] = False
+    size = 0
+    cx = min(max(int(math.floor((tx - ox) / cell)), 0), nx - 1)
+    cy = min(max(int(math.floor((ty - oy) / cell)), 0), ny - 1)
+    for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c = index[jy, jx]
+            if c < 0:
+                continue
+            px = ox + (jx + 0.5) * cell
+            py = oy + (jy + 0.5) * cell
+            if not _clear(px, py, tx, ty, blocked, csum, ox, oy, cell, stack):
+                continue
+            t = _segment_time(px, py, tx, ty, kind, prm, uu, vv, speed, cell)
+            if t < times[c]:
+                times[c] = t
+                heap[size] = c
+                size += 1
+                _sift_up(heap, pos, times, size - 1)
+    while size > 0:
+        u, size = _pop(heap, pos, times, size)
+        closed[u] = True
+        ux = vix[u]
+        uy = viy[u]
+        ucx = ox + (ux + 0.5) * cell
+        ucy = oy + (uy + 0.5) * cell
+        tu = times[u]
+        g = parent[u]
+        if g >= 0:
+            gx = ox + (vix[g] + 0.5) * cell
+            gy = oy + (viy[g] + 0.5) * cell
+            tg = times[g]
+        else:
+            gx = tx
+            gy = ty
+            tg = 0.0
+        for k in range(8):
+            jx = ux + _DX[k]
+            jy = uy + _DY[k]
+            if jx < 0 or jx >= nx or jy < 0 or jy >= ny:
+                continue
+            nb = index[jy, jx]
+            if nb < 0 or closed[nb]:
+                continue
+            if parent[nb] == g and times[nb] < np.inf:
+                continue  # already offered this very segment by another neighbour of g
+            px = ox + (jx + 0.5) * cell
+            py = oy + (jy + 0.5) * cell
+            best = np.inf
+            via = -1
+            # The grand-parent rule: straight on to u's parent when it is in sight.
+            if _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
+                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
+                via = g
+            if best == np.inf:
+                if _DX[k] != 0 and _DY[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
+                    continue  # a diagonal past a blocked corner
+                best = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell)
+                via = u
+            if best < times[nb]:
+                times[nb] = best
+                parent[nb] = via
+                if pos[nb] < 0:
+                    heap[size] = nb
+                    size += 1
+                    _sift_up(heap, pos, times, size - 1)
+                else:
+                    _sift_up(heap, pos, times, pos[nb])
+
+
+@njit(cache=True)
+def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+            speed, times, parent):
+    n = times.shape[1]
+    heap = np.empty(n, dtype=np.int32)
+    pos = np.empty(n, dtype=np.int32)
+    closed = np.empty(n, dtype=np.bool_)
+    stack = np.empty((64, 2))
+    for k in range(points.shape[0]):
+        _search(points[k, 0], points[k, 1], index, vix, viy, blocked, csum, ox, oy, cell,
+                kind, prm, uu, vv, speed, times[k], parent[k], heap, pos, closed, stack)
+
+
+@njit(cache=True)
+def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,  # type: ignore[no-untyped-def]
+          kind, prm, uu, vv, speed, out_time, out_first, out_join, out_direct):
+    """Best start of every (source, target) leg: direct, or via a cell of the source's 3 x 3
+    block, or straight on to that cell's parent (the grand-parent rule at the start)."""
+    ny, nx = index.shape
+    stack = np.empty((64, 2))
+    for a in range(src.shape[0]):
+        px = src[a, 0]
+        py = src[a, 1]
+        cx = min(max(int(math.floor((px - ox) / cell)), 0), nx - 1)
+        cy = min(max(int(math.floor((py - oy) / cell)), 0), ny - 1)
+        for b in range(targets.shape[0]):
+            best = np.inf
+            first = -1
+            join = np.inf
+            direct = False
+            qx = targets[b, 0]
+            qy = targets[b, 1]
+            if _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
+                best = _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell)
+                join = best
+                direct = best < np.inf
+            for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
+                for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
+                    c = index[jy, jx]
+                    if c < 0 or times[b, c] == np.inf:
+                        continue
+                    g = parent[b, c]
+                    for cand in (g, c):
+                        if cand < 0:
+                            continue  # the cell heads straight for the target: direct above
+                        gx = ox + (vix[cand] + 0.5) * cell
+                        gy = oy + (viy[cand] + 0.5) * cell
+                        if not _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
+                            continue
+                        j = _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
+                        if j + times[b, cand] < best:
+                            best = j + times[b, cand]
+                            first = cand
+                            join = j
+                            direct = False
+            out_time[a, b] = best
+            out_first[a, b] = first
+            out_join[a, b] = join
+            out_direct[a, b] = direct
+
+
+def _args(grid: AnyAngleGrid) -> tuple:
+    g = grid.grid
+    kind, prm, u, v = _field_args(grid.spec)
+    return (
+        np.ascontiguousarray(g.index), np.ascontiguousarray(g.ix, dtype=np.int64),
+        np.ascontiguousarray(g.iy, dtype=np.int64), np.ascontiguousarray(g.blocked, np.uint8),
+        grid.blocked_sum, float(g.origin[0]), float(g.origin[1]), float(g.cell), kind, prm, u,
+        v, grid.speed,
+    )
+
+
+def field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(times, parent)`` of shape ``(k, n_free)`` for the ``(k, 2)`` target ``points``."""
+    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    k, n = points.shape[0], grid.n_free
+    times = np.empty((k, n))
+    parent = np.empty((k, n), dtype=np.int32)
+    if k:
+        _fields(points, *_args(grid), times, parent)
+    return times, parent
+
+
+def leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray, targets: np.ndarray,
+               sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(time, first_vertex, first_join, direct)``, each ``(s, k)``, of every leg from the
+    ``sources`` to the targets whose fields are ``times`` / ``parent``."""
+    src = np.ascontiguousarray(sources, dtype=float).reshape(-1, 2)
+    tgt = np.ascontiguousarray(targets, dtype=float).reshape(-1, 2)
+    s, k = src.shape[0], tgt.shape[0]
+    out = (np.empty((s, k)), np.empty((s, k), dtype=np.int32), np.empty((s, k)),
+           np.empty((s, k), dtype=np.bool_))
+    if s and k:
+        a = _args(grid)
+        _legs(src, tgt, np.ascontiguousarray(times), np.ascontiguousarray(parent), *a, *out)
+    return out
