@@ -94,8 +94,17 @@ class GridSpec(Model):
         f"and cells x targets x distinct vehicle speeds may be at most "
         f"{limits.MAX_FIELD_ENTRIES:,}",
     )
+    planner: Literal["anyangle", "stencil"] = Field(
+        "anyangle",
+        description="Path planner: 'anyangle' (default) searches routes of any heading "
+        "between cell centres and refines the legs used (within 0.5 % of the continuous "
+        "optimum on the paper's field); 'stencil' is the stencil-graph Dijkstra of the paper "
+        "(with `stencil` directions per cell)",
+    )
     stencil: Literal[8, 16, 32] = Field(
-        16, description="Move directions per cell: 8 (the paper's Fig. 1), 16 or 32"
+        16,
+        description="Move directions per cell for the 'stencil' planner: 8 (the paper's "
+        "Fig. 1), 16 or 32; ignored by 'anyangle'",
     )
 
 

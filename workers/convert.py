@@ -32,6 +32,7 @@ def planning_spec(scenario: Scenario | PlanningInputs) -> planning.PlanningSpec:
         stencil=scenario.grid.stencil,
         field=_field(scenario.field),
         obstacles=tuple(_obstacle(o) for o in scenario.obstacles),
+        planner=scenario.grid.planner,
     )
 
 

@@ -80,16 +80,23 @@ def planning_inputs(scenario: Scenario) -> dict[str, Any]:
 
 
 def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
-                       store: cache.Store) -> tuple[planning.StencilGraph, bool]:
-    """The stencil graph for (spec, speed) and whether it had to be built.
+                       store: cache.Store) -> tuple[planning.Planner, bool]:
+    """The planner's graph for (spec, speed) and whether it had to be built.
 
-    Looked up in this process first, then in the store (so other workers and later jobs load
-    it instead of rebuilding the edge weights), and built and stored only when both miss.
+    Looked up in this process first, then (stencil graphs) in the store, so other workers and
+    later jobs load it instead of rebuilding the edge weights, and built and stored only when
+    both miss. The any-angle planner has no edge weights to save: it is rebuilt from the
+    raster (a prefix sum) in every process.
     """
     key = cache.graph_key(inputs, speed)
     graph = _GRAPHS.get(key)
     if graph is not None:
         return graph, False
+    if spec.planner != "stencil":
+        graph = planning.build_planner(spec, speed)
+        _GRAPHS.clear()
+        _GRAPHS[key] = graph
+        return graph, False  # a prefix sum, not path planning: a cache hit stays a hit
     (data,) = store.get_many([key])
     built = data is None
     if data is None:
@@ -102,10 +109,10 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
     return graph, built
 
 
-_GRAPHS: dict[str, planning.StencilGraph] = {}
+_GRAPHS: dict[str, planning.Planner] = {}
 
 
-def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
+def compute_and_store(graph: planning.Planner, points: np.ndarray, keys: Sequence[str],
                       store: cache.Store) -> planning.TargetFields:
     """Plan the time-to-go fields of ``points``, offer each to the store under its key, and
     return them (the store is a cache: it may evict or refuse, the caller keeps these)."""
@@ -126,7 +133,7 @@ def target_fields(
     ctx: Context,
     stats: PlanStats,
     progress: Callable[[float], None],
-) -> tuple[planning.StencilGraph, planning.TargetFields]:
+) -> tuple[planning.Planner, planning.TargetFields]:
     """Every target's field for one speed: from the cache where present, planned otherwise."""
     inputs = planning_inputs(scenario)
     gkey = cache.graph_key(inputs, speed)

@@ -81,7 +81,7 @@ def paper_scenario(
     return {
         "name": f"paper n{n} m{VEHICLES} |A|={heterogeneity} #{index} seed {seed}",
         "region": REGION,
-        "grid": {"cell_size": cell_size, "stencil": stencil},
+        "grid": {"cell_size": cell_size, "planner": "stencil", "stencil": stencil},
         "field": FIELD,
         "obstacles": OBSTACLES,
         "targets": targets,

@@ -1,7 +1,8 @@
 """Pure path planning in a drift field with obstacles (Bai et al. 2019, Section 3).
 
-Field sampling, obstacle rasterising, the stencil digraph with eq. (5)/(6) weights, Dijkstra
-time-to-go fields, the contract's cost matrix and route geometry. numpy and scipy only.
+Field sampling, obstacle rasterising, two planners of time-to-go fields (the default any-angle
+search, numba-compiled, and the stencil digraph with eq. (5)/(6) weights and scipy's
+Dijkstra), the contract's cost matrix and route geometry. numpy, scipy and numba only.
 
 Examples
 --------
@@ -15,23 +16,28 @@ Examples
 
 from .cost_matrix import CostMatrix, cost_matrix
 from .fields import Field, GridField, LinearField, UniformField
+from .anyangle import AnyAngleGrid, build_anyangle
 from .graph import StencilGraph, build_graph
-from .grid import MAX_CELLS, CellGrid, PlanningSpec, Region, check_positions, rasterise
+from .grid import MAX_CELLS, PLANNERS, CellGrid, PlanningSpec, Region, check_positions, rasterise
 from .kinematics import heading, move_times, net_speed
 from .obstacles import Obstacle, Polygon, Rectangle
 from .routes import Route, route, straight_route
 from .stencil import STENCILS, offsets
-from .time_to_go import TargetFields, concat_fields, target_fields, times_from
+from .planner import Planner, build_planner, target_fields, times_from
+from .time_to_go import TargetFields, concat_fields
 
 __all__ = [
     "MAX_CELLS",
+    "PLANNERS",
     "STENCILS",
+    "AnyAngleGrid",
     "CellGrid",
     "CostMatrix",
     "Field",
     "GridField",
     "LinearField",
     "Obstacle",
+    "Planner",
     "PlanningSpec",
     "Polygon",
     "Rectangle",
@@ -40,7 +46,9 @@ __all__ = [
     "StencilGraph",
     "TargetFields",
     "UniformField",
+    "build_anyangle",
     "build_graph",
+    "build_planner",
     "check_positions",
     "concat_fields",
     "cost_matrix",

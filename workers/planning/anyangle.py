@@ -52,6 +52,12 @@ TOUCH = 1e-9
 #: Segments up to this many cells long are timed at their midpoint, longer ones at 3 nodes.
 MIDPOINT_CELLS = 1.5
 
+#: Leg refinement: segments are cut to at most this many cells, and waypoints moved in this
+#: many sweeps, starting with steps of this many cells.
+REFINE_CELLS = 12.0
+REFINE_SWEEPS = 8
+REFINE_STEP_CELLS = 6.0
+
 _GL_NODES = (0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6))
 _GL_WEIGHTS = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
 _UNIFORM, _LINEAR, _GRID = 0, 1, 2
@@ -386,11 +392,17 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
             if _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
                 best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
                 via = g
-            if best == np.inf:
+            # In a uniform current the straight segment is never slower (triangle
+            # inequality); in a varying one bending at u can win, so it is tried too.
+            if best == np.inf or kind != _UNIFORM:
                 if _DX[k] != 0 and _DY[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
-                    continue  # a diagonal past a blocked corner
-                best = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell)
-                via = u
+                    if best == np.inf:
+                        continue  # a diagonal past a blocked corner
+                else:
+                    bend = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell)
+                    if bend < best:
+                        best = bend
+                        via = u
             if best < times[nb]:
                 times[nb] = best
                 parent[nb] = via
@@ -416,51 +428,198 @@ def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
 
 
 @njit(cache=True)
+def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,  # type: ignore[no-untyped-def]
+           kind, prm, uu, vv, speed, stack):
+    """Best start of the leg from ``p`` to target ``b``: direct, or via a cell of p's 3 x 3
+    block, or straight on to that cell's parent (the grand-parent rule at the start).
+    Returns ``(time, first vertex or -1, time of the first segment, direct)``."""
+    ny, nx = index.shape
+    cx = min(max(int(math.floor((px - ox) / cell)), 0), nx - 1)
+    cy = min(max(int(math.floor((py - oy) / cell)), 0), ny - 1)
+    best = np.inf
+    first = -1
+    join = np.inf
+    direct = False
+    qx = targets[b, 0]
+    qy = targets[b, 1]
+    if _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
+        best = _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell)
+        join = best
+        direct = best < np.inf
+    for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c = index[jy, jx]
+            if c < 0 or times[b, c] == np.inf:
+                continue
+            g = parent[b, c]
+            for cand in (g, c):
+                if cand < 0:
+                    continue  # the cell heads straight for the target: direct above
+                gx = ox + (vix[cand] + 0.5) * cell
+                gy = oy + (viy[cand] + 0.5) * cell
+                if not _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
+                    continue
+                j = _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
+                if j + times[b, cand] < best:
+                    best = j + times[b, cand]
+                    first = cand
+                    join = j
+                    direct = False
+    return best, first, join, direct
+
+
+@njit(cache=True)
+def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):  # type: ignore[no-untyped-def]
+    """The leg's waypoints: start, the parent chain from ``first``, the target; every segment
+    longer than ``REFINE_CELLS`` cells cut into equal parts (room for the path to bend)."""
+    count = 2
+    v = first
+    while v >= 0:
+        count += 1
+        v = parent_row[v]
+    corners = np.empty((count, 2))
+    corners[0, 0] = px
+    corners[0, 1] = py
+    v = first
+    k = 1
+    while v >= 0:
+        corners[k, 0] = ox + (vix[v] + 0.5) * cell
+        corners[k, 1] = oy + (viy[v] + 0.5) * cell
+        k += 1
+        v = parent_row[v]
+    corners[k, 0] = qx
+    corners[k, 1] = qy
+    parts = np.empty(count - 1, dtype=np.int64)
+    total = 1
+    for i in range(count - 1):
+        length = math.hypot(corners[i + 1, 0] - corners[i, 0], corners[i + 1, 1] - corners[i, 1])
+        parts[i] = max(1, int(math.ceil(length / (REFINE_CELLS * cell))))
+        total += parts[i]
+    out = np.empty((total, 2))
+    k = 0
+    for i in range(count - 1):
+        for j in range(parts[i]):
+            f = j / parts[i]
+            out[k, 0] = corners[i, 0] + f * (corners[i + 1, 0] - corners[i, 0])
+            out[k, 1] = corners[i, 1] + f * (corners[i + 1, 1] - corners[i, 1])
+            k += 1
+    out[k, 0] = qx
+    out[k, 1] = qy
+    return out
+
+
+@njit(cache=True)
+def _pair_time(ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+               speed, stack):
+    if not (_clear(ax, ay, px, py, blocked, csum, ox, oy, cell, stack)
+            and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)):
+        return np.inf, np.inf
+    return (_segment_time(ax, ay, px, py, kind, prm, uu, vv, speed, cell),
+            _segment_time(px, py, bx, by, kind, prm, uu, vv, speed, cell))
+
+
+@njit(cache=True)
+def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):  # type: ignore[no-untyped-def]
+    """Move the inner waypoints of ``pts`` (in place) across the path while that shortens
+    the time, and return each segment's time.
+
+    A sweep moves each waypoint along the normal of its neighbours' chord to the best of
+    ``0, +-h`` and the vertex of the parabola through them (never to a blocked or slower
+    place); ``h`` halves every sweep. So a chain of straight segments relaxes towards the
+    curved extremal a varying current calls for, to second order in its segment length.
+    """
+    w = pts.shape[0]
+    seg = np.empty(w - 1)
+    for i in range(w - 1):
+        seg[i] = _segment_time(pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1],
+                               kind, prm, uu, vv, speed, cell)
+    if kind == _UNIFORM:
+        return seg  # straight segments are already the optimum between their ends
+    h = REFINE_STEP_CELLS * cell
+    for _ in range(REFINE_SWEEPS):
+        for i in range(1, w - 1):
+            ax, ay = pts[i - 1, 0], pts[i - 1, 1]
+            bx, by = pts[i + 1, 0], pts[i + 1, 1]
+            nx_ = ay - by
+            ny_ = bx - ax
+            norm = math.hypot(nx_, ny_)
+            if norm == 0.0:
+                continue
+            nx_ /= norm
+            ny_ /= norm
+            px, py = pts[i, 0], pts[i, 1]
+            f0 = seg[i - 1] + seg[i]
+            s1, s2 = _pair_time(ax, ay, px + h * nx_, py + h * ny_, bx, by, blocked, csum,
+                                ox, oy, cell, kind, prm, uu, vv, speed, stack)
+            r1, r2 = _pair_time(ax, ay, px - h * nx_, py - h * ny_, bx, by, blocked, csum,
+                                ox, oy, cell, kind, prm, uu, vv, speed, stack)
+            fp = s1 + s2
+            fm = r1 + r2
+            best = f0
+            step = 0.0
+            b1 = seg[i - 1]
+            b2 = seg[i]
+            if fp < best:
+                best, step, b1, b2 = fp, h, s1, s2
+            if fm < best:
+                best, step, b1, b2 = fm, -h, r1, r2
+            curv = fp - 2.0 * f0 + fm
+            if curv > 0.0 and np.isfinite(curv):
+                a = 0.5 * h * (fm - fp) / curv
+                a = min(max(a, -2.0 * h), 2.0 * h)
+                t1, t2 = _pair_time(ax, ay, px + a * nx_, py + a * ny_, bx, by, blocked, csum,
+                                    ox, oy, cell, kind, prm, uu, vv, speed, stack)
+                if t1 + t2 < best:
+                    best, step, b1, b2 = t1 + t2, a, t1, t2
+            if step != 0.0:
+                pts[i, 0] = px + step * nx_
+                pts[i, 1] = py + step * ny_
+                seg[i - 1] = b1
+                seg[i] = b2
+        h *= 0.5
+    return seg
+
+
+@njit(cache=True)
 def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,  # type: ignore[no-untyped-def]
           kind, prm, uu, vv, speed, out_time, out_first, out_join, out_direct):
-    """Best start of every (source, target) leg: direct, or via a cell of the source's 3 x 3
-    block, or straight on to that cell's parent (the grand-parent rule at the start)."""
-    ny, nx = index.shape
+    """Every (source, target) leg: its start (``_start``) and refined time (``_refine``)."""
     stack = np.empty((64, 2))
     for a in range(src.shape[0]):
         px = src[a, 0]
         py = src[a, 1]
-        cx = min(max(int(math.floor((px - ox) / cell)), 0), nx - 1)
-        cy = min(max(int(math.floor((py - oy) / cell)), 0), ny - 1)
         for b in range(targets.shape[0]):
-            best = np.inf
-            first = -1
-            join = np.inf
-            direct = False
-            qx = targets[b, 0]
-            qy = targets[b, 1]
-            if _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
-                best = _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell)
-                join = best
-                direct = best < np.inf
-            for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
-                for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
-                    c = index[jy, jx]
-                    if c < 0 or times[b, c] == np.inf:
-                        continue
-                    g = parent[b, c]
-                    for cand in (g, c):
-                        if cand < 0:
-                            continue  # the cell heads straight for the target: direct above
-                        gx = ox + (vix[cand] + 0.5) * cell
-                        gy = oy + (viy[cand] + 0.5) * cell
-                        if not _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
-                            continue
-                        j = _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
-                        if j + times[b, cand] < best:
-                            best = j + times[b, cand]
-                            first = cand
-                            join = j
-                            direct = False
+            best, first, join, direct = _start(
+                px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
+                cell, kind, prm, uu, vv, speed, stack)
+            if best < np.inf and best > 0.0:
+                pts = _polyline(px, py, targets[b, 0], targets[b, 1], first, parent[b], vix,
+                                viy, ox, oy, cell)
+                seg = _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
+                best = 0.0
+                for t in seg:
+                    best += t
             out_time[a, b] = best
             out_first[a, b] = first
             out_join[a, b] = join
             out_direct[a, b] = direct
+
+
+@njit(cache=True)
+def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,  # type: ignore[no-untyped-def]
+               cell, kind, prm, uu, vv, speed):
+    """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
+    stack = np.empty((64, 2))
+    best, first, join, direct = _start(
+        px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
+        prm, uu, vv, speed, stack)
+    if not best < np.inf:
+        return np.empty((0, 2)), np.empty(0)
+    pts = _polyline(px, py, targets[b, 0], targets[b, 1], first, parent[b], vix, viy, ox, oy,
+                    cell)
+    if best == 0.0:
+        return pts, np.zeros(pts.shape[0] - 1)
+    return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
 
 
 def _args(grid: AnyAngleGrid) -> tuple:
@@ -498,3 +657,15 @@ def leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray, target
         a = _args(grid)
         _legs(src, tgt, np.ascontiguousarray(times), np.ascontiguousarray(parent), *a, *out)
     return out
+
+
+def leg_route(grid: AnyAngleGrid, fields_times: np.ndarray, fields_parent: np.ndarray,
+              targets: np.ndarray, target_index: int,
+              start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Waypoints ``(w, 2)`` and segment times ``(w - 1,)`` of the leg from ``start`` to
+    target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
+    tgt = np.ascontiguousarray(targets, dtype=float).reshape(-1, 2)
+    p = np.asarray(start, dtype=float).reshape(2)
+    return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,  # type: ignore[no-any-return]
+                      np.ascontiguousarray(fields_times), np.ascontiguousarray(fields_parent),
+                      *_args(grid))

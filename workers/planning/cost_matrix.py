@@ -9,9 +9,9 @@ import numpy as np
 
 from driftfleet.workers.errors import PlanningError
 
-from .graph import StencilGraph, build_graph
 from .grid import PlanningSpec, check_positions
-from .time_to_go import TargetFields, target_fields, times_from
+from .planner import Planner, build_planner, target_fields, times_from
+from .time_to_go import TargetFields
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,8 +27,8 @@ class CostMatrix:
     times : ndarray, shape (P, n + m, n)
         ``times[p, i, j]``: time (s) from node ``i`` (targets ``0..n-1``, then vehicles) to
         target ``j`` for a vehicle of speed ``speeds[p]``; ``inf`` when unreachable.
-    graphs : tuple of StencilGraph
-        One per profile.
+    graphs : tuple of Planner
+        One per profile (a ``StencilGraph`` or an ``AnyAngleGrid``, per ``spec.planner``).
     fields : tuple of TargetFields
         One per profile, reusable for re-plans and ``route``.
     """
@@ -36,7 +36,7 @@ class CostMatrix:
     speeds: tuple[float, ...]
     profiles: np.ndarray
     times: np.ndarray
-    graphs: tuple[StencilGraph, ...]
+    graphs: tuple[Planner, ...]
     fields: tuple[TargetFields, ...]
 
     def vehicle_rows(self) -> np.ndarray:
@@ -55,7 +55,7 @@ def cost_matrix(
     target_ids: Sequence[str] | None = None,
     vehicle_ids: Sequence[str] | None = None,
 ) -> CostMatrix:
-    """Build one graph per distinct speed and the ``(n + m, n)`` matrix for each.
+    """Build one planner per distinct speed and the ``(n + m, n)`` matrix for each.
 
     Parameters
     ----------
@@ -95,7 +95,7 @@ def cost_matrix(
     graphs, fields = [], []
     steps = 2 * len(speeds)
     for p, speed in enumerate(speeds):
-        graph = build_graph(spec, speed)
+        graph = build_planner(spec, speed)
         if p == 0:
             check_positions(spec, targets, target_ids, "targets", grid=graph.grid)
             check_positions(spec, vehicles, vehicle_ids, "vehicles", grid=graph.grid)

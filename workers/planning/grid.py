@@ -19,6 +19,9 @@ from .fields import Field
 from .obstacles import Obstacle, inside_any
 from .stencil import STENCILS
 
+#: ``PlanningSpec.planner`` values; the first is the default (see ``planner``).
+PLANNERS = ("anyangle", "stencil")
+
 #: Largest raster we build; the schema layer caps it too, this is the last line of defence.
 MAX_CELLS = 1_000_000
 
@@ -57,8 +60,11 @@ class PlanningSpec:
     stencil: int
     field: Field
     obstacles: tuple[Obstacle, ...] = ()
+    planner: str = PLANNERS[0]
 
     def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise PlanningError(f"planner must be one of {PLANNERS}", ("grid", "planner"))
         if not np.isfinite(self.cell_size) or self.cell_size <= 0:
             raise PlanningError("cell_size must be positive", ("grid", "cell_size"))
         if self.stencil not in STENCILS:

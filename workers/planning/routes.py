@@ -8,9 +8,12 @@ import numpy as np
 
 from driftfleet.workers.errors import PlanningError
 
+from .anyangle import AnyAngleGrid, leg_route
 from .graph import StencilGraph
+from .kinematics import heading as heading_of
 from .kinematics import move_headings
-from .time_to_go import TargetFields, leg_choices
+from .planner import Planner, leg_choices
+from .time_to_go import TargetFields
 
 #: Relative tolerance below which consecutive moves count as collinear (same direction).
 COLLINEAR_TOLERANCE = 1e-9
@@ -65,7 +68,7 @@ def _merge_collinear(points: np.ndarray) -> np.ndarray:
 
 
 def route(
-    graph: StencilGraph, fields: TargetFields, target_index: int, start_point: np.ndarray
+    graph: Planner, fields: TargetFields, target_index: int, start_point: np.ndarray
 ) -> Route:
     """The leg from ``start_point`` to target ``target_index`` of ``fields``.
 
@@ -80,6 +83,8 @@ def route(
         target_index)``).
     """
     start = np.asarray(start_point, dtype=float).reshape(1, 2)
+    if isinstance(graph, AnyAngleGrid):
+        return _anyangle_route(graph, fields, target_index, start[0])
     one = TargetFields(
         fields.times[target_index : target_index + 1],
         fields.next_hop[target_index : target_index + 1],
@@ -89,11 +94,7 @@ def route(
     total = float(choice.times[0, 0])
     end = fields.points[target_index]
     if not np.isfinite(total):
-        raise PlanningError(
-            f"target {target_index} at {tuple(end.tolist())} cannot be reached from "
-            f"{tuple(start[0].tolist())}",
-            ("targets", int(target_index)),
-        )
+        raise _unreachable(target_index, end, start[0])
     pts = [start[0]]
     etas = [0.0]
     if not choice.direct[0, 0]:
@@ -123,6 +124,40 @@ def route(
     # Each segment's heading comes from its first raw move: where the vehicle sets it.
     first = keep[:-1]
     heading[:-1] = move_headings(raw[first], raw[first + 1], graph.spec.field, graph.speed)
+    return Route(points, eta, heading, total)
+
+
+def _unreachable(target_index: int, end: np.ndarray, start: np.ndarray) -> PlanningError:
+    return PlanningError(
+        f"target {target_index} at {tuple(end.tolist())} cannot be reached from "
+        f"{tuple(start.tolist())}",
+        ("targets", int(target_index)),
+    )
+
+
+def _anyangle_route(
+    grid: AnyAngleGrid, fields: TargetFields, target_index: int, start: np.ndarray
+) -> Route:
+    """The any-angle leg: the refined waypoints ``times_from`` timed, ETAs summed along."""
+    points, seg = leg_route(grid, fields.times[target_index : target_index + 1],
+                            fields.next_hop[target_index : target_index + 1],
+                            fields.points[target_index : target_index + 1], 0, start)
+    if points.shape[0] == 0:
+        raise _unreachable(target_index, fields.points[target_index], start)
+    eta = np.concatenate([[0.0], np.cumsum(seg)])
+    total = float(eta[-1])
+    if total == 0.0:
+        return Route(points[[0, -1]], np.array([0.0, 0.0]), np.full(2, np.nan), 0.0)
+    nonzero = _dedupe(points)
+    points, eta = points[nonzero], eta[nonzero]
+    eta[-1] = total
+    keep = _merge_collinear(points)
+    points, eta = points[keep], eta[keep]
+    heading = np.full(points.shape[0], np.nan)
+    # Segments can be long: eq. (1) with the current where each one starts.
+    delta = points[1:] - points[:-1]
+    unit = delta / np.hypot(delta[:, 0], delta[:, 1])[:, None]
+    heading[:-1] = heading_of(grid.spec.field.sample(points[:-1]), unit, grid.speed)
     return Route(points, eta, heading, total)
 
 

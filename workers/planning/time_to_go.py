@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from scipy import sparse
@@ -57,7 +58,9 @@ class TargetFields:
         return int(self.points.shape[0])
 
 
-def _check_in_free_cells(graph: StencilGraph, points: np.ndarray, kind: str) -> None:
+def check_in_free_cells(graph: Any, points: np.ndarray, kind: str) -> None:
+    """Raise ``PlanningError`` (path ``(kind, i, "position")``) for the first point outside
+    the region or in a blocked cell of ``graph`` (either planner's)."""
     bad = ~graph.spec.region.contains(points) | (graph.vertex_of(points) < 0)
     for i in np.flatnonzero(bad)[:1]:
         raise PlanningError(
@@ -95,7 +98,7 @@ def target_fields(graph: StencilGraph, target_points: np.ndarray) -> TargetField
     k = points.shape[0]
     if k == 0:
         return TargetFields(np.zeros((0, n)), np.zeros((0, n), dtype=np.int32), points)
-    _check_in_free_cells(graph, points, "targets")
+    check_in_free_cells(graph, points, "targets")
     cand, join = end_joins(graph, points)
     aug = _augmented_reverse(graph, cand, join)
     dist, pred = dijkstra(aug, directed=True, indices=np.arange(n, n + k), return_predecessors=True)
@@ -138,7 +141,7 @@ class LegChoices:
 def leg_choices(graph: StencilGraph, fields: TargetFields, source_points: np.ndarray) -> LegChoices:
     """The start join (see ``joins``) of every source to every target, minimised."""
     src = np.asarray(source_points, dtype=float).reshape(-1, 2)
-    _check_in_free_cells(graph, src, "sources")
+    check_in_free_cells(graph, src, "sources")
     cand, join = start_joins(graph, src)  # (s, J)
     safe = np.where(cand >= 0, cand, 0)
     via = join[None, :, :] + fields.times[:, safe]  # (k, s, J)
