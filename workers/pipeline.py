@@ -19,7 +19,7 @@ from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.result import UNITS
 from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import assignment, cache, convert, planning
-from driftfleet.workers.errors import MissionError
+from driftfleet.workers.errors import MissionError, UnreachableError
 from driftfleet.workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -244,6 +244,24 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
     return out
 
 
+def explain_unreachable(scenario: Scenario, exc: UnreachableError) -> UnreachableError:
+    """Say why a planned target is unreachable: walled off by obstacles from every vehicle of
+    the capability, or (in the same open water) against a current faster than the vehicle."""
+    path = exc.path
+    if scenario.cost_matrix is not None or len(path) < 4 or path[0] != "targets":
+        return exc
+    target = scenario.targets[int(path[1])]
+    capability = target.demands[int(path[3])]
+    starts = np.array([v.position for v in scenario.vehicles if v.capability == capability])
+    grid = planning.rasterise(convert.planning_spec(scenario))
+    if planning.same_water(grid, np.asarray(target.position), starts):
+        why = ("the current is faster than the vehicle on every way there: open water "
+               "connects them, but no course through it can make way against the current")
+    else:
+        why = "obstacles wall it off from every such vehicle"
+    return UnreachableError(f"{exc.message}: {why}", path)
+
+
 def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, Any]:
     """Run a whole job and return the contract's FeatureCollection (summary included)."""
     ctx = ctx or Context()
@@ -255,8 +273,11 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     def assignment_progress(fraction: float) -> None:
         ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
 
-    solution = assignment.solve(problem, request.algorithm, seed=request.seed,
-                                options=dict(request.options), progress=assignment_progress)
+    try:
+        solution = assignment.solve(problem, request.algorithm, seed=request.seed,
+                                    options=dict(request.options), progress=assignment_progress)
+    except UnreachableError as exc:
+        raise explain_unreachable(scenario, exc) from None
     legs = route_legs(scenario, solution, times, planned)
     summary = {
         "algorithm": solution.algorithm,

@@ -14,10 +14,12 @@ PAPER_OBSTACLES = (
 )
 
 
-def paper_spec(cell_size: float = 10.0, stencil: int = 8) -> PlanningSpec:
-    """Section 7 of the paper: 1 km square, linear field, three rectangles."""
+def paper_spec(cell_size: float = 10.0, stencil: int = 8, planner: str = "stencil") -> PlanningSpec:
+    """Section 7 of the paper: 1 km square, linear field, three rectangles (the paper's
+    stencil planner unless ``planner`` says otherwise)."""
     return PlanningSpec(
-        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT), PAPER_OBSTACLES
+        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT),
+        PAPER_OBSTACLES, planner,
     )
 
 
@@ -31,7 +33,7 @@ def boxed_in_spec() -> tuple[PlanningSpec, np.ndarray, np.ndarray]:
         Rectangle((460, 480), (460, 560)),
         Rectangle((540, 560), (460, 560)),
     )
-    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box)
+    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box, "stencil")
     targets = np.array([[100.0, 200.0], [510.0, 510.0]])
     vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])
     return spec, targets, vehicles

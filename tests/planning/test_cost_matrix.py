@@ -7,6 +7,7 @@ import pytest
 
 from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.planning import (
+    PLANNERS,
     concat_fields,
     cost_matrix,
     target_fields,
@@ -20,9 +21,9 @@ TARGETS = np.array([[100.0, 200.0], [800.0, 900.0], [510.0, 420.0], [650.0, 100.
 VEHICLES = np.array([[50.0, 50.0], [900.0, 500.0], [300.0, 700.0]])
 
 
-@pytest.fixture(scope="module")
-def matrix():
-    return cost_matrix(paper_spec(20.0, 16), TARGETS, VEHICLES, [1.0, 2.0, 1.0])
+@pytest.fixture(scope="module", params=PLANNERS)
+def matrix(request):
+    return cost_matrix(paper_spec(20.0, 16, request.param), TARGETS, VEHICLES, [1.0, 2.0, 1.0])
 
 
 def test_shape_profiles_and_diagonal(matrix):
@@ -56,7 +57,8 @@ def test_chunked_fields_are_identical(matrix):
 
 def test_replan_with_moved_vehicles_reuses_the_fields(matrix):
     moved = VEHICLES + np.array([[30.0, 10.0], [-40.0, 0.0], [0.0, 25.0]])
-    fresh = cost_matrix(paper_spec(20.0, 16), TARGETS, moved, [1.0, 2.0, 1.0])
+    spec = paper_spec(20.0, 16, matrix.graphs[0].spec.planner)
+    fresh = cost_matrix(spec, TARGETS, moved, [1.0, 2.0, 1.0])
     for p in range(2):
         reused = times_from(matrix.graphs[p], matrix.fields[p], moved)
         np.testing.assert_array_equal(reused, fresh.times[p, 4:])

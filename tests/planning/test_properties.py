@@ -7,6 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from driftfleet.workers.planning import (
+    PLANNERS,
     LinearField,
     PlanningSpec,
     Rectangle,
@@ -28,6 +29,7 @@ W_MAX = 0.6  # weak enough that every course is feasible, so snapping is bounded
 def scenarios(draw):
     cell = draw(st.sampled_from([8.0, 10.0, 12.5]))
     stencil = draw(st.sampled_from([8, 16, 32]))
+    planner = draw(st.sampled_from(PLANNERS))
     if draw(st.booleans()):
         ang = draw(st.floats(0, 2 * np.pi))
         mag = draw(st.floats(0, W_MAX))
@@ -42,7 +44,7 @@ def scenarios(draw):
         rects.append(
             Rectangle((x0, x0 + draw(st.floats(5, 60))), (y0, y0 + draw(st.floats(5, 60))))
         )
-    spec = PlanningSpec(Region(0, 0, SIZE, SIZE), cell, stencil, field, tuple(rects))
+    spec = PlanningSpec(Region(0, 0, SIZE, SIZE), cell, stencil, field, tuple(rects), planner)
     grid = rasterise(spec)
     raw = draw(st.lists(st.tuples(st.floats(0, SIZE), st.floats(0, SIZE)), min_size=3, max_size=7))
     pts = np.array(raw)

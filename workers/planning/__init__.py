@@ -18,7 +18,16 @@ from .cost_matrix import CostMatrix, cost_matrix
 from .fields import Field, GridField, LinearField, UniformField
 from .anyangle import AnyAngleGrid, build_anyangle
 from .graph import StencilGraph, build_graph
-from .grid import MAX_CELLS, PLANNERS, CellGrid, PlanningSpec, Region, check_positions, rasterise
+from .grid import (
+    MAX_CELLS,
+    PLANNERS,
+    CellGrid,
+    PlanningSpec,
+    Region,
+    check_positions,
+    rasterise,
+    same_water,
+)
 from .kinematics import heading, move_times, net_speed
 from .obstacles import Obstacle, Polygon, Rectangle
 from .routes import Route, route, straight_route
@@ -58,6 +67,7 @@ __all__ = [
     "offsets",
     "rasterise",
     "route",
+    "same_water",
     "straight_route",
     "target_fields",
     "times_from",

@@ -533,8 +533,8 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack): 
     for i in range(w - 1):
         seg[i] = _segment_time(pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1],
                                kind, prm, uu, vv, speed, cell)
-    if kind == _UNIFORM:
-        return seg  # straight segments are already the optimum between their ends
+    if kind == _UNIFORM and w == 2:
+        return seg  # one straight segment: the optimum in a uniform current
     h = REFINE_STEP_CELLS * cell
     for _ in range(REFINE_SWEEPS):
         for i in range(1, w - 1):

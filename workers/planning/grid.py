@@ -230,3 +230,16 @@ def check_positions(
             f"obstacle (cell size {spec.cell_size:g}); move it or use smaller cells",
             (kind, int(i), "position"),
         )
+
+
+def same_water(grid: CellGrid, point: np.ndarray, others: np.ndarray) -> bool:
+    """Whether ``point`` and any of ``others`` (k, 2) lie in one connected body of free
+    cells (edge-adjacent: moves never squeeze between two cells that only share a corner),
+    i.e. whether obstacles alone could be what separates them."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(~grid.blocked)
+    ix, iy = grid.cell_of(np.asarray(point, dtype=float).reshape(1, 2))
+    ox, oy = grid.cell_of(np.asarray(others, dtype=float).reshape(-1, 2))
+    here = labels[iy[0], ix[0]]
+    return bool(here > 0 and np.any(labels[oy, ox] == here))
