@@ -37,7 +37,7 @@ def uniform_time(d: np.ndarray, w: np.ndarray, v: float) -> float:
     return min(positive) if positive else np.inf
 
 
-def _rhs(gradient: np.ndarray, offset: np.ndarray, v: float):  # type: ignore[no-untyped-def]
+def _rhs(gradient: np.ndarray, offset: np.ndarray, v: float):
     (a, b), (c, d) = gradient
 
     def f(_t: float, s: np.ndarray) -> np.ndarray:

@@ -17,9 +17,9 @@ from driftfleet.workers.planning import (
     cost_matrix,
     route,
     target_fields,
+    time_to_go,
     times_from,
 )
-from driftfleet.workers.planning import time_to_go
 
 from .helpers import PAPER_GRADIENT, PAPER_OBSTACLES, ground_speed
 

@@ -71,3 +71,49 @@ def test_progress_rises_steadily_across_speed_profiles() -> None:
     execute({"scenario": scenario, "algorithm": "greedy"}, Context(progress=seen.append))
     assert seen == sorted(seen) and seen[-1] == 1.0
     assert any(0.25 < x < 0.5 for x in seen), seen  # the second speed's fields, in steps
+
+
+def _strong_current_request(target: list[float], planner: str = "anyangle") -> dict:
+    # 3 m/s eastward, a 1 m/s vehicle at (100, 500): it can hold courses within 19.5 deg of
+    # east only. The wall makes the second target walled off instead.
+    return {
+        "scenario": {
+            "region": {"x_min": 0, "y_min": 0, "x_max": 1000, "y_max": 1000},
+            "grid": {"cell_size": 10, "planner": planner},
+            "field": {"kind": "uniform", "velocity": [3.0, 0.0]},
+            "targets": [{"id": "T1", "position": target, "demands": ["A"]}],
+            "vehicles": [{"id": "V1", "position": [100, 500], "capability": "A", "speed": 1.0}],
+        },
+        "algorithm": "greedy",
+    }
+
+
+def test_a_target_in_the_reachable_cone_is_reached_and_one_outside_says_why() -> None:
+    import numpy as np
+
+    # 8 degrees off the current, 600 m away: reachable (the stencil says it is not).
+    off = np.radians(8.0)
+    inside = [100 + 600 * np.cos(off), 500 + 600 * np.sin(off)]
+    done = execute(_strong_current_request(inside), Context())
+    assert "result" in done, done
+    assert execute(_strong_current_request(inside, "stencil"), Context())["error"]["code"] == (
+        "unreachable"
+    )
+    # 40 degrees off: outside the cone, whatever the route.
+    outside = [100 + 300 * np.cos(0.7), 500 + 300 * np.sin(0.7)]
+    error = execute(_strong_current_request(outside), Context())["error"]
+    assert error["code"] == "unreachable"
+    assert error["path"][:3] == ["scenario", "targets", 0]
+    assert "T1" in error["message"] and "current is faster than the vehicle" in error["message"]
+
+
+def test_a_walled_off_target_blames_the_obstacles() -> None:
+    request = _strong_current_request([700.0, 500.0])
+    request["scenario"]["obstacles"] = [
+        {"kind": "rectangle", "x": [600, 800], "y": [400, 410]},
+        {"kind": "rectangle", "x": [600, 800], "y": [590, 600]},
+        {"kind": "rectangle", "x": [600, 610], "y": [400, 600]},
+        {"kind": "rectangle", "x": [790, 800], "y": [400, 600]},
+    ]
+    error = execute(request, Context())["error"]
+    assert error["code"] == "unreachable" and "obstacles wall it off" in error["message"]

@@ -14,9 +14,9 @@ Examples
 75.0
 """
 
+from .anyangle import AnyAngleGrid, build_anyangle
 from .cost_matrix import CostMatrix, cost_matrix
 from .fields import Field, GridField, LinearField, UniformField
-from .anyangle import AnyAngleGrid, build_anyangle
 from .graph import StencilGraph, build_graph
 from .grid import (
     MAX_CELLS,
@@ -30,9 +30,9 @@ from .grid import (
 )
 from .kinematics import heading, move_times, net_speed
 from .obstacles import Obstacle, Polygon, Rectangle
+from .planner import Planner, build_planner, target_fields, times_from
 from .routes import Route, route, straight_route
 from .stencil import STENCILS, offsets
-from .planner import Planner, build_planner, target_fields, times_from
 from .time_to_go import TargetFields, concat_fields
 
 __all__ = [

@@ -141,7 +141,7 @@ def build_anyangle(spec: PlanningSpec, speed: float, grid: CellGrid | None = Non
 
 
 @njit(cache=True)
-def _current(kind, prm, uu, vv, x, y):  # type: ignore[no-untyped-def]
+def _current(kind, prm, uu, vv, x, y):
     if kind == _UNIFORM:
         return prm[0], prm[1]
     if kind == _LINEAR:
@@ -163,7 +163,7 @@ def _current(kind, prm, uu, vv, x, y):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _vnet(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
+def _vnet(wx, wy, ux, uy, speed):
     """Eq. (5), larger root; 0 where the course is infeasible (as ``kinematics.net_speed``)."""
     across = wx * uy - wy * ux
     disc = speed * speed - across * across
@@ -174,7 +174,7 @@ def _vnet(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _feasible(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
+def _feasible(wx, wy, ux, uy, speed):
     """``_vnet(...) > 0`` without the square root."""
     across = wx * uy - wy * ux
     disc = speed * speed - across * across
@@ -185,7 +185,7 @@ def _feasible(wx, wy, ux, uy, speed):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):  # type: ignore[no-untyped-def]
+def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):
     """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible."""
     dx = qx - px
     dy = qy - py
@@ -220,7 +220,7 @@ def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):  # type: igno
 
 
 @njit(cache=True)
-def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):  # type: ignore[no-untyped-def]
+def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):
     """Blocked cells in the cell bounding box of a segment (cell units), and the box."""
     x0 = max(int(math.floor(min(ax, bx) - tol)), 0)
     x1 = min(int(math.floor(max(ax, bx) + tol)), nx - 1)
@@ -233,7 +233,7 @@ def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):  # type: ignore[no-untyped-
 
 
 @njit(cache=True)
-def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):  # type: ignore[no-untyped-def]
+def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
     """Whether the segment ``p -> q`` touches no blocked closed square of the raster.
 
     The prefix sum answers for the whole box at once; a box holding a blocked cell is halved
@@ -287,7 +287,7 @@ def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):  # type: ignore[
 
 
 @njit(cache=True)
-def _sift_up(heap, pos, key, i):  # type: ignore[no-untyped-def]
+def _sift_up(heap, pos, key, i):
     v = heap[i]
     while i > 0:
         p = (i - 1) >> 1
@@ -301,7 +301,7 @@ def _sift_up(heap, pos, key, i):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _pop(heap, pos, key, size):  # type: ignore[no-untyped-def]
+def _pop(heap, pos, key, size):
     top = heap[0]
     pos[top] = -1
     size -= 1
@@ -329,7 +329,7 @@ _DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 
 
 @njit(cache=True)
-def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
             speed, times, parent, heap, pos, closed, stack):
     """One target's field into ``times`` / ``parent`` (``parent`` -1: straight onto it)."""
     ny, nx = index.shape
@@ -415,7 +415,7 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
 
 
 @njit(cache=True)
-def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
             speed, times, parent):
     n = times.shape[1]
     heap = np.empty(n, dtype=np.int32)
@@ -428,7 +428,7 @@ def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
 
 
 @njit(cache=True)
-def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,  # type: ignore[no-untyped-def]
+def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
            kind, prm, uu, vv, speed, stack):
     """Best start of the leg from ``p`` to target ``b``: direct, or via a cell of p's 3 x 3
     block, or straight on to that cell's parent (the grand-parent rule at the start).
@@ -469,7 +469,7 @@ def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox
 
 
 @njit(cache=True)
-def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):  # type: ignore[no-untyped-def]
+def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     """The leg's waypoints: start, the parent chain from ``first``, the target; every segment
     longer than ``REFINE_CELLS`` cells cut into equal parts (room for the path to bend)."""
     count = 2
@@ -509,7 +509,7 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):  # typ
 
 
 @njit(cache=True)
-def _pair_time(ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv,  # type: ignore[no-untyped-def]
+def _pair_time(ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
                speed, stack):
     if not (_clear(ax, ay, px, py, blocked, csum, ox, oy, cell, stack)
             and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)):
@@ -519,7 +519,7 @@ def _pair_time(ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, u
 
 
 @njit(cache=True)
-def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):  # type: ignore[no-untyped-def]
+def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
     """Move the inner waypoints of ``pts`` (in place) across the path while that shortens
     the time, and return each segment's time.
 
@@ -581,7 +581,7 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack): 
 
 
 @njit(cache=True)
-def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,  # type: ignore[no-untyped-def]
+def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
           kind, prm, uu, vv, speed, out_time, out_first, out_join, out_direct):
     """Every (source, target) leg: its start (``_start``) and refined time (``_refine``)."""
     stack = np.empty((64, 2))
@@ -606,7 +606,7 @@ def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, c
 
 
 @njit(cache=True)
-def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,  # type: ignore[no-untyped-def]
+def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
                cell, kind, prm, uu, vv, speed):
     """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
     stack = np.empty((64, 2))
@@ -640,7 +640,7 @@ def field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np
     times = np.empty((k, n))
     parent = np.empty((k, n), dtype=np.int32)
     if k:
-        _fields(points, *_args(grid), times, parent)
+        _fields(points, *_args(grid), times, parent)  # type: ignore[call-arg]
     return times, parent
 
 
@@ -655,7 +655,7 @@ def leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray, target
            np.empty((s, k), dtype=np.bool_))
     if s and k:
         a = _args(grid)
-        _legs(src, tgt, np.ascontiguousarray(times), np.ascontiguousarray(parent), *a, *out)
+        _legs(src, tgt, np.ascontiguousarray(times), np.ascontiguousarray(parent), *a, *out)  # type: ignore[call-arg]
     return out
 
 
@@ -666,6 +666,6 @@ def leg_route(grid: AnyAngleGrid, fields_times: np.ndarray, fields_parent: np.nd
     target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
     tgt = np.ascontiguousarray(targets, dtype=float).reshape(-1, 2)
     p = np.asarray(start, dtype=float).reshape(2)
-    return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,  # type: ignore[no-any-return]
+    return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,
                       np.ascontiguousarray(fields_times), np.ascontiguousarray(fields_parent),
                       *_args(grid))

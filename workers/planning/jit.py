@@ -41,6 +41,6 @@ def cache_dir() -> str:
 
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
-    numba.config.CACHE_DIR = cache_dir()
+    numba.config.CACHE_DIR = cache_dir()  # type: ignore[attr-defined]
 
 njit = numba.njit

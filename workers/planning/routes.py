@@ -9,7 +9,6 @@ import numpy as np
 from driftfleet.workers.errors import PlanningError
 
 from .anyangle import AnyAngleGrid, leg_route
-from .graph import StencilGraph
 from .kinematics import heading as heading_of
 from .kinematics import move_headings
 from .planner import Planner, leg_choices
