@@ -52,14 +52,23 @@ TOUCH = 1e-9
 #: Segments up to this many cells long are timed at their midpoint, longer ones at 3 nodes.
 MIDPOINT_CELLS = 1.5
 
-#: Leg refinement: segments are cut to at most this many cells, and waypoints moved in this
-#: many sweeps, starting with steps of this many cells.
-REFINE_CELLS = 12.0
+#: Leg refinement: segments are cut into pieces of about 1/REFINE_PIECES of the leg (at least
+#: REFINE_CELLS cells), and waypoints moved in REFINE_SWEEPS sweeps, with steps starting at
+#: REFINE_STEP of a piece and halving.
+REFINE_PIECES = 6.0
+REFINE_CELLS = 4.0
 REFINE_SWEEPS = 8
-REFINE_STEP_CELLS = 6.0
+REFINE_STEP = 0.25
+#: A sweep that shortens the leg by less than this fraction ends the refinement.
+REFINE_TOLERANCE = 1e-6
 
-_GL_NODES = (0.5 - 0.5 * math.sqrt(0.6), 0.5, 0.5 + 0.5 * math.sqrt(0.6))
-_GL_WEIGHTS = (5.0 / 18.0, 8.0 / 18.0, 5.0 / 18.0)
+#: Quadrature nodes of the search's segment times (the refined legs always use 3), and
+#: whether it also tries bending at u when the grand-parent segment is clear.
+SEARCH_NODES = 1
+SEARCH_BENDS = False
+
+_GL_NODES = (0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))
+_GL_WEIGHTS = (0.5, 0.5)
 _UNIFORM, _LINEAR, _GRID = 0, 1, 2
 
 
@@ -185,7 +194,7 @@ def _feasible(wx, wy, ux, uy, speed):
 
 
 @njit(cache=True)
-def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):
+def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes=3):
     """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible."""
     dx = qx - px
     dy = qy - py
@@ -208,8 +217,12 @@ def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell):
     wx, wy = _current(kind, prm, uu, vv, qx, qy)
     if not _feasible(wx, wy, ux, uy, speed):
         return np.inf
+    if nodes == 1:
+        wx, wy = _current(kind, prm, uu, vv, px + 0.5 * dx, py + 0.5 * dy)
+        s = _vnet(wx, wy, ux, uy, speed)
+        return length / s if s > 0.0 else np.inf
     total = 0.0
-    for i in range(3):
+    for i in range(2):
         t = _GL_NODES[i]
         wx, wy = _current(kind, prm, uu, vv, px + t * dx, py + t * dy)
         s = _vnet(wx, wy, ux, uy, speed)
@@ -351,7 +364,7 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
             py = oy + (jy + 0.5) * cell
             if not _clear(px, py, tx, ty, blocked, csum, ox, oy, cell, stack):
                 continue
-            t = _segment_time(px, py, tx, ty, kind, prm, uu, vv, speed, cell)
+            t = _segment_time(px, py, tx, ty, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
             if t < times[c]:
                 times[c] = t
                 heap[size] = c
@@ -390,16 +403,16 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
             via = -1
             # The grand-parent rule: straight on to u's parent when it is in sight.
             if _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
-                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
+                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
                 via = g
             # In a uniform current the straight segment is never slower (triangle
             # inequality); in a varying one bending at u can win, so it is tried too.
-            if best == np.inf or kind != _UNIFORM:
+            if best == np.inf or (SEARCH_BENDS and kind != _UNIFORM):
                 if _DX[k] != 0 and _DY[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
                     if best == np.inf:
                         continue  # a diagonal past a blocked corner
                 else:
-                    bend = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell)
+                    bend = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
                     if bend < best:
                         best = bend
                         via = u
@@ -443,7 +456,7 @@ def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox
     qx = targets[b, 0]
     qy = targets[b, 1]
     if _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
-        best = _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell)
+        best = _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
         join = best
         direct = best < np.inf
     for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
@@ -459,7 +472,7 @@ def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox
                 gy = oy + (viy[cand] + 0.5) * cell
                 if not _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
                     continue
-                j = _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell)
+                j = _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
                 if j + times[b, cand] < best:
                     best = j + times[b, cand]
                     first = cand
@@ -471,7 +484,8 @@ def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox
 @njit(cache=True)
 def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     """The leg's waypoints: start, the parent chain from ``first``, the target; every segment
-    longer than ``REFINE_CELLS`` cells cut into equal parts (room for the path to bend)."""
+    cut into equal parts of at most a ``REFINE_PIECES``-th of the leg (but at least
+    ``REFINE_CELLS`` cells): room for the path to bend, as many waypoints at any cell size."""
     count = 2
     v = first
     while v >= 0:
@@ -489,11 +503,15 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
         v = parent_row[v]
     corners[k, 0] = qx
     corners[k, 1] = qy
+    lengths = np.empty(count - 1)
+    for i in range(count - 1):
+        lengths[i] = math.hypot(corners[i + 1, 0] - corners[i, 0],
+                                corners[i + 1, 1] - corners[i, 1])
+    piece = max(REFINE_CELLS * cell, lengths.sum() / REFINE_PIECES)
     parts = np.empty(count - 1, dtype=np.int64)
     total = 1
     for i in range(count - 1):
-        length = math.hypot(corners[i + 1, 0] - corners[i, 0], corners[i + 1, 1] - corners[i, 1])
-        parts[i] = max(1, int(math.ceil(length / (REFINE_CELLS * cell))))
+        parts[i] = max(1, int(math.ceil(lengths[i] / piece)))
         total += parts[i]
     out = np.empty((total, 2))
     k = 0
@@ -535,8 +553,12 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
                                kind, prm, uu, vv, speed, cell)
     if kind == _UNIFORM and w == 2:
         return seg  # one straight segment: the optimum in a uniform current
-    h = REFINE_STEP_CELLS * cell
+    h = 0.0
+    for i in range(w - 1):
+        h = max(h, math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]))
+    h *= REFINE_STEP
     for _ in range(REFINE_SWEEPS):
+        gained = 0.0
         for i in range(1, w - 1):
             ax, ay = pts[i - 1, 0], pts[i - 1, 1]
             bx, by = pts[i + 1, 0], pts[i + 1, 1]
@@ -576,6 +598,9 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
                 pts[i, 1] = py + step * ny_
                 seg[i - 1] = b1
                 seg[i] = b2
+                gained += f0 - best
+        if gained <= REFINE_TOLERANCE * seg.sum() and h <= 0.25 * cell:
+            break  # converged: smaller steps would change the time by less than that
         h *= 0.5
     return seg
 
