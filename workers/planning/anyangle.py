@@ -11,19 +11,25 @@ falls back to ``n -> u`` only when that segment is blocked or infeasible. In a u
 without obstacles every cell then takes the target itself as parent: the exact straight-line
 optimum, in any direction, and for |w| >= v exactly the directions inside the reachable cone.
 
-What keeps a relaxation cheap:
+What keeps it cheap, and accurate:
 
 * **line of sight** in O(1) in open water: a 2-D prefix sum of blocked cells over the
-  segment's cell bounding box; only when that box holds a blocked cell does an exact walk of
-  the closed squares the segment touches decide (a segment through a corner touches both
-  side cells, so no route cuts a corner);
+  segment's cell bounding box; a box holding a blocked cell is halved (and its halves tested
+  alike) until a few cells wide, and only there are the closed squares the segment touches
+  walked (a segment through a corner touches both side cells, so no route cuts a corner);
 * **segment time**: closed form in a uniform current; otherwise Gauss-Legendre quadrature of
   ``dt = ds / v_net`` (eq. 5 at each node, the current varying along the segment): the
-  midpoint for a one-cell move, three nodes for longer segments. That is how the vehicle
-  executes the segment (it steers by eq. 1 to hold the straight course while the current
-  changes), so a route's time is its execution time. In a linear field the course is feasible
-  on the whole segment iff it is at both ends (``v_net`` is concave along it), which is
-  checked exactly;
+  midpoint for a one-cell move and in the search (whose times only choose parents), two
+  nodes for the refined legs. That is how the vehicle executes a segment (it steers by eq. 1
+  to hold the straight course while the current changes), so a route's time is its execution
+  time. In a linear field the course is feasible on the whole segment iff it is at both ends
+  (``v_net`` is concave along it), which is checked exactly;
+* **leg refinement**, for the legs the matrix needs (every source x target) and nothing else:
+  the leg's chain of segments is cut into about six pieces and its waypoints moved across the
+  path while that is faster and clear (``_refine``), so straight chords of a curved extremal
+  bend (on the paper's field the grand-parent rule alone is up to 1 % slow, refined 0.03 %)
+  and corners tighten towards the blocked cells' corners. ``route`` replays exactly this, so
+  a matrix entry is its route's ``travel_time``;
 * numba-compiled kernels (``cache=True``, see ``jit``) with an indexed binary heap.
 
 The result has the stencil planner's shape (``TargetFields``: a time per free cell and the
@@ -49,7 +55,7 @@ from .jit import njit
 #: Cell-size units within which a segment grazing a square counts as touching it (as the
 #: stencil planner's ``TOUCH_TOLERANCE``): through a shared corner it touches both side cells.
 TOUCH = 1e-9
-#: Segments up to this many cells long are timed at their midpoint, longer ones at 3 nodes.
+#: Segments up to this many cells long are timed at their midpoint, longer ones at 2 nodes.
 MIDPOINT_CELLS = 1.5
 
 #: Leg refinement: segments are cut into pieces of about 1/REFINE_PIECES of the leg (at least
@@ -62,10 +68,9 @@ REFINE_STEP = 0.25
 #: A sweep that shortens the leg by less than this fraction ends the refinement.
 REFINE_TOLERANCE = 1e-6
 
-#: Quadrature nodes of the search's segment times (the refined legs always use 3), and
-#: whether it also tries bending at u when the grand-parent segment is clear.
+#: Quadrature nodes of the search's segment times: its times only choose parents, every leg
+#: is timed again, with 2 nodes, when it is refined.
 SEARCH_NODES = 1
-SEARCH_BENDS = False
 
 _GL_NODES = (0.5 - 0.5 / math.sqrt(3.0), 0.5 + 0.5 / math.sqrt(3.0))
 _GL_WEIGHTS = (0.5, 0.5)
@@ -194,8 +199,9 @@ def _feasible(wx, wy, ux, uy, speed):
 
 
 @njit(cache=True)
-def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes=3):
-    """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible."""
+def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes=2):
+    """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible.
+    ``nodes``: 2 (Gauss-Legendre) or 1 (midpoint) for segments longer than MIDPOINT_CELLS."""
     dx = qx - px
     dy = qy - py
     length = math.sqrt(dx * dx + dy * dy)
@@ -401,21 +407,18 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
             py = oy + (jy + 0.5) * cell
             best = np.inf
             via = -1
-            # The grand-parent rule: straight on to u's parent when it is in sight.
+            # The grand-parent rule: straight on to u's parent when it is in sight. (In a
+            # varying current bending at u could be faster: the leg refinement sees to that.)
             if _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
-                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
+                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell,
+                                          SEARCH_NODES)
                 via = g
-            # In a uniform current the straight segment is never slower (triangle
-            # inequality); in a varying one bending at u can win, so it is tried too.
-            if best == np.inf or (SEARCH_BENDS and kind != _UNIFORM):
+            if best == np.inf:
                 if _DX[k] != 0 and _DY[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
-                    if best == np.inf:
-                        continue  # a diagonal past a blocked corner
-                else:
-                    bend = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell, SEARCH_NODES)
-                    if bend < best:
-                        best = bend
-                        via = u
+                    continue  # a diagonal past a blocked corner
+                best = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell,
+                                          SEARCH_NODES)
+                via = u
             if best < times[nb]:
                 times[nb] = best
                 parent[nb] = via
