@@ -74,7 +74,7 @@ def _timed(fn):
 
 def time_case(cell: float, stencil: int, repeats: int) -> dict[str, float]:
     """Minimum wall times (s) of the pipeline and of the raw Dijkstra calls."""
-    spec = PlanningSpec(REGION, cell, stencil, PAPER_FIELD, PAPER_OBSTACLES)
+    spec = PlanningSpec(REGION, cell, stencil, PAPER_FIELD, PAPER_OBSTACLES, "stencil")
     targets, vehicles = paper_points(spec)
     speeds = [1.0] * N_VEHICLES
     best = {"pipeline": np.inf, "build": np.inf, "raw": np.inf, "naive": np.inf}

@@ -117,3 +117,16 @@ def test_a_walled_off_target_blames_the_obstacles() -> None:
     ]
     error = execute(request, Context())["error"]
     assert error["code"] == "unreachable" and "obstacles wall it off" in error["message"]
+
+
+def test_the_planner_is_part_of_the_cache_key() -> None:
+    from driftfleet.schemas.scenario import Scenario
+    from driftfleet.workers.pipeline import planning_inputs
+
+    keys = {}
+    for planner in ("anyangle", "stencil"):
+        scenario = Scenario.model_validate(small_scenario(grid={"cell_size": 25,
+                                                                "planner": planner}))
+        keys[planner] = cache.graph_key(planning_inputs(scenario), 1.0)
+    assert keys["anyangle"] != keys["stencil"]
+    assert Scenario.model_validate(small_scenario()).grid.planner == "anyangle"
