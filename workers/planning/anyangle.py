@@ -25,7 +25,7 @@ What keeps it cheap, and accurate:
   time. In a linear field the course is feasible on the whole segment iff it is at both ends
   (``v_net`` is concave along it), which is checked exactly;
 * **leg refinement**, for the legs the matrix needs (every source x target) and nothing else:
-  the leg's chain of segments is cut into about six pieces and its waypoints moved across the
+  the leg's chain of segments is cut into about four pieces and its waypoints moved across the
   path while that is faster and clear (``_refine``), so straight chords of a curved extremal
   bend (on the paper's field the grand-parent rule alone is up to 1 % slow, refined 0.03 %)
   and corners tighten towards the blocked cells' corners. ``route`` replays exactly this, so
@@ -61,7 +61,7 @@ MIDPOINT_CELLS = 1.5
 #: Leg refinement: segments are cut into pieces of about 1/REFINE_PIECES of the leg (at least
 #: REFINE_CELLS cells), and waypoints moved in REFINE_SWEEPS sweeps, with steps starting at
 #: REFINE_STEP of a piece and halving.
-REFINE_PIECES = 6.0
+REFINE_PIECES = 4.0
 REFINE_CELLS = 4.0
 REFINE_SWEEPS = 8
 REFINE_STEP = 0.25
