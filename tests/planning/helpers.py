@@ -39,24 +39,6 @@ def boxed_in_spec() -> tuple[PlanningSpec, np.ndarray, np.ndarray]:
     return spec, targets, vehicles
 
 
-def oracle_time(d: np.ndarray, w: np.ndarray, v: float) -> float:
-    """Closed-form optimum in a uniform current: smallest positive root of
-    ``(w.w - v^2) T^2 - 2 (d.w) T + d.d = 0`` (``inf`` if none)."""
-    a = float(w @ w - v * v)
-    b = -2.0 * float(d @ w)
-    c = float(d @ d)
-    if c == 0.0:
-        return 0.0
-    if abs(a) < 1e-15:
-        return c / -b if b < 0 else np.inf
-    disc = b * b - 4 * a * c
-    if disc < 0:
-        return np.inf
-    roots = [(-b + s * np.sqrt(disc)) / (2 * a) for s in (1.0, -1.0)]
-    positive = [r for r in roots if r > 0]
-    return min(positive) if positive else np.inf
-
-
 def ground_speed(w: np.ndarray, u: np.ndarray, v: float) -> float:
     """Largest ``s > 0`` with ``|s u - w| = v`` (independent of the package's eq. 5 code)."""
     # |s u - w|^2 = v^2  ->  s^2 - 2 (u.w) s + (w.w - v^2) = 0

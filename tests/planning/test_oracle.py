@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from benchmarks.zermelo import uniform_time as oracle_time
 from driftfleet.workers.planning import (
     PlanningSpec,
     Region,
@@ -13,7 +14,7 @@ from driftfleet.workers.planning import (
     times_from,
 )
 
-from .helpers import oracle_time, stencil_gauge
+from .helpers import stencil_gauge
 
 CELL = 10.0
 V = 1.0
