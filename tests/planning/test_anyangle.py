@@ -211,3 +211,24 @@ def test_default_planner_chunks_are_bit_identical():
     parts = [target_fields(g, pts[k : k + 1]) for k in range(6)]
     np.testing.assert_array_equal(np.vstack([p.times for p in parts]), m.fields[0].times)
     np.testing.assert_array_equal(np.vstack([p.next_hop for p in parts]), m.fields[0].next_hop)
+
+
+def test_a_grid_field_sampling_a_linear_field_gives_the_linear_times():
+    """Bilinear interpolation of a linear field is that field: the compiled grid sampling
+    must reproduce the linear planner's numbers (and its routes must still execute)."""
+    from driftfleet.workers.planning import GridField
+
+    xs = np.arange(0.0, 1000.1, 50.0)
+    gx, gy = np.meshgrid(xs, xs)
+    (a, b), (c, d) = PAPER_GRADIENT
+    grid_field = GridField((0.0, 0.0), 50.0, a * gx + b * gy, c * gx + d * gy)
+    times = {}
+    for name, field in (("grid", grid_field), ("linear", LinearField(PAPER_GRADIENT))):
+        spec = PlanningSpec(Region(0, 0, 1000, 1000), 10.0, 16, field, PAPER_OBSTACLES)
+        g = build_planner(spec, V)
+        f = target_fields(g, PAIRS[:, 1])
+        times[name] = times_from(g, f, PAIRS[:, 0])
+        if name == "grid":
+            r = route(g, f, 0, PAIRS[0, 0])
+            np.testing.assert_allclose(r.eta, _executed(r.points, field, V), rtol=0.003)
+    np.testing.assert_allclose(times["grid"], times["linear"], rtol=1e-9)

@@ -650,20 +650,28 @@ def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum
     return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
 
 
+def _frozen(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
+    """A read-only C-contiguous view (copy if need be): numba compiles one specialisation per
+    array type, writability included, so every kernel argument is passed read-only."""
+    out = np.ascontiguousarray(a, dtype=dtype).view()
+    out.setflags(write=False)
+    return out
+
+
 def _args(grid: AnyAngleGrid) -> tuple:
     g = grid.grid
     kind, prm, u, v = _field_args(grid.spec)
     return (
-        np.ascontiguousarray(g.index), np.ascontiguousarray(g.ix, dtype=np.int64),
-        np.ascontiguousarray(g.iy, dtype=np.int64), np.ascontiguousarray(g.blocked, np.uint8),
-        grid.blocked_sum, float(g.origin[0]), float(g.origin[1]), float(g.cell), kind, prm, u,
-        v, grid.speed,
+        _frozen(g.index), _frozen(g.ix, np.int64), _frozen(g.iy, np.int64),
+        _frozen(g.blocked, np.uint8), _frozen(grid.blocked_sum), float(g.origin[0]),
+        float(g.origin[1]), float(g.cell), kind, _frozen(prm), _frozen(u, np.float64),
+        _frozen(v, np.float64), grid.speed,
     )
 
 
 def field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(times, parent)`` of shape ``(k, n_free)`` for the ``(k, 2)`` target ``points``."""
-    points = np.ascontiguousarray(points, dtype=float).reshape(-1, 2)
+    points = _frozen(np.reshape(points, (-1, 2)), np.float64)
     k, n = points.shape[0], grid.n_free
     times = np.empty((k, n))
     parent = np.empty((k, n), dtype=np.int32)
@@ -676,14 +684,14 @@ def leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray, target
                sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(time, first_vertex, first_join, direct)``, each ``(s, k)``, of every leg from the
     ``sources`` to the targets whose fields are ``times`` / ``parent``."""
-    src = np.ascontiguousarray(sources, dtype=float).reshape(-1, 2)
-    tgt = np.ascontiguousarray(targets, dtype=float).reshape(-1, 2)
+    src = _frozen(np.reshape(sources, (-1, 2)), np.float64)
+    tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     s, k = src.shape[0], tgt.shape[0]
     out = (np.empty((s, k)), np.empty((s, k), dtype=np.int32), np.empty((s, k)),
            np.empty((s, k), dtype=np.bool_))
     if s and k:
         a = _args(grid)
-        _legs(src, tgt, np.ascontiguousarray(times), np.ascontiguousarray(parent), *a, *out)  # type: ignore[call-arg]
+        _legs(src, tgt, _frozen(times, np.float64), _frozen(parent, np.int32), *a, *out)  # type: ignore[call-arg]
     return out
 
 
@@ -692,8 +700,8 @@ def leg_route(grid: AnyAngleGrid, fields_times: np.ndarray, fields_parent: np.nd
               start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Waypoints ``(w, 2)`` and segment times ``(w - 1,)`` of the leg from ``start`` to
     target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
-    tgt = np.ascontiguousarray(targets, dtype=float).reshape(-1, 2)
+    tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     p = np.asarray(start, dtype=float).reshape(2)
     return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,
-                      np.ascontiguousarray(fields_times), np.ascontiguousarray(fields_parent),
+                      _frozen(fields_times, np.float64), _frozen(fields_parent, np.int32),
                       *_args(grid))
