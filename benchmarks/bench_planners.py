@@ -8,7 +8,8 @@
 * *paper*: the paper's linear field (no obstacles), shooting Zermelo extremals
   (``benchmarks.zermelo``) for 16 random pairs;
 * *cost*: ``runtime_s.cost_matrix`` of the whole pipeline on the paper's field and obstacles,
-  50 targets and 10 vehicles, with 250 x 250 cells (4 m) and at 10 m / 5 m cells;
+  50 targets and 10 vehicles, with 250 x 250 cells (4 m) and at 10 m / 5 m cells, and the
+  peak of traced memory (numpy arrays; numba's O(cells) scratch is not traced) at 4 m;
 * *compile*: the numba kernels' first call in a fresh process with an empty cache, and again
   with the cache filled (what a user waits for once, then on every start).
 """
@@ -22,6 +23,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import tracemalloc
 from pathlib import Path
 
 import numpy as np
@@ -93,6 +95,16 @@ def pipeline_seconds(planner: str, stencil: int, cell: float) -> float:
     return float(result["summary"]["runtime_s"]["cost_matrix"])
 
 
+def peak_megabytes(planner: str, stencil: int, cell: float) -> float:
+    """Peak of traced (numpy / Python) memory during one cold pipeline run, MB."""
+    tracemalloc.start()
+    try:
+        pipeline_seconds(planner, stencil, cell)
+        return tracemalloc.get_traced_memory()[1] / 1e6
+    finally:
+        tracemalloc.stop()
+
+
 _COMPILE = """
 import time, numpy as np
 t0 = time.perf_counter()
@@ -152,6 +164,11 @@ def run(repeats: int) -> str:
         f"anyangle {med_a:.3f} s, stencil 16 {med_s:.3f} s (medians of {repeats}); "
         f"ratio of medians {med_a / med_s:.2f}, median of pair ratios "
         f"{statistics.median(a / s for a, s in ratios):.2f}."
+    )
+    cost_rows.append(
+        f"Peak traced memory of one run at 4 m: anyangle "
+        f"{peak_megabytes('anyangle', 16, 4.0):.0f} MB, stencil 16 "
+        f"{peak_megabytes('stencil', 16, 4.0):.0f} MB."
     )
     cost_rows.append(
         f"numba first call in a fresh process: {cold:.1f} s with an empty cache (compiling), "

@@ -254,11 +254,15 @@ def explain_unreachable(scenario: Scenario, exc: UnreachableError) -> Unreachabl
     capability = target.demands[int(path[3])]
     starts = np.array([v.position for v in scenario.vehicles if v.capability == capability])
     grid = planning.rasterise(convert.planning_spec(scenario))
-    if planning.same_water(grid, np.asarray(target.position), starts):
+    if not planning.same_water(grid, np.asarray(target.position), starts):
+        why = "obstacles wall it off from every such vehicle"
+    elif scenario.grid.planner == "stencil":
+        why = (f"open water connects them, but against the current none of the stencil's "
+               f"{scenario.grid.stencil} move directions makes way there (the default "
+               f"'anyangle' planner steers any course)")
+    else:
         why = ("the current is faster than the vehicle on every way there: open water "
                "connects them, but no course through it can make way against the current")
-    else:
-        why = "obstacles wall it off from every such vehicle"
     return UnreachableError(f"{exc.message}: {why}", path)
 
 

@@ -96,8 +96,9 @@ def test_a_target_in_the_reachable_cone_is_reached_and_one_outside_says_why() ->
     inside = [100 + 600 * np.cos(off), 500 + 600 * np.sin(off)]
     done = execute(_strong_current_request(inside), Context())
     assert "result" in done, done
-    assert execute(_strong_current_request(inside, "stencil"), Context())["error"]["code"] == (
-        "unreachable"
+    stencil = execute(_strong_current_request(inside, "stencil"), Context())["error"]
+    assert stencil["code"] == "unreachable" and "stencil's 16 move directions" in (
+        stencil["message"]
     )
     # 40 degrees off: outside the cone, whatever the route.
     outside = [100 + 300 * np.cos(0.7), 500 + 300 * np.sin(0.7)]
