@@ -49,7 +49,7 @@ import numpy as np
 from driftfleet.workers.errors import PlanningError
 
 from .fields import GridField, LinearField, UniformField
-from .grid import CellGrid, PlanningSpec, rasterise
+from .grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
 from .jit import njit
 
 #: Cell-size units within which a segment grazing a square counts as touching it (as the
@@ -78,7 +78,7 @@ _UNIFORM, _LINEAR, _GRID = 0, 1, 2
 
 
 @dataclass(frozen=True, eq=False)
-class AnyAngleGrid:
+class AnyAngleGrid(OnCellGrid):
     """The raster of one ``PlanningSpec`` prepared for vehicles of one water ``speed``.
 
     Attributes
@@ -94,20 +94,6 @@ class AnyAngleGrid:
     speed: float
     grid: CellGrid
     blocked_sum: np.ndarray
-
-    @property
-    def n_free(self) -> int:
-        """Number of free cells."""
-        return self.grid.n_free
-
-    @property
-    def centres(self) -> np.ndarray:
-        """Centres of the free cells, shape ``(n_free, 2)``, in vertex order."""
-        return self.grid.centres
-
-    def vertex_of(self, xy: np.ndarray) -> np.ndarray:
-        """Vertex of the cell containing each point (-1 if blocked)."""
-        return self.grid.vertex_of(xy)
 
 
 def _field_args(spec: PlanningSpec) -> tuple[int, np.ndarray, np.ndarray, np.ndarray]:

@@ -20,13 +20,13 @@ from scipy import sparse
 
 from driftfleet.workers.errors import PlanningError
 
-from .grid import CellGrid, PlanningSpec, rasterise
+from .grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
 from .kinematics import net_speed
 from .stencil import offsets, swept_cells
 
 
 @dataclass(frozen=True, eq=False)
-class StencilGraph:
+class StencilGraph(OnCellGrid):
     """Weighted digraph of one ``PlanningSpec`` for vehicles of one water ``speed``.
 
     Attributes
@@ -47,20 +47,6 @@ class StencilGraph:
     grid: CellGrid
     csr: sparse.csr_matrix
     reverse_csr: sparse.csr_matrix = field(repr=False)
-
-    @property
-    def n_free(self) -> int:
-        """Number of vertices (free cells)."""
-        return self.grid.n_free
-
-    @property
-    def centres(self) -> np.ndarray:
-        """Centres of the free cells, shape ``(n_free, 2)``, in vertex order."""
-        return self.grid.centres
-
-    def vertex_of(self, xy: np.ndarray) -> np.ndarray:
-        """Vertex of the cell containing each point (-1 if blocked)."""
-        return self.grid.vertex_of(xy)
 
     def cell(self, vertex: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Cell coordinates ``(ix, iy)`` of vertices."""

@@ -141,6 +141,26 @@ class CellGrid:
         return out
 
 
+class OnCellGrid:
+    """What either planner answers about its raster ``grid`` (vertices = free cells)."""
+
+    grid: CellGrid
+
+    @property
+    def n_free(self) -> int:
+        """Number of vertices (free cells)."""
+        return self.grid.n_free
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Centres of the free cells, shape ``(n_free, 2)``, in vertex order."""
+        return self.grid.centres
+
+    def vertex_of(self, xy: np.ndarray) -> np.ndarray:
+        """Vertex of the cell containing each point (-1 if blocked)."""
+        return self.grid.vertex_of(xy)
+
+
 def rasterise(spec: PlanningSpec) -> CellGrid:
     """Build the ``CellGrid`` of ``spec``.
 
