@@ -47,6 +47,7 @@ def planning_spec(scenario: Scenario | PlanningInputs,
         stencil=scenario.grid.stencil,
         field=field,
         obstacles=kept,
+        planner=scenario.grid.planner,
     )
 
 

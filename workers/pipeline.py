@@ -21,7 +21,7 @@ from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import assignment, cache, convert, geo, planning
 from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.datasets import DatasetStore
-from driftfleet.workers.errors import MissionError, PlanningError
+from driftfleet.workers.errors import MissionError, PlanningError, UnreachableError
 from driftfleet.workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -89,16 +89,23 @@ def planning_inputs(scenario: Scenario) -> dict[str, Any]:
 
 
 def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
-                       store: cache.Store) -> tuple[planning.StencilGraph, bool]:
-    """The stencil graph for (spec, speed) and whether it had to be built.
+                       store: cache.Store) -> tuple[planning.Planner, bool]:
+    """The planner's graph for (spec, speed) and whether it had to be built.
 
-    Looked up in this process first, then in the store (so other workers and later jobs load
-    it instead of rebuilding the edge weights), and built and stored only when both miss.
+    Looked up in this process first, then (stencil graphs) in the store, so other workers and
+    later jobs load it instead of rebuilding the edge weights, and built and stored only when
+    both miss. The any-angle planner has no edge weights to save: it is rebuilt from the
+    raster (a prefix sum) in every process.
     """
     key = cache.graph_key(inputs, speed)
     graph = _GRAPHS.get(key)
     if graph is not None:
         return graph, False
+    if spec.planner != "stencil":
+        graph = planning.build_planner(spec, speed)
+        _GRAPHS.clear()
+        _GRAPHS[key] = graph
+        return graph, False  # a prefix sum, not path planning: a cache hit stays a hit
     (data,) = store.get_many([key])
     built = data is None
     if data is None:
@@ -111,10 +118,10 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
     return graph, built
 
 
-_GRAPHS: dict[str, planning.StencilGraph] = {}
+_GRAPHS: dict[str, planning.Planner] = {}
 
 
-def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
+def compute_and_store(graph: planning.Planner, points: np.ndarray, keys: Sequence[str],
                       store: cache.Store) -> planning.TargetFields:
     """Plan the time-to-go fields of ``points``, offer each to the store under its key, and
     return them (the store is a cache: it may evict or refuse, the caller keeps these)."""
@@ -136,7 +143,7 @@ def target_fields(
     stats: PlanStats,
     progress: Callable[[float], None],
     points: np.ndarray | None = None,
-) -> tuple[planning.StencilGraph, planning.TargetFields]:
+) -> tuple[planning.Planner, planning.TargetFields]:
     """Every target's field for one speed (or those of ``points``, e.g. recovery points):
     from the cache where present, planned otherwise."""
     inputs = planning_inputs(scenario)
@@ -219,7 +226,7 @@ class EndLegs:
 
     times: np.ndarray
     index: np.ndarray  # (m,) vehicle k's recovery point in its profile's fields, -1: none
-    planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]]
+    planned: dict[int, tuple[planning.Planner, planning.TargetFields]]
 
 
 def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
@@ -236,11 +243,11 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats) -> EndLegs:
     if scenario.cost_matrix is not None:
         return EndLegs(convert.given_end_times(scenario), index, {})
     times = np.zeros((m, n))
-    planned: dict[int, tuple[planning.StencilGraph, planning.TargetFields]] = {}
+    planned: dict[int, tuple[planning.Planner, planning.TargetFields]] = {}
     if not len(points):
         return EndLegs(times, index, planned)
     started = time.perf_counter()
-    spec = convert.planning_spec(scenario)
+    spec = convert.planning_spec(scenario, ctx.datasets)
     owners = [int(np.flatnonzero(index == e)[0]) for e in range(len(points))]
     try:
         planning.check_positions(spec, points, [scenario.vehicles[k].id for k in owners],
@@ -318,6 +325,30 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
     return out
 
 
+def explain_unreachable(scenario: Scenario, exc: UnreachableError,
+                        datasets: DatasetStore | None = None) -> UnreachableError:
+    """Say why a planned target is unreachable: walled off by obstacles from every vehicle of
+    the capability, or (in the same open water) against a current faster than the vehicle."""
+    path = exc.path
+    if scenario.cost_matrix is not None or len(path) < 4 or path[0] != "targets":
+        return exc
+    j = int(path[1])
+    capability = scenario.targets[j].demands[int(path[3])]
+    capable = [k for k, v in enumerate(scenario.vehicles) if v.capability == capability]
+    starts = convert.vehicle_points(scenario)[capable]  # planning metres, whatever the frame
+    grid = planning.rasterise(convert.planning_spec(scenario, datasets))
+    if not planning.same_water(grid, convert.target_points(scenario)[j], starts):
+        why = "obstacles wall it off from every such vehicle"
+    elif scenario.grid.planner == "stencil":
+        why = (f"open water connects them, but against the current none of the stencil's "
+               f"{scenario.grid.stencil} move directions makes way there (the default "
+               f"'anyangle' planner steers any course)")
+    else:
+        why = ("the current is faster than the vehicle on every way there: open water "
+               "connects them, but no course through it can make way against the current")
+    return UnreachableError(f"{exc.message}: {why}", path)
+
+
 def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, Any]:
     """Run a whole job and return the contract's FeatureCollection (summary included)."""
     ctx = ctx or Context()
@@ -330,8 +361,11 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     def assignment_progress(fraction: float) -> None:
         ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
 
-    solution = assignment.solve(problem, request.algorithm, seed=request.seed,
-                                options=dict(request.options), progress=assignment_progress)
+    try:
+        solution = assignment.solve(problem, request.algorithm, seed=request.seed,
+                                    options=dict(request.options), progress=assignment_progress)
+    except UnreachableError as exc:
+        raise explain_unreachable(scenario, exc, ctx.datasets) from None
     legs = route_legs(scenario, solution, times, planned, ends)
     summary = {
         "algorithm": solution.algorithm,

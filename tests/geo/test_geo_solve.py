@@ -262,9 +262,8 @@ def test_curvilinear_grids_are_refused_not_misread() -> None:
 
 
 def test_headings_are_from_true_east_and_solve_eq_1() -> None:
-    """Each segment's heading against eq. (1) solved independently at the segment's midpoint
-    (geodesic azimuth, scipy currents): equal on most segments (long merged segments differ,
-    the planner steering by the current where they start)."""
+    """Each segment's heading against eq. (1) solved independently where the segment starts
+    (geodesic azimuth, scipy currents): equal on most segments."""
     _, fc = solved()
     field = IndependentCurrents()
     diffs = []
@@ -272,11 +271,12 @@ def test_headings_are_from_true_east_and_solve_eq_1() -> None:
         c = np.asarray(feature["geometry"]["coordinates"])
         p = feature["properties"]
         for k in range(len(c) - 1):
-            az, _, length = GEOD.inv(*c[k], *c[k + 1])
-            lon, lat, mid_az = GEOD.fwd(c[k][0], c[k][1], az, length / 2)
-            back = np.radians(mid_az + 180)
-            d = np.array([np.sin(back), np.cos(back)])
-            w = field(np.array([lon]), np.array([lat]))[0]
+            # The heading holds where the segment starts (any-angle segments are long and the
+            # current changes along them; the vehicle re-steers as it goes).
+            az, _, _ = GEOD.inv(*c[k], *c[k + 1])
+            start_az = np.radians(az)
+            d = np.array([np.sin(start_az), np.cos(start_az)])
+            w = field(np.array([c[k][0]]), np.array([c[k][1]]))[0]
             cross = w[0] * d[1] - w[1] * d[0]
             water = (w @ d + np.sqrt(p["speed"] ** 2 - cross**2)) * d - w
             psi = np.arctan2(water[1], water[0])

@@ -14,10 +14,12 @@ PAPER_OBSTACLES = (
 )
 
 
-def paper_spec(cell_size: float = 10.0, stencil: int = 8) -> PlanningSpec:
-    """Section 7 of the paper: 1 km square, linear field, three rectangles."""
+def paper_spec(cell_size: float = 10.0, stencil: int = 8, planner: str = "stencil") -> PlanningSpec:
+    """Section 7 of the paper: 1 km square, linear field, three rectangles (the paper's
+    stencil planner unless ``planner`` says otherwise)."""
     return PlanningSpec(
-        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT), PAPER_OBSTACLES
+        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT),
+        PAPER_OBSTACLES, planner,
     )
 
 
@@ -31,28 +33,10 @@ def boxed_in_spec() -> tuple[PlanningSpec, np.ndarray, np.ndarray]:
         Rectangle((460, 480), (460, 560)),
         Rectangle((540, 560), (460, 560)),
     )
-    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box)
+    spec = PlanningSpec(spec.region, 20.0, 8, spec.field, spec.obstacles + box, "stencil")
     targets = np.array([[100.0, 200.0], [510.0, 510.0]])
     vehicles = np.array([[50.0, 50.0], [500.0, 500.0]])
     return spec, targets, vehicles
-
-
-def oracle_time(d: np.ndarray, w: np.ndarray, v: float) -> float:
-    """Closed-form optimum in a uniform current: smallest positive root of
-    ``(w.w - v^2) T^2 - 2 (d.w) T + d.d = 0`` (``inf`` if none)."""
-    a = float(w @ w - v * v)
-    b = -2.0 * float(d @ w)
-    c = float(d @ d)
-    if c == 0.0:
-        return 0.0
-    if abs(a) < 1e-15:
-        return c / -b if b < 0 else np.inf
-    disc = b * b - 4 * a * c
-    if disc < 0:
-        return np.inf
-    roots = [(-b + s * np.sqrt(disc)) / (2 * a) for s in (1.0, -1.0)]
-    positive = [r for r in roots if r > 0]
-    return min(positive) if positive else np.inf
 
 
 def ground_speed(w: np.ndarray, u: np.ndarray, v: float) -> float:

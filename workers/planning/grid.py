@@ -19,6 +19,9 @@ from .fields import Field
 from .obstacles import Obstacle, blocked_cells, inside_any
 from .stencil import STENCILS
 
+#: ``PlanningSpec.planner`` values; the first is the default (see ``planner``).
+PLANNERS = ("anyangle", "stencil")
+
 
 @dataclass(frozen=True)
 class Region:
@@ -54,8 +57,11 @@ class PlanningSpec:
     stencil: int
     field: Field
     obstacles: tuple[Obstacle, ...] = ()
+    planner: str = PLANNERS[0]
 
     def __post_init__(self) -> None:
+        if self.planner not in PLANNERS:
+            raise PlanningError(f"planner must be one of {PLANNERS}", ("grid", "planner"))
         if not np.isfinite(self.cell_size) or self.cell_size <= 0:
             raise PlanningError("cell_size must be positive", ("grid", "cell_size"))
         if self.stencil not in STENCILS:
@@ -127,6 +133,26 @@ class CellGrid:
         out = np.full(np.shape(ix), -1, dtype=np.int32)
         out[inside] = self.index[iy[inside], ix[inside]]
         return out
+
+
+class OnCellGrid:
+    """What either planner answers about its raster ``grid`` (vertices = free cells)."""
+
+    grid: CellGrid
+
+    @property
+    def n_free(self) -> int:
+        """Number of vertices (free cells)."""
+        return self.grid.n_free
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Centres of the free cells, shape ``(n_free, 2)``, in vertex order."""
+        return self.grid.centres
+
+    def vertex_of(self, xy: np.ndarray) -> np.ndarray:
+        """Vertex of the cell containing each point (-1 if blocked)."""
+        return self.grid.vertex_of(xy)
 
 
 def rasterise(spec: PlanningSpec) -> CellGrid:
@@ -217,3 +243,16 @@ def check_positions(
             f"obstacle (cell size {spec.cell_size:g}); move it or use smaller cells",
             (kind, int(i), "position"),
         )
+
+
+def same_water(grid: CellGrid, point: np.ndarray, others: np.ndarray) -> bool:
+    """Whether ``point`` and any of ``others`` (k, 2) lie in one connected body of free
+    cells (edge-adjacent: moves never squeeze between two cells that only share a corner),
+    i.e. whether obstacles alone could be what separates them."""
+    from scipy import ndimage
+
+    labels, _ = ndimage.label(~grid.blocked)
+    ix, iy = grid.cell_of(np.asarray(point, dtype=float).reshape(1, 2))
+    ox, oy = grid.cell_of(np.asarray(others, dtype=float).reshape(-1, 2))
+    here = labels[iy[0], ix[0]]
+    return bool(here > 0 and np.any(labels[oy, ox] == here))
