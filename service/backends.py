@@ -17,12 +17,17 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
+from driftfleet.workers.errors import timeout_message
+from driftfleet.workers.settings import RQ_TIMEOUT_MARKER
 from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 
+# The job states are the contract's (JobState, a str enum): one definition for the API, the
+# backends and the SDK.
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELED = (
-    "queued", "running", "succeeded", "failed", "canceled")
-FINISHED = frozenset({SUCCEEDED, FAILED, CANCELED})
+    JobState.queued, JobState.running, JobState.succeeded, JobState.failed, JobState.canceled)
+FINISHED = FINISHED_STATES
 Payload = dict[str, Any] | str
 """A JobRequest: its wire dict, or its JSON text (what the API enqueues; see service.bodies)."""
 EMBEDDED_MAX_JOBS = 1000
@@ -247,7 +252,7 @@ class EmbeddedBackend:
                 record.status = FAILED
                 record.error = {
                     "code": "timeout",
-                    "message": f"job exceeded its timeout of {self.settings.job_timeout_s} s",
+                    "message": timeout_message(self.settings.job_timeout_s),
                     "path": [],
                 }
             return self._view(job_id, record, with_result, with_request)
@@ -522,8 +527,8 @@ class RQBackend:
         latest = job.latest_result()
         text = (getattr(latest, "exc_string", None) or "").strip()
         last = text.splitlines()[-1] if text else ""
-        if "JobTimeoutException" in text:
-            code, message = "timeout", f"job exceeded its timeout of {job.timeout} s"
+        if RQ_TIMEOUT_MARKER in text:
+            code, message = "timeout", timeout_message(job.timeout)
         elif "AbandonedJobError" in text:
             code, message = "worker_died", "the worker running this job died and no retry is left"
         elif "Work-horse terminated" in text:

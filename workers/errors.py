@@ -92,3 +92,14 @@ class InfeasibleError(MissionError):
                  proven: bool = False) -> None:
         super().__init__(message, path)
         self.proven = proven
+
+
+def timeout_message(seconds: float | None) -> str:
+    """How every layer words a job stopped at its time limit (code ``timeout``)."""
+    return "job exceeded its timeout" + ("" if seconds is None else f" of {seconds:g} s")
+
+
+class DeadlineExceededError(MissionError):
+    """A job ran past its time limit (``DRIFTFLEET_JOB_TIMEOUT_S``): it stops, not retried."""
+
+    code = "timeout"

@@ -21,7 +21,13 @@ from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import assignment, cache, convert, geo, planning
 from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.datasets import DatasetStore
-from driftfleet.workers.errors import MissionError, PlanningError, UnreachableError
+from driftfleet.workers.errors import (
+    DeadlineExceededError,
+    MissionError,
+    PlanningError,
+    UnreachableError,
+    timeout_message,
+)
 from driftfleet.workers.geojson import feature_collection
 
 COST_MATRIX_SHARE = 0.5
@@ -56,13 +62,8 @@ class Context:
 
     def report(self, fraction: float) -> None:
         if self.deadline is not None and time.monotonic() > self.deadline:
-            limit = f" of {self.timeout_s:g} s" if self.timeout_s is not None else ""
-            raise DeadlineExceededError(f"job exceeded its timeout{limit}")
+            raise DeadlineExceededError(timeout_message(self.timeout_s))
         self.progress(fraction)
-
-
-class DeadlineExceededError(MissionError):
-    code = "timeout"
 
 
 def finite_or_none(x: float) -> float | None:

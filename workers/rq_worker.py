@@ -23,6 +23,8 @@ from typing import TYPE_CHECKING, Any
 import redis.exceptions
 from rq import SimpleWorker, Worker
 
+from driftfleet.workers.settings import RQ_TIMEOUT_MARKER
+
 if TYPE_CHECKING:
     _Mixin = Worker  # the mixins below only ever sit in front of an rq worker class
 else:
@@ -31,7 +33,6 @@ else:
 PUBSUB_POLL_S = 1.0
 MAX_RECONNECT_WAIT_S = 5.0
 """Longest back-off between reconnection attempts while Redis is down (rq: 60 s)."""
-TIMEOUT_MARKER = "JobTimeoutException"
 
 _REDIS_DOWN = (redis.exceptions.ConnectionError, redis.exceptions.TimeoutError, OSError)
 
@@ -86,7 +87,7 @@ class _Resilient(_Mixin):
 
     def handle_job_failure(self, job: Any, queue: Any, started_job_registry: Any = None,
                            exc_string: str = "", execution: Any = None) -> None:
-        if TIMEOUT_MARKER in (exc_string or ""):
+        if RQ_TIMEOUT_MARKER in (exc_string or ""):
             job.retries_left = 0  # a retry would time out the same way, only later
         super().handle_job_failure(
             job, queue=queue, started_job_registry=started_job_registry, exc_string=exc_string,

@@ -24,6 +24,8 @@ DEFAULT_WORKER_MONITOR_INTERVAL_S = 10
 """How often a worker refreshes the heartbeat of the job it runs (rq: job_monitoring_interval)."""
 DEFAULT_HEARTBEAT_GRACE_S = 10
 """How long past a missed heartbeat a running job is declared abandoned (rq hard-codes 60 s)."""
+RQ_TIMEOUT_MARKER = "JobTimeoutException"
+"""What RQ's record of a work-horse killed at its job's timeout contains."""
 DEFAULT_MAINTENANCE_INTERVAL_S = 5
 """How often workers (idle or busy) look for abandoned jobs (rq: maintenance_interval, 600 s)."""
 

@@ -158,7 +158,7 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
 )
 def cancel(request: Request, job_id: str, owner: Owner) -> JobStatus:
     view = find(request, job_id, owner)
-    if view.status in FINISHED and view.status != "canceled":
+    if view.status in FINISHED and view.status != JobState.canceled:
         raise ServiceError(409, "already_finished", f"job {job_id!r} already {view.status}",
                            job_status=view.status)
     after = _backend(request).cancel(job_id) or view
