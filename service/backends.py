@@ -19,9 +19,9 @@ from typing import Any, Protocol
 
 from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
+from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 from driftfleet.workers.errors import timeout_message
 from driftfleet.workers.settings import RQ_TIMEOUT_MARKER
-from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 
 # The job states are the contract's (JobState, a str enum): one definition for the API, the
 # backends and the SDK.

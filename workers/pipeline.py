@@ -23,7 +23,6 @@ from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.datasets import DatasetStore
 from driftfleet.workers.errors import (
     DeadlineExceededError,
-    MissionError,
     PlanningError,
     UnreachableError,
     timeout_message,
