@@ -12,13 +12,15 @@ from driftfleet.workers.assignment import Problem, solve, split
 from driftfleet.workers.assignment.dtaa import (
     centralised_assignment,
     check_connected,
+    communication_graph,
     connecting_range,
     distributed_auction,
     order_assignment,
 )
 from driftfleet.workers.assignment.ordering import order_targets
-from driftfleet.workers.assignment.split import sub_costs
+from driftfleet.workers.assignment.split import SubCosts, sub_costs
 from driftfleet.workers.errors import AssignmentError
+from tests.assignment.dtaa_reference import neighbour_min, reference_auction
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems
 
@@ -153,8 +155,6 @@ def test_lemma1_theorem3_on_symmetric_costs(problem):
 
 @pytest.mark.parametrize("seed", range(20))
 def test_sparse_neighbour_min_equals_the_dense_one(seed):
-    from driftfleet.workers.assignment.dtaa import _neighbour_min
-
     rng = np.random.default_rng(seed)
     m, u = int(rng.integers(1, 12)), int(rng.integers(1, 6))
     adjacency = rng.random((m, m)) < rng.uniform(0.0, 0.6)  # self-loops not guaranteed
@@ -164,5 +164,75 @@ def test_sparse_neighbour_min_equals_the_dense_one(seed):
     rows, nbr_idx = np.nonzero(adjacency)
     degree = np.bincount(rows, minlength=m)
     seg_start = np.concatenate([[0], np.cumsum(degree)[:-1]])
-    sparse = _neighbour_min(state, nbr_idx, seg_start, degree == 0, m)
+    sparse = neighbour_min(state, nbr_idx, seg_start, degree == 0, m)
     np.testing.assert_array_equal(sparse, dense)
+
+
+def random_network(problem, shape, rng):
+    m = problem.n_vehicles
+    if shape == "line":
+        return with_positions(problem, *line(m))
+    if shape == "geometric":
+        pos = rng.uniform(0, 1000, size=(m, 2))
+        return with_positions(problem, pos, connecting_range(pos))
+    if shape == "dense":
+        pos = problem.vehicle_positions
+        return with_positions(problem, pos, 2 * connecting_range(pos))
+    return with_positions(problem, problem.vehicle_positions, None)
+
+
+CASES = [
+    # (n, m, capabilities, speeds, drift): the largest is the n200 m50; a drift above
+    # the slowest speed leaves some legs unreachable (+inf bids).
+    (200, 50, 1, (1.0,), 1.0),
+    (200, 50, 3, (0.7, 1.0, 1.6), 1.0),
+    (120, 30, 2, (0.35, 1.0), 1.0),
+    (60, 20, 4, (1.0, 1.5), 0.5),
+    (40, 12, 1, (1.0,), 1.0),
+    (25, 7, 3, (0.8, 1.2), 1.0),
+]
+
+
+@pytest.mark.parametrize("shape", ["geometric", "line", "dense", "complete"])
+@pytest.mark.parametrize("case", range(len(CASES)))
+def test_auction_equals_the_round_by_round_exchange(case, shape):
+    n, m, caps, speeds, drift = CASES[case]
+    rng = np.random.default_rng(100 * case + len(shape))
+    problem = random_problem(n, m, n_caps=caps, seed=case, speeds=speeds, drift=drift)
+    problem = random_network(problem, shape, rng)
+    adjacency = check_connected(problem)
+    for sub in split(problem):
+        if not sub.targets:
+            continue
+        costs = sub_costs(problem, sub)
+        members = np.asarray(sub.vehicles, dtype=np.int64)
+        assert distributed_auction(costs, members, adjacency) == reference_auction(
+            costs, members, adjacency
+        )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_auction_fails_like_the_round_by_round_exchange(seed):
+    # Bids of +inf for some targets: both report the same unreachable remainder, and agree on
+    # everything they assigned before it.
+    rng = np.random.default_rng(seed)
+    n, m = 12, 5
+    start = rng.uniform(1, 10, size=(m, n))
+    cut = rng.integers(0, n, size=3)
+    start[:, cut] = np.inf
+    between = rng.uniform(1, 10, size=(1, n, n))
+    if seed % 2:
+        between[:, :, cut] = np.inf  # nobody ever reaches them: the auction must fail
+    costs = SubCosts(start=start, between=between, profile=np.zeros(m, dtype=np.int64))
+    adjacency = communication_graph(rng.uniform(0, 300, size=(m, 2)), None)
+    members = np.arange(m)
+    try:
+        expected = reference_auction(costs, members, adjacency)
+    except AssignmentError as err:
+        assert seed % 2
+        with pytest.raises(AssignmentError) as got:
+            distributed_auction(costs, members, adjacency)
+        assert got.value.path == err.path == ("targets",)
+    else:
+        assert not seed % 2
+        assert distributed_auction(costs, members, adjacency) == expected

@@ -16,9 +16,13 @@ the lowest target index among equal bids. With this rule the consensus is the gl
 ``(bid, vehicle)``, so on a connected network the assignment equals the centralised extended
 Prim auction (Theorem 2), which :func:`centralised_assignment` computes for tests.
 
-Vectorisation: each ``(c_jr, beta_jr)`` pair is always some vehicle's own bid, so a state is
-stored as that bid's rank in the per-target order of ``(own bid, vehicle)``; a round is then a
-single integer ``min`` over neighbours.
+Simulation: after ``k`` synchronous rounds a vehicle holds the best ``(bid, vehicle)`` within
+``k`` hops of itself, so the rounds of one auction are fixed by the hop distances from the
+winning vehicles (:func:`_quiescent_round`) and the consensus by each target's best bid. The
+auction therefore keeps, per target, only that best bid and its vehicle, updated from the
+winner's row after each election: O(n) per auctioned target instead of O(edges x n) per round,
+with exactly the lists, rounds and messages of the round-by-round exchange (the tests compare
+it with one).
 """
 
 from __future__ import annotations
@@ -26,7 +30,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse.csgraph import connected_components
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, shortest_path
 
 from driftfleet.workers.assignment.ordering import order_targets
 from driftfleet.workers.assignment.problem import Problem
@@ -111,7 +116,8 @@ def distributed_auction(
     members : numpy.ndarray
         ``(mq,)`` fleet indices of the local vehicles, ascending.
     adjacency : numpy.ndarray
-        ``(m, m)`` boolean communication graph of the whole fleet, self-loops included.
+        ``(m, m)`` boolean communication graph of the whole fleet, self-loops included; it
+        must be connected (:func:`check_connected`).
 
     Raises
     ------
@@ -120,63 +126,61 @@ def distributed_auction(
     """
     m = adjacency.shape[0]
     nq = costs.n
-    # own[i, r]: eq. (7) for every fleet vehicle; infinite without the capability.
-    own = np.full((m, nq), np.inf)
-    own[members] = costs.start
-    local_of = {int(g): v for v, g in enumerate(members)}
-    assigned: list[list[int]] = [[] for _ in members]
-    unassigned = np.arange(nq)
-    rounds = messages = 0
+    members = np.asarray(members, dtype=np.int64)
+    # quiet[w]: the round in which the lists stop changing when vehicle w holds the best bid
+    # (its eccentricity + 1, see _quiescent_round).
+    quiet = _quiescent_round(adjacency)
     per_round = int(adjacency.sum()) - m
-    # CSR neighbour lists: a round is a gather of the neighbours' states and a segmented min
-    # (O(edges x U) instead of the dense O(m^2 x U)); it reads the same sets, so the result
-    # is the same. A vehicle without neighbours (no self-loop) keeps the sentinel m.
-    rows, nbr_idx = np.nonzero(adjacency)
-    degree = np.bincount(rows, minlength=m)
-    seg_start = np.concatenate([[0], np.cumsum(degree)[:-1]])
-    lonely = degree == 0
-    while unassigned.size:
-        bids = own[:, unassigned]
-        # order[:, r] lists vehicles by (bid, index); rank is its inverse permutation.
-        order = np.argsort(bids, axis=0, kind="stable")
-        rank = np.empty_like(order)
-        np.put_along_axis(rank, order, np.arange(m)[:, None], axis=0)
-        state = rank  # vehicle j holds its own bid: beta_jr = j
-        for _ in range(m):
-            new = _neighbour_min(state, nbr_idx, seg_start, lonely, m)
-            rounds += 1
-            messages += per_round
-            if np.array_equal(new, state):
-                break
-            state = new
-        cols = np.arange(unassigned.size)
-        beta = order[state, cols[None, :]]  # (m, U): winner each vehicle believes in
-        c = bids[beta, cols[None, :]]
-        pick = np.argmin(c, axis=1)  # each vehicle's own r* (eq. 9), lowest index on ties
-        if not (pick == pick[0]).all():
-            raise RuntimeError("DTAA vehicles disagree on r*; the network is not connected")
-        u = int(pick[0])
-        if not np.isfinite(c[0, u]):
+    # own[v, r]: eq. (7) for the local vehicles; the other vehicles bid +inf and only relay.
+    own = np.array(costs.start, dtype=np.float64, copy=True)
+    # The consensus value of every target: the least (bid, fleet index) over the fleet. A
+    # target nobody bids finitely on is held by fleet vehicle 0 (the lowest index among
+    # equal +inf bids), so its round count is vehicle 0's.
+    best = own.min(axis=0)
+    holder = np.where(np.isfinite(best), members[np.argmin(own, axis=0)], 0)
+    free = np.ones(nq, dtype=bool)
+    assigned: list[list[int]] = [[] for _ in members]
+    rounds = messages = 0
+    for _ in range(nq):
+        # Every vehicle ends the rounds holding the consensus (bid, winner) of every free
+        # target, so each picks the same r* (eq. 9): the least bid, lowest target on ties.
+        step = int(quiet[holder[free]].max())
+        rounds += step
+        messages += step * per_round
+        bids = np.where(free, best, np.inf)
+        u = int(np.argmin(bids))
+        if not np.isfinite(bids[u]):
             raise AssignmentError("no vehicle can reach any of the remaining targets", ("targets",))
-        winner = int(beta[0, u])
-        r_star = int(unassigned[u])
-        v = local_of[winner]
-        assigned[v].append(r_star)
-        own[winner] = np.minimum(own[winner], costs.vehicle_between(v)[r_star])
-        unassigned = np.delete(unassigned, u)
+        winner = int(holder[u])
+        v = int(np.searchsorted(members, winner))
+        assigned[v].append(u)
+        free[u] = False
+        # Eq. (10): the winner now bids from its new end; only its row can improve a target's
+        # consensus, and a tie goes to the lower fleet index.
+        own[v] = np.minimum(own[v], costs.vehicle_between(v)[u])
+        better = (own[v] < best) | ((own[v] == best) & (winner < holder))
+        best = np.where(better, own[v], best)
+        holder = np.where(better, winner, holder)
     return AuctionResult(tuple(tuple(a) for a in assigned), rounds, messages)
 
 
-def _neighbour_min(
-    state: np.ndarray, nbr_idx: np.ndarray, seg_start: np.ndarray, lonely: np.ndarray, m: int
-) -> np.ndarray:
-    """``out[j] = min(state[i] for i in neighbours(j))`` row-wise; ``m`` for no neighbour."""
-    out = np.full_like(state, m)
-    if nbr_idx.size:
-        # Starts of the non-empty segments only: strictly increasing, each segment running to
-        # the next start (empty segments hold no entries, so they cut nothing short).
-        out[~lonely] = np.minimum.reduceat(state[nbr_idx], seg_start[~lonely], axis=0)
-    return out
+def _quiescent_round(adjacency: np.ndarray) -> np.ndarray:
+    """``(m,)``: the synchronous round in which nobody's lists change any more, given the
+    vehicle whose bid wins.
+
+    In a round every vehicle keeps the least (bid, vehicle) among its own lists and its
+    neighbours' (eq. 8), so after ``k`` rounds vehicle ``j`` holds the best bid within ``k``
+    hops of itself. The winning bid therefore reaches the last vehicle after as many rounds as
+    the winner's eccentricity (hops to the farthest vehicle), every earlier round changes
+    somebody's list (the vehicles at exactly that many hops from the winner), and one more,
+    quiescent round is sent before everybody stops. Rounds are per target the same, and an
+    auction lasts as long as its slowest target.
+    """
+    hops = shortest_path(csr_matrix(adjacency), method="D", directed=True, unweighted=True)
+    if not np.isfinite(hops).all():
+        raise RuntimeError("DTAA vehicles disagree on r*; the network is not connected")
+    # hops[j, w]: rounds until j hears w (j reads its neighbours i with adjacency[j, i]).
+    return hops.max(axis=0).astype(np.int64) + 1
 
 
 def centralised_assignment(costs: SubCosts) -> tuple[tuple[int, ...], ...]:
