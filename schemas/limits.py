@@ -1,15 +1,18 @@
 """Every size limit of the wire contract, as named constants.
 
 They are enforced by the pydantic models (so the OpenAPI document shows them) and, for the
-body size, by the service before any parsing.
+body size, by the service before any parsing. The size limits bound a job's *time*, not its
+memory: a job keeps only the matrix entries and plans the fields of the few legs it uses
+again, so its memory grows with the cells of one chunk of fields, not with cells x targets x
+speeds (see README, "Scale").
 """
 
 MAX_CELLS = 1_000_000
-"""Grid cells over the region: ceil(width / cell_size) * ceil(height / cell_size)."""
-MAX_FIELD_ENTRIES = 60_000_000
-"""cells * targets * distinct vehicle speeds: the time-to-go fields a job holds (12 bytes
-each, so about 720 MB at the limit)."""
+"""Grid cells over the region: ceil(width / cell_size) * ceil(height / cell_size). Each
+target and distinct speed costs one Dijkstra run over these cells (about a second at the
+limit), so together with MAX_TARGETS this bounds a job's planning time."""
 MAX_TARGETS = 500
+"""Targets per job: Dijkstra runs per speed, and the auction's size."""
 MAX_VEHICLES = 100
 MAX_OBSTACLES = 500
 MAX_POLYGON_VERTICES = 1_000

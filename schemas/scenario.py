@@ -90,9 +90,9 @@ class GridSpec(Model):
         ge=0.01,
         le=1e6,
         description="Cell edge length in metres; the region may hold at most "
-        f"{limits.MAX_CELLS:,} cells (ceil(width / cell_size) * ceil(height / cell_size)), "
-        f"and cells x targets x distinct vehicle speeds may be at most "
-        f"{limits.MAX_FIELD_ENTRIES:,}",
+        f"{limits.MAX_CELLS:,} cells (ceil(width / cell_size) * ceil(height / cell_size)). "
+        "The limit bounds planning time (one Dijkstra run over the cells per target and "
+        "distinct speed), not memory: a job keeps only the matrix and the legs it uses",
     )
     stencil: Literal[8, 16, 32] = Field(
         16, description="Move directions per cell: 8 (the paper's Fig. 1), 16 or 32"
@@ -349,20 +349,10 @@ class Scenario(Model):
         cells = math.ceil((r.x_max - r.x_min) / self.grid.cell_size) * math.ceil(
             (r.y_max - r.y_min) / self.grid.cell_size
         )
-        speeds = len({v.speed for v in self.vehicles})
-        entries = cells * len(self.targets) * speeds
         if cells > limits.MAX_CELLS:
             errors.append(
                 (("grid", "cell_size"), "too_many_cells",
                  f"{cells} cells exceed the limit of {limits.MAX_CELLS}; use a larger cell_size",
-                 self.grid.cell_size)
-            )
-        elif entries > limits.MAX_FIELD_ENTRIES:
-            errors.append(
-                (("grid", "cell_size"), "too_many_field_entries",
-                 f"{cells} cells x {len(self.targets)} targets x {speeds} vehicle speeds = "
-                 f"{entries} field entries exceed the limit of {limits.MAX_FIELD_ENTRIES}; "
-                 "use a larger cell_size, fewer targets or fewer distinct speeds",
                  self.grid.cell_size)
             )
         groups: tuple[tuple[str, Sequence[Target | Vehicle]], ...] = (

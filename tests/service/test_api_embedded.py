@@ -177,13 +177,28 @@ def test_undefined_q_is_returned_as_null(client: TestClient) -> None:
     assert r.json()["paper_q"] is None
 
 
-def test_field_memory_is_capped_naming_the_numbers(client: TestClient) -> None:
+def test_the_largest_request_is_accepted_and_cells_stay_capped(client: TestClient) -> None:
+    # The contract's maximum: 1,000,000 cells x 500 targets x 100 vehicles x 4 speeds. The
+    # schema accepts it (no field-entries cap: memory no longer grows with the product);
+    # only the cell count, which bounds planning time, is still limited.
+    from driftfleet.schemas.jobs import JobRequest
+
     scenario = small_scenario()
-    scenario["grid"]["cell_size"] = 1.0  # 1,000,000 cells: allowed alone ...
+    scenario["region"] = {"x_min": 0, "y_min": 0, "x_max": 1000, "y_max": 1000}
+    scenario["grid"]["cell_size"] = 1.0
     scenario["targets"] = [
-        {"id": f"T{i}", "position": [10 + 9 * i, 20], "demands": ["A"]} for i in range(61)
-    ]  # ... but not for 61 targets x 2 speeds
+        {"id": f"T{i}", "position": [1 + (i % 25) * 40, 1 + (i // 25) * 40], "demands": ["A"]}
+        for i in range(500)
+    ]
+    scenario["vehicles"] = [
+        {"id": f"V{k}", "position": [5 + 9 * k, 995], "capability": "A",
+         "speed": [1.0, 1.5, 2.0, 2.5][k % 4]}
+        for k in range(100)
+    ]
+    request = JobRequest.model_validate({"scenario": scenario})
+    assert len({v.speed for v in request.scenario.vehicles}) == 4
+    scenario["grid"]["cell_size"] = 0.999  # 1002 x 1002 cells
     r = client.post("/v1/jobs", json={"scenario": scenario})
     assert r.status_code == 422
-    error = next(e for e in r.json()["detail"] if e["type"] == "too_many_field_entries")
-    assert error["loc"][-2:] == ["grid", "cell_size"] and "61 targets x 2" in error["msg"]
+    error = next(e for e in r.json()["detail"] if e["type"] == "too_many_cells")
+    assert error["loc"][-2:] == ["grid", "cell_size"] and "1004004 cells" in error["msg"]
