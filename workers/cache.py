@@ -1,9 +1,13 @@
-"""Content-addressed cache of time-to-go fields (and the graphs they were planned on).
+"""Content-addressed cache of what path planning produces: matrix columns, route legs,
+time-to-go fields (small jobs only) and the graphs they were planned on.
 
 A field is keyed by a SHA-256 of exactly what determines it: the planner version, the region,
 grid, current field, obstacles, the vehicle speed, and the target's position. Vehicle positions,
 algorithm and seed are not part of the key, so a request that only moves vehicles (or changes the
-algorithm) reuses every target's field, and an identical request does no path planning at all.
+algorithm) reuses every target's field. A matrix *column* (one target's times from every
+source) adds the digest of the sources, a *leg* the start point: both are a few kilobytes
+where a field of a million cells is 12 MB, so large jobs cache only those and an identical
+request answers without loading any field or graph.
 
 Two stores share one small interface: Redis (shared by every worker on every machine) and an
 in-process LRU for the embedded executor. Values are raw little-endian arrays, never pickles.
@@ -129,6 +133,23 @@ def field_key(graph: str, point: Sequence[float]) -> str:
     return _digest({"graph": graph, "point": [float(point[0]), float(point[1])]})
 
 
+def sources_digest(points: np.ndarray) -> str:
+    """Digest of the source points (targets then vehicles) a matrix column is measured from."""
+    return hashlib.sha256(np.ascontiguousarray(points, dtype="<f8").tobytes()).hexdigest()
+
+
+def column_key(field: str, sources: str) -> str:
+    """Key of one target's matrix column: its field key and the sources' digest."""
+    return _digest({"field": field, "sources": sources})
+
+
+def leg_key(graph: str, start: Sequence[float] | np.ndarray,
+            end: Sequence[float] | np.ndarray) -> str:
+    """Key of one route leg on the graph with key ``graph``."""
+    return _digest({"graph": graph, "leg": [float(start[0]), float(start[1]),
+                                            float(end[0]), float(end[1])]})
+
+
 def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
     """Arrays to bytes with numpy's own format, pickles refused on both sides."""
     buffer = io.BytesIO()
@@ -139,6 +160,19 @@ def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
 def decode_arrays(data: bytes) -> dict[str, np.ndarray]:
     with np.load(io.BytesIO(data), allow_pickle=False) as npz:
         return {name: npz[name] for name in npz.files}
+
+
+def encode_route(leg: Any) -> bytes:
+    """A `planning.Route` as arrays."""
+    return encode_arrays({"points": leg.points, "eta": leg.eta, "heading": leg.heading,
+                          "travel_time": np.asarray([leg.travel_time], dtype=float)})
+
+
+def decode_route(data: bytes) -> Any:
+    from driftfleet.workers.planning import Route
+
+    a = decode_arrays(data)
+    return Route(a["points"], a["eta"], a["heading"], float(a["travel_time"][0]))
 
 
 def encode_graph(graph: Any) -> bytes:

@@ -1,5 +1,7 @@
 """Fan a large cost matrix out over RQ workers by chunks of targets (sources of the reversed
-Dijkstra runs), so several workers, on several machines, share one matrix.
+Dijkstra runs), so several workers, on several machines, share one matrix. A chunk job leaves
+its targets' matrix columns in the cache (and their fields, for jobs small enough to keep
+them), which the parent reads back.
 
 The parent job enqueues one chunk job per group of targets (at the front of the queue), plans
 the first group itself and then *steals back* every chunk that no worker has started yet
@@ -56,6 +58,8 @@ class RQFanout:
         speed: float,
         points: np.ndarray,
         keys: Sequence[str],
+        sources: np.ndarray,
+        keep_fields: bool,
         local: Callable[[np.ndarray, Sequence[str]], None],
     ) -> None:
         size = self.settings.fanout_chunk_targets
@@ -73,6 +77,8 @@ class RQFanout:
         chunks = [
             (points[i : i + size], list(keys[i : i + size])) for i in range(0, len(keys), size)
         ]
+        source_list = sources.tolist()
+        digest = cache.sources_digest(sources)
         jobs = [
             queue.enqueue_call(
                 "driftfleet.workers.jobs.plan_fields",
@@ -82,6 +88,8 @@ class RQFanout:
                         "speed": speed,
                         "points": pts.tolist(),
                         "keys": ks,
+                        "sources": source_list,
+                        "keep_fields": keep_fields,
                     },
                 ),
                 job_id=f"{self.job.id}-chunk-{c}",
@@ -123,7 +131,9 @@ class RQFanout:
                     continue
                 pending.remove(item)
                 _, (pts, ks) = item
-                if status == JobStatus.FINISHED and self.store.contains_all(ks):
+                if status == JobStatus.FINISHED and self.store.contains_all(
+                    [cache.column_key(k, digest) for k in ks]
+                ):
                     remote += 1
                 else:
                     local(pts, ks)  # failed, lost or too slow elsewhere: plan it here

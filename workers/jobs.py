@@ -25,7 +25,7 @@ from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
     Context,
     build_graph_cached,
-    compute_and_store,
+    plan_targets,
     solve_request,
 )
 
@@ -106,10 +106,11 @@ def solve(payload: dict[str, Any]) -> dict[str, Any]:
 
 
 def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
-    """RQ chunk job: plan the fields of some targets and leave them in the Redis cache.
+    """RQ chunk job: plan the fields of some targets and leave their matrix columns (and the
+    fields when ``keep_fields``) in the Redis cache.
 
     payload: ``{"planning": <region/grid/field/obstacles wire dicts>, "speed": s,
-    "points": [[x, y], ...], "keys": [...]}``.
+    "points": [[x, y], ...], "keys": [...], "sources": [[x, y], ...], "keep_fields": b}``.
     """
     from rq import get_current_job
 
@@ -122,5 +123,6 @@ def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
     spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
     graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)
     points = np.asarray(payload["points"], dtype=float).reshape(-1, 2)
-    compute_and_store(graph, points, payload["keys"], store)
+    sources = np.asarray(payload["sources"], dtype=float).reshape(-1, 2)
+    plan_targets(graph, points, payload["keys"], sources, bool(payload["keep_fields"]), store)
     return {"stored": len(payload["keys"])}

@@ -26,8 +26,16 @@ COST_MATRIX_SHARE = 0.5
 """Part of the progress bar given to path planning (the rest goes to the assignment)."""
 
 
+FIELDS_IN_MEMORY_BYTES = 256 * 1024 * 1024
+"""Largest total size of a job's time-to-go fields (12 bytes per cell, target and speed) that
+it keeps in memory and in the cache. Above it the job streams: each chunk of fields becomes
+matrix columns and is dropped, and after the assignment only the fields of the legs used are
+planned again, so memory no longer grows with cells x targets x speeds."""
+
+
 class Fanout(Protocol):
-    """Computes missing fields, possibly on other workers, and leaves them in the store."""
+    """Plans missing targets, possibly on other workers, and leaves their matrix columns (and
+    their fields when ``keep_fields``) in the store."""
 
     def compute(
         self,
@@ -35,6 +43,8 @@ class Fanout(Protocol):
         speed: float,
         points: np.ndarray,
         keys: Sequence[str],
+        sources: np.ndarray,
+        keep_fields: bool,
         local: Callable[[np.ndarray, Sequence[str]], None],
     ) -> None: ...
 
@@ -70,7 +80,9 @@ def finite_or_none(x: float) -> float | None:
 class PlanStats:
     fields_computed: int = 0
     fields_reused: int = 0
+    fields_replanned: int = 0
     graphs_built: int = 0
+    cache_bytes: int = 0
     seconds: float = 0.0
 
 
@@ -105,97 +117,185 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
 _GRAPHS: dict[str, planning.StencilGraph] = {}
 
 
-def compute_and_store(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
-                      store: cache.Store) -> planning.TargetFields:
-    """Plan the time-to-go fields of ``points``, offer each to the store under its key, and
-    return them (the store is a cache: it may evict or refuse, the caller keeps these)."""
+def plan_targets(graph: planning.StencilGraph, points: np.ndarray, keys: Sequence[str],
+                 sources: np.ndarray, keep_fields: bool,
+                 store: cache.Store) -> tuple[planning.TargetFields, np.ndarray, int]:
+    """Plan the fields of ``points`` and their matrix columns from ``sources``; offer the
+    columns (and the fields when ``keep_fields``) to the store. Returns the fields, the
+    ``(len(sources), k)`` columns and the bytes offered (the store may evict or refuse)."""
     fields = planning.target_fields(graph, points)
-    store.set_many(
-        {
+    columns = planning.times_from(graph, fields, sources)
+    digest = cache.sources_digest(sources)
+    items = {cache.column_key(key, digest): cache.encode_arrays({"times": columns[:, i]})
+             for i, key in enumerate(keys)}
+    if keep_fields:
+        items.update({
             key: cache.encode_arrays({"times": fields.times[i], "next_hop": fields.next_hop[i]})
             for i, key in enumerate(keys)
-        }
-    )
-    return fields
+        })
+    store.set_many(items)
+    return fields, columns, sum(len(v) for v in items.values())
 
 
-def target_fields(
-    scenario: Scenario,
-    spec: planning.PlanningSpec,
-    speed: float,
-    ctx: Context,
-    stats: PlanStats,
-    progress: Callable[[float], None],
-) -> tuple[planning.StencilGraph, planning.TargetFields]:
-    """Every target's field for one speed: from the cache where present, planned otherwise."""
-    inputs = planning_inputs(scenario)
-    gkey = cache.graph_key(inputs, speed)
-    points = convert.target_points(scenario)
-    keys = [cache.field_key(gkey, p) for p in points]
-    rows: dict[str, tuple[np.ndarray, np.ndarray]] = {}
-    for key, value in zip(keys, ctx.store.get_many(keys), strict=True):
-        if value is not None:
-            a = cache.decode_arrays(value)
-            rows[key] = (a["times"], a["next_hop"])
-    missing = [i for i, key in enumerate(keys) if key not in rows]
-    graph, built = build_graph_cached(inputs, spec, speed, ctx.store)
-    stats.graphs_built += int(built)
-    stats.fields_reused += len(points) - len(missing)
+@dataclass
+class SpeedPlan:
+    """One speed profile's planning: its keys, the graph (loaded on first need) and, for
+    jobs under FIELDS_IN_MEMORY_BYTES, the fields, kept for the route geometry."""
 
+    scenario: Scenario
+    spec: planning.PlanningSpec
+    speed: float
+    store: cache.Store
+    stats: PlanStats
+    keep_fields: bool
+    inputs: dict[str, Any] = field(init=False)
+    gkey: str = field(init=False)
+    points: np.ndarray = field(init=False)
+    keys: list[str] = field(init=False)
+    fields: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    _graph: planning.StencilGraph | None = None
+
+    def __post_init__(self) -> None:
+        self.inputs = planning_inputs(self.scenario)
+        self.gkey = cache.graph_key(self.inputs, self.speed)
+        self.points = convert.target_points(self.scenario)
+        self.keys = [cache.field_key(self.gkey, p) for p in self.points]
+
+    def graph(self) -> planning.StencilGraph:
+        if self._graph is None:
+            self._graph, built = build_graph_cached(self.inputs, self.spec, self.speed,
+                                                    self.store)
+            self.stats.graphs_built += int(built)
+            check_positions(self.scenario, self.spec, self._graph.grid)
+        return self._graph
+
+    def field_of(self, js: Sequence[int]) -> planning.TargetFields:
+        """The fields of targets ``js``: kept, cached or planned again."""
+        missing = [j for j in js if j not in self.fields]
+        if missing and self.keep_fields:
+            self._take_cached(missing)
+            missing = [j for j in js if j not in self.fields]
+        got = dict(self.fields)
+        for start in range(0, len(missing), REPLAN_CHUNK):
+            part = missing[start : start + REPLAN_CHUNK]
+            planned = planning.target_fields(self.graph(), self.points[part])
+            self.stats.fields_replanned += len(part)
+            for i, j in enumerate(part):
+                got[j] = (planned.times[i], planned.next_hop[i])
+        return planning.TargetFields(
+            times=np.stack([got[j][0] for j in js]),
+            next_hop=np.stack([got[j][1] for j in js]),
+            points=self.points[list(js)],
+        )
+
+    def _take_cached(self, js: Sequence[int]) -> None:
+        for j, value in zip(js, self.store.get_many([self.keys[j] for j in js]), strict=True):
+            if value is not None:
+                a = cache.decode_arrays(value)
+                self.fields[j] = (a["times"], a["next_hop"])
+                self.stats.cache_bytes += len(value)
+
+
+REPLAN_CHUNK = 8
+"""Fields planned at once when a streaming job plans its legs' fields again (memory bound)."""
+
+
+def check_positions(scenario: Scenario, spec: planning.PlanningSpec,
+                    grid: planning.CellGrid) -> None:
+    planning.check_positions(spec, convert.target_points(scenario),
+                             [t.id for t in scenario.targets], "targets", grid=grid)
+    planning.check_positions(spec, convert.vehicle_points(scenario),
+                             [v.id for v in scenario.vehicles], "vehicles", grid=grid)
+
+
+def speed_layer(plan_: SpeedPlan, sources: np.ndarray, ctx: Context,
+                progress: Callable[[float], None]) -> np.ndarray:
+    """The ``(n + m, n)`` matrix layer of one speed: cached columns where present, columns
+    from cached fields next (small jobs), planned fields for the rest."""
+    stats, store = plan_.stats, plan_.store
+    n = len(plan_.keys)
+    digest = cache.sources_digest(sources)
+    col_keys = [cache.column_key(k, digest) for k in plan_.keys]
+    layer = np.empty((sources.shape[0], n))
+    have = np.zeros(n, dtype=bool)
+
+    def take_columns(js: Sequence[int]) -> None:
+        for j, value in zip(js, store.get_many([col_keys[j] for j in js]), strict=True):
+            if value is not None:
+                layer[:, j] = cache.decode_arrays(value)["times"]
+                have[j] = True
+                stats.cache_bytes += len(value)
+
+    take_columns(range(n))
+    stats.fields_reused += int(have.sum())
+    if plan_.keep_fields and not have.all():
+        # Vehicles moved: their columns changed, the targets' fields did not.
+        cached = [int(j) for j in np.flatnonzero(~have)]
+        plan_._take_cached(cached)
+        reuse = [j for j in cached if j in plan_.fields]
+        if reuse:
+            fields = plan_.field_of(reuse)
+            layer[:, reuse] = planning.times_from(plan_.graph(), fields, sources)
+            have[reuse] = True
+            stats.fields_reused += len(reuse)
+    missing = [int(j) for j in np.flatnonzero(~have)]
+    index = {plan_.keys[j]: j for j in missing}
     done = [0]  # fields of this speed planned so far, for the progress bar
 
     def local(pts: np.ndarray, ks: Sequence[str]) -> None:
-        fields = compute_and_store(graph, pts, ks, ctx.store)
+        fields, columns, size = plan_targets(plan_.graph(), pts, ks, sources, plan_.keep_fields,
+                                             store)
         for i, key in enumerate(ks):
-            rows[key] = (fields.times[i], fields.next_hop[i])
+            j = index[key]
+            layer[:, j] = columns[:, i]
+            have[j] = True
+            if plan_.keep_fields:
+                plan_.fields[j] = (fields.times[i], fields.next_hop[i])
         stats.fields_computed += len(ks)
+        stats.cache_bytes += size
         done[0] += len(ks)
         progress(min(1.0, done[0] / max(1, len(missing))))
 
     if missing and ctx.fanout is not None:
-        ctx.fanout.compute(inputs, speed, points[missing], [keys[i] for i in missing], local)
-        remote = [i for i in missing if keys[i] not in rows]
-        for i, value in zip(remote, ctx.store.get_many([keys[i] for i in remote]), strict=True):
-            if value is None:  # evicted or lost since another worker stored it
-                local(points[[i]], [keys[i]])
-            else:
-                a = cache.decode_arrays(value)
-                rows[keys[i]] = (a["times"], a["next_hop"])
-                stats.fields_computed += 1
+        plan_.graph()  # built (and stored for the chunk jobs) before they start
+        ctx.fanout.compute(plan_.inputs, plan_.speed, plan_.points[missing],
+                           [plan_.keys[j] for j in missing], sources, plan_.keep_fields, local)
+        remote = [j for j in missing if not have[j]]
+        take_columns(remote)
+        stats.fields_computed += int(have[remote].sum())
+        for j in remote:
+            if not have[j]:  # evicted or lost since another worker stored it
+                local(plan_.points[[j]], [plan_.keys[j]])
     elif missing:
         chunk = max(1, math.ceil(len(missing) / 10))  # ten progress steps
+        if not plan_.keep_fields:
+            chunk = min(chunk, REPLAN_CHUNK)  # streaming: memory grows with the chunk
         for start in range(0, len(missing), chunk):
             part = missing[start : start + chunk]
-            local(points[part], [keys[i] for i in part])
-    fields = planning.TargetFields(
-        times=np.stack([rows[k][0] for k in keys]),
-        next_hop=np.stack([rows[k][1] for k in keys]),
-        points=points,
-    )
-    return graph, fields
+            local(plan_.points[part], [plan_.keys[j] for j in part])
+    return layer
 
 
 def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray, list[Any]]:
-    """The (P, n+m, n) cost tensor and, per speed profile, (graph, fields) for route geometry."""
+    """The (P, n+m, n) cost tensor and, per speed profile, its `SpeedPlan` for the geometry."""
     started = time.perf_counter()
     speeds, profiles = convert.speed_profiles(scenario)
     if scenario.cost_matrix is not None:
         return convert.given_times(scenario), []
     spec = convert.planning_spec(scenario)
-    grid = planning.rasterise(spec)  # once, for both checks
-    planning.check_positions(spec, convert.target_points(scenario),
-                             [t.id for t in scenario.targets], "targets", grid=grid)
-    planning.check_positions(spec, convert.vehicle_points(scenario),
-                             [v.id for v in scenario.vehicles], "vehicles", grid=grid)
+    r = scenario.region
+    cells = math.ceil((r.x_max - r.x_min) / spec.cell_size) * math.ceil(
+        (r.y_max - r.y_min) / spec.cell_size)
+    keep = cells * len(scenario.targets) * len(speeds) * 12 <= FIELDS_IN_MEMORY_BYTES
     sources = np.vstack([convert.target_points(scenario), convert.vehicle_points(scenario)])
     layers, planned = [], []
     for p, speed in enumerate(speeds):
         def part(fraction: float, p: int = p) -> None:
             ctx.report(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
 
-        graph, fields = target_fields(scenario, spec, speed, ctx, stats, part)
-        layers.append(planning.times_from(graph, fields, sources))
-        planned.append((graph, fields))
+        plan_ = SpeedPlan(scenario, spec, speed, ctx.store, stats, keep)
+        layers.append(speed_layer(plan_, sources, ctx, part))
+        planned.append(plan_)
     stats.seconds = time.perf_counter() - started
     return np.stack(layers), planned
 
@@ -215,25 +315,55 @@ def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
 
 
 def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
-               planned: list[Any]) -> list[list[planning.Route]]:
-    """Each vehicle's legs as planned polylines (straight segments for a given cost matrix)."""
+               planned: list[Any], stats: PlanStats) -> list[list[planning.Route]]:
+    """Each vehicle's legs as planned polylines (straight segments for a given cost matrix).
+
+    Cached legs are taken as they are; the others are walked on their target's field, which
+    a streaming job plans again here, once per (speed, target) among the legs it still needs.
+    """
     _, profiles = convert.speed_profiles(scenario)
     targets = convert.target_points(scenario)
     vehicles = convert.vehicle_points(scenario)
     n = len(targets)
-    out: list[list[planning.Route]] = []
+    wanted: list[list[tuple[int, np.ndarray, int]]] = []  # per vehicle: (profile, start, j)
     for k, route in enumerate(solution.routes):
-        legs = []
-        here_point, here_node = vehicles[k], n + k
-        for j in route:
-            if planned:
-                graph, fields = planned[profiles[k]]
-                legs.append(planning.route(graph, fields, j, here_point))
-            else:
-                time_ = times[profiles[k], here_node, j]
-                legs.append(planning.straight_route(here_point, targets[j], time_))
-            here_point, here_node = targets[j], j
-        out.append(legs)
+        here = [vehicles[k]] + [targets[j] for j in route]
+        wanted.append([(int(profiles[k]), here[i], j) for i, j in enumerate(route)])
+    if not planned:
+        return [
+            [planning.straight_route(start, targets[j],
+                                     times[p, n + k if i == 0 else solution.routes[k][i - 1], j])
+             for i, (p, start, j) in enumerate(legs)]
+            for k, legs in enumerate(wanted)
+        ]
+    flat = [leg for legs in wanted for leg in legs]
+    keys = [cache.leg_key(planned[p].gkey, start, targets[j]) for p, start, j in flat]
+    got: dict[str, planning.Route] = {}
+    store = planned[0].store
+    unique = list(dict.fromkeys(keys))
+    for key, value in zip(unique, store.get_many(unique), strict=True):
+        if value is not None:
+            got[key] = cache.decode_route(value)
+            stats.cache_bytes += len(value)
+    todo: dict[tuple[int, int], list[tuple[str, np.ndarray]]] = {}
+    for key, (p, start, j) in zip(keys, flat, strict=True):
+        if key not in got:
+            todo.setdefault((p, j), []).append((key, start))
+    fresh: dict[str, bytes] = {}
+    for p, plan_ in enumerate(planned):
+        js = sorted(j for q, j in todo if q == p)
+        for start_ in range(0, len(js), REPLAN_CHUNK):
+            part = js[start_ : start_ + REPLAN_CHUNK]
+            fields = plan_.field_of(part)
+            for i, j in enumerate(part):
+                for key, start in todo[(p, j)]:
+                    got[key] = planning.route(plan_.graph(), fields, i, start)
+                    fresh[key] = cache.encode_route(got[key])
+    store.set_many(fresh)
+    stats.cache_bytes += sum(len(v) for v in fresh.values())
+    out, it = [], iter(keys)
+    for legs in wanted:
+        out.append([got[next(it)] for _ in legs])
     return out
 
 
@@ -250,7 +380,7 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
 
     solution = assignment.solve(problem, request.algorithm, seed=request.seed,
                                 options=dict(request.options), progress=assignment_progress)
-    legs = route_legs(scenario, solution, times, planned)
+    legs = route_legs(scenario, solution, times, planned, stats)
     summary = {
         "algorithm": solution.algorithm,
         "seed": solution.seed,
@@ -263,9 +393,12 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "runtime_s": {
             "cost_matrix": stats.seconds,
             "assignment": solution.runtime_s,
-            "cache_hit": bool(planned) and stats.fields_computed == stats.graphs_built == 0,
+            "cache_hit": bool(planned) and stats.graphs_built == 0
+            and stats.fields_computed == stats.fields_replanned == 0,
             "fields_computed": stats.fields_computed,
             "fields_reused": stats.fields_reused,
+            "fields_replanned": stats.fields_replanned,
+            "cache_bytes": stats.cache_bytes,
         },
         "iterations": solution.iterations,
         "rounds": solution.rounds,
