@@ -153,7 +153,7 @@ class SpeedPlan:
     points: np.ndarray = field(init=False)
     keys: list[str] = field(init=False)
     fields: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
-    _graph: planning.StencilGraph | None = None
+    _checked: bool = False
 
     def __post_init__(self) -> None:
         self.inputs = planning_inputs(self.scenario)
@@ -162,12 +162,16 @@ class SpeedPlan:
         self.keys = [cache.field_key(self.gkey, p) for p in self.points]
 
     def graph(self) -> planning.StencilGraph:
-        if self._graph is None:
-            self._graph, built = build_graph_cached(self.inputs, self.spec, self.speed,
-                                                    self.store)
+        """The graph, from the process's one-graph cache: not held here, so a job with several
+        speeds never keeps more than one graph of a million cells alive."""
+        graph = _GRAPHS.get(self.gkey)
+        if graph is None:
+            graph, built = build_graph_cached(self.inputs, self.spec, self.speed, self.store)
             self.stats.graphs_built += int(built)
-            check_positions(self.scenario, self.spec, self._graph.grid)
-        return self._graph
+        if not self._checked:  # positions, once, before the first field is planned
+            check_positions(self.scenario, self.spec, graph.grid)
+            self._checked = True
+        return graph
 
     def field_of(self, js: Sequence[int]) -> planning.TargetFields:
         """The fields of targets ``js``: kept, cached or planned again."""
@@ -350,14 +354,16 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
         if key not in got:
             todo.setdefault((p, j), []).append((key, start))
     fresh: dict[str, bytes] = {}
-    for p, plan_ in enumerate(planned):
+    # Last speed first: its graph is the one the process still holds.
+    for p, plan_ in reversed(list(enumerate(planned))):
         js = sorted(j for q, j in todo if q == p)
         for start_ in range(0, len(js), REPLAN_CHUNK):
             part = js[start_ : start_ + REPLAN_CHUNK]
             fields = plan_.field_of(part)
+            graph = plan_.graph()
             for i, j in enumerate(part):
                 for key, start in todo[(p, j)]:
-                    got[key] = planning.route(plan_.graph(), fields, i, start)
+                    got[key] = planning.route(graph, fields, i, start)
                     fresh[key] = cache.encode_route(got[key])
     store.set_many(fresh)
     stats.cache_bytes += sum(len(v) for v in fresh.values())

@@ -1,0 +1,231 @@
+"""Scale benchmark: time and peak RSS against cells and targets, the 1 M-cell memory bound,
+cold / identical / moved-vehicle jobs and 1 vs 2 workers through the queue, and the
+assignment algorithms at n500 m100.
+
+    python -m benchmarks.bench_scale [--section cells|targets|memory|queue|assignment ...]
+
+Every solve runs in a child process under ``/usr/bin/time`` so that its peak RSS is measured
+(for a worker: the largest of the worker and its work-horses). Ratios are against a baseline
+of the same run. Each section takes a few minutes on a 2-core machine; the tables go to
+``benchmarks/results/scale.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import uuid
+from pathlib import Path
+from typing import Any
+
+from benchmarks.bench_service import REDIS_URL, wait
+from benchmarks.scale_scenarios import scale_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "benchmarks" / "results" / "scale.md"
+TIME = ["/usr/bin/time", "-f", "%e %M"]
+
+
+def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
+    """Run ``cmd`` under /usr/bin/time: (wall s, peak RSS MiB, stdout)."""
+    with tempfile.NamedTemporaryFile("r", suffix=".time") as log:
+        r = subprocess.run(TIME[:1] + ["-o", log.name] + TIME[1:] + cmd, capture_output=True,
+                           text=True, cwd=ROOT, env=env, check=False)
+        if r.returncode != 0:
+            raise RuntimeError(r.stderr[-2000:])
+        wall, kib = log.read().split()[-2:]
+    return float(wall), int(kib) / 1024, r.stdout
+
+
+def cli_solve(request: dict[str, Any], algorithm: str = "dtaa") -> dict[str, Any]:
+    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
+        json.dump(request, f)
+    try:
+        wall, rss, out = timed([sys.executable, "-m", "driftfleet", "solve", f.name, "--json",
+                                "-q", "-a", algorithm])
+    finally:
+        os.unlink(f.name)
+    summary = json.loads(out)
+    return {"wall": wall, "rss": rss, "rt": summary["runtime_s"]}
+
+
+def row(label: str, cells: int, n: int, m: int, speeds: int, res: dict[str, Any]) -> str:
+    rt = res["rt"]
+    return (f"| {label} | {cells:,} | {n} | {m} | {speeds} | {res['wall']:.1f} | "
+            f"{res['rss']:.0f} | {rt['fields_computed']} | {rt.get('fields_replanned', 0)} |")
+
+
+HEADER = ("| run | cells | targets | vehicles | speeds | wall (s) | peak RSS (MiB) | "
+          "fields planned | fields planned again for legs |\n"
+          "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+
+
+def slope(xs: list[float], ys: list[float]) -> float:
+    """Least-squares exponent of ys against xs (log-log)."""
+    lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
+    mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
+    return sum((a - mx) * (b - my) for a, b in zip(lx, ly, strict=True)) / sum(
+        (a - mx) ** 2 for a in lx)
+
+
+def section_cells() -> str:
+    lines, xs, ys = [HEADER], [], []
+    for side in (100, 200, 500, 1000):
+        res = cli_solve({"scenario": scale_scenario(side, 50)})
+        lines.append(row("CLI, cold", side * side, 50, 10, 1, res))
+        xs.append(side * side)
+        ys.append(res["rt"]["cost_matrix"] + 1e-9)
+    return "\n".join(lines) + (f"\n\nCost-matrix time grows as cells^{slope(xs, ys):.2f} "
+                               "(least squares over the rows).")
+
+
+def section_targets() -> str:
+    lines, xs, ys = [HEADER], [], []
+    for n in (50, 100, 200, 500):
+        m = 100 if n == 500 else 10
+        res = cli_solve({"scenario": scale_scenario(300, n, m)})
+        lines.append(row("CLI, cold", 90_000, n, m, 1, res))
+        xs.append(n)
+        ys.append(res["rt"]["cost_matrix"])
+    return "\n".join(lines) + (f"\n\nCost-matrix time grows as targets^{slope(xs, ys):.2f} "
+                               "(least squares over the rows).")
+
+
+def section_memory() -> str:
+    res = cli_solve({"scenario": scale_scenario(1000, 120, 10, 2)})
+    return "\n".join([HEADER, row("CLI, cold (the 2 GiB bound)", 1_000_000, 120, 10, 2, res)])
+
+
+def start_workers(settings: Any, count: int, tag: str) -> list[subprocess.Popen[str]]:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DRIFTFLEET_")}
+    env.update(REDIS_URL=settings.redis_url, DRIFTFLEET_QUEUE_NAME=settings.queue_name,
+               PYTHONPATH=str(ROOT))
+    procs = []
+    for i in range(count):
+        log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
+        procs.append(subprocess.Popen(
+            TIME[:1] + ["-o", str(log)] + TIME[1:]
+            + [sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
+               "--name", f"scale-{uuid.uuid4().hex[:6]}"],
+            env=env, cwd=ROOT, text=True))
+    time.sleep(3)  # let them import and register
+    return procs
+
+
+def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> float:
+    """Stop the workers; the largest peak RSS (MiB) among them and their work-horses."""
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.wait(60)
+    peaks = []
+    for i in range(len(procs)):
+        log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
+        peaks.append(int(log.read_text().split()[-1]) / 1024)
+        log.unlink()
+    return max(peaks)
+
+
+def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
+    started = time.perf_counter()
+    job_id = client.post("/v1/jobs", json=request).json()["id"]
+    wait(client, job_id, timeout=1800)
+    summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
+    return time.perf_counter() - started, summary["runtime_s"]
+
+
+def section_queue(targets: int = 40) -> str:
+    from fastapi.testclient import TestClient
+    from redis import Redis
+
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+
+    redis = Redis.from_url(REDIS_URL)
+    request = {"scenario": scale_scenario(1000, targets), "algorithm": "dtaa"}
+    moved = copy.deepcopy(request)
+    for v in moved["scenario"]["vehicles"]:
+        v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
+    lines = ["| run (1,000,000 cells, 16 dirs, "
+             f"{targets} targets, 10 vehicles) | submit to result (s) | ratio | "
+             "peak RSS, workers (MiB) | fields planned | planned again | cache bytes |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
+    cold1 = None
+    for count in (1, 2):
+        redis.flushdb()
+        settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}")
+        tag = f"{count}-{uuid.uuid4().hex[:4]}"
+        procs = start_workers(settings, count, tag)
+        runs = []
+        try:
+            with TestClient(create_app(settings)) as client:
+                runs.append(("cold", *queue_run(client, request)))
+                if count == 1:
+                    runs.append(("identical request", *queue_run(client, request)))
+                    runs.append(("every vehicle moved 3 m", *queue_run(client, moved)))
+        finally:
+            rss = stop_workers(procs, tag)
+        for label, wall, rt in runs:
+            cold1 = cold1 or wall
+            ratio = (f"{cold1 / wall:.2f}x faster than 1 worker cold" if count == 2
+                     else f"{wall / cold1:.3f}x of cold")
+            lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
+                         f"{ratio} | {rss:.0f} | {rt['fields_computed']} | "
+                         f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} |")
+    redis.flushdb()
+    return "\n".join(lines)
+
+
+def section_assignment(ga: bool = True) -> str:
+    from driftfleet.workers.assignment import solve
+    from tests.assignment.instances import random_problem
+
+    problem = random_problem(500, 100, n_caps=1, seed=0)
+    lines = ["| algorithm (n500 m100, 1 capability) | time (s) | time / dtaa | q |",
+             "|---|---:|---:|---:|"]
+    base = None
+    for name in ("dtaa", "greedy", "hgs") + (("ga",) if ga else ()):
+        started = time.perf_counter()
+        sol = solve(problem, name)
+        took = time.perf_counter() - started
+        base = base or took
+        label = {"hgs": "hgs (2 s default)", "ga": "ga (paper settings, the defaults)"}
+        lines.append(f"| {label.get(name, name)} | {took:.3f} | {took / base:.1f} | "
+                     f"{sol.q:.4f} |")
+    return "\n".join(lines)
+
+
+SECTIONS = {"cells": section_cells, "targets": section_targets, "memory": section_memory,
+            "queue": section_queue, "assignment": section_assignment}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--section", action="append", choices=sorted(SECTIONS),
+                        help="run only these sections (repeatable; default all)")
+    args = parser.parse_args(argv)
+    out = []
+    for name in args.section or list(SECTIONS):
+        started = time.perf_counter()
+        table = SECTIONS[name]()
+        took = time.perf_counter() - started
+        block = f"### {name} ({took:.0f} s)\n\n{table}\n"
+        print(block, flush=True)
+        out.append(block)
+    RESULTS.parent.mkdir(parents=True, exist_ok=True)
+    with RESULTS.open("a") as f:
+        f.write(f"<!-- python -m benchmarks.bench_scale {' '.join(argv or sys.argv[1:])}, "
+                f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores -->\n")
+        f.write("\n".join(out) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
