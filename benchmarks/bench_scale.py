@@ -23,6 +23,7 @@ import tempfile
 import time
 import uuid
 from pathlib import Path
+from collections.abc import Sequence
 from typing import Any
 
 from benchmarks.bench_service import REDIS_URL, wait
@@ -67,7 +68,7 @@ HEADER = ("| run | cells | targets | vehicles | speeds | wall (s) | peak RSS (Mi
           "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 
 
-def slope(xs: list[float], ys: list[float]) -> float:
+def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
     """Least-squares exponent of ys against xs (log-log)."""
     lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
     mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
@@ -149,7 +150,7 @@ def section_queue(targets: int = 40) -> str:
     from driftfleet.service.settings import Settings
 
     redis = Redis.from_url(REDIS_URL)
-    request = {"scenario": scale_scenario(1000, targets), "algorithm": "dtaa"}
+    request: dict[str, Any] = {"scenario": scale_scenario(1000, targets), "algorithm": "dtaa"}
     moved = copy.deepcopy(request)
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
