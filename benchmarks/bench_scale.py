@@ -22,8 +22,8 @@ import sys
 import tempfile
 import time
 import uuid
-from pathlib import Path
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from benchmarks.bench_service import REDIS_URL, wait
