@@ -1,32 +1,34 @@
-"""Fan a large cost matrix out over RQ workers by chunks of targets (sources of the reversed
-Dijkstra runs), so several workers, on several machines, share one matrix. A chunk job leaves
-its targets' matrix columns in the cache (and their fields, for jobs small enough to keep
-them), which the parent reads back.
+"""Fan a large cost matrix (and a streaming job's legs) out over RQ workers, so several
+workers, on several machines, share one job.
 
-The parent job enqueues one chunk job per group of targets (at the front of the queue), plans
-the first group itself and then *steals back* every chunk that no worker has started yet
-(an atomic LREM on the queue), waiting only for chunks another worker is running. So one worker
-alone never deadlocks waiting for itself, two workers split the work, and since every field is
-planned independently from the same graph the result is identical however the chunks land.
+The parent job cuts its targets into batches, pushes their indices onto a Redis list and
+enqueues one *helper* job per other worker listening on the queue (at the front). Every
+participant, the parent included, pops batch indices off that list (an atomic LPOP) until it
+is empty: the batches balance themselves over whoever is fastest, and a helper loads the
+graph once for all the batches it takes, not once per batch. The parent then takes back the
+helpers nobody has started (an atomic LREM), waits for the running ones, and plans itself any
+batch whose outputs are not in the store (a helper that died or whose entries were evicted).
+So one worker alone never waits on itself, and since every field is planned independently
+from the same graph the result is identical however the batches land.
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+import uuid
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
-
-import numpy as np
 
 from driftfleet.workers import cache
 
 POLL_INTERVAL_S = 0.05
 MAX_POLL_INTERVAL_S = 1.0
 DEADLINE_SHARE = 0.9
-"""Part of the job timeout after which the parent plans unfinished chunks itself."""
+"""Part of the job timeout after which the parent plans unfinished batches itself."""
 CHUNK_TTL_S = 3600
-"""Chunk jobs nobody ran expire instead of lingering in a noeviction Redis."""
+"""Helper jobs and batch lists nobody ran expire instead of lingering in a noeviction Redis."""
+BATCHES_PREFIX = "driftfleet:fanout:"
 
 
 def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
@@ -43,7 +45,7 @@ class RQFanout:
         self.settings = settings
 
     def _statuses(self, jobs: Sequence[Any]) -> list[Any]:
-        """Every chunk's status in one round trip (None for a vanished record)."""
+        """Every helper's status in one round trip (None for a vanished record)."""
         from rq.job import JobStatus
 
         with self.job.connection.pipeline() as pipe:
@@ -52,47 +54,51 @@ class RQFanout:
             raw = pipe.execute()
         return [JobStatus(v.decode()) if v else None for v in raw]
 
+    def _other_workers(self, queue: Any) -> int:
+        from rq import Worker
+
+        return max(0, Worker.count(queue=queue) - 1)
+
     def compute(
         self,
         planning_inputs: dict[str, Any],
         speed: float,
-        points: np.ndarray,
-        keys: Sequence[str],
-        sources: np.ndarray,
-        keep_fields: bool,
-        local: Callable[[np.ndarray, Sequence[str]], None],
+        items: list[dict[str, Any]],
+        task: dict[str, Any],
+        local: Callable[[list[dict[str, Any]]], None],
+        outputs: Callable[[list[dict[str, Any]]], list[str]],
     ) -> None:
-        size = self.settings.fanout_chunk_targets
-        if free_cells_upper_bound(planning_inputs) < self.settings.fanout_min_cells or (
-            len(keys) <= size
-        ):
-            local(points, keys)
-            return
         from rq import Queue, Retry
         from rq.job import JobStatus
 
+        size = self.settings.fanout_chunk_targets
+        batches = [items[i : i + size] for i in range(0, len(items), size)]
         queue = Queue(
             self.job.origin, connection=self.job.connection, serializer=self.job.serializer
         )
-        chunks = [
-            (points[i : i + size], list(keys[i : i + size])) for i in range(0, len(keys), size)
-        ]
-        source_list = sources.tolist()
-        digest = cache.sources_digest(sources)
+        if free_cells_upper_bound(planning_inputs) < self.settings.fanout_min_cells:
+            for batch in batches:
+                local(batch)
+            return
+        helpers = min(len(batches) - 1, self._other_workers(queue))
+        if helpers <= 0:  # nobody else listens: no list, no helper jobs
+            for batch in batches:
+                local(batch)
+            self._record(len(batches), 0, 0)
+            return
+        connection = self.job.connection
+        todo = f"{BATCHES_PREFIX}{self.job.id}:{uuid.uuid4().hex[:8]}"
+        with connection.pipeline() as pipe:
+            pipe.rpush(todo, *range(len(batches)))
+            pipe.expire(todo, CHUNK_TTL_S)
+            pipe.execute()
+        payload = {"planning": planning_inputs, "speed": speed, "task": task,
+                   "batches": batches, "todo": todo}
         jobs = [
             queue.enqueue_call(
-                "driftfleet.workers.jobs.plan_fields",
-                args=(
-                    {
-                        "planning": planning_inputs,
-                        "speed": speed,
-                        "points": pts.tolist(),
-                        "keys": ks,
-                        "sources": source_list,
-                        "keep_fields": keep_fields,
-                    },
-                ),
-                job_id=f"{self.job.id}-chunk-{c}",
+                "driftfleet.workers.jobs.plan_batches",
+                args=(payload,),
+                job_id=f"{self.job.id}-chunk-{todo[-8:]}-{h}",
                 at_front=True,
                 timeout=self.settings.job_timeout_s,
                 ttl=CHUNK_TTL_S,
@@ -101,46 +107,46 @@ class RQFanout:
                 retry=Retry(max=self.settings.retry_max) if self.settings.retry_max else None,
                 meta={"kind": "chunk", "parent": self.job.id},
             )
-            for c, (pts, ks) in enumerate(chunks[1:], start=1)
+            for h in range(helpers)
         ]
-        local(*chunks[0])
-        pending = list(zip(jobs, chunks[1:], strict=True))
-        remote = 0
+        mine: set[int] = set()
+        for b in pop_batches(connection, todo):
+            mine.add(b)
+            local(batches[b])
         # Stop waiting for others a little before our own RQ timeout would kill us.
         started = self.job.started_at.timestamp() if self.job.started_at else time.time()
         deadline = started + self.settings.job_timeout_s * DEADLINE_SHARE
-        poll = POLL_INTERVAL_S
-        while pending:
-            statuses = self._statuses([item[0] for item in pending])
-            # Take back a chunk nobody has started (an atomic LREM), then look again.
-            stolen = next(
-                (item for item, status in zip(pending, statuses, strict=True)
-                 if status == JobStatus.QUEUED and queue.remove(item[0].id)),
-                None,
-            )
-            if stolen is not None:
-                pending.remove(stolen)
-                local(*stolen[1])
-                poll = POLL_INTERVAL_S
-                continue
-            late = time.time() > deadline
-            for item, status in zip(list(pending), statuses, strict=True):
-                if status in (JobStatus.QUEUED, JobStatus.STARTED, JobStatus.SCHEDULED) and (
-                    not late
-                ):
-                    continue
-                pending.remove(item)
-                _, (pts, ks) = item
-                if status == JobStatus.FINISHED and self.store.contains_all(
-                    [cache.column_key(k, digest) for k in ks]
-                ):
-                    remote += 1
-                else:
-                    local(pts, ks)  # failed, lost or too slow elsewhere: plan it here
+        pending, poll = list(jobs), POLL_INTERVAL_S
+        while pending and time.time() < deadline:
+            statuses = self._statuses(pending)
+            pending = [
+                job for job, status in zip(pending, statuses, strict=True)
+                if status in (JobStatus.STARTED, JobStatus.SCHEDULED)
+                or (status == JobStatus.QUEUED and not queue.remove(job.id))
+            ]
             if pending:
                 time.sleep(poll)
                 poll = min(MAX_POLL_INTERVAL_S, poll * 2)
-        self.job.meta["fanout"] = {"chunks": len(chunks), "remote": remote}
+        connection.delete(todo)
+        remote = 0
+        for b, batch in enumerate(batches):
+            if b in mine:
+                continue
+            if self.store.contains_all(outputs(batch)):
+                remote += 1
+            else:
+                local(batch)  # its helper failed, died or was too slow: plan it here
+        self._record(len(batches), remote, len(jobs))
+        for helper in jobs:
+            helper.delete()
+
+    def _record(self, chunks: int, remote: int, helpers: int) -> None:
+        """The last fan-out's batches, how many other workers planned, and helpers enqueued."""
+        self.job.meta["fanout"] = {"chunks": chunks, "remote": remote, "helpers": helpers}
         self.job.save_meta()
-        for chunk_job in jobs:
-            chunk_job.delete()
+
+
+def pop_batches(connection: Any, todo: str) -> Iterator[int]:
+    """Batch indices off the list ``todo`` until it is empty."""
+    while (raw := connection.lpop(todo)) is not None:
+        yield int(raw)

@@ -1,7 +1,8 @@
 """RQ entry points: JSON-able dict in, JSON-able dict out (RQ's JSON serializer, never pickle).
 
-`solve` is the job the API enqueues; `plan_fields` is the chunk job a large cost matrix fans
-out into. Both are also called directly by the embedded executor and the CLI through `execute`.
+`solve` is the job the API enqueues; `plan_batches` is the helper job a large cost matrix
+fans out into. `solve`'s body, `execute`, is also what the embedded executor and the CLI
+call.
 
 Outcome convention: a job whose *input* is at fault (a position in an obstacle, an unreachable
 demand, a disconnected network...) returns ``{"error": {code, message, path}}`` instead of
@@ -15,7 +16,6 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
 from pydantic import ValidationError
 
 from driftfleet.schemas.jobs import JobRequest
@@ -25,7 +25,7 @@ from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
     Context,
     build_graph_cached,
-    plan_targets,
+    plan_items,
     solve_request,
 )
 
@@ -93,6 +93,7 @@ def rq_context(job: Any) -> Context:
         store=store,
         progress=throttled(write),
         fanout=RQFanout(job, store, settings),
+        fields_in_memory_bytes=settings.fields_in_memory_bytes,
     )
 
 
@@ -105,24 +106,30 @@ def solve(payload: dict[str, Any]) -> dict[str, Any]:
     return execute(payload, rq_context(job))
 
 
-def plan_fields(payload: dict[str, Any]) -> dict[str, Any]:
-    """RQ chunk job: plan the fields of some targets and leave their matrix columns (and the
-    fields when ``keep_fields``) in the Redis cache.
+def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
+    """RQ helper job of a fan-out: take batches off the parent's list until it is empty, and
+    leave each batch's outputs (see `pipeline.plan_items`) in the cache. The graph is loaded
+    once, and only if there is a batch left to plan.
 
     payload: ``{"planning": <region/grid/field/obstacles wire dicts>, "speed": s,
-    "points": [[x, y], ...], "keys": [...], "sources": [[x, y], ...], "keep_fields": b}``.
+    "task": {...}, "batches": [[item, ...], ...], "todo": <Redis list of batch indices>}``.
     """
     from rq import get_current_job
 
-    job = get_current_job()
-    assert job is not None
+    from driftfleet.workers.fanout import pop_batches
     from driftfleet.workers.settings import get_worker_settings
 
+    job = get_current_job()
+    assert job is not None
     store = cache_store(job, get_worker_settings())
-    inputs = payload["planning"]
-    spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
-    graph, _ = build_graph_cached(inputs, spec, float(payload["speed"]), store)
-    points = np.asarray(payload["points"], dtype=float).reshape(-1, 2)
-    sources = np.asarray(payload["sources"], dtype=float).reshape(-1, 2)
-    plan_targets(graph, points, payload["keys"], sources, bool(payload["keep_fields"]), store)
-    return {"stored": len(payload["keys"])}
+    inputs, speed = payload["planning"], float(payload["speed"])
+    gkey = cache.graph_key(inputs, speed)
+    graph = None
+    done = 0
+    for b in pop_batches(job.connection, payload["todo"]):
+        if graph is None:
+            spec = convert.planning_spec(PlanningInputs.model_validate(inputs))
+            graph, _ = build_graph_cached(inputs, spec, speed, store)
+        plan_items(graph, gkey, payload["batches"][b], payload["task"], store)
+        done += 1
+    return {"batches": done}

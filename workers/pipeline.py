@@ -27,25 +27,31 @@ COST_MATRIX_SHARE = 0.5
 
 
 FIELDS_IN_MEMORY_BYTES = 256 * 1024 * 1024
-"""Largest total size of a job's time-to-go fields (12 bytes per cell, target and speed) that
-it keeps in memory and in the cache. Above it the job streams: each chunk of fields becomes
-matrix columns and is dropped, and after the assignment only the fields of the legs used are
-planned again, so memory no longer grows with cells x targets x speeds."""
+"""Default of `Context.fields_in_memory_bytes`: the largest total size of a job's time-to-go
+fields (12 bytes per cell, target and speed) that it keeps in memory and in the cache. Above
+it the job streams: each chunk of fields becomes matrix columns and is dropped, and after the
+assignment only the fields of the legs used are planned again, so memory no longer grows with
+cells x targets x speeds."""
+
+
+Item = dict[str, Any]
+"""One target of a batch, JSON-able: ``{"point": [x, y], "key": field key}``, plus
+``"starts": [[x, y], ...]`` when the legs from those starts are wanted instead of columns."""
 
 
 class Fanout(Protocol):
-    """Plans missing targets, possibly on other workers, and leaves their matrix columns (and
-    their fields when ``keep_fields``) in the store."""
+    """Runs batches of items, possibly on other workers, which leave their outputs (matrix
+    columns, fields, legs: see `plan_items`) in the store; ``local`` runs a batch here and
+    ``outputs`` names the store keys a finished batch has left."""
 
     def compute(
         self,
         planning_inputs: dict[str, Any],
         speed: float,
-        points: np.ndarray,
-        keys: Sequence[str],
-        sources: np.ndarray,
-        keep_fields: bool,
-        local: Callable[[np.ndarray, Sequence[str]], None],
+        items: list[Item],
+        task: dict[str, Any],
+        local: Callable[[list[Item]], None],
+        outputs: Callable[[list[Item]], list[str]],
     ) -> None: ...
 
 
@@ -59,6 +65,7 @@ class Context:
     fanout: Fanout | None = None
     deadline: float | None = None
     timeout_s: float | None = None
+    fields_in_memory_bytes: int | None = None  # None: FIELDS_IN_MEMORY_BYTES
 
     def report(self, fraction: float) -> None:
         if self.deadline is not None and time.monotonic() > self.deadline:
@@ -135,6 +142,31 @@ def plan_targets(graph: planning.StencilGraph, points: np.ndarray, keys: Sequenc
         })
     store.set_many(items)
     return fields, columns, sum(len(v) for v in items.values())
+
+
+def plan_items(graph: planning.StencilGraph, gkey: str, items: list[Item], task: dict[str, Any],
+               store: cache.Store) -> tuple[planning.TargetFields, np.ndarray | None,
+                                            dict[str, planning.Route], int]:
+    """Plan the fields of a batch's targets and leave in the store what ``task`` asks for:
+    with ``task["sources"]`` the matrix columns from those points (and the fields when
+    ``task["keep_fields"]``), otherwise every item's legs from its ``"starts"``. Returns the
+    fields, the columns (or None), the legs by key and the bytes offered to the store."""
+    points = np.asarray([item["point"] for item in items], dtype=float).reshape(-1, 2)
+    keys = [item["key"] for item in items]
+    if task.get("sources") is not None:
+        sources = np.asarray(task["sources"], dtype=float).reshape(-1, 2)
+        fields, columns, size = plan_targets(graph, points, keys, sources,
+                                             bool(task["keep_fields"]), store)
+        return fields, columns, {}, size
+    fields = planning.target_fields(graph, points)
+    legs = {
+        cache.leg_key(gkey, start, points[i]): planning.route(graph, fields, i, np.asarray(start))
+        for i, item in enumerate(items)
+        for start in item["starts"]
+    }
+    encoded = {key: cache.encode_route(leg) for key, leg in legs.items()}
+    store.set_many(encoded)
+    return fields, None, legs, sum(len(v) for v in encoded.values())
 
 
 @dataclass
@@ -245,38 +277,40 @@ def speed_layer(plan_: SpeedPlan, sources: np.ndarray, ctx: Context,
     missing = [int(j) for j in np.flatnonzero(~have)]
     index = {plan_.keys[j]: j for j in missing}
     done = [0]  # fields of this speed planned so far, for the progress bar
+    task = {"sources": sources.tolist(), "keep_fields": plan_.keep_fields}
 
-    def local(pts: np.ndarray, ks: Sequence[str]) -> None:
-        fields, columns, size = plan_targets(plan_.graph(), pts, ks, sources, plan_.keep_fields,
-                                             store)
-        for i, key in enumerate(ks):
-            j = index[key]
+    def local(items: list[Item]) -> None:
+        fields, columns, _, size = plan_items(plan_.graph(), plan_.gkey, items, task, store)
+        assert columns is not None
+        for i, item in enumerate(items):
+            j = index[item["key"]]
             layer[:, j] = columns[:, i]
             have[j] = True
             if plan_.keep_fields:
                 plan_.fields[j] = (fields.times[i], fields.next_hop[i])
-        stats.fields_computed += len(ks)
+        stats.fields_computed += len(items)
         stats.cache_bytes += size
-        done[0] += len(ks)
+        done[0] += len(items)
         progress(min(1.0, done[0] / max(1, len(missing))))
 
+    def item(j: int) -> Item:
+        return {"point": plan_.points[j].tolist(), "key": plan_.keys[j]}
+
     if missing and ctx.fanout is not None:
-        plan_.graph()  # built (and stored for the chunk jobs) before they start
-        ctx.fanout.compute(plan_.inputs, plan_.speed, plan_.points[missing],
-                           [plan_.keys[j] for j in missing], sources, plan_.keep_fields, local)
+        ctx.fanout.compute(plan_.inputs, plan_.speed, [item(j) for j in missing], task, local,
+                           lambda items: [cache.column_key(i["key"], digest) for i in items])
         remote = [j for j in missing if not have[j]]
         take_columns(remote)
         stats.fields_computed += int(have[remote].sum())
         for j in remote:
             if not have[j]:  # evicted or lost since another worker stored it
-                local(plan_.points[[j]], [plan_.keys[j]])
+                local([item(j)])
     elif missing:
         chunk = max(1, math.ceil(len(missing) / 10))  # ten progress steps
         if not plan_.keep_fields:
             chunk = min(chunk, REPLAN_CHUNK)  # streaming: memory grows with the chunk
         for start in range(0, len(missing), chunk):
-            part = missing[start : start + chunk]
-            local(plan_.points[part], [plan_.keys[j] for j in part])
+            local([item(j) for j in missing[start : start + chunk]])
     return layer
 
 
@@ -290,7 +324,9 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     r = scenario.region
     cells = math.ceil((r.x_max - r.x_min) / spec.cell_size) * math.ceil(
         (r.y_max - r.y_min) / spec.cell_size)
-    keep = cells * len(scenario.targets) * len(speeds) * 12 <= FIELDS_IN_MEMORY_BYTES
+    budget = ctx.fields_in_memory_bytes
+    budget = FIELDS_IN_MEMORY_BYTES if budget is None else budget
+    keep = cells * len(scenario.targets) * len(speeds) * 12 <= budget
     sources = np.vstack([convert.target_points(scenario), convert.vehicle_points(scenario)])
     layers, planned = [], []
     for p, speed in enumerate(speeds):
@@ -319,7 +355,8 @@ def problem_of(scenario: Scenario, times: np.ndarray) -> assignment.Problem:
 
 
 def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
-               planned: list[Any], stats: PlanStats) -> list[list[planning.Route]]:
+               planned: list[Any], stats: PlanStats,
+               ctx: Context | None = None) -> list[list[planning.Route]]:
     """Each vehicle's legs as planned polylines (straight segments for a given cost matrix).
 
     Cached legs are taken as they are; the others are walked on their target's field, which
@@ -357,6 +394,10 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
     # Last speed first: its graph is the one the process still holds.
     for p, plan_ in reversed(list(enumerate(planned))):
         js = sorted(j for q, j in todo if q == p)
+        if js and ctx is not None and ctx.fanout is not None and not plan_.keep_fields:
+            # A streaming job plans these fields again: share that over the workers too.
+            _fan_out_legs(plan_, js, todo, p, got, ctx.fanout)
+            continue
         for start_ in range(0, len(js), REPLAN_CHUNK):
             part = js[start_ : start_ + REPLAN_CHUNK]
             fields = plan_.field_of(part)
@@ -373,6 +414,34 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
     return out
 
 
+def _fan_out_legs(plan_: SpeedPlan, js: list[int],
+                  todo: dict[tuple[int, int], list[tuple[str, np.ndarray]]], p: int,
+                  got: dict[str, planning.Route], fanout: Fanout) -> None:
+    """Plan the legs of targets ``js`` (speed ``p``) through the fan-out, into ``got``."""
+    stats, store = plan_.stats, plan_.store
+    task: dict[str, Any] = {"sources": None, "keep_fields": False}
+
+    def local(items: list[Item]) -> None:
+        _, _, legs, size = plan_items(plan_.graph(), plan_.gkey, items, task, store)
+        got.update(legs)
+        stats.fields_replanned += len(items)
+        stats.cache_bytes += size
+
+    items = [{"point": plan_.points[j].tolist(), "key": plan_.keys[j],
+              "starts": [start.tolist() for _, start in todo[(p, j)]]} for j in js]
+    target = {plan_.keys[j]: j for j in js}
+    fanout.compute(plan_.inputs, plan_.speed, items, task, local,
+                   lambda batch: [key for i in batch for key, _ in todo[(p, target[i["key"]])]])
+    for j, item in zip(js, items, strict=True):
+        wanted = [key for key, _ in todo[(p, j)] if key not in got]
+        found = {k: v for k, v in zip(wanted, store.get_many(wanted), strict=True) if v}
+        if len(found) == len(wanted):
+            got.update({key: cache.decode_route(value) for key, value in found.items()})
+            stats.fields_replanned += int(bool(wanted))
+        else:  # evicted or lost since another worker stored it
+            local([item])
+
+
 def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, Any]:
     """Run a whole job and return the contract's FeatureCollection (summary included)."""
     ctx = ctx or Context()
@@ -386,7 +455,7 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
 
     solution = assignment.solve(problem, request.algorithm, seed=request.seed,
                                 options=dict(request.options), progress=assignment_progress)
-    legs = route_legs(scenario, solution, times, planned, stats)
+    legs = route_legs(scenario, solution, times, planned, stats, ctx)
     summary = {
         "algorithm": solution.algorithm,
         "seed": solution.seed,

@@ -53,7 +53,12 @@ class WorkerSettings(BaseSettings):
     fanout_min_cells: int = Field(
         40_000, gt=0, description="Free cells from which a cost matrix is split into chunk jobs"
     )
-    fanout_chunk_targets: int = Field(8, gt=0, description="Targets per fan-out chunk job")
+    fanout_chunk_targets: int = Field(8, gt=0, description="Targets per fan-out batch")
+    fields_in_memory_bytes: int = Field(
+        256 * 1024 * 1024, ge=0,
+        description="Largest cells x targets x speeds x 12 bytes a job keeps as fields; "
+        "above it the job streams (matrix columns only, its legs' fields planned again)",
+    )
 
 
 @lru_cache

@@ -109,7 +109,7 @@ def wait_for_workers(settings: Any, connection: Any, count: int, timeout: float 
 
 def fanout_scenario() -> dict:
     scenario = small_scenario()
-    scenario["grid"] = {"cell_size": 10, "stencil": 16}
+    scenario["grid"] = {"cell_size": 5, "stencil": 16}  # batches long enough to share
     for v in scenario["vehicles"]:
         v["speed"] = 1.0
     extra = [[100 + 80 * i, 900 - 70 * i] for i in range(10)]
@@ -120,13 +120,18 @@ def fanout_scenario() -> dict:
 
 
 @pytest.mark.slow
-def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> None:
+@pytest.mark.parametrize("budget", ["268435456", "0"], ids=["fields-kept", "streaming"])
+def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget: str) -> None:
+    # Streaming (no field kept): the helpers leave matrix columns, then plan the legs' fields
+    # again and leave the legs; the result must not depend on who planned what.
     settings = rq_settings.model_copy(update={"fanout_min_cells": 1, "fanout_chunk_targets": 2})
     request = {"scenario": fanout_scenario(), "algorithm": "dtaa"}
     results, fanouts = [], []
     for workers in (1, 2):
         redis_conn.flushdb()  # cold cache each time
-        procs = [start_worker(settings, f"fan-{workers}-{i}") for i in range(workers)]
+        procs = [start_worker(settings, f"fan-{workers}-{i}",
+                              DRIFTFLEET_FIELDS_IN_MEMORY_BYTES=budget)
+                 for i in range(workers)]
         try:
             wait_for_workers(settings, redis_conn, workers)
             with TestClient(create_app(settings)) as client:
@@ -143,8 +148,10 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> Non
                 stop(p)
     n = len(request["scenario"]["targets"])
     assert fanouts[0]["chunks"] == fanouts[1]["chunks"] == -(-n // 2)
-    assert fanouts[0]["remote"] == 0  # alone, the parent plans every chunk itself
-    assert fanouts[1]["remote"] >= 1  # the second worker took some
+    assert fanouts[0]["remote"] == fanouts[0]["helpers"] == 0  # alone, the parent plans all
+    assert fanouts[1]["helpers"] == 1 and fanouts[1]["remote"] >= 1  # the other worker took some
+    rt = results[1]["summary"]["runtime_s"]
+    assert (rt["fields_replanned"] > 0) == (budget == "0")
     same_solution(results[0], results[1])
     same_solution(results[1], execute(request, Context())["result"])
 

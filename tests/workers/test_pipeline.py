@@ -73,23 +73,20 @@ def test_progress_rises_steadily_across_speed_profiles() -> None:
     assert any(0.25 < x < 0.5 for x in seen), seen  # the second speed's fields, in steps
 
 
-def test_streaming_fields_gives_the_same_matrix_routes_and_etas(monkeypatch) -> None:
-    # A job above FIELDS_IN_MEMORY_BYTES keeps only matrix columns and plans its legs' fields
+def test_streaming_fields_gives_the_same_matrix_routes_and_etas() -> None:
+    # A job above its fields budget keeps only matrix columns and plans its legs' fields
     # again; the result must be the one of a job that keeps every field, bit for bit.
-    from driftfleet.workers import pipeline
-
     request = {"scenario": small_scenario(), "algorithm": "dtaa"}
     kept = execute(request, Context())["result"]
-    monkeypatch.setattr(pipeline, "FIELDS_IN_MEMORY_BYTES", 0)
     store = cache.MemoryStore()
-    streamed = execute(request, Context(store=store))["result"]
+    streamed = execute(request, Context(store=store, fields_in_memory_bytes=0))["result"]
     assert streamed["features"] == kept["features"]
     for name in ("objective", "routes", "lower_bound", "rounds", "messages"):
         assert streamed["summary"][name] == kept["summary"][name]
     rt = streamed["summary"]["runtime_s"]
     assert rt["fields_replanned"] > 0 and rt["cache_bytes"] > 0
     # The identical job answers from the cached columns and legs: nothing planned or loaded.
-    again = execute(request, Context(store=store))["result"]
+    again = execute(request, Context(store=store, fields_in_memory_bytes=0))["result"]
     assert again["features"] == kept["features"]
     rt = again["summary"]["runtime_s"]
     assert rt["cache_hit"] is True and rt["fields_computed"] == rt["fields_replanned"] == 0
@@ -107,13 +104,12 @@ def test_pipeline_matrix_and_legs_equal_the_pure_planner() -> None:
     speeds = [v.speed for v in scenario.vehicles]
     pure = planning.cost_matrix(convert.planning_spec(scenario), targets, vehicles, speeds)
     for keep in (True, False):
-        times, planned = plan(scenario, Context(), PlanStats())
+        ctx = Context(fields_in_memory_bytes=None if keep else 0)
+        times, planned = plan(scenario, ctx, PlanStats())
         n = len(targets)
         off = ~np.eye(n + len(vehicles), n, dtype=bool)
         np.testing.assert_array_equal(times[:, off], pure.times[:, off])
         for p, plan_ in enumerate(planned):
-            if not keep:
-                plan_.fields.clear()  # as a streaming job: the fields are planned again
             fields = plan_.field_of(list(range(n)))
             for j in range(n):
                 a = planning.route(plan_.graph(), fields, j, vehicles[0])
