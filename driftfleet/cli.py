@@ -48,7 +48,8 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"paper bound        {_fmt(s['paper_lower_bound'])} s  (extended Prim)   "
         f"paper q = {_fmt(s['paper_q'], 3)}",
         f"cost matrix        {_fmt(rt['cost_matrix'], 3)} s  (cache hit: {rt.get('cache_hit')}, "
-        f"fields planned {rt.get('fields_computed', 0)}, reused {rt.get('fields_reused', 0)})",
+        f"fields planned {rt.get('fields_computed', 0)}, reused {rt.get('fields_reused', 0)}, "
+        f"planned again for legs {rt.get('fields_replanned', 0)})",
         f"assignment         {_fmt(rt['assignment'], 3)} s",
         "",
         f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time (s)':>10}  route",

@@ -66,6 +66,10 @@ class Runtime(Model):
     cache_hit: bool = Field(False, description="No path planning ran: every field was cached")
     fields_computed: int = Field(0, ge=0, description="Time-to-go fields planned in this job")
     fields_reused: int = Field(0, ge=0, description="Time-to-go fields taken from the cache")
+    fields_replanned: int = Field(
+        0, ge=0, description="Fields a streaming job planned again for its legs' geometry"
+    )
+    cache_bytes: int = Field(0, ge=0, description="Size of this job's cache entries (no graphs)")
 
 
 class Summary(Model):

@@ -74,3 +74,27 @@ def test_a_cache_redis_that_is_down_only_misses() -> None:
     out = execute({"scenario": small_scenario()}, Context(store=down))
     assert "result" in out, out
     assert out["result"]["summary"]["runtime_s"]["cache_hit"] is False
+
+
+def test_column_and_leg_keys_depend_on_sources_and_ends() -> None:
+    base = Scenario.model_validate(small_scenario())
+    field = cache.field_key(cache.graph_key(planning_inputs(base), 1.0), (1.0, 2.0))
+    sources = np.array([[1.0, 2.0], [3.0, 4.0]])
+    moved = sources.copy()
+    moved[1, 0] += 1e-9
+    assert cache.column_key(field, cache.sources_digest(sources)) != cache.column_key(
+        field, cache.sources_digest(moved))
+    assert cache.leg_key("g", (0.0, 0.0), (1.0, 1.0)) != cache.leg_key("g", (0.0, 0.0), (1.0, 2.0))
+    assert cache.leg_key("g", (0.0, 0.0), (1.0, 1.0)) != cache.leg_key("h", (0.0, 0.0), (1.0, 1.0))
+
+
+def test_route_round_trip() -> None:
+    scenario = Scenario.model_validate(small_scenario())
+    spec = convert.planning_spec(scenario)
+    graph = planning.build_graph(spec, 1.0)
+    fields = planning.target_fields(graph, convert.target_points(scenario))
+    leg = planning.route(graph, fields, 0, convert.vehicle_points(scenario)[0])
+    again = cache.decode_route(cache.encode_route(leg))
+    for name in ("points", "eta", "heading"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(leg, name))
+    assert again.travel_time == leg.travel_time
