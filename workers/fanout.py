@@ -29,6 +29,11 @@ DEADLINE_SHARE = 0.9
 CHUNK_TTL_S = 3600
 """Helper jobs and batch lists nobody ran expire instead of lingering in a noeviction Redis."""
 BATCHES_PREFIX = "driftfleet:fanout:"
+BATCHES_PER_WORKER = 4
+
+
+def _batches(items: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
+    return [items[i : i + size] for i in range(0, len(items), size)]
 
 
 def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
@@ -72,20 +77,23 @@ class RQFanout:
         from rq.job import JobStatus
 
         size = self.settings.fanout_chunk_targets
-        batches = [items[i : i + size] for i in range(0, len(items), size)]
+        if free_cells_upper_bound(planning_inputs) < self.settings.fanout_min_cells:
+            for batch in _batches(items, size):
+                local(batch)
+            return
         queue = Queue(
             self.job.origin, connection=self.job.connection, serializer=self.job.serializer
         )
-        if free_cells_upper_bound(planning_inputs) < self.settings.fanout_min_cells:
-            for batch in batches:
-                local(batch)
-            return
-        helpers = min(len(batches) - 1, self._other_workers(queue))
+        helpers = min(math.ceil(len(items) / size) - 1, self._other_workers(queue))
         if helpers <= 0:  # nobody else listens: no list, no helper jobs
+            batches = _batches(items, size)
             for batch in batches:
                 local(batch)
             self._record(len(batches), 0, 0)
             return
+        # At least BATCHES_PER_WORKER batches each, so that the last ones even out the load.
+        size = min(size, math.ceil(len(items) / (BATCHES_PER_WORKER * (helpers + 1))))
+        batches = _batches(items, size)
         connection = self.job.connection
         todo = f"{BATCHES_PREFIX}{self.job.id}:{uuid.uuid4().hex[:8]}"
         with connection.pipeline() as pipe:
