@@ -17,6 +17,7 @@ import copy
 import json
 import math
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -116,22 +117,44 @@ def start_workers(settings: Any, count: int, tag: str) -> list[subprocess.Popen[
             + [sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
                "--name", f"scale-{uuid.uuid4().hex[:6]}"],
             env=env, cwd=ROOT, text=True))
-    time.sleep(3)  # let them import and register
     return procs
 
 
 def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> float:
     """Stop the workers; the largest peak RSS (MiB) among them and their work-horses."""
     for p in procs:
-        p.terminate()
+        # SIGTERM to the worker under /usr/bin/time, which then reports and exits.
+        children = Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()
+        for child in children:
+            os.kill(int(child), signal.SIGTERM)
     for p in procs:
-        p.wait(60)
+        try:
+            p.wait(60)
+        except subprocess.TimeoutExpired:
+            p.kill()
     peaks = []
     for i in range(len(procs)):
         log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
         peaks.append(int(log.read_text().split()[-1]) / 1024)
         log.unlink()
     return max(peaks)
+
+
+def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
+    """Wait until the workers listen, run one small job on each, then empty the cache."""
+    from rq import Queue, Worker
+    from rq.serializers import JSONSerializer
+
+    from driftfleet.schemas.examples import small_scenario
+
+    queue = Queue(settings.queue_name, connection=redis, serializer=JSONSerializer)
+    deadline = time.monotonic() + 120
+    while Worker.count(queue=queue) < count:
+        assert time.monotonic() < deadline, "workers did not register"
+        time.sleep(0.1)
+    for _ in range(count):
+        queue_run(client, {"scenario": small_scenario(), "algorithm": "greedy"})
+    redis.flushdb()
 
 
 def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
@@ -142,7 +165,7 @@ def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, An
     return time.perf_counter() - started, summary["runtime_s"]
 
 
-def section_queue(targets: int = 40) -> str:
+def section_queue(side: int = 1000, targets: int = 40) -> str:
     from fastapi.testclient import TestClient
     from redis import Redis
 
@@ -150,11 +173,11 @@ def section_queue(targets: int = 40) -> str:
     from driftfleet.service.settings import Settings
 
     redis = Redis.from_url(REDIS_URL)
-    request: dict[str, Any] = {"scenario": scale_scenario(1000, targets), "algorithm": "dtaa"}
+    request: dict[str, Any] = {"scenario": scale_scenario(side, targets), "algorithm": "dtaa"}
     moved = copy.deepcopy(request)
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
-    lines = ["| run (1,000,000 cells, 16 dirs, "
+    lines = [f"| run ({side * side:,} cells, 16 dirs, "
              f"{targets} targets, 10 vehicles) | submit to result (s) | ratio | "
              "peak RSS, workers (MiB) | fields planned | planned again | cache bytes |",
              "|---|---:|---:|---:|---:|---:|---:|"]
@@ -167,6 +190,7 @@ def section_queue(targets: int = 40) -> str:
         runs = []
         try:
             with TestClient(create_app(settings)) as client:
+                warm_up(client, settings, redis, count)
                 runs.append(("cold", *queue_run(client, request)))
                 if count == 1:
                     runs.append(("identical request", *queue_run(client, request)))
@@ -211,7 +235,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--section", action="append", choices=sorted(SECTIONS),
                         help="run only these sections (repeatable; default all)")
+    parser.add_argument("--queue-side", type=int, default=1000,
+                        help="cells per side of the queue section's grid (smoke: 200)")
     args = parser.parse_args(argv)
+    SECTIONS["queue"] = lambda: section_queue(args.queue_side)
     out = []
     for name in args.section or list(SECTIONS):
         started = time.perf_counter()
