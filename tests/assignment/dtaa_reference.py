@@ -16,22 +16,8 @@ def reference_auction(
     costs: SubCosts, members: np.ndarray, adjacency: np.ndarray
 ) -> AuctionResult:
     """Algorithm 2 exchanged round by round, as the service computed it before the auction
-    kept only each target's best bid: the oracle of ``distributed_auction``.
-
-    Parameters
-    ----------
-    costs : SubCosts
-        Local costs of the sub-problem (``R_q`` in local indices ``0..mq-1``).
-    members : numpy.ndarray
-        ``(mq,)`` fleet indices of the local vehicles, ascending.
-    adjacency : numpy.ndarray
-        ``(m, m)`` boolean communication graph of the whole fleet, self-loops included.
-
-    Raises
-    ------
-    AssignmentError
-        If no vehicle can reach any remaining target (path ``("targets",)``).
-    """
+    kept only each target's best bid: the oracle of ``distributed_auction``, with the same
+    arguments, result and errors."""
     m = adjacency.shape[0]
     nq = costs.n
     # own[i, r]: eq. (7) for every fleet vehicle; infinite without the capability.
