@@ -33,6 +33,8 @@ from benchmarks.scale_scenarios import scale_scenario
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results" / "scale.md"
 TIME = ["/usr/bin/time", "-f", "%e %M"]
+JOB_TIMEOUT_S = 3600
+"""The 500-target job at a million cells runs longer than the default 600 s."""
 
 
 def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
@@ -108,7 +110,7 @@ def section_memory() -> str:
 def start_workers(settings: Any, count: int, tag: str) -> list[subprocess.Popen[str]]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DRIFTFLEET_")}
     env.update(REDIS_URL=settings.redis_url, DRIFTFLEET_QUEUE_NAME=settings.queue_name,
-               PYTHONPATH=str(ROOT))
+               DRIFTFLEET_JOB_TIMEOUT_S=str(settings.job_timeout_s), PYTHONPATH=str(ROOT))
     procs = []
     for i in range(count):
         log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
@@ -160,12 +162,13 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
 def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
     started = time.perf_counter()
     job_id = client.post("/v1/jobs", json=request).json()["id"]
-    wait(client, job_id, timeout=1800)
+    wait(client, job_id, timeout=JOB_TIMEOUT_S)
     summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
     return time.perf_counter() - started, summary["runtime_s"]
 
 
-def section_queue(side: int = 1000, targets: int = 40) -> str:
+def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
+                  counts: Sequence[int] = (1, 2)) -> str:
     from fastapi.testclient import TestClient
     from redis import Redis
 
@@ -173,18 +176,20 @@ def section_queue(side: int = 1000, targets: int = 40) -> str:
     from driftfleet.service.settings import Settings
 
     redis = Redis.from_url(REDIS_URL)
-    request: dict[str, Any] = {"scenario": scale_scenario(side, targets), "algorithm": "dtaa"}
+    request: dict[str, Any] = {"scenario": scale_scenario(side, targets, vehicles),
+                               "algorithm": "dtaa"}
     moved = copy.deepcopy(request)
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
     lines = [f"| run ({side * side:,} cells, 16 dirs, "
-             f"{targets} targets, 10 vehicles) | submit to result (s) | ratio | "
+             f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
              "peak RSS, workers (MiB) | fields planned | planned again | cache bytes |",
              "|---|---:|---:|---:|---:|---:|---:|"]
     cold1 = None
-    for count in (1, 2):
+    for count in counts:
         redis.flushdb()
-        settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}")
+        settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}",
+                            job_timeout_s=JOB_TIMEOUT_S)
         tag = f"{count}-{uuid.uuid4().hex[:4]}"
         procs = start_workers(settings, count, tag)
         runs = []
@@ -199,7 +204,7 @@ def section_queue(side: int = 1000, targets: int = 40) -> str:
             rss = stop_workers(procs, tag)
         for label, wall, rt in runs:
             cold1 = cold1 or wall
-            ratio = (f"{cold1 / wall:.2f}x faster than 1 worker cold" if count == 2
+            ratio = (f"{cold1 / wall:.2f}x faster than 1 worker cold" if count > counts[0]
                      else f"{wall / cold1:.3f}x of cold")
             lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
                          f"{ratio} | {rss:.0f} | {rt['fields_computed']} | "
@@ -237,8 +242,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="run only these sections (repeatable; default all)")
     parser.add_argument("--queue-side", type=int, default=1000,
                         help="cells per side of the queue section's grid (smoke: 200)")
+    parser.add_argument("--queue-targets", type=int, default=40)
+    parser.add_argument("--queue-vehicles", type=int, default=10)
+    parser.add_argument("--queue-workers", type=int, action="append",
+                        help="worker counts to run (repeatable; default 1 and 2)")
     args = parser.parse_args(argv)
-    SECTIONS["queue"] = lambda: section_queue(args.queue_side)
+    SECTIONS["queue"] = lambda: section_queue(args.queue_side, args.queue_targets,
+                                              args.queue_vehicles,
+                                              tuple(args.queue_workers or (1, 2)))
     out = []
     for name in args.section or list(SECTIONS):
         started = time.perf_counter()

@@ -23,13 +23,13 @@ from typing import Any
 from driftfleet.workers import cache
 
 POLL_INTERVAL_S = 0.05
-MAX_POLL_INTERVAL_S = 1.0
+MAX_POLL_INTERVAL_S = 0.25
 DEADLINE_SHARE = 0.9
 """Part of the job timeout after which the parent plans unfinished batches itself."""
 CHUNK_TTL_S = 3600
 """Helper jobs and batch lists nobody ran expire instead of lingering in a noeviction Redis."""
 BATCHES_PREFIX = "driftfleet:fanout:"
-BATCHES_PER_WORKER = 4
+BATCHES_PER_WORKER = 8
 
 
 def _batches(items: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
@@ -91,7 +91,8 @@ class RQFanout:
                 local(batch)
             self._record(len(batches), 0, 0)
             return
-        # At least BATCHES_PER_WORKER batches each, so that the last ones even out the load.
+        # BATCHES_PER_WORKER batches each, so that the last ones even out the load (the
+        # participant that finishes first idles for at most one small batch).
         size = min(size, math.ceil(len(items) / (BATCHES_PER_WORKER * (helpers + 1))))
         batches = _batches(items, size)
         connection = self.job.connection

@@ -147,7 +147,8 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
             for p in procs:
                 stop(p)
     n = len(request["scenario"]["targets"])
-    assert fanouts[0]["chunks"] == fanouts[1]["chunks"] == -(-n // 2)
+    assert fanouts[0]["chunks"] == -(-n // 2)  # batches of fanout_chunk_targets alone
+    assert fanouts[1]["chunks"] >= fanouts[0]["chunks"]  # smaller ones to share
     assert fanouts[0]["remote"] == fanouts[0]["helpers"] == 0  # alone, the parent plans all
     assert fanouts[1]["helpers"] == 1 and fanouts[1]["remote"] >= 1  # the other worker took some
     rt = results[1]["summary"]["runtime_s"]
