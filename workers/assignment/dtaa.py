@@ -1,5 +1,6 @@
-"""DTAA (Section 5): a round-by-round simulation of the distributed auction of Algorithm 2,
-followed by the marginal-cost ordering of eqs. (11)-(12).
+"""DTAA (Section 5): an exact simulation of the distributed auction of Algorithm 2 (every
+vehicle's lists, the synchronous rounds and the messages), followed by the marginal-cost
+ordering of eqs. (11)-(12).
 
 Every vehicle ``j`` keeps its own bid list ``c_j``, winner list ``beta_j`` and assigned set
 ``o_j``. For each auctioned target all vehicles first bid for themselves (eq. 7, infinite
