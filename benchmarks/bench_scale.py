@@ -147,6 +147,8 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
     from rq import Queue, Worker
     from rq.serializers import JSONSerializer
 
+    from driftfleet.workers import cache
+
     from driftfleet.schemas.examples import small_scenario
 
     queue = Queue(settings.queue_name, connection=redis, serializer=JSONSerializer)
@@ -156,7 +158,10 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
         time.sleep(0.1)
     for _ in range(count):
         queue_run(client, {"scenario": small_scenario(), "algorithm": "greedy"})
-    redis.flushdb()
+    # Empty the cache only: a flushdb would also drop the workers' registrations, and with
+    # them the fan-out's count of who can help.
+    for key in redis.scan_iter(match=f"{cache.KEY_PREFIX}*"):
+        redis.delete(key)
 
 
 def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
@@ -164,7 +169,14 @@ def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, An
     job_id = client.post("/v1/jobs", json=request).json()["id"]
     wait(client, job_id, timeout=JOB_TIMEOUT_S)
     summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
-    return time.perf_counter() - started, summary["runtime_s"]
+    took = time.perf_counter() - started
+    from redis import Redis
+    from rq.job import Job
+    from rq.serializers import JSONSerializer
+
+    meta = Job.fetch(job_id, connection=Redis.from_url(REDIS_URL),
+                     serializer=JSONSerializer).meta
+    return took, {**summary["runtime_s"], "fanout": meta.get("fanout", {})}
 
 
 def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
@@ -183,8 +195,9 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
     lines = [f"| run ({side * side:,} cells, 16 dirs, "
              f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
-             "peak RSS, workers (MiB) | fields planned | planned again | cache bytes |",
-             "|---|---:|---:|---:|---:|---:|---:|"]
+             "peak RSS, workers (MiB) | fields planned | planned again | cache bytes | "
+             "batches (by other workers) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|"]
     cold1 = None
     for count in counts:
         redis.flushdb()
@@ -208,7 +221,8 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
                      else f"{wall / cold1:.3f}x of cold")
             lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
                          f"{ratio} | {rss:.0f} | {rt['fields_computed']} | "
-                         f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} |")
+                         f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} | "
+                         f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)}) |")
     redis.flushdb()
     return "\n".join(lines)
 

@@ -150,8 +150,11 @@ class RQFanout:
             helper.delete()
 
     def _record(self, chunks: int, remote: int, helpers: int) -> None:
-        """The last fan-out's batches, how many other workers planned, and helpers enqueued."""
-        self.job.meta["fanout"] = {"chunks": chunks, "remote": remote, "helpers": helpers}
+        """Add to the job's totals: batches, batches other workers planned, helpers enqueued."""
+        total = self.job.meta.get("fanout", {})
+        for name, value in (("chunks", chunks), ("remote", remote), ("helpers", helpers)):
+            total[name] = total.get(name, 0) + value
+        self.job.meta["fanout"] = total
         self.job.save_meta()
 
 

@@ -147,10 +147,12 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
             for p in procs:
                 stop(p)
     n = len(request["scenario"]["targets"])
-    assert fanouts[0]["chunks"] == -(-n // 2)  # batches of fanout_chunk_targets alone
-    assert fanouts[1]["chunks"] >= fanouts[0]["chunks"]  # smaller ones to share
-    assert fanouts[0]["remote"] == fanouts[0]["helpers"] == 0  # alone, the parent plans all
-    assert fanouts[1]["helpers"] == 1 and fanouts[1]["remote"] >= 1  # the other worker took some
+    # Alone: batches of fanout_chunk_targets (matrix, then legs when streaming), all planned
+    # by the parent; with another worker: smaller batches, one helper per phase, sharing.
+    phases = 2 if budget == "0" else 1
+    assert fanouts[0] == {"chunks": phases * -(-n // 2), "remote": 0, "helpers": 0}
+    assert fanouts[1]["chunks"] >= fanouts[0]["chunks"]
+    assert fanouts[1]["helpers"] == phases and fanouts[1]["remote"] >= 1
     rt = results[1]["summary"]["runtime_s"]
     assert (rt["fields_replanned"] > 0) == (budget == "0")
     same_solution(results[0], results[1])
