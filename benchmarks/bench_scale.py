@@ -147,9 +147,8 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
     from rq import Queue, Worker
     from rq.serializers import JSONSerializer
 
-    from driftfleet.workers import cache
-
     from driftfleet.schemas.examples import small_scenario
+    from driftfleet.workers import cache
 
     queue = Queue(settings.queue_name, connection=redis, serializer=JSONSerializer)
     deadline = time.monotonic() + 120
