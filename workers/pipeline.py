@@ -438,6 +438,7 @@ def _fan_out_legs(plan_: SpeedPlan, js: list[int],
         if len(found) == len(wanted):
             got.update({key: cache.decode_route(value) for key, value in found.items()})
             stats.fields_replanned += int(bool(wanted))
+            stats.cache_bytes += sum(len(value) for value in found.values())
         else:  # evicted or lost since another worker stored it
             local([item])
 
