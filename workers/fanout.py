@@ -119,9 +119,17 @@ class RQFanout:
             for h in range(helpers)
         ]
         mine: set[int] = set()
-        for b in pop_batches(connection, todo):
-            mine.add(b)
-            local(batches[b])
+        try:
+            for b in pop_batches(connection, todo):
+                mine.add(b)
+                local(batches[b])
+        except BaseException:
+            # The job fails (a position in an obstacle, a deadline): nobody is to plan the
+            # rest, so the helpers find an empty list and those not started are dropped.
+            connection.delete(todo)
+            for helper in jobs:
+                queue.remove(helper.id)
+            raise
         # Stop waiting for others a little before our own RQ timeout would kill us.
         started = self.job.started_at.timestamp() if self.job.started_at else time.time()
         deadline = started + self.settings.job_timeout_s * DEADLINE_SHARE

@@ -179,3 +179,24 @@ def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any,
     assert body["status"] == "succeeded", body
     assert any(0.5 < p < 1.0 for p in seen), seen  # GA generations, after the cost matrix
     assert seen == sorted(seen)
+
+
+@pytest.mark.slow
+def test_a_failing_fanned_out_job_leaves_no_batches(rq_settings: Any, redis_conn: Any) -> None:
+    # A vehicle inside the obstacle: the parent fails at its first batch, and must not leave
+    # the batch list behind for the helper to plan the whole matrix for nothing.
+    settings = rq_settings.model_copy(update={"fanout_min_cells": 1, "fanout_chunk_targets": 1})
+    scenario = fanout_scenario()
+    scenario["vehicles"][0]["position"] = [410, 400]
+    procs = [start_worker(settings, f"fail-{i}") for i in range(2)]
+    try:
+        wait_for_workers(settings, redis_conn, 2)
+        with TestClient(create_app(settings)) as client:
+            job_id = client.post("/v1/jobs", json={"scenario": scenario}).json()["id"]
+            status = wait_status(client, job_id, timeout=120)
+        assert status["status"] == "failed", status
+        assert status["error"]["path"][-3:] == ["vehicles", 0, "position"]
+        assert not list(redis_conn.scan_iter(match="driftfleet:fanout:*"))
+    finally:
+        for p in procs:
+            stop(p)
