@@ -236,3 +236,17 @@ def test_auction_fails_like_the_round_by_round_exchange(seed):
     else:
         assert not seed % 2
         assert distributed_auction(costs, members, adjacency) == expected
+
+
+def test_the_largest_auction_takes_well_under_a_second_of_work() -> None:
+    # n500 m100 (the contract's maximum): the round-by-round exchange took 13.7 s; the
+    # auction from best bids and hop eccentricities takes about 0.1 s. 5 s leaves room for
+    # a loaded machine while still failing on the old O(edges x n)-per-round simulation.
+    import time
+
+    problem = random_problem(500, 100, seed=1, communication_range=None)
+    started = time.perf_counter()
+    sol = solve(problem, "dtaa")
+    assert time.perf_counter() - started < 5.0
+    assert sorted(t for r in sol.routes for t in r) == list(range(500))
+    assert sol.messages == sol.rounds * 100 * 99  # complete graph: every ordered pair
