@@ -27,7 +27,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from benchmarks.bench_service import REDIS_URL, wait
+from benchmarks.bench_service import REDIS_URL
 from benchmarks.scale_scenarios import scale_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -115,15 +115,16 @@ def start_workers(settings: Any, count: int, tag: str) -> list[subprocess.Popen[
     for i in range(count):
         log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
         procs.append(subprocess.Popen(
-            TIME[:1] + ["-o", str(log)] + TIME[1:]
+            TIME[:1] + ["-o", str(log), "-f", "%e %M %U %S"]
             + [sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
                "--name", f"scale-{uuid.uuid4().hex[:6]}"],
             env=env, cwd=ROOT, text=True))
     return procs
 
 
-def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> float:
-    """Stop the workers; the largest peak RSS (MiB) among them and their work-horses."""
+def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> tuple[float, float]:
+    """Stop the workers: the largest peak RSS (MiB) among them and their work-horses, and the
+    CPU seconds (user + system) they all used."""
     for p in procs:
         # SIGTERM to the worker under /usr/bin/time, which then reports and exits.
         children = Path(f"/proc/{p.pid}/task/{p.pid}/children").read_text().split()
@@ -134,21 +135,23 @@ def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> float:
             p.wait(60)
         except subprocess.TimeoutExpired:
             p.kill()
-    peaks = []
+    peaks, cpu = [], 0.0
     for i in range(len(procs)):
         log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
-        peaks.append(int(log.read_text().split()[-1]) / 1024)
+        kib, user, system = log.read_text().split()[-3:]
+        peaks.append(int(kib) / 1024)
+        cpu += float(user) + float(system)
         log.unlink()
-    return max(peaks)
+    return max(peaks), cpu
 
 
 def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
-    """Wait until the workers listen, run one small job on each, then empty the cache."""
+    """Wait until the workers listen and run one small job on each. The job gives its own
+    cost matrix, so it plans nothing and leaves nothing in the cache."""
     from rq import Queue, Worker
     from rq.serializers import JSONSerializer
 
-    from driftfleet.schemas.examples import small_scenario
-    from driftfleet.workers import cache
+    from driftfleet.schemas.examples import matrix_scenario
 
     queue = Queue(settings.queue_name, connection=redis, serializer=JSONSerializer)
     deadline = time.monotonic() + 120
@@ -156,17 +159,28 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
         assert time.monotonic() < deadline, "workers did not register"
         time.sleep(0.1)
     for _ in range(count):
-        queue_run(client, {"scenario": small_scenario(), "algorithm": "greedy"})
-    # Empty the cache only: a flushdb would also drop the workers' registrations, and with
-    # them the fan-out's count of who can help.
-    for key in redis.scan_iter(match=f"{cache.KEY_PREFIX}*"):
-        redis.delete(key)
+        queue_run(client, {"scenario": matrix_scenario(), "algorithm": "greedy"})
+
+
+def poll_until_done(client: Any, job_id: str) -> None:
+    """Poll every 10 ms at first, backing off to 0.5 s: a fixed 10 ms poll would run the API
+    100 times a second in this process, on the cores the workers are measured on."""
+    deadline, poll = time.monotonic() + JOB_TIMEOUT_S, 0.01
+    while time.monotonic() < deadline:
+        body = client.get(f"/v1/jobs/{job_id}").json()
+        if body["status"] == "failed":
+            raise RuntimeError(body)
+        if body["status"] == "succeeded":
+            return
+        time.sleep(poll)
+        poll = min(0.5, poll * 1.5)
+    raise TimeoutError(job_id)
 
 
 def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
     started = time.perf_counter()
     job_id = client.post("/v1/jobs", json=request).json()["id"]
-    wait(client, job_id, timeout=JOB_TIMEOUT_S)
+    poll_until_done(client, job_id)
     summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
     took = time.perf_counter() - started
     from redis import Redis
@@ -194,12 +208,21 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
     lines = [f"| run ({side * side:,} cells, 16 dirs, "
              f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
-             "peak RSS, workers (MiB) | fields planned | planned again | cache bytes | "
-             "batches (by other workers) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|"]
-    cold1 = None
+             "peak RSS, workers (MiB) | worker CPU (s) | fields planned | planned again | "
+             "cache bytes | batches (by other workers) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    # One worker session per cold run (its CPU is then that run's, plus a small warm-up job
+    # per worker); the repeats run in a session of their own on the cache the cold run left.
+    sessions: list[tuple[int, tuple[tuple[str, dict[str, Any]], ...]]] = []
     for count in counts:
-        redis.flushdb()
+        sessions.append((count, (("cold", request),)))
+        if count == 1:
+            sessions.append((1, (("identical request", request),
+                                 ("every vehicle moved 3 m", moved))))
+    cold1 = None
+    for count, jobs in sessions:
+        if jobs[0][0] == "cold":
+            redis.flushdb()
         settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}",
                             job_timeout_s=JOB_TIMEOUT_S)
         tag = f"{count}-{uuid.uuid4().hex[:4]}"
@@ -208,18 +231,17 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
         try:
             with TestClient(create_app(settings)) as client:
                 warm_up(client, settings, redis, count)
-                runs.append(("cold", *queue_run(client, request)))
-                if count == 1:
-                    runs.append(("identical request", *queue_run(client, request)))
-                    runs.append(("every vehicle moved 3 m", *queue_run(client, moved)))
+                for label, req in jobs:
+                    runs.append((label, *queue_run(client, req)))
         finally:
-            rss = stop_workers(procs, tag)
+            rss, cpu = stop_workers(procs, tag)
         for label, wall, rt in runs:
             cold1 = cold1 or wall
             ratio = (f"{cold1 / wall:.2f}x faster than 1 worker cold" if count > counts[0]
                      else f"{wall / cold1:.3f}x of cold")
+            cpu_text = f"{cpu:.1f}" if len(runs) == 1 else f"{cpu:.1f} (both runs)"
             lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
-                         f"{ratio} | {rss:.0f} | {rt['fields_computed']} | "
+                         f"{ratio} | {rss:.0f} | {cpu_text} | {rt['fields_computed']} | "
                          f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} | "
                          f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)}) |")
     redis.flushdb()
