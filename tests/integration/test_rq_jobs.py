@@ -110,7 +110,7 @@ def wait_for_workers(settings: Any, connection: Any, count: int, timeout: float 
 
 def fanout_scenario() -> dict:
     scenario = small_scenario()
-    scenario["grid"] = {"cell_size": 10, "stencil": 16}
+    scenario["grid"] = {"cell_size": 5, "stencil": 16}  # batches long enough to share
     for v in scenario["vehicles"]:
         v["speed"] = 1.0
     extra = [[100 + 80 * i, 900 - 70 * i] for i in range(10)]
@@ -121,13 +121,18 @@ def fanout_scenario() -> dict:
 
 
 @pytest.mark.slow
-def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> None:
+@pytest.mark.parametrize("budget", ["268435456", "0"], ids=["fields-kept", "streaming"])
+def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget: str) -> None:
+    # Streaming (no field kept): the helpers leave matrix columns, then plan the legs' fields
+    # again and leave the legs; the result must not depend on who planned what.
     settings = rq_settings.model_copy(update={"fanout_min_cells": 1, "fanout_chunk_targets": 2})
     request = {"scenario": fanout_scenario(), "algorithm": "dtaa"}
     results, fanouts = [], []
     for workers in (1, 2):
         redis_conn.flushdb()  # cold cache each time
-        procs = [start_worker(settings, f"fan-{workers}-{i}") for i in range(workers)]
+        procs = [start_worker(settings, f"fan-{workers}-{i}",
+                              DRIFTFLEET_FIELDS_IN_MEMORY_BYTES=budget)
+                 for i in range(workers)]
         try:
             wait_for_workers(settings, redis_conn, workers)
             with TestClient(create_app(settings)) as client:
@@ -143,9 +148,14 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any) -> Non
             for p in procs:
                 stop(p)
     n = len(request["scenario"]["targets"])
-    assert fanouts[0]["chunks"] == fanouts[1]["chunks"] == -(-n // 2)
-    assert fanouts[0]["remote"] == 0  # alone, the parent plans every chunk itself
-    assert fanouts[1]["remote"] >= 1  # the second worker took some
+    # Alone: batches of fanout_chunk_targets (matrix, then legs when streaming), all planned
+    # by the parent; with another worker: smaller batches, one helper per phase, sharing.
+    phases = 2 if budget == "0" else 1
+    assert fanouts[0] == {"chunks": phases * -(-n // 2), "remote": 0, "helpers": 0}
+    assert fanouts[1]["chunks"] >= fanouts[0]["chunks"]
+    assert fanouts[1]["helpers"] == phases and fanouts[1]["remote"] >= 1
+    rt = results[1]["summary"]["runtime_s"]
+    assert (rt["fields_replanned"] > 0) == (budget == "0")
     same_solution(results[0], results[1])
     same_solution(results[1], execute(request, Context())["result"])
 
@@ -182,3 +192,24 @@ def test_map_of_an_rq_job_draws_its_stored_request(rq_settings: Any, redis_conn:
         r = client.get(f"/v1/jobs/{job['id']}/map")
         assert r.status_code == 200 and "text/html" in r.headers["content-type"]
         assert '"obstacles":[[[[400' in r.text and '"vehicle":"V3"' in r.text
+
+
+@pytest.mark.slow
+def test_a_failing_fanned_out_job_leaves_no_batches(rq_settings: Any, redis_conn: Any) -> None:
+    # A vehicle inside the obstacle: the parent fails at its first batch, and must not leave
+    # the batch list behind for the helper to plan the whole matrix for nothing.
+    settings = rq_settings.model_copy(update={"fanout_min_cells": 1, "fanout_chunk_targets": 1})
+    scenario = fanout_scenario()
+    scenario["vehicles"][0]["position"] = [410, 400]
+    procs = [start_worker(settings, f"fail-{i}") for i in range(2)]
+    try:
+        wait_for_workers(settings, redis_conn, 2)
+        with TestClient(create_app(settings)) as client:
+            job_id = client.post("/v1/jobs", json={"scenario": scenario}).json()["id"]
+            status = wait_status(client, job_id, timeout=120)
+        assert status["status"] == "failed", status
+        assert status["error"]["path"][-3:] == ["vehicles", 0, "position"]
+        assert not list(redis_conn.scan_iter(match="driftfleet:fanout:*"))
+    finally:
+        for p in procs:
+            stop(p)

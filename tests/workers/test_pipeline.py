@@ -132,3 +132,49 @@ def test_the_planner_is_part_of_the_cache_key() -> None:
         keys[planner] = cache.graph_key(planning_inputs(scenario), 1.0)
     assert keys["anyangle"] != keys["stencil"]
     assert Scenario.model_validate(small_scenario()).grid.planner == "anyangle"
+
+
+def test_streaming_fields_gives_the_same_matrix_routes_and_etas() -> None:
+    # A job above its fields budget keeps only matrix columns and plans its legs' fields
+    # again; the result must be the one of a job that keeps every field, bit for bit.
+    request = {"scenario": small_scenario(), "algorithm": "dtaa"}
+    kept = execute(request, Context())["result"]
+    store = cache.MemoryStore()
+    streamed = execute(request, Context(store=store, fields_in_memory_bytes=0))["result"]
+    assert streamed["features"] == kept["features"]
+    for name in ("objective", "routes", "lower_bound", "rounds", "messages"):
+        assert streamed["summary"][name] == kept["summary"][name]
+    rt = streamed["summary"]["runtime_s"]
+    assert rt["fields_replanned"] > 0 and rt["cache_bytes"] > 0
+    # The identical job answers from the cached columns and legs: nothing planned or loaded.
+    again = execute(request, Context(store=store, fields_in_memory_bytes=0))["result"]
+    assert again["features"] == kept["features"]
+    rt = again["summary"]["runtime_s"]
+    assert rt["cache_hit"] is True and rt["fields_computed"] == rt["fields_replanned"] == 0
+
+
+def test_pipeline_matrix_and_legs_equal_the_pure_planner() -> None:
+    import numpy as np
+
+    from driftfleet.schemas.scenario import Scenario
+    from driftfleet.workers import convert, planning
+    from driftfleet.workers.pipeline import PlanStats, plan
+
+    scenario = Scenario.model_validate(small_scenario())
+    targets, vehicles = convert.target_points(scenario), convert.vehicle_points(scenario)
+    speeds = [v.speed for v in scenario.vehicles]
+    pure = planning.cost_matrix(convert.planning_spec(scenario), targets, vehicles, speeds)
+    for keep in (True, False):
+        ctx = Context(fields_in_memory_bytes=None if keep else 0)
+        times, planned = plan(scenario, ctx, PlanStats())
+        n = len(targets)
+        off = ~np.eye(n + len(vehicles), n, dtype=bool)
+        np.testing.assert_array_equal(times[:, off], pure.times[:, off])
+        for p, plan_ in enumerate(planned):
+            fields = plan_.field_of(list(range(n)))
+            for j in range(n):
+                a = planning.route(plan_.graph(), fields, j, vehicles[0])
+                b = planning.route(pure.graphs[p], pure.fields[p], j, vehicles[0])
+                np.testing.assert_array_equal(a.points, b.points)
+                np.testing.assert_array_equal(a.eta, b.eta)
+                np.testing.assert_array_equal(a.heading, b.heading)
