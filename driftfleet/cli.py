@@ -191,8 +191,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
     from rq import Queue
     from rq.serializers import JSONSerializer
 
-    from driftfleet.workers.rq_worker import PromptSimpleWorker, PromptWorker
-    from driftfleet.workers.settings import get_worker_settings
+    from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker, PromptWorker
+    from driftfleet.workers.runtime.settings import get_worker_settings
 
     settings = get_worker_settings()
     if not settings.redis_url:
@@ -200,8 +200,8 @@ def cmd_worker(args: argparse.Namespace) -> int:
         return EXIT_INVALID
     # Import the job code (numpy, scipy, PyVRP, the planner) once, before forking: each job's
     # work-horse then starts warm instead of paying ~0.5 s of imports.
-    import driftfleet.workers.jobs  # noqa: F401
     import driftfleet.workers.pipeline  # noqa: F401
+    import driftfleet.workers.runtime.jobs  # noqa: F401
 
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(args.queue or settings.queue_name, connection=connection,

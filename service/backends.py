@@ -1,7 +1,7 @@
 """Where jobs run: RQ workers on Redis, or an embedded in-process executor.
 
 Both expose the same small interface to the routes and run the same job function
-(`workers.jobs.execute`), so the API behaves identically with and without Redis.
+(`workers.runtime.jobs.execute`), so the API behaves identically with and without Redis.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
 from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 from driftfleet.workers.errors import timeout_message
-from driftfleet.workers.settings import RQ_TIMEOUT_MARKER
+from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
 
 # The job states are the contract's (JobState, a str enum): one definition for the API, the
 # backends and the SDK.
@@ -124,7 +124,7 @@ def canceled_error(job_id: str) -> dict[str, Any]:
 
 
 def outcome(returned: Any) -> tuple[str, dict[str, Any] | None, dict[str, Any] | None]:
-    """(status, error, result) from a job function's return value (see workers.jobs)."""
+    """(status, error, result) from a job function's return value (see workers.runtime.jobs)."""
     if isinstance(returned, dict) and returned.get("error"):
         return FAILED, returned["error"], None
     if isinstance(returned, dict) and "result" in returned:
@@ -171,7 +171,7 @@ class EmbeddedBackend:
     kind = "embedded"
 
     def __init__(self, settings: Settings) -> None:
-        from driftfleet.workers.cache import MemoryStore
+        from driftfleet.workers.runtime.cache import MemoryStore
 
         self.settings = settings
         self.store = MemoryStore()
@@ -210,8 +210,8 @@ class EmbeddedBackend:
         return job_id, True
 
     def _run(self, job_id: str, payload: Payload) -> None:
-        from driftfleet.workers.jobs import execute, throttled
         from driftfleet.workers.pipeline import Context
+        from driftfleet.workers.runtime.jobs import execute, throttled
 
         with self.lock:
             record = self.jobs.get(job_id)
@@ -298,7 +298,8 @@ class EmbeddedBackend:
 
 
 class RQBackend:
-    """Enqueues `workers.jobs.solve` on RQ with the JSON serializer and explicit lifetimes."""
+    """Enqueues `workers.runtime.jobs.solve` on RQ with the JSON serializer and explicit
+    lifetimes."""
 
     kind = "rq"
 
@@ -366,7 +367,7 @@ class RQBackend:
         job_id, now = new_job_id(), time.time()
         keep = max(s.result_ttl_s, s.failure_ttl_s)
         self.queue.enqueue_call(
-            "driftfleet.workers.jobs.solve",
+            "driftfleet.workers.runtime.jobs.solve",
             args=(payload,),
             job_id=job_id,
             timeout=s.job_timeout_s,

@@ -8,7 +8,7 @@ from functools import lru_cache
 from pydantic import Field
 
 from driftfleet import limits
-from driftfleet.workers.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
+from driftfleet.workers.runtime.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
 DEFAULT_RETRY_AFTER_S = 5
 DEFAULT_REDIS_READ_TIMEOUT_S = 5.0

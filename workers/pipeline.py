@@ -18,7 +18,7 @@ import numpy as np
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.result import GEO_UNITS, UNITS
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import assignment, cache, convert, geo, planning
+from driftfleet.workers import assignment, convert, geo, planning
 from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.datasets import DatasetStore
 from driftfleet.workers.errors import (
@@ -28,6 +28,7 @@ from driftfleet.workers.errors import (
     timeout_message,
 )
 from driftfleet.workers.geojson import feature_collection
+from driftfleet.workers.runtime import cache
 
 COST_MATRIX_SHARE = 0.5
 """Part of the progress bar given to path planning (the rest goes to the assignment)."""
@@ -129,9 +130,9 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
     built = data is None
     if data is None:
         graph = planning.build_graph(spec, speed)
-        store.set_many({key: cache.encode_graph(graph)})
+        store.set_many({key: cache.encode_arrays(planning.graph_arrays(graph))})
     else:
-        graph = cache.decode_graph(data, spec, speed)
+        graph = planning.graph_from_arrays(cache.decode_arrays(data), spec, speed)
     _GRAPHS.clear()  # keep one: graphs can be large and a worker serves one scenario at a time
     _GRAPHS[key] = graph
     return graph, built
@@ -292,9 +293,10 @@ def speed_layer(plan_: SpeedPlan, sources: np.ndarray, ctx: Context,
             stats.fields_reused += len(reuse)
     # Targets at one position share their field: plan it once, copy its column at the end.
     index: dict[str, int] = {}
-    for j in np.flatnonzero(~have):
-        index.setdefault(plan_.keys[int(j)], int(j))
-    twins = [int(j) for j in np.flatnonzero(~have) if index[plan_.keys[int(j)]] != j]
+    unplanned = [int(j) for j in np.flatnonzero(~have)]
+    for j in unplanned:
+        index.setdefault(plan_.keys[j], j)
+    twins = [j for j in unplanned if index[plan_.keys[j]] != j]
     missing = list(index.values())
     done = [0]  # fields of this speed planned so far, for the progress bar
     task = {"sources": sources.tolist(), "keep_fields": plan_.keep_fields}

@@ -15,8 +15,8 @@ from pyproj import Geod
 from scipy.interpolate import RegularGridInterpolator
 
 from driftfleet.workers import exports
-from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
+from driftfleet.workers.runtime.jobs import execute
 from tests.geo.helpers import cmems_bytes, example, scenario_with, store_with
 from tests.geojson_check import assert_valid_result
 

@@ -9,8 +9,8 @@ from typing import Any
 from fastapi.testclient import TestClient
 
 from driftfleet.service.app import create_app
-from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
+from driftfleet.workers.runtime.jobs import execute
 from tests.conftest import start_worker, stop, wait_status
 from tests.geo.helpers import cmems_bytes, scenario_with, store_with
 
@@ -56,10 +56,11 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     from rq.serializers import JSONSerializer
 
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import cache, convert
+    from driftfleet.workers import convert
     from driftfleet.workers.datasets import RedisDatasets
     from driftfleet.workers.pipeline import planning_inputs
-    from driftfleet.workers.rq_worker import PromptSimpleWorker
+    from driftfleet.workers.runtime import cache
+    from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
 
     data = cmems_bytes()
     store, (dataset_id,) = store_with(data)
@@ -69,7 +70,7 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     points = convert.target_points(scenario)[:2]
     keys = [cache.field_key(cache.graph_key(inputs, 1.5), p) for p in points]
     queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
-    job = queue.enqueue_call("driftfleet.workers.jobs.plan_fields", args=(
+    job = queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_fields", args=(
         {"planning": inputs, "speed": 1.5, "points": points.tolist(), "keys": keys},))
     PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
         burst=True)

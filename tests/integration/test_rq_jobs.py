@@ -12,9 +12,9 @@ from rq import Queue
 from rq.serializers import JSONSerializer
 
 from driftfleet.service.app import create_app
-from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
-from driftfleet.workers.rq_worker import PromptSimpleWorker
+from driftfleet.workers.runtime.jobs import execute
+from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
 from tests.geojson_check import assert_valid_result
 from tests.helpers.processes import start_worker, stop, wait_status
 from tests.helpers.scenarios import small_scenario

@@ -38,8 +38,8 @@ def test_submit_poll_result(client: TestClient) -> None:
 
 
 def test_result_equals_in_process_solve(client: TestClient) -> None:
-    from driftfleet.workers.jobs import execute
     from driftfleet.workers.pipeline import Context
+    from driftfleet.workers.runtime.jobs import execute
 
     request = {"scenario": small_scenario(), "algorithm": "greedy", "seed": 3}
     job = client.post("/v1/jobs", json=request).json()

@@ -3,8 +3,9 @@ from __future__ import annotations
 import numpy as np
 
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import cache, convert, planning
+from driftfleet.workers import convert, planning
 from driftfleet.workers.pipeline import planning_inputs
+from driftfleet.workers.runtime import cache
 from tests.helpers.scenarios import small_scenario
 
 
@@ -12,7 +13,8 @@ def test_graph_round_trip_gives_identical_fields() -> None:
     scenario = Scenario.model_validate(small_scenario())
     spec = convert.planning_spec(scenario)
     graph = planning.build_graph(spec, 1.0)
-    again = cache.decode_graph(cache.encode_graph(graph), spec, 1.0)
+    again = planning.graph_from_arrays(
+        cache.decode_arrays(cache.encode_arrays(planning.graph_arrays(graph))), spec, 1.0)
     points = convert.target_points(scenario)
     a, b = planning.target_fields(graph, points), planning.target_fields(again, points)
     np.testing.assert_array_equal(a.times, b.times)
@@ -61,9 +63,9 @@ def test_arrays_refuse_pickles() -> None:
 
 
 def test_a_cache_redis_that_is_down_only_misses() -> None:
-    from driftfleet.workers.jobs import cache_store, execute
     from driftfleet.workers.pipeline import Context
-    from driftfleet.workers.settings import WorkerSettings
+    from driftfleet.workers.runtime.jobs import cache_store, execute
+    from driftfleet.workers.runtime.settings import WorkerSettings
     from tests.helpers.scenarios import small_scenario
 
     # The store a worker builds for DRIFTFLEET_CACHE_REDIS_URL, pointed at a closed port.

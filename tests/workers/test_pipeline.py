@@ -5,9 +5,9 @@ import math
 import subprocess
 import sys
 
-from driftfleet.workers import cache
-from driftfleet.workers.jobs import execute
 from driftfleet.workers.pipeline import Context
+from driftfleet.workers.runtime import cache
+from driftfleet.workers.runtime.jobs import execute
 from tests.helpers.processes import ROOT
 from tests.helpers.scenarios import small_scenario
 

@@ -17,7 +17,7 @@ Examples
 from .anyangle import AnyAngleGrid, build_anyangle
 from .cost_matrix import CostMatrix, cost_matrix
 from .fields import Field, GridField, LinearField, UniformField
-from .graph import StencilGraph, build_graph
+from .graph import StencilGraph, build_graph, graph_arrays, graph_from_arrays
 from .grid import (
     MAX_CELLS,
     PLANNERS,
@@ -54,6 +54,8 @@ __all__ = [
     "Region",
     "Route",
     "StencilGraph",
+    "graph_arrays",
+    "graph_from_arrays",
     "TargetFields",
     "UniformField",
     "build_anyangle",

@@ -163,3 +163,37 @@ def build_graph(spec: PlanningSpec, speed: float) -> StencilGraph:
         m.indices = m.indices.astype(np.int32, copy=False)
         m.indptr = m.indptr.astype(np.int32, copy=False)
     return StencilGraph(spec, speed, grid, csr, reverse)
+
+
+def graph_arrays(graph: StencilGraph) -> dict[str, np.ndarray]:
+    """The graph as plain arrays, for storing it (its spec and speed are the caller's key,
+    so they are not included); `graph_from_arrays` is the inverse."""
+    g, csr = graph.grid, graph.csr
+    return {
+        "origin": np.asarray(g.origin, dtype=float),
+        "cell": np.asarray([g.cell], dtype=float),
+        "blocked": g.blocked,
+        "index": g.index,
+        "ix": g.ix,
+        "iy": g.iy,
+        "centres": g.centres,
+        "data": csr.data,
+        "indices": csr.indices,
+        "indptr": csr.indptr,
+    }
+
+
+def graph_from_arrays(a: dict[str, np.ndarray], spec: PlanningSpec, speed: float) -> StencilGraph:
+    """Inverse of `graph_arrays` for the ``spec`` and ``speed`` the arrays were stored under."""
+    grid = CellGrid(
+        origin=(float(a["origin"][0]), float(a["origin"][1])),
+        cell=float(a["cell"][0]),
+        blocked=a["blocked"],
+        index=a["index"],
+        ix=a["ix"],
+        iy=a["iy"],
+        centres=a["centres"],
+    )
+    n = len(a["ix"])
+    csr = sparse.csr_matrix((a["data"], a["indices"], a["indptr"]), shape=(n, n))
+    return StencilGraph(spec=spec, speed=speed, grid=grid, csr=csr, reverse_csr=csr.T.tocsr())

@@ -20,7 +20,7 @@ from pydantic import ValidationError
 
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.scenario import PlanningInputs
-from driftfleet.workers import cache, convert
+from driftfleet.workers import convert
 from driftfleet.workers.datasets import RedisDatasets
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
@@ -29,6 +29,7 @@ from driftfleet.workers.pipeline import (
     plan_items,
     solve_request,
 )
+from driftfleet.workers.runtime import cache
 
 PROGRESS_MIN_INTERVAL_S = 0.25
 """Least time between two progress writes to Redis, so a fast loop does not flood it."""
@@ -86,8 +87,8 @@ def cache_store(job: Any, settings: Any) -> cache.RedisStore:
 
 def rq_context(job: Any) -> Context:
     """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
-    from driftfleet.workers.fanout import RQFanout
-    from driftfleet.workers.settings import get_worker_settings
+    from driftfleet.workers.runtime.fanout import RQFanout
+    from driftfleet.workers.runtime.settings import get_worker_settings
 
     def write(fraction: float) -> None:
         job.meta["progress"] = fraction
@@ -123,8 +124,8 @@ def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
     """
     from rq import get_current_job
 
-    from driftfleet.workers.fanout import drop_queued_helpers, parent_ended, pop_batches
-    from driftfleet.workers.settings import get_worker_settings
+    from driftfleet.workers.runtime.fanout import drop_queued_helpers, parent_ended, pop_batches
+    from driftfleet.workers.runtime.settings import get_worker_settings
 
     job = get_current_job()
     assert job is not None

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 import redis.exceptions
 from rq import SimpleWorker, Worker
 
-from driftfleet.workers.settings import RQ_TIMEOUT_MARKER
+from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
 
 if TYPE_CHECKING:
     _Mixin = Worker  # the mixins below only ever sit in front of an rq worker class
@@ -97,7 +97,7 @@ class _Resilient(_Mixin):
 
 def _defaults(kwargs: dict[str, Any]) -> float:
     """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
-    from driftfleet.workers.settings import get_worker_settings
+    from driftfleet.workers.runtime.settings import get_worker_settings
 
     settings = get_worker_settings()
     kwargs.setdefault("job_monitoring_interval", settings.worker_monitor_interval_s)

@@ -29,7 +29,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from driftfleet.workers import cache
+from driftfleet.workers.runtime import cache
 
 POLL_INTERVAL_S = 0.05
 MAX_POLL_INTERVAL_S = 0.25
@@ -119,7 +119,7 @@ class RQFanout:
                    "batches": batches, "todo": todo}
         jobs = [
             queue.enqueue_call(
-                "driftfleet.workers.jobs.plan_batches",
+                "driftfleet.workers.runtime.jobs.plan_batches",
                 args=(payload,),
                 job_id=helper_id(self.job.id, todo, h),
                 at_front=True,
