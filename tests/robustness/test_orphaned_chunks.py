@@ -1,6 +1,6 @@
-"""Orphaned fan-out chunks with real workers: when a parent job's worker is SIGKILLed (no
-retry left), its queued chunk jobs are skipped and removed by the next worker at once, plan
-nothing, and the job behind them waits for one quick skip instead of every orphan's work."""
+"""Orphaned fan-out helpers with real workers: when a parent job's worker is SIGKILLed (no
+retry left), the helper sharing its batches stops after the batch it is on, deletes the batch
+list and plans nothing more for the dead parent; the next job runs at once."""
 
 from __future__ import annotations
 
@@ -8,69 +8,79 @@ import time
 from typing import Any
 
 from fastapi.testclient import TestClient
-from rq.job import Job
+from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
 from driftfleet.service.app import create_app
-from tests.conftest import matrix_scenario, small_scenario, wait_status
+from tests.helpers.processes import wait_status
+from tests.helpers.scenarios import matrix_scenario, small_scenario
 from tests.robustness.conftest import kill_session, spawn_worker, stop_session
 from tests.robustness.test_worker_death import wait_registered, wait_started
 
 FAST_REAPING = {"DRIFTFLEET_WORKER_MONITOR_INTERVAL_S": "1", "DRIFTFLEET_HEARTBEAT_GRACE_S": "1"}
 """A dead worker's job counts as abandoned ~2 s after its last heartbeat (default ~20 s)."""
-SKIP_BOUND_S = 3.0
-"""From the second worker's start to the small job's end: a fork for the first orphan (which
-drops the others) plus the small job. Planning the orphans would take several seconds each."""
+STOP_BOUND_S = 15.0
+"""From the kill to the helper's end: ~2 s until the parent is reaped, plus the batch under
+way (one target's field on a million cells, about a second; several on a loaded machine).
+Planning the dead parent's remaining batches would take tens of seconds."""
 
 
 def slow_fanout_request() -> dict[str, Any]:
-    """14 targets on 250,000 cells: chunks of 2 targets take seconds each."""
+    """30 targets on 1,000,000 cells: one batch (a target) takes about a second."""
     scenario = small_scenario()
-    scenario["grid"] = {"cell_size": 2, "stencil": 16}
+    scenario["grid"] = {"cell_size": 1, "planner": "stencil", "stencil": 8}
     for v in scenario["vehicles"]:
         v["speed"] = 1.0
-    scenario["targets"] += [{"id": f"X{i}", "position": [100 + 80 * i, 900 - 70 * i],
-                             "demands": ["A"]} for i in range(10)]
+    scenario["targets"] += [{"id": f"X{i}", "position": [60 + 30 * i, 950 - 30 * i],
+                             "demands": ["A"]} for i in range(26)]
     return {"scenario": scenario, "algorithm": "greedy"}
 
 
-def test_dead_parents_chunks_are_skipped(rq_settings: Any, redis_conn: Any) -> None:
+def helper_of(parent: str, conn: Any, timeout: float = 60) -> Job:
+    """The parent's helper job, once it has started on the other worker."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        for key in conn.scan_iter(match=f"rq:job:{parent}-chunk-*"):
+            job = Job.fetch(key.decode().split(":", 2)[2], connection=conn,
+                            serializer=JSONSerializer)
+            if job.get_status() == JobStatus.STARTED:
+                return job
+        time.sleep(0.05)
+    raise AssertionError("no helper started")
+
+
+def test_a_dead_parents_helper_stops_and_leaves_no_batches(rq_settings: Any,
+                                                           redis_conn: Any) -> None:
     settings = rq_settings.model_copy(update={
         "retry_max": 0, "fanout_min_cells": 1000, "fanout_chunk_targets": 2})
-    queue_key = f"rq:queue:{settings.queue_name}"
-    first = spawn_worker(settings, "orphan-a", **FAST_REAPING)
-    second = None
+    workers = {name: spawn_worker(settings, name, **FAST_REAPING)
+               for name in ("orphan-a", "orphan-b")}
     try:
+        for name in workers:
+            wait_registered(settings, redis_conn, name)
         with TestClient(create_app(settings)) as client:
             parent = client.post("/v1/jobs", json=slow_fanout_request()).json()["id"]
-            wait_started(parent, redis_conn)
-            deadline = time.monotonic() + 60
-            while redis_conn.llen(queue_key) < 6:  # the parent enqueued its 6 other chunks
-                assert time.monotonic() < deadline, "no chunks enqueued"
-                time.sleep(0.05)
-            chunk_ids = [c.decode() for c in redis_conn.lrange(queue_key, 0, -1)]
-            assert all(c.startswith(f"{parent}-chunk-") for c in chunk_ids), chunk_ids
-            kill_session(first)  # mid-way through the parent's own first chunk
-            status = wait_status(client, parent, timeout=30)
+            owner = wait_started(parent, redis_conn).worker_name
+            helper = helper_of(parent, redis_conn)
+            assert helper.worker_name != owner
+            killed = time.monotonic()
+            kill_session(workers.pop(owner))  # mid-way through the parent's batches
+            status = wait_status(client, parent, timeout=60)
             assert status["status"] == "failed" and status["error"]["code"] == "worker_died"
-            assert redis_conn.llen(queue_key) == 6  # orphans at the front of the queue
-            cached = len(redis_conn.keys("driftfleet:cache:*"))
+
+            deadline = killed + 60
+            while helper.get_status(refresh=True) == JobStatus.STARTED:
+                assert time.monotonic() < deadline, "the helper ran on for its dead parent"
+                time.sleep(0.1)
+            took = time.monotonic() - killed
+            print(f"\nhelper of a dead parent stopped {took:.2f} s after the kill")
+            assert took < STOP_BOUND_S, took
+            result = helper.return_value()
+            assert result is not None and "stopped" in result, result
+            assert not list(redis_conn.scan_iter(match="driftfleet:fanout:*"))
 
             small = client.post("/v1/jobs", json={"scenario": matrix_scenario()}).json()["id"]
-            second = spawn_worker(settings, "orphan-b", **FAST_REAPING)
-            wait_registered(settings, redis_conn, "orphan-b")
-            ready = time.monotonic()
-            assert wait_status(client, small, timeout=60)["status"] == "succeeded"
-            took = time.monotonic() - ready
-            print(f"\nsmall job behind 6 orphaned chunks: done {took:.2f} s after the worker "
-                  "was up")
-            assert took < SKIP_BOUND_S, took
-            # Removed, not just skipped: no record, nothing left queued, nothing planned.
-            assert redis_conn.llen(queue_key) == 0
-            assert not any(redis_conn.exists(Job.key_for(c)) for c in chunk_ids)
-            assert len(redis_conn.keys("driftfleet:cache:*")) == cached
-            Job.fetch(small, connection=redis_conn, serializer=JSONSerializer)  # still there
+            assert wait_status(client, small, timeout=30)["status"] == "succeeded"
     finally:
-        stop_session(first)
-        if second is not None:
-            stop_session(second)
+        for process in workers.values():
+            stop_session(process)
