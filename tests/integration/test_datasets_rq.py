@@ -51,7 +51,8 @@ def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_con
 
 
 def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: Any) -> None:
-    """The fan-out chunk job alone, on a real worker: it finds the dataset in Redis."""
+    """The fan-out helper job alone, on a real worker: it finds the dataset in Redis and
+    leaves the matrix columns (and fields) of its batches in the cache."""
     from rq import Queue
     from rq.serializers import JSONSerializer
 
@@ -68,12 +69,20 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     scenario = Scenario.model_validate(scenario_with(dataset_id))
     inputs = planning_inputs(scenario)
     points = convert.target_points(scenario)[:2]
+    sources = convert.vehicle_points(scenario)
     keys = [cache.field_key(cache.graph_key(inputs, 1.5), p) for p in points]
+    todo = "driftfleet:fanout:test:batches"
+    redis_conn.rpush(todo, 0, 1)
     queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
-    job = queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_fields", args=(
-        {"planning": inputs, "speed": 1.5, "points": points.tolist(), "keys": keys},))
+    job = queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_batches", args=({
+        "planning": inputs, "speed": 1.5, "todo": todo,
+        "task": {"sources": sources.tolist(), "keep_fields": True},
+        "batches": [[{"point": p.tolist(), "key": k}] for p, k in zip(points, keys,
+                                                                      strict=True)]},))
     PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
         burst=True)
     job.refresh()
-    assert job.return_value() == {"stored": 2}, job.latest_result()
-    assert cache.RedisStore(redis_conn).contains_all(keys)
+    assert job.return_value() == {"batches": 2}, job.latest_result()
+    digest = cache.sources_digest(sources)
+    assert cache.RedisStore(redis_conn).contains_all(
+        keys + [cache.column_key(k, digest) for k in keys])
