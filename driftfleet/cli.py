@@ -198,10 +198,14 @@ def cmd_worker(args: argparse.Namespace) -> int:
     if not settings.redis_url:
         print("driftfleet worker needs REDIS_URL (e.g. redis://127.0.0.1:6379/0)", file=sys.stderr)
         return EXIT_INVALID
-    # Import the job code (numpy, scipy, PyVRP, the planner) once, before forking: each job's
-    # work-horse then starts warm instead of paying ~0.5 s of imports.
+    # Import the job code (numpy, scipy, PyVRP, the planner) and load the planner's compiled
+    # kernels once, before forking: each job's work-horse then starts warm instead of paying
+    # ~0.5 s of imports and ~1 s of kernel loading.
     import driftfleet.workers.pipeline  # noqa: F401
     import driftfleet.workers.runtime.jobs  # noqa: F401
+    from driftfleet.workers.planning.planner import warm_up
+
+    warm_up()
 
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(args.queue or settings.queue_name, connection=connection,

@@ -32,3 +32,14 @@ def test_driftfleet_cache_dir_then_the_users_cache_then_temp(monkeypatch, tmp_pa
 def test_the_active_cache_dir_is_writable():
     active = os.environ.get("NUMBA_CACHE_DIR") or numba.config.CACHE_DIR
     assert active and os.access(active, os.W_OK)
+
+
+def test_warm_up_loads_the_kernels_a_forked_worker_inherits() -> None:
+    import time
+
+    from driftfleet.workers.planning.planner import warm_up
+
+    warm_up()
+    started = time.perf_counter()
+    warm_up()  # loaded: the second call runs the tiny search only
+    assert time.perf_counter() - started < 0.5

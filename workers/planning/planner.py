@@ -68,3 +68,19 @@ def times_from(planner: Planner, fields: TargetFields, source_points: np.ndarray
         "position")``).
     """
     return leg_choices(planner, fields, source_points).times
+
+
+def warm_up() -> None:
+    """Load (or, with an empty cache, compile) the any-angle planner's numba kernels now, on a
+    tiny raster, so that processes forked afterwards (RQ work-horses) inherit them instead of
+    each paying about a second at its first field."""
+    from .fields import LinearField
+    from .grid import Region
+    from .routes import route
+
+    spec = PlanningSpec(Region(0.0, 0.0, 60.0, 60.0), 10.0, 16,
+                        LinearField(((1e-3, 0.0), (0.0, 1e-3)), (0.1, 0.0)))
+    planner = build_planner(spec, 1.0)
+    fields = target_fields(planner, np.array([[5.0, 5.0]]))
+    times_from(planner, fields, np.array([[55.0, 55.0]]))
+    route(planner, fields, 0, np.array([55.0, 55.0]))
