@@ -84,3 +84,28 @@ def test_a_dead_parents_helper_stops_and_leaves_no_batches(rq_settings: Any,
     finally:
         for process in workers.values():
             stop_session(process)
+
+
+def test_a_queued_helper_of_an_ended_parent_plans_nothing_and_takes_its_siblings(
+        rq_settings: Any, redis_conn: Any) -> None:
+    """Helpers still queued when their parent ended: the first one a worker takes plans
+    nothing, deletes the batch list, removes its queued siblings, and leaves no record."""
+    from rq import Queue
+
+    from driftfleet.workers.runtime.fanout import helper_id
+    from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
+
+    parent, todo = "gone-parent", "driftfleet:fanout:gone-parent:abcd1234"
+    redis_conn.rpush(todo, 0, 1, 2)
+    queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
+    payload = {"planning": {}, "speed": 1.0, "task": {}, "batches": [[], [], []], "todo": todo}
+    ids = [helper_id(parent, todo, h) for h in range(3)]
+    for job_id in ids:
+        queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_batches", args=(payload,),
+                           job_id=job_id, meta={"kind": "chunk", "parent": parent,
+                                                "helpers": 3})
+    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
+        burst=True)
+    assert not redis_conn.exists(todo)
+    assert queue.count == 0
+    assert not any(redis_conn.exists(Job.key_for(job_id)) for job_id in ids)
