@@ -163,8 +163,9 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
 
 
 def poll_until_done(client: Any, job_id: str) -> None:
-    """Poll every 10 ms at first, backing off to 0.5 s: a fixed 10 ms poll would run the API
-    100 times a second in this process, on the cores the workers are measured on."""
+    """Poll every 10 ms at first, backing off to 0.1 s (the resolution of the figures): a
+    fixed 10 ms poll would run the API 100 times a second in this process, on the cores the
+    workers are measured on."""
     deadline, poll = time.monotonic() + JOB_TIMEOUT_S, 0.01
     while time.monotonic() < deadline:
         body = client.get(f"/v1/jobs/{job_id}").json()
@@ -173,7 +174,7 @@ def poll_until_done(client: Any, job_id: str) -> None:
         if body["status"] == "succeeded":
             return
         time.sleep(poll)
-        poll = min(0.5, poll * 1.5)
+        poll = min(0.1, poll * 1.5)
     raise TimeoutError(job_id)
 
 

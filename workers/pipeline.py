@@ -11,7 +11,7 @@ import math
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -35,16 +35,24 @@ COST_MATRIX_SHARE = 0.5
 
 
 FIELDS_IN_MEMORY_BYTES = 256 * 1024 * 1024
-"""Default of `Context.fields_in_memory_bytes`: the largest total size of a job's time-to-go
-fields (12 bytes per cell, target and speed) that it keeps in memory and in the cache. Above
-it the job streams: each chunk of fields becomes matrix columns and is dropped, and after the
-assignment only the fields of the legs used are planned again, so memory no longer grows with
-cells x targets x speeds."""
+"""Default of `Context.fields_in_memory_bytes`: the largest total size of a job's fields (12
+bytes per cell, for every target and speed, plus every vehicle's forward field) that it keeps
+in memory and in the cache. Above it the job streams: each chunk of fields becomes matrix
+lines and is dropped, and after the assignment only the fields of the legs used are planned
+again, so memory no longer grows with cells x targets x speeds."""
+
+
+Direction = Literal["to", "from"]
+"""``"to"``: a target's time-to-go field and its matrix *column* (the times from the sources
+to it); ``"from"`` (any-angle planner): a vehicle start's forward field and its matrix *row*
+(the times from it to every target). Moving a vehicle then costs one forward search, where
+columns measured from the vehicles would need every target's field again."""
 
 
 Item = dict[str, Any]
-"""One target of a batch, JSON-able: ``{"point": [x, y], "key": field key}``, plus
-``"starts": [[x, y], ...]`` when the legs from those starts are wanted instead of columns."""
+"""One field of a batch, JSON-able: ``{"point": [x, y], "key": field key}``, plus ``"starts":
+[[x, y], ...]`` (direction "to") or ``"ends"`` (direction "from") when the legs from those
+starts (to those ends) are wanted instead of matrix lines."""
 
 
 class Fanout(Protocol):
@@ -141,16 +149,35 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
 _GRAPHS: dict[str, planning.Planner] = {}
 
 
-def plan_targets(graph: planning.Planner, points: np.ndarray, keys: Sequence[str],
-                 sources: np.ndarray, keep_fields: bool,
-                 store: cache.Store) -> tuple[planning.TargetFields, np.ndarray, int]:
-    """Plan the fields of ``points`` and their matrix columns from ``sources``; offer the
-    columns (and the fields when ``keep_fields``) to the store. Returns the fields, the
-    ``(len(sources), k)`` columns and the bytes offered (the store may evict or refuse)."""
-    fields = planning.target_fields(graph, points)
-    columns = planning.times_from(graph, fields, sources)
-    digest = cache.sources_digest(sources)
-    items = {cache.column_key(key, digest): cache.encode_arrays({"times": columns[:, i]})
+def plan_fields(graph: planning.Planner, points: np.ndarray,
+                direction: Direction = "to") -> planning.TargetFields:
+    """Time-to-go fields of ``points`` (``"to"``) or forward fields from them (``"from"``)."""
+    if direction == "to":
+        return planning.target_fields(graph, points)
+    assert isinstance(graph, planning.AnyAngleGrid)
+    return planning.origin_fields(graph, points)
+
+
+def lines_of(graph: planning.Planner, fields: planning.TargetFields, others: np.ndarray,
+             direction: Direction = "to") -> np.ndarray:
+    """``(k, d)``: per field, its times from the ``d`` points ``others`` (a column, ``"to"``)
+    or to them (a row, ``"from"``)."""
+    if direction == "to":
+        return planning.times_from(graph, fields, others).T
+    assert isinstance(graph, planning.AnyAngleGrid)
+    return planning.times_to(graph, fields, others)
+
+
+def plan_lines(graph: planning.Planner, points: np.ndarray, keys: Sequence[str],
+               others: np.ndarray, keep_fields: bool, store: cache.Store,
+               direction: Direction = "to") -> tuple[planning.TargetFields, np.ndarray, int]:
+    """Plan the fields of ``points`` and their matrix lines at ``others`` (see `lines_of`);
+    offer the lines (and the fields when ``keep_fields``) to the store. Returns the fields,
+    the ``(k, len(others))`` lines and the bytes offered (the store may evict or refuse)."""
+    fields = plan_fields(graph, points, direction)
+    lines = lines_of(graph, fields, others, direction)
+    digest = cache.sources_digest(others)
+    items = {cache.column_key(key, digest): cache.encode_arrays({"times": lines[i]})
              for i, key in enumerate(keys)}
     if keep_fields:
         items.update({
@@ -158,38 +185,82 @@ def plan_targets(graph: planning.Planner, points: np.ndarray, keys: Sequence[str
             for i, key in enumerate(keys)
         })
     store.set_many(items)
-    return fields, columns, sum(len(v) for v in items.values())
+    return fields, lines, sum(len(v) for v in items.values())
 
 
 def plan_items(graph: planning.Planner, gkey: str, items: list[Item], task: dict[str, Any],
-               store: cache.Store) -> tuple[planning.TargetFields, np.ndarray | None,
+               store: cache.Store) -> tuple[planning.TargetFields, list[np.ndarray] | None,
                                             dict[str, planning.Route], int]:
-    """Plan the fields of a batch's targets and leave in the store what ``task`` asks for:
-    with ``task["sources"]`` the matrix columns from those points (and the fields when
-    ``task["keep_fields"]``), otherwise every item's legs from its ``"starts"``. Returns the
-    fields, the columns (or None), the legs by key and the bytes offered to the store."""
+    """Plan the fields of a batch and leave in the store what ``task`` asks for: with
+    ``task["sources"]`` / ``task["targets"]`` the matrix lines of the "to" / "from" items at
+    those points (and the fields when ``task["keep_fields"]``), otherwise every item's legs
+    from its ``"starts"`` ("to") or to its ``"ends"`` ("from"). An item's direction is its
+    ``"direction"``, else the task's, else "to", so one batch may mix both. Returns the
+    fields and the lines (or None) in item order, the legs by key and the bytes offered."""
+    default: Direction = task.get("direction", "to")
+    order: dict[Direction, list[int]] = {}
+    for i, item in enumerate(items):
+        order.setdefault(item.get("direction", default), []).append(i)
+    k = len(items)
+    times = np.empty((k, 0))
+    hops = np.empty((k, 0), dtype=np.int32)
     points = np.asarray([item["point"] for item in items], dtype=float).reshape(-1, 2)
-    keys = [item["key"] for item in items]
-    if task.get("sources") is not None:
-        sources = np.asarray(task["sources"], dtype=float).reshape(-1, 2)
-        fields, columns, size = plan_targets(graph, points, keys, sources,
-                                             bool(task["keep_fields"]), store)
-        return fields, columns, {}, size
-    fields = planning.target_fields(graph, points)
-    legs = {
-        cache.leg_key(gkey, start, points[i]): planning.route(graph, fields, i, np.asarray(start))
+    lines: list[np.ndarray] | None = [np.empty(0)] * k
+    legs: dict[str, planning.Route] = {}
+    size = 0
+    for direction, idx in order.items():
+        keys = [items[i]["key"] for i in idx]
+        others = task.get("sources" if direction == "to" else "targets")
+        if others is not None:
+            at = np.asarray(others, dtype=float).reshape(-1, 2)
+            fields, got, part = plan_lines(graph, points[idx], keys, at,
+                                           bool(task["keep_fields"]), store, direction)
+            assert lines is not None
+            for r, i in enumerate(idx):
+                lines[i] = got[r]
+        else:
+            lines = None
+            fields = plan_fields(graph, points[idx], direction)
+            mine = _item_legs(graph, gkey, [items[i] for i in idx], fields, direction)
+            encoded = {key: cache.encode_route(leg) for key, leg in mine.items()}
+            store.set_many(encoded)
+            legs.update(mine)
+            part = sum(len(v) for v in encoded.values())
+        size += part
+        if times.shape[1] == 0:
+            times = np.empty((k, fields.times.shape[1]))
+            hops = np.empty((k, fields.times.shape[1]), dtype=np.int32)
+        times[idx] = fields.times
+        hops[idx] = fields.next_hop
+    return planning.TargetFields(times, hops, points), lines, legs, size
+
+
+def _item_legs(graph: planning.Planner, gkey: str, items: list[Item],
+               fields: planning.TargetFields, direction: Direction) -> dict[str, planning.Route]:
+    if direction == "to":
+        return {
+            cache.leg_key(gkey, start, fields.points[i]): planning.route(graph, fields, i,
+                                                                         np.asarray(start))
+            for i, item in enumerate(items)
+            for start in item["starts"]
+        }
+    assert isinstance(graph, planning.AnyAngleGrid)
+    return {
+        cache.out_leg_key(gkey, fields.points[i], end): planning.route_from(graph, fields, i,
+                                                                            np.asarray(end))
         for i, item in enumerate(items)
-        for start in item["starts"]
+        for end in item["ends"]
     }
-    encoded = {key: cache.encode_route(leg) for key, leg in legs.items()}
-    store.set_many(encoded)
-    return fields, None, legs, sum(len(v) for v in encoded.values())
 
 
 @dataclass
 class SpeedPlan:
     """One speed profile's planning: its keys, the graph (loaded on first need) and, for
-    jobs under FIELDS_IN_MEMORY_BYTES, the fields, kept for the route geometry."""
+    jobs under FIELDS_IN_MEMORY_BYTES, the fields, kept for the route geometry.
+
+    With the any-angle planner (``forward``) the matrix columns are measured from the targets
+    only and the profile's vehicles get rows from their forward fields; the stencil planner
+    measures every column from the targets and all vehicles (the paper's method)."""
 
     scenario: Scenario
     spec: planning.PlanningSpec
@@ -197,18 +268,47 @@ class SpeedPlan:
     store: cache.Store
     stats: PlanStats
     keep_fields: bool
+    profile: int = 0
     inputs: dict[str, Any] = field(init=False)
     gkey: str = field(init=False)
+    forward: bool = field(init=False)
     points: np.ndarray = field(init=False)
     keys: list[str] = field(init=False)
-    fields: dict[int, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    sources: np.ndarray = field(init=False)
+    vehicles: np.ndarray = field(init=False)  # this profile's vehicles (forward only)
+    origins: np.ndarray = field(init=False)
+    okeys: list[str] = field(init=False)
+    kept: dict[str, dict[int, tuple[np.ndarray, np.ndarray]]] = field(init=False)
     _checked: bool = False
 
     def __post_init__(self) -> None:
         self.inputs = planning_inputs(self.scenario)
         self.gkey = cache.graph_key(self.inputs, self.speed)
+        self.forward = self.spec.planner != "stencil"
         self.points = convert.target_points(self.scenario)
         self.keys = [cache.field_key(self.gkey, p) for p in self.points]
+        starts = convert.vehicle_points(self.scenario)
+        _, profiles = convert.speed_profiles(self.scenario)
+        if self.forward:
+            self.sources = self.points
+            self.vehicles = np.flatnonzero(profiles == self.profile)
+        else:
+            self.sources = np.vstack([self.points, starts])
+            self.vehicles = np.zeros(0, dtype=np.int64)
+        self.origins = starts[self.vehicles].reshape(-1, 2)
+        self.okeys = [cache.origin_key(self.gkey, p) for p in self.origins]
+        self.kept = {"to": {}, "from": {}}
+
+    @property
+    def fields(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """The targets' kept fields by target index."""
+        return self.kept["to"]
+
+    def of(self, direction: Direction) -> tuple[np.ndarray, list[str], np.ndarray]:
+        """The points, field keys and the points their lines are measured at."""
+        if direction == "to":
+            return self.points, self.keys, self.sources
+        return self.origins, self.okeys, self.points
 
     def graph(self) -> planning.Planner:
         """The graph, from the process's one-graph cache: not held here, so a job with several
@@ -222,30 +322,34 @@ class SpeedPlan:
             self._checked = True
         return graph
 
-    def field_of(self, js: Sequence[int]) -> planning.TargetFields:
-        """The fields of targets ``js``: kept, cached or planned again."""
-        missing = [j for j in js if j not in self.fields]
+    def field_of(self, js: Sequence[int], direction: Direction = "to") -> planning.TargetFields:
+        """The fields ``js`` (targets, or this profile's vehicles for ``"from"``): kept,
+        cached or planned again."""
+        kept = self.kept[direction]
+        points = self.of(direction)[0]
+        missing = [j for j in js if j not in kept]
         if missing and self.keep_fields:
-            self._take_cached(missing)
-            missing = [j for j in js if j not in self.fields]
-        got = dict(self.fields)
+            self._take_cached(missing, direction)
+            missing = [j for j in js if j not in kept]
+        got = dict(kept)
         for start in range(0, len(missing), REPLAN_CHUNK):
             part = missing[start : start + REPLAN_CHUNK]
-            planned = planning.target_fields(self.graph(), self.points[part])
+            planned = plan_fields(self.graph(), points[part], direction)
             self.stats.fields_replanned += len(part)
             for i, j in enumerate(part):
                 got[j] = (planned.times[i], planned.next_hop[i])
         return planning.TargetFields(
             times=np.stack([got[j][0] for j in js]),
             next_hop=np.stack([got[j][1] for j in js]),
-            points=self.points[list(js)],
+            points=points[list(js)],
         )
 
-    def _take_cached(self, js: Sequence[int]) -> None:
-        for j, value in zip(js, self.store.get_many([self.keys[j] for j in js]), strict=True):
+    def _take_cached(self, js: Sequence[int], direction: Direction = "to") -> None:
+        keys = self.of(direction)[1]
+        for j, value in zip(js, self.store.get_many([keys[j] for j in js]), strict=True):
             if value is not None:
                 a = cache.decode_arrays(value)
-                self.fields[j] = (a["times"], a["next_hop"])
+                self.kept[direction][j] = (a["times"], a["next_hop"])
                 self.stats.cache_bytes += len(value)
 
 
@@ -261,85 +365,131 @@ def check_positions(scenario: Scenario, spec: planning.PlanningSpec,
                              [v.id for v in scenario.vehicles], "vehicles", grid=grid)
 
 
-def speed_layer(plan_: SpeedPlan, sources: np.ndarray, ctx: Context,
-                progress: Callable[[float], None]) -> np.ndarray:
-    """The ``(n + m, n)`` matrix layer of one speed: cached columns where present, columns
-    from cached fields next (small jobs), planned fields for the rest."""
-    stats, store = plan_.stats, plan_.store
-    n = len(plan_.keys)
-    digest = cache.sources_digest(sources)
-    col_keys = [cache.column_key(k, digest) for k in plan_.keys]
-    layer = np.full((sources.shape[0], n), np.nan)  # every entry is filled below
-    have = np.zeros(n, dtype=bool)
+def speed_layer(plan_: SpeedPlan, ctx: Context, progress: Callable[[float], None]) -> np.ndarray:
+    """The ``(n + m, n)`` matrix layer of one speed: the targets' columns and (any-angle) the
+    rows of this speed's vehicles, planned in one round (fanned out when the context can); a
+    vehicle of another speed never travels on this layer, so its row is ``inf``."""
+    n, m = len(plan_.keys), len(plan_.scenario.vehicles)
+    parts = [_Lines(plan_, "to")]
+    if plan_.forward and len(plan_.okeys):
+        parts.append(_Lines(plan_, "from"))
+    _plan_lines(plan_, parts, ctx, progress)
+    if not plan_.forward:
+        return parts[0].lines.T
+    layer = np.full((n + m, n), np.inf)
+    layer[:n] = parts[0].lines.T
+    if len(parts) > 1:
+        layer[n + plan_.vehicles] = parts[1].lines
+    return layer
 
-    def take_columns(js: Sequence[int]) -> None:
-        for j, value in zip(js, store.get_many([col_keys[j] for j in js]), strict=True):
+
+class _Lines:
+    """One direction's ``(k, d)`` matrix lines of one speed (see `lines_of`) while they are
+    planned: cached lines taken, lines from kept or cached fields next (small jobs); the rest
+    is ``missing``, one field per distinct point (fields at one point are one field)."""
+
+    def __init__(self, plan_: SpeedPlan, direction: Direction) -> None:
+        self.plan, self.direction = plan_, direction
+        self.points, self.keys, others = plan_.of(direction)
+        self.kept = plan_.kept[direction]
+        k = len(self.keys)
+        self.digest = cache.sources_digest(others)
+        self.line_keys = [cache.column_key(key, self.digest) for key in self.keys]
+        self.lines = np.full((k, others.shape[0]), np.nan)  # every entry is filled
+        self.have = np.zeros(k, dtype=bool)
+        self.take(range(k))
+        plan_.stats.fields_reused += int(self.have.sum())
+        if plan_.keep_fields and not self.have.all():
+            # The points the lines are measured at moved; the fields did not.
+            cached = [int(j) for j in np.flatnonzero(~self.have)]
+            plan_._take_cached(cached, direction)
+            reuse = [j for j in cached if j in self.kept]
+            if reuse:
+                fields = plan_.field_of(reuse, direction)
+                self.lines[reuse] = lines_of(plan_.graph(), fields, others, direction)
+                self.have[reuse] = True
+                plan_.stats.fields_reused += len(reuse)
+        self.index: dict[str, int] = {}
+        unplanned = [int(j) for j in np.flatnonzero(~self.have)]
+        for j in unplanned:
+            self.index.setdefault(self.keys[j], j)
+        self.twins = [j for j in unplanned if self.index[self.keys[j]] != j]
+        self.missing = list(self.index.values())
+
+    def take(self, js: Sequence[int]) -> None:
+        values = self.plan.store.get_many([self.line_keys[j] for j in js])
+        for j, value in zip(js, values, strict=True):
             if value is not None:
-                layer[:, j] = cache.decode_arrays(value)["times"]
-                have[j] = True
-                stats.cache_bytes += len(value)
+                self.lines[j] = cache.decode_arrays(value)["times"]
+                self.have[j] = True
+                self.plan.stats.cache_bytes += len(value)
 
-    take_columns(range(n))
-    stats.fields_reused += int(have.sum())
-    if plan_.keep_fields and not have.all():
-        # Vehicles moved: their columns changed, the targets' fields did not.
-        cached = [int(j) for j in np.flatnonzero(~have)]
-        plan_._take_cached(cached)
-        reuse = [j for j in cached if j in plan_.fields]
-        if reuse:
-            fields = plan_.field_of(reuse)
-            layer[:, reuse] = planning.times_from(plan_.graph(), fields, sources)
-            have[reuse] = True
-            stats.fields_reused += len(reuse)
-    # Targets at one position share their field: plan it once, copy its column at the end.
-    index: dict[str, int] = {}
-    unplanned = [int(j) for j in np.flatnonzero(~have)]
-    for j in unplanned:
-        index.setdefault(plan_.keys[j], j)
-    twins = [j for j in unplanned if index[plan_.keys[j]] != j]
-    missing = list(index.values())
-    done = [0]  # fields of this speed planned so far, for the progress bar
-    task = {"sources": sources.tolist(), "keep_fields": plan_.keep_fields}
+    def item(self, j: int) -> Item:
+        return {"point": self.points[j].tolist(), "key": self.keys[j],
+                "direction": self.direction}
 
-    def local(items: list[Item]) -> None:
-        fields, columns, _, size = plan_items(plan_.graph(), plan_.gkey, items, task, store)
-        assert columns is not None
-        for i, item in enumerate(items):
-            j = index[item["key"]]
-            layer[:, j] = columns[:, i]
-            have[j] = True
-            if plan_.keep_fields:
-                plan_.fields[j] = (fields.times[i], fields.next_hop[i])
-        stats.fields_computed += len(items)
+    def output(self, item: Item) -> str:
+        return cache.column_key(item["key"], self.digest)
+
+    def absorb(self, item: Item, fields: planning.TargetFields, i: int,
+               line: np.ndarray) -> None:
+        j = self.index[item["key"]]
+        self.lines[j] = line
+        self.have[j] = True
+        if self.plan.keep_fields:
+            self.kept[j] = (fields.times[i], fields.next_hop[i])
+
+    def finish(self, local: Callable[[list[Item]], None]) -> None:
+        """Take what other workers planned, plan here what they lost, copy the twins."""
+        remote = [j for j in self.missing if not self.have[j]]
+        if remote:
+            self.take(remote)
+            self.plan.stats.fields_computed += int(self.have[remote].sum())
+            for j in remote:
+                if not self.have[j]:  # evicted or lost since another worker stored it
+                    local([self.item(j)])
+        for j in self.twins:
+            first = self.index[self.keys[j]]
+            self.lines[j] = self.lines[first]
+            if first in self.kept:
+                self.kept[j] = self.kept[first]
+        assert not np.isnan(self.lines).any(), "a matrix line was never filled"
+
+
+def _plan_lines(plan_: SpeedPlan, parts: list[_Lines], ctx: Context,
+                progress: Callable[[float], None]) -> None:
+    """Plan the missing fields of ``parts`` (both directions in one round, so the workers
+    share one batch list) into their lines."""
+    stats, store = plan_.stats, plan_.store
+    by = {part.direction: part for part in parts}
+    items = [part.item(j) for part in parts for j in part.missing]
+    task: dict[str, Any] = {"keep_fields": plan_.keep_fields,
+                            "sources": plan_.sources.tolist()}
+    if "from" in by:
+        task["targets"] = plan_.points.tolist()
+    done = [0]  # fields planned so far, for the progress bar
+
+    def local(batch: list[Item]) -> None:
+        fields, lines, _, size = plan_items(plan_.graph(), plan_.gkey, batch, task, store)
+        assert lines is not None
+        for i, item in enumerate(batch):
+            by[item["direction"]].absorb(item, fields, i, lines[i])
+        stats.fields_computed += len(batch)
         stats.cache_bytes += size
-        done[0] += len(items)
-        progress(min(1.0, done[0] / max(1, len(missing))))
+        done[0] += len(batch)
+        progress(min(1.0, done[0] / max(1, len(items))))
 
-    def item(j: int) -> Item:
-        return {"point": plan_.points[j].tolist(), "key": plan_.keys[j]}
-
-    if missing and ctx.fanout is not None:
-        ctx.fanout.compute(plan_.inputs, plan_.speed, [item(j) for j in missing], task, local,
-                           lambda items: [cache.column_key(i["key"], digest) for i in items])
-        remote = [j for j in missing if not have[j]]
-        take_columns(remote)
-        stats.fields_computed += int(have[remote].sum())
-        for j in remote:
-            if not have[j]:  # evicted or lost since another worker stored it
-                local([item(j)])
-    elif missing:
-        chunk = max(1, math.ceil(len(missing) / 10))  # ten progress steps
+    if items and ctx.fanout is not None:
+        ctx.fanout.compute(plan_.inputs, plan_.speed, items, task, local,
+                           lambda batch: [by[i["direction"]].output(i) for i in batch])
+    elif items:
+        chunk = max(1, math.ceil(len(items) / 10))  # ten progress steps
         if not plan_.keep_fields:
             chunk = min(chunk, REPLAN_CHUNK)  # streaming: memory grows with the chunk
-        for start in range(0, len(missing), chunk):
-            local([item(j) for j in missing[start : start + chunk]])
-    for j in twins:
-        first = index[plan_.keys[j]]
-        layer[:, j] = layer[:, first]
-        if first in plan_.fields:
-            plan_.fields[j] = plan_.fields[first]
-    assert not np.isnan(layer).any(), "a matrix column was never filled"
-    return layer
+        for start in range(0, len(items), chunk):
+            local(items[start : start + chunk])
+    for part in parts:
+        part.finish(local)
 
 
 def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray, list[Any]]:
@@ -354,15 +504,15 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     cells = ny * nx
     budget = ctx.fields_in_memory_bytes
     budget = FIELDS_IN_MEMORY_BYTES if budget is None else budget
-    keep = cells * len(scenario.targets) * len(speeds) * 12 <= budget
-    sources = np.vstack([convert.target_points(scenario), convert.vehicle_points(scenario)])
+    forward = len(scenario.vehicles) if spec.planner != "stencil" else 0
+    keep = cells * (len(scenario.targets) * len(speeds) + forward) * 12 <= budget
     layers, planned = [], []
     for p, speed in enumerate(speeds):
         def part(fraction: float, p: int = p) -> None:
             ctx.report(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
 
-        plan_ = SpeedPlan(scenario, spec, speed, ctx.store, stats, keep)
-        layers.append(speed_layer(plan_, sources, ctx, part))
+        plan_ = SpeedPlan(scenario, spec, speed, ctx.store, stats, keep, p)
+        layers.append(speed_layer(plan_, ctx, part))
         planned.append(plan_)
     stats.seconds = time.perf_counter() - started
     return np.stack(layers), planned
@@ -422,8 +572,9 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats,
             stats.fields_reused += len(keys)
             stats.cache_bytes += sum(len(v) for v in cached if v)
         else:
-            _, into, size = plan_targets(plan_.graph(), points[used], keys, targets, True,
-                                         ctx.store)
+            _, lines, size = plan_lines(plan_.graph(), points[used], keys, targets, True,
+                                        ctx.store)
+            into = lines.T
             stats.fields_computed += len(keys)
             stats.cache_bytes += size
         times[mine] = into[:, local[mine]].T  # into: (n, E_p)
@@ -502,7 +653,8 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
 def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
                  planned: list[Any], stats: PlanStats,
                  ctx: Context | None) -> list[list[planning.Route]]:
-    """The legs into the targets of every route (see `route_legs`)."""
+    """The legs into the targets of every route (see `route_legs`): a route's first leg on
+    its vehicle's forward field (any-angle), the others on their target's field."""
     _, profiles = convert.speed_profiles(scenario)
     targets = convert.target_points(scenario)
     vehicles = convert.vehicle_points(scenario)
@@ -518,8 +670,18 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
              for i, (p, start, j) in enumerate(legs)]
             for k, legs in enumerate(wanted)
         ]
-    flat = [leg for legs in wanted for leg in legs]
-    keys = [cache.leg_key(planned[p].gkey, start, targets[j]) for p, start, j in flat]
+    # (profile, direction, field index, start, j): "from" legs leave vehicle k's start, field
+    # index = k's place among its profile's vehicles.
+    flat: list[tuple[int, Direction, int, np.ndarray, int]] = []
+    for k, legs in enumerate(wanted):
+        for i, (p, start, j) in enumerate(legs):
+            if i == 0 and planned[p].forward:
+                flat.append((p, "from", int(np.searchsorted(planned[p].vehicles, k)), start, j))
+            else:
+                flat.append((p, "to", j, start, j))
+    keys = [cache.out_leg_key(planned[p].gkey, start, targets[j]) if d == "from"
+            else cache.leg_key(planned[p].gkey, start, targets[j])
+            for p, d, _, start, j in flat]
     got: dict[str, planning.Route] = {}
     store = planned[0].store
     unique = list(dict.fromkeys(keys))
@@ -527,26 +689,37 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
         if value is not None:
             got[key] = cache.decode_route(value)
             stats.cache_bytes += len(value)
-    todo: dict[tuple[int, int], list[tuple[str, np.ndarray]]] = {}
-    for key, (p, start, j) in zip(keys, flat, strict=True):
+    # (profile, direction, field index) -> [(key, the leg's other end: start or target)]
+    todo: dict[tuple[int, Direction, int], list[tuple[str, np.ndarray]]] = {}
+    for key, (p, d, f, start, j) in zip(keys, flat, strict=True):
         if key not in got:
-            todo.setdefault((p, j), []).append((key, start))
+            todo.setdefault((p, d, f), []).append((key, start if d == "to" else targets[j]))
     fresh: dict[str, bytes] = {}
     # Last speed first: its graph is the one the process still holds.
     for p, plan_ in reversed(list(enumerate(planned))):
-        js = sorted(j for q, j in todo if q == p)
-        if js and ctx is not None and ctx.fanout is not None and not plan_.keep_fields:
-            # A streaming job plans these fields again: share that over the workers too.
-            _fan_out_legs(plan_, js, todo, p, got, ctx.fanout)
+        directions: tuple[Direction, ...] = ("to", "from")
+        wanted_fields = {d: sorted(f for q, e, f in todo if q == p and e == d)
+                         for d in directions}
+        if not any(wanted_fields.values()):
             continue
-        for start_ in range(0, len(js), REPLAN_CHUNK):
-            part = js[start_ : start_ + REPLAN_CHUNK]
-            fields = plan_.field_of(part)
-            graph = plan_.graph()
-            for i, j in enumerate(part):
-                for key, start in todo[(p, j)]:
-                    got[key] = planning.route(graph, fields, i, start)
-                    fresh[key] = cache.encode_route(got[key])
+        if ctx is not None and ctx.fanout is not None and not plan_.keep_fields:
+            # A streaming job plans these fields again: share that over the workers too,
+            # both directions in one round.
+            _fan_out_legs(plan_, wanted_fields, todo, got, ctx.fanout)
+            continue
+        for d, fs in wanted_fields.items():
+            for start_ in range(0, len(fs), REPLAN_CHUNK):
+                part = fs[start_ : start_ + REPLAN_CHUNK]
+                fields = plan_.field_of(part, d)
+                graph = plan_.graph()
+                for i, f in enumerate(part):
+                    for key, other in todo[(p, d, f)]:
+                        if d == "to":
+                            got[key] = planning.route(graph, fields, i, other)
+                        else:
+                            assert isinstance(graph, planning.AnyAngleGrid)
+                            got[key] = planning.route_from(graph, fields, i, other)
+                        fresh[key] = cache.encode_route(got[key])
     store.set_many(fresh)
     stats.cache_bytes += sum(len(v) for v in fresh.values())
     out, it = [], iter(keys)
@@ -555,12 +728,13 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
     return out
 
 
-def _fan_out_legs(plan_: SpeedPlan, js: list[int],
-                  todo: dict[tuple[int, int], list[tuple[str, np.ndarray]]], p: int,
+def _fan_out_legs(plan_: SpeedPlan, wanted: dict[Direction, list[int]],
+                  todo: dict[tuple[int, Direction, int], list[tuple[str, np.ndarray]]],
                   got: dict[str, planning.Route], fanout: Fanout) -> None:
-    """Plan the legs of targets ``js`` (speed ``p``) through the fan-out, into ``got``."""
-    stats, store = plan_.stats, plan_.store
-    task: dict[str, Any] = {"sources": None, "keep_fields": False}
+    """Plan the legs on the fields ``wanted`` (per direction, speed ``plan_.profile``)
+    through the fan-out, in one round, into ``got``."""
+    stats, store, p = plan_.stats, plan_.store, plan_.profile
+    task: dict[str, Any] = {"keep_fields": False}
 
     def local(items: list[Item]) -> None:
         _, _, legs, size = plan_items(plan_.graph(), plan_.gkey, items, task, store)
@@ -568,17 +742,27 @@ def _fan_out_legs(plan_: SpeedPlan, js: list[int],
         stats.fields_replanned += len(items)
         stats.cache_bytes += size
 
-    items = [{"point": plan_.points[j].tolist(), "key": plan_.keys[j],
-              "starts": [start.tolist() for _, start in todo[(p, j)]]} for j in js]
-    target = {plan_.keys[j]: j for j in js}
+    items: list[Item] = []
+    where: dict[tuple[Direction, str], int] = {}  # (direction, field key) -> field index
+    for d, fs in wanted.items():
+        points, keys, _ = plan_.of(d)
+        ends = "starts" if d == "to" else "ends"
+        for f in fs:
+            items.append({"point": points[f].tolist(), "key": keys[f], "direction": d,
+                          ends: [other.tolist() for _, other in todo[(p, d, f)]]})
+            where[(d, keys[f])] = f
+
+    def legs_of(item: Item) -> list[tuple[str, np.ndarray]]:
+        return todo[(p, item["direction"], where[(item["direction"], item["key"])])]
+
     fanout.compute(plan_.inputs, plan_.speed, items, task, local,
-                   lambda batch: [key for i in batch for key, _ in todo[(p, target[i["key"]])]])
-    for j, item in zip(js, items, strict=True):
-        wanted = [key for key, _ in todo[(p, j)] if key not in got]
-        found = {k: v for k, v in zip(wanted, store.get_many(wanted), strict=True) if v}
-        if len(found) == len(wanted):
+                   lambda batch: [key for i in batch for key, _ in legs_of(i)])
+    for item in items:
+        missing = [key for key, _ in legs_of(item) if key not in got]
+        found = {k: v for k, v in zip(missing, store.get_many(missing), strict=True) if v}
+        if len(found) == len(missing):
             got.update({key: cache.decode_route(value) for key, value in found.items()})
-            stats.fields_replanned += int(bool(wanted))
+            stats.fields_replanned += int(bool(missing))
             stats.cache_bytes += sum(len(value) for value in found.values())
         else:  # evicted or lost since another worker stored it
             local([item])

@@ -68,23 +68,25 @@ def test_real_worker_process(rq_settings: Any, redis_conn: Any, worker: Any) -> 
 def test_cache_repeat_and_moved_vehicle(rq_settings: Any, redis_conn: Any) -> None:
     scenario = small_scenario()
     profiles = len({v["speed"] for v in scenario["vehicles"]})
-    n = len(scenario["targets"])
+    n, m = len(scenario["targets"]), len(scenario["vehicles"])
+    fields = n * profiles + m  # every target's at every speed, each vehicle's forward one
     with TestClient(create_app(rq_settings)) as client:
         cold = run_burst(client, rq_settings, redis_conn, {"scenario": scenario})
         assert cold["summary"]["runtime_s"]["cache_hit"] is False
-        assert cold["summary"]["runtime_s"]["fields_computed"] == n * profiles
+        assert cold["summary"]["runtime_s"]["fields_computed"] == fields
 
         again = run_burst(client, rq_settings, redis_conn, {"scenario": scenario})
         rt = again["summary"]["runtime_s"]
         assert rt["cache_hit"] is True and rt["fields_computed"] == 0
-        assert rt["fields_reused"] == n * profiles
+        assert rt["fields_reused"] == fields
         same_solution(again, cold)
 
         moved = copy.deepcopy(scenario)
         moved["vehicles"][0]["position"] = [150, 50]
         fc = run_burst(client, rq_settings, redis_conn, {"scenario": moved})
         rt = fc["summary"]["runtime_s"]
-        assert rt["fields_computed"] == 0 and rt["fields_reused"] == n * profiles
+        # One forward search, out of the moved vehicle's new start; the rest is reused.
+        assert rt["fields_computed"] == 1 and rt["fields_reused"] == fields - 1
         # The moved vehicle's route starts where it now is, and matches a cold solve.
         same_solution(fc, execute({"scenario": moved}, Context())["result"])
 
@@ -93,7 +95,7 @@ def test_cache_repeat_and_moved_vehicle(rq_settings: Any, redis_conn: Any) -> No
         rt = run_burst(client, rq_settings, redis_conn, {"scenario": shifted})["summary"][
             "runtime_s"]
         assert rt["fields_computed"] == profiles  # only the moved target, once per speed
-        assert rt["fields_reused"] == (n - 1) * profiles
+        assert rt["fields_reused"] == fields - profiles
 
 
 def wait_for_workers(settings: Any, connection: Any, count: int, timeout: float = 60) -> None:
@@ -147,11 +149,15 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
         finally:
             for p in procs:
                 stop(p)
-    n = len(request["scenario"]["targets"])
-    # Alone: batches of fanout_chunk_targets (matrix, then legs when streaming), all planned
-    # by the parent; with another worker: smaller batches, one helper per phase, sharing.
+    n, m = len(request["scenario"]["targets"]), len(request["scenario"]["vehicles"])
+    # Alone: batches of fanout_chunk_targets, all planned by the parent: the matrix (every
+    # target's field and every vehicle's forward field, one speed), then, streaming, the
+    # legs' fields again; with another worker: smaller batches, one helper per phase.
     phases = 2 if budget == "0" else 1
-    assert fanouts[0] == {"chunks": phases * -(-n // 2), "remote": 0, "helpers": 0}
+    legs = results[0]["summary"]["runtime_s"]["fields_replanned"]
+    assert (legs > 0) == (budget == "0")
+    chunks = -(-(n + m) // 2) + -(-legs // 2)
+    assert fanouts[0] == {"chunks": chunks, "remote": 0, "helpers": 0}
     assert fanouts[1]["chunks"] >= fanouts[0]["chunks"]
     assert fanouts[1]["helpers"] == phases and fanouts[1]["remote"] >= 1
     rt = results[1]["summary"]["runtime_s"]

@@ -15,10 +15,13 @@ from driftfleet.workers.planning import (
     build_graph,
     build_planner,
     cost_matrix,
+    origin_fields,
     route,
+    route_from,
     target_fields,
     time_to_go,
     times_from,
+    times_to,
 )
 
 from .helpers import PAPER_GRADIENT, PAPER_OBSTACLES, ground_speed
@@ -27,10 +30,22 @@ V = 1.0
 TARGET = np.array([203.0, 198.0])
 
 
-def _uniform_times(w, sources, cell=10.0):
+DIRECTIONS = pytest.mark.parametrize("direction", ["to", "from"])
+"""Every accuracy test runs on the time-to-go search towards a target ("to", the matrix
+columns) and on the forward search out of a vehicle's start ("from", its row)."""
+
+
+def _times(g, sources, targets, direction):
+    """``(s, k)`` leg times from ``sources`` to ``targets`` by a search of ``direction``."""
+    if direction == "to":
+        return times_from(g, target_fields(g, targets), sources)
+    return times_to(g, origin_fields(g, sources), targets)
+
+
+def _uniform_times(w, sources, cell=10.0, direction="to"):
     spec = PlanningSpec(Region(0, 0, 400, 400), cell, 16, UniformField(tuple(w)))
     g = build_planner(spec, V)
-    return times_from(g, target_fields(g, TARGET[None]), sources)[:, 0]
+    return _times(g, sources, TARGET[None], direction)[:, 0]
 
 
 def _ring(radius, angles):
@@ -39,11 +54,13 @@ def _ring(radius, angles):
 
 @pytest.mark.parametrize("ratio", [0.0, 0.3, 0.54, 0.7, 0.8, 0.9])
 @pytest.mark.parametrize("current_angle", [0.0, 0.4, 1.1, 2.6, 4.0])
-def test_uniform_current_matches_the_closed_form_in_every_direction(ratio, current_angle):
+@DIRECTIONS
+def test_uniform_current_matches_the_closed_form_in_every_direction(ratio, current_angle,
+                                                                     direction):
     w = ratio * V * np.array([np.cos(current_angle), np.sin(current_angle)])
     courses = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     sources = _ring(170.0, courses)
-    got = _uniform_times(w, sources)
+    got = _uniform_times(w, sources, direction=direction)
     want = np.array([uniform_time(TARGET - s, w, V) for s in sources])
     excess = got / want - 1
     assert np.all(excess <= 0.01), excess.max()
@@ -51,14 +68,15 @@ def test_uniform_current_matches_the_closed_form_in_every_direction(ratio, curre
 
 
 @pytest.mark.parametrize("ratio", [1.3, 3.0])
-def test_current_faster_than_the_vehicle_reaches_exactly_the_cone(ratio):
+@DIRECTIONS
+def test_current_faster_than_the_vehicle_reaches_exactly_the_cone(ratio, direction):
     """With |w| > v the vehicle can hold a course within asin(v/|w|) of downstream only."""
     w = np.array([ratio * V, 0.0])
     half = np.arcsin(V / ratio)
     off = np.concatenate([np.linspace(-half + 0.05, half - 0.05, 15),  # inside the cone
                           np.array([half + 0.05, -half - 0.05, 1.5, np.pi])])  # outside
     sources = _ring(150.0, off)
-    got = _uniform_times(w, sources)
+    got = _uniform_times(w, sources, direction=direction)
     inside = np.abs(off) < half
     want = np.array([uniform_time(TARGET - s, w, V) for s in sources[inside]])
     np.testing.assert_array_less(got[inside] / want - 1, 0.01)
@@ -66,11 +84,12 @@ def test_current_faster_than_the_vehicle_reaches_exactly_the_cone(ratio):
     assert np.all(np.isinf(got[~inside]))
 
 
-def test_8_degrees_off_a_3_ms_current_is_reachable():
+@DIRECTIONS
+def test_8_degrees_off_a_3_ms_current_is_reachable(direction):
     """The issue's example: the stencil calls it unreachable, the vehicle can do it."""
     w = np.array([3.0, 0.0])
     src = _ring(200.0, np.array([np.radians(8.0)]))
-    got = _uniform_times(w, src)[0]
+    got = _uniform_times(w, src, direction=direction)[0]
     assert got == pytest.approx(uniform_time(TARGET - src[0], w, V), rel=0.01)
 
 
@@ -79,15 +98,15 @@ PAIRS = np.array([[[80.0, 90.0], [910.0, 870.0]], [[900.0, 120.0], [130.0, 860.0
                   [[610.0, 330.0], [260.0, 740.0]], [[950.0, 950.0], [60.0, 60.0]]])
 
 
-def _paper_times(pairs, cell):
+def _paper_times(pairs, cell, direction="to"):
     spec = PlanningSpec(Region(0, 0, 1000, 1000), cell, 16, LinearField(PAPER_GRADIENT))
     g = build_planner(spec, V)
-    f = target_fields(g, pairs[:, 1])
-    return np.diag(times_from(g, f, pairs[:, 0]))
+    return np.diag(_times(g, pairs[:, 0], pairs[:, 1], direction))
 
 
-def test_paper_field_is_within_half_a_percent_of_the_zermelo_extremal():
-    got = _paper_times(PAIRS, 10.0)
+@DIRECTIONS
+def test_paper_field_is_within_half_a_percent_of_the_zermelo_extremal(direction):
+    got = _paper_times(PAIRS, 10.0, direction)
     want = np.array([linear_time(PAPER_GRADIENT, s, t, V) for s, t in PAIRS])
     excess = got / want - 1
     assert np.all(excess <= 0.005), excess
@@ -129,13 +148,13 @@ def _paper_matrix(planner="anyangle", cell=10.0):
 
 def test_routes_execute_through_the_field_in_their_travel_time():
     spec, pts, m = _paper_matrix()
-    g, f = m.graphs[0], m.fields[0]
     for i in range(10):
         for j in range(6):
             if i == j:
                 continue
-            r = route(g, f, j, pts[i])
-            assert r.travel_time == pytest.approx(m.times[0, i, j], rel=1e-12)
+            # Rows of the targets on the targets' fields, of the vehicles on their own.
+            r = m.leg(0, i, j)
+            assert r.travel_time == m.times[0, i, j]
             executed = _executed(r.points, spec.field, V)
             np.testing.assert_allclose(r.eta, executed, rtol=0.003)
             # Eq. (1) at each waypoint, with the current where the segment starts.
@@ -165,16 +184,22 @@ def test_no_route_touches_a_blocked_cell_not_even_at_a_corner():
     starts = np.array([[115.0, 95.0], [5.0, 5.0], [100.0, 150.0], [290.0, 20.0]])
     ends = np.array([[105.0, 115.0], [125.0, 125.0], [270.0, 150.0], [20.0, 290.0]])
     f = target_fields(g, ends)
-    for s in starts:
+    out = origin_fields(g, starts)
+    for i, s in enumerate(starts):
         for j in range(len(ends)):
             r = route(g, f, j, s)
             assert not LineString(r.points).intersects(blocked)
+            r = route_from(g, out, i, ends[j])  # the forward search's leg alike
+            assert not LineString(r.points).intersects(blocked)
+            np.testing.assert_array_equal(r.points[[0, -1]], [s, ends[j]])
     _, _, m = _paper_matrix()
     g, f = m.graphs[0], m.fields[0]
     blocked = _blocked_union(g.grid)
     for j in range(6):
         for s in f.points:
             assert not LineString(route(g, f, j, s).points).intersects(blocked)
+        for i in range(6, 10):
+            assert not LineString(m.leg(0, i, j).points).intersects(blocked)
 
 
 @pytest.mark.parametrize("w", [(0.0, 0.0), (0.3, 0.0), (0.0, -0.4)])

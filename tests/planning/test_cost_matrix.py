@@ -10,8 +10,10 @@ from driftfleet.workers.planning import (
     PLANNERS,
     concat_fields,
     cost_matrix,
+    origin_fields,
     target_fields,
     times_from,
+    times_to,
 )
 
 from .helpers import boxed_in_spec, paper_spec
@@ -32,18 +34,35 @@ def test_shape_profiles_and_diagonal(matrix):
     assert matrix.times.shape == (2, 7, 4)
     assert len(matrix.graphs) == len(matrix.fields) == 2
     np.testing.assert_array_equal(matrix.times[:, range(4), range(4)], 0.0)
-    assert np.all(np.isfinite(matrix.times)) and np.all(
+    assert np.all(np.isfinite(matrix.times[:, :4])) and np.all(
         matrix.times[:, :4][:, ~np.eye(4, dtype=bool)] > 0
     )
+    rows = matrix.vehicle_rows()
+    assert np.all(np.isfinite(rows)) and np.all(rows > 0)
     # Asymmetric in a current (Remark 1); faster vehicles are faster everywhere.
     assert not np.allclose(matrix.times[0, :4], matrix.times[0, :4].T)
-    off = ~np.eye(7, 4, dtype=bool)
-    assert np.all(matrix.times[1][off] < matrix.times[0][off])
+    off = ~np.eye(4, dtype=bool)
+    assert np.all(matrix.times[1, :4][off] < matrix.times[0, :4][off])
+    if matrix.origins[0] is not None:
+        # Any-angle: a vehicle's row is planned at its own speed only.
+        assert np.isinf(matrix.times[0, 4 + 1]).all() and np.isinf(matrix.times[1, [4, 6]]).all()
+    else:
+        full = ~np.eye(7, 4, dtype=bool)
+        assert np.all(matrix.times[1][full] < matrix.times[0][full])
 
 
 def test_rows_are_times_from_each_node(matrix):
     g, f = matrix.graphs[0], matrix.fields[0]
-    np.testing.assert_array_equal(matrix.times[0, 4:], times_from(g, f, VEHICLES))
+    np.testing.assert_array_equal(matrix.times[0, :4], times_from(g, f, TARGETS))
+    if matrix.origins[0] is None:
+        np.testing.assert_array_equal(matrix.times[0, 4:], times_from(g, f, VEHICLES))
+    else:  # any-angle: each vehicle's row from its own forward search
+        mine = matrix.origin_vehicles(0)
+        out = origin_fields(g, VEHICLES[mine])
+        np.testing.assert_array_equal(matrix.times[0, 4 + mine], times_to(g, out, TARGETS))
+        # Both directions plan the same legs to the planner's accuracy.
+        np.testing.assert_allclose(matrix.times[0, 4 + mine],
+                                   times_from(g, f, VEHICLES[mine]), rtol=0.005)
 
 
 def test_chunked_fields_are_identical(matrix):
@@ -60,8 +79,15 @@ def test_replan_with_moved_vehicles_reuses_the_fields(matrix):
     spec = paper_spec(20.0, 16, matrix.graphs[0].spec.planner)
     fresh = cost_matrix(spec, TARGETS, moved, [1.0, 2.0, 1.0])
     for p in range(2):
-        reused = times_from(matrix.graphs[p], matrix.fields[p], moved)
-        np.testing.assert_array_equal(reused, fresh.times[p, 4:])
+        g = matrix.graphs[p]
+        np.testing.assert_array_equal(fresh.times[p, :4], matrix.times[p, :4])
+        if matrix.origins[p] is None:
+            reused = times_from(g, matrix.fields[p], moved)
+            np.testing.assert_array_equal(reused, fresh.times[p, 4:])
+        else:  # a forward search per moved vehicle, the targets' fields untouched
+            mine = matrix.origin_vehicles(p)
+            rows = times_to(g, origin_fields(g, moved[mine]), TARGETS)
+            np.testing.assert_array_equal(rows, fresh.times[p, 4 + mine])
 
 
 def test_progress_is_monotone_and_ends_at_one():

@@ -14,7 +14,6 @@ from driftfleet.workers.planning import (
     Region,
     UniformField,
     cost_matrix,
-    route,
     times_from,
 )
 from driftfleet.workers.planning.grid import rasterise
@@ -104,13 +103,13 @@ def test_route_end_eta_equals_the_matrix_entry(case):
     if pts is None:
         return
     m, n = _matrix(spec, pts)
-    g, f = m.graphs[0], m.fields[0]
+    g = m.graphs[0]
     for i in range(n + 1):
         for j in range(n):
             t = m.times[0, i, j]
             if not np.isfinite(t):
                 continue
-            r = route(g, f, j, pts[i])
+            r = m.leg(0, i, j)
             assert abs(r.eta[-1] - t) <= 1e-9 * max(t, 1.0)
             assert r.travel_time == r.eta[-1] and r.eta[0] == 0.0
             assert np.all(np.diff(r.eta) >= 0)

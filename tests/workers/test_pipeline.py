@@ -178,3 +178,36 @@ def test_pipeline_matrix_and_legs_equal_the_pure_planner() -> None:
                 np.testing.assert_array_equal(a.points, b.points)
                 np.testing.assert_array_equal(a.eta, b.eta)
                 np.testing.assert_array_equal(a.heading, b.heading)
+            # The first legs leave the vehicles on their forward fields, as the rows do.
+            mine = pure.origin_vehicles(p)
+            out = plan_.field_of(list(range(len(mine))), "from")
+            origins = pure.origins[p]
+            assert origins is not None
+            for i, k in enumerate(mine):
+                for j in range(n):
+                    a = planning.route_from(plan_.graph(), out, i, targets[j])
+                    b = planning.route_from(pure.graphs[p], origins, i, targets[j])
+                    np.testing.assert_array_equal(a.points, b.points)
+                    assert a.travel_time == b.travel_time == times[p, n + k, j]
+
+
+def test_moving_a_vehicle_plans_one_forward_search_not_every_target() -> None:
+    # The any-angle rows out of a vehicle's start come from its own forward field, so a job
+    # that only moves a vehicle plans that one field (and, streaming, its first leg's), and
+    # answers exactly as the same job on an empty cache.
+    import copy
+
+    request = {"scenario": small_scenario(), "algorithm": "dtaa"}
+    moved = copy.deepcopy(request)
+    x, y = moved["scenario"]["vehicles"][0]["position"]
+    moved["scenario"]["vehicles"][0]["position"] = [x + 3.0, y]
+    for budget in (None, 0):  # keeps its fields / streams
+        store = cache.MemoryStore()
+        execute(request, Context(store=store, fields_in_memory_bytes=budget))
+        got = execute(moved, Context(store=store, fields_in_memory_bytes=budget))["result"]
+        rt = got["summary"]["runtime_s"]
+        assert rt["fields_computed"] == 1, rt  # the moved vehicle's forward search
+        assert rt["fields_replanned"] <= (1 if budget == 0 else 0), rt
+        fresh = execute(moved, Context(fields_in_memory_bytes=budget))["result"]
+        assert got["features"] == fresh["features"]
+        assert fresh["summary"]["runtime_s"]["fields_computed"] > 1

@@ -30,8 +30,15 @@ from .grid import (
 )
 from .kinematics import heading, move_times, net_speed
 from .obstacles import CellMask, Obstacle, Polygon, Rectangle
-from .planner import Planner, build_planner, target_fields, times_from
-from .routes import Route, route, straight_route
+from .planner import (
+    Planner,
+    build_planner,
+    origin_fields,
+    target_fields,
+    times_from,
+    times_to,
+)
+from .routes import Route, route, route_from, straight_route
 from .stencil import STENCILS, offsets
 from .time_to_go import TargetFields, concat_fields
 
@@ -68,10 +75,13 @@ __all__ = [
     "move_times",
     "net_speed",
     "offsets",
+    "origin_fields",
     "rasterise",
     "route",
+    "route_from",
     "same_water",
     "straight_route",
     "target_fields",
     "times_from",
+    "times_to",
 ]

@@ -636,6 +636,45 @@ def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum
     return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
 
 
+@njit(cache=True)
+def _out_leg(qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
+             kind, nprm, nuu, nvv, prm, uu, vv, speed, stack):
+    """The leg from origin ``a`` to the point ``q`` on the origin's forward field (searched
+    in the reversed current, so its parents lead back to the origin): the start join and
+    parent chain as ``_start`` / ``_polyline`` find them from ``q`` in the reversed current,
+    turned round, then refined in the true current. Empty arrays when unreachable."""
+    best, first, join, direct = _start(
+        qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
+        nprm, nuu, nvv, speed, stack)
+    if not best < np.inf:
+        return np.empty((0, 2)), np.empty(0)
+    back = _polyline(qx, qy, origins[a, 0], origins[a, 1], first, parent[a], vix, viy, ox, oy,
+                     cell)
+    pts = back[::-1].copy()
+    if best == 0.0:
+        return pts, np.zeros(pts.shape[0] - 1)
+    return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
+
+
+@njit(cache=True)
+def _out_legs(origins, times, parent, targets, index, vix, viy, blocked, csum, ox, oy, cell,
+              kind, nprm, nuu, nvv, prm, uu, vv, speed, out_time):
+    """Every (origin, target) leg's refined time on the origins' forward fields."""
+    stack = np.empty((64, 2))
+    for a in range(origins.shape[0]):
+        for b in range(targets.shape[0]):
+            pts, seg = _out_leg(targets[b, 0], targets[b, 1], a, origins, times, parent, index,
+                                vix, viy, blocked, csum, ox, oy, cell, kind, nprm, nuu, nvv,
+                                prm, uu, vv, speed, stack)
+            if pts.shape[0] == 0:
+                out_time[a, b] = np.inf
+            else:
+                total = 0.0
+                for t in seg:
+                    total += t
+                out_time[a, b] = total
+
+
 def _frozen(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
     """A read-only C-contiguous view (copy if need be): numba compiles one specialisation per
     array type, writability included, so every kernel argument is passed read-only."""
@@ -644,9 +683,17 @@ def _frozen(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
     return out
 
 
-def _args(grid: AnyAngleGrid) -> tuple:
+def _args(grid: AnyAngleGrid, reverse: bool = False) -> tuple:
+    """The kernels' arguments; ``reverse``: in the reversed current, whose time-to-go search
+    from a point ``p`` is the time from ``p`` in the true one (eq. 5 is symmetric under
+    reversing both the current and the course)."""
     g = grid.grid
     kind, prm, u, v = _field_args(grid.spec)
+    if reverse:
+        if kind == _GRID:
+            u, v = -u, -v
+        else:
+            prm = -prm  # uniform: the velocity; linear: gradient and offset
     return (
         _frozen(g.index), _frozen(g.ix, np.int64), _frozen(g.iy, np.int64),
         _frozen(g.blocked, np.uint8), _frozen(grid.blocked_sum), float(g.origin[0]),
@@ -691,3 +738,49 @@ def leg_route(grid: AnyAngleGrid, fields_times: np.ndarray, fields_parent: np.nd
     return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,
                       _frozen(fields_times, np.float64), _frozen(fields_parent, np.int32),
                       *_args(grid))
+
+
+def origin_field_arrays(grid: AnyAngleGrid,
+                        points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(times, parent)`` of shape ``(k, n_free)``: the time *from* each of the ``(k, 2)``
+    ``points`` to every cell (one forward search each, run as the time-to-go search in the
+    reversed current), and the cell to step back to on the way from the origin (-1: the
+    origin itself)."""
+    points = _frozen(np.reshape(points, (-1, 2)), np.float64)
+    k, n = points.shape[0], grid.n_free
+    times = np.empty((k, n))
+    parent = np.empty((k, n), dtype=np.int32)
+    if k:
+        _fields(points, *_args(grid, reverse=True), times, parent)  # type: ignore[call-arg]
+    return times, parent
+
+
+def _out_args(grid: AnyAngleGrid) -> tuple:
+    true, back = _args(grid), _args(grid, reverse=True)
+    return (*true[:9], *back[9:12], *true[9:12], grid.speed)
+
+
+def out_leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray,
+                   origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
+    """``(s, k)`` refined times of every leg from the ``s`` origins whose forward fields are
+    ``times`` / ``parent`` to the ``(k, 2)`` ``targets``; ``inf`` where unreachable."""
+    org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
+    tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
+    out = np.empty((org.shape[0], tgt.shape[0]))
+    if out.size:
+        _out_legs(org, _frozen(times, np.float64), _frozen(parent, np.int32), tgt,
+                  *_out_args(grid), out)  # type: ignore[call-arg]
+    return out
+
+
+def out_leg_route(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray,
+                  origins: np.ndarray, origin_index: int,
+                  end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Waypoints and segment times of the leg from origin ``origin_index`` to ``end``, the
+    same computation as ``out_leg_arrays``; empty if unreachable."""
+    org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
+    q = np.asarray(end, dtype=float).reshape(2)
+    a = _out_args(grid)
+    return _out_leg(float(q[0]), float(q[1]), int(origin_index), org,
+                    _frozen(times, np.float64), _frozen(parent, np.int32), *a,
+                    np.empty((64, 2)))  # type: ignore[call-arg]

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from driftfleet.workers.errors import PlanningError
 
+from .anyangle import AnyAngleGrid
 from .grid import PlanningSpec, check_positions
-from .planner import Planner, build_planner, target_fields, times_from
+from .planner import Planner, build_planner, origin_fields, target_fields, times_from, times_to
+from .routes import Route, route, route_from
 from .time_to_go import TargetFields
 
 
@@ -26,11 +28,16 @@ class CostMatrix:
         Index into ``speeds`` of each vehicle.
     times : ndarray, shape (P, n + m, n)
         ``times[p, i, j]``: time (s) from node ``i`` (targets ``0..n-1``, then vehicles) to
-        target ``j`` for a vehicle of speed ``speeds[p]``; ``inf`` when unreachable.
+        target ``j`` for a vehicle of speed ``speeds[p]``; ``inf`` when unreachable. With the
+        any-angle planner a vehicle's row is planned at its own speed only (its forward
+        field) and is ``inf`` in the other profiles, where it never travels.
     graphs : tuple of Planner
         One per profile (a ``StencilGraph`` or an ``AnyAngleGrid``, per ``spec.planner``).
     fields : tuple of TargetFields
         One per profile, reusable for re-plans and ``route``.
+    origins : tuple of TargetFields or None
+        Any-angle: per profile, the forward fields of its vehicles (in vehicle order, see
+        ``origin_vehicles``) for ``route_from``; None for the stencil planner.
     """
 
     speeds: tuple[float, ...]
@@ -38,6 +45,24 @@ class CostMatrix:
     times: np.ndarray
     graphs: tuple[Planner, ...]
     fields: tuple[TargetFields, ...]
+    origins: tuple[TargetFields | None, ...] = ()
+
+    nodes: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+    def origin_vehicles(self, p: int) -> np.ndarray:
+        """The vehicles of profile ``p``, in the order of ``origins[p]``."""
+        return np.flatnonzero(self.profiles == p)
+
+    def leg(self, p: int, i: int, j: int) -> Route:
+        """The route ``times[p, i, j]`` timed: from node ``i`` to target ``j`` at speed
+        ``speeds[p]`` (on the target's field, or the vehicle's forward field)."""
+        n = self.times.shape[2]
+        graph, origins = self.graphs[p], self.origins[p] if self.origins else None
+        if i < n or origins is None:
+            return route(graph, self.fields[p], j, self.nodes[i])
+        assert isinstance(graph, AnyAngleGrid)
+        local = int(np.searchsorted(self.origin_vehicles(p), i - n))
+        return route_from(graph, origins, local, self.fields[p].points[j])
 
     def vehicle_rows(self) -> np.ndarray:
         """``(m, n)``: time from each vehicle's start to each target at its own speed."""
@@ -93,6 +118,7 @@ def cost_matrix(
     nodes = np.vstack([targets, vehicles])
     times = np.empty((len(speeds), n + m, n))
     graphs, fields = [], []
+    origins: list[TargetFields | None] = []
     steps = 2 * len(speeds)
     for p, speed in enumerate(speeds):
         graph = build_planner(spec, speed)
@@ -102,7 +128,17 @@ def cost_matrix(
         if progress is not None:
             progress((2 * p + 1) / (steps + 1))
         fld = target_fields(graph, targets)
-        times[p] = times_from(graph, fld, nodes)
+        if isinstance(graph, AnyAngleGrid):
+            # Columns from the targets, rows out of this speed's vehicles' starts.
+            times[p] = np.inf
+            times[p, :n] = times_from(graph, fld, targets)
+            mine = np.flatnonzero(profiles == p)
+            out = origin_fields(graph, vehicles[mine])
+            times[p, n + mine] = times_to(graph, out, targets)
+            origins.append(out)
+        else:
+            times[p] = times_from(graph, fld, nodes)
+            origins.append(None)
         graphs.append(graph)
         fields.append(fld)
         if progress is not None:
@@ -112,5 +148,6 @@ def cost_matrix(
     times.setflags(write=False)
     if progress is not None:
         progress(1.0)
-    return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields))
+    return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields), tuple(origins),
+                      nodes)
 

@@ -11,7 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from . import time_to_go
-from .anyangle import AnyAngleGrid, build_anyangle, field_arrays, leg_arrays
+from .anyangle import (
+    AnyAngleGrid,
+    build_anyangle,
+    field_arrays,
+    leg_arrays,
+    origin_field_arrays,
+    out_leg_arrays,
+)
 from .graph import StencilGraph, build_graph
 from .grid import CellGrid, PlanningSpec
 from .time_to_go import LegChoices, TargetFields
@@ -70,13 +77,49 @@ def times_from(planner: Planner, fields: TargetFields, source_points: np.ndarray
     return leg_choices(planner, fields, source_points).times
 
 
+def origin_fields(planner: Planner, origin_points: np.ndarray) -> TargetFields:
+    """Forward fields: the time from each of the ``(k, 2)`` ``origin_points`` to every cell
+    (any-angle planner only), for the legs out of a vehicle's start: one search per vehicle
+    gives its legs to every target, so moving a vehicle costs one search, not one per target.
+
+    Raises
+    ------
+    PlanningError
+        If a point is outside the region or in a blocked cell (path ``("sources", i,
+        "position")``).
+    """
+    if not isinstance(planner, AnyAngleGrid):
+        raise TypeError("forward fields are an any-angle planner feature")
+    points = np.array(origin_points, dtype=float).reshape(-1, 2)
+    time_to_go.check_in_free_cells(planner, points, "sources")
+    times, parent = origin_field_arrays(planner, points)
+    for arr in (times, parent, points):
+        arr.setflags(write=False)
+    return TargetFields(times, parent, points)
+
+
+def times_to(planner: AnyAngleGrid, fields: TargetFields, target_points: np.ndarray) -> np.ndarray:
+    """Time (s) from each origin of the forward ``fields`` to each exact target point (k, 2):
+    (s, k), the refined legs ``route_from`` replays; ``inf`` for an unreachable pair.
+
+    Raises
+    ------
+    PlanningError
+        If a target is outside the region or in a blocked cell (path ``("targets", i,
+        "position")``).
+    """
+    tgt = np.asarray(target_points, dtype=float).reshape(-1, 2)
+    time_to_go.check_in_free_cells(planner, tgt, "targets")
+    return out_leg_arrays(planner, fields.times, fields.next_hop, fields.points, tgt)
+
+
 def warm_up() -> None:
     """Load (or, with an empty cache, compile) the any-angle planner's numba kernels now, on a
     tiny raster, so that processes forked afterwards (RQ work-horses) inherit them instead of
     each paying about a second at its first field."""
     from .fields import LinearField
     from .grid import Region
-    from .routes import route
+    from .routes import route, route_from
 
     spec = PlanningSpec(Region(0.0, 0.0, 60.0, 60.0), 10.0, 16,
                         LinearField(((1e-3, 0.0), (0.0, 1e-3)), (0.1, 0.0)))
@@ -84,3 +127,7 @@ def warm_up() -> None:
     fields = target_fields(planner, np.array([[5.0, 5.0]]))
     times_from(planner, fields, np.array([[55.0, 55.0]]))
     route(planner, fields, 0, np.array([55.0, 55.0]))
+    assert isinstance(planner, AnyAngleGrid)
+    out = origin_fields(planner, np.array([[55.0, 55.0]]))
+    times_to(planner, out, np.array([[5.0, 5.0]]))
+    route_from(planner, out, 0, np.array([5.0, 5.0]))

@@ -8,7 +8,7 @@ import numpy as np
 
 from driftfleet.workers.errors import PlanningError, point
 
-from .anyangle import AnyAngleGrid, leg_route
+from .anyangle import AnyAngleGrid, leg_route, out_leg_route
 from .kinematics import heading as heading_of
 from .kinematics import move_headings
 from .planner import Planner, leg_choices
@@ -142,6 +142,33 @@ def _anyangle_route(
                             fields.points[target_index : target_index + 1], 0, start)
     if points.shape[0] == 0:
         raise _unreachable(target_index, fields.points[target_index], start)
+    return _timed_route(grid, points, seg)
+
+
+def route_from(grid: AnyAngleGrid, fields: TargetFields, origin_index: int,
+               end_point: np.ndarray) -> Route:
+    """The leg from origin ``origin_index`` of the forward ``fields`` (``origin_fields``) to
+    ``end_point``: exactly the computation ``times_to`` timed, so ``travel_time`` equals that
+    matrix entry.
+
+    Raises
+    ------
+    PlanningError
+        If ``end_point`` cannot be reached (path ``("targets", origin_index)``: the caller
+        knows which target it is).
+    """
+    end = np.asarray(end_point, dtype=float).reshape(2)
+    points, seg = out_leg_route(grid, fields.times[origin_index : origin_index + 1],
+                                fields.next_hop[origin_index : origin_index + 1],
+                                fields.points[origin_index : origin_index + 1], 0, end)
+    if points.shape[0] == 0:
+        raise _unreachable(origin_index, end, fields.points[origin_index])
+    return _timed_route(grid, points, seg)
+
+
+def _timed_route(grid: AnyAngleGrid, points: np.ndarray, seg: np.ndarray) -> Route:
+    """A route from refined waypoints and their segment times: ETAs summed along, collinear
+    waypoints merged, headings by eq. (1) where each segment starts."""
     eta = np.concatenate([[0.0], np.cumsum(seg)])
     total = float(eta[-1])
     if total == 0.0:

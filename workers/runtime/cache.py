@@ -133,6 +133,11 @@ def field_key(graph: str, point: Sequence[float]) -> str:
     return _digest({"graph": graph, "point": [float(point[0]), float(point[1])]})
 
 
+def origin_key(graph: str, point: Sequence[float] | np.ndarray) -> str:
+    """Key of one vehicle start's forward field (any-angle) on the graph with key ``graph``."""
+    return _digest({"graph": graph, "origin": [float(point[0]), float(point[1])]})
+
+
 def sources_digest(points: np.ndarray) -> str:
     """Digest of the source points (targets then vehicles) a matrix column is measured from."""
     return hashlib.sha256(np.ascontiguousarray(points, dtype="<f8").tobytes()).hexdigest()
@@ -147,6 +152,13 @@ def leg_key(graph: str, start: Sequence[float] | np.ndarray,
             end: Sequence[float] | np.ndarray) -> str:
     """Key of one route leg on the graph with key ``graph``."""
     return _digest({"graph": graph, "leg": [float(start[0]), float(start[1]),
+                                            float(end[0]), float(end[1])]})
+
+
+def out_leg_key(graph: str, start: Sequence[float] | np.ndarray,
+                end: Sequence[float] | np.ndarray) -> str:
+    """Key of one leg out of a vehicle's start, planned on the start's forward field."""
+    return _digest({"graph": graph, "out": [float(start[0]), float(start[1]),
                                             float(end[0]), float(end[1])]})
 
 

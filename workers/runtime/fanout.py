@@ -38,7 +38,7 @@ DEADLINE_SHARE = 0.9
 CHUNK_TTL_S = 3600
 """Helper jobs and batch lists nobody ran expire instead of lingering in a noeviction Redis."""
 BATCHES_PREFIX = "driftfleet:fanout:"
-BATCHES_PER_WORKER = 8
+BATCHES_PER_WORKER = 32
 
 
 def _batches(items: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
