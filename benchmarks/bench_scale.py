@@ -3,6 +3,7 @@ cold / identical / moved-vehicle jobs and 1 vs 2 workers through the queue, and 
 assignment algorithms at n500 m100.
 
     python -m benchmarks.bench_scale [--section cells|targets|memory|queue|assignment ...]
+    python -m benchmarks.bench_scale --section large   # the full-size job, ~15 min
 
 Every solve runs in a child process under ``/usr/bin/time`` so that its peak RSS is measured
 (for a worker: the largest of the worker and its work-horses). Ratios are against a baseline
@@ -249,6 +250,45 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
     return "\n".join(lines)
 
 
+def section_large(side: int = 1000, targets: int = 500, vehicles: int = 100,
+                  speeds: int = 4, workers: int = 2) -> str:
+    """The issue's full size through the queue: a million cells, 500 targets, 100 vehicles of
+    4 distinct speeds, on ``workers`` workers (it streams). Its time and the workers' peak
+    RSS; no baseline is run (one worker would take twice as long), the ratio is against the
+    job's own field count."""
+    from fastapi.testclient import TestClient
+    from redis import Redis
+
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+
+    redis = Redis.from_url(REDIS_URL)
+    request = {"scenario": scale_scenario(side, targets, vehicles, speeds), "algorithm": "dtaa"}
+    redis.flushdb()
+    settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}",
+                        job_timeout_s=JOB_TIMEOUT_S)
+    tag = f"large-{uuid.uuid4().hex[:4]}"
+    procs = start_workers(settings, workers, tag)
+    try:
+        with TestClient(create_app(settings)) as client:
+            warm_up(client, settings, redis, workers)
+            wall, rt = queue_run(client, request)
+    finally:
+        rss, cpu = stop_workers(procs, tag)
+    redis.flushdb()
+    searches = rt["fields_computed"] + rt.get("fields_replanned", 0)
+    return "\n".join([
+        "| run | cells | targets | vehicles | speeds | submit to result (s) | peak RSS, "
+        "workers (MiB) | worker CPU (s) | fields planned | planned again | CPU s per field "
+        "search | cache bytes |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        f"| {workers} workers, cold | {side * side:,} | {targets} | {vehicles} | {speeds} | "
+        f"{wall:.1f} | {rss:.0f} | {cpu:.0f} | {rt['fields_computed']} | "
+        f"{rt.get('fields_replanned', 0)} | {cpu / max(1, searches):.2f} | "
+        f"{rt.get('cache_bytes', 0):,} |",
+    ])
+
+
 def section_assignment(ga: bool = True) -> str:
     from driftfleet.workers.assignment import solve
     from tests.assignment.instances import random_problem
@@ -269,7 +309,7 @@ def section_assignment(ga: bool = True) -> str:
 
 
 SECTIONS = {"cells": section_cells, "targets": section_targets, "memory": section_memory,
-            "queue": section_queue, "assignment": section_assignment}
+            "queue": section_queue, "assignment": section_assignment, "large": section_large}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,7 +327,8 @@ def main(argv: list[str] | None = None) -> int:
                                               args.queue_vehicles,
                                               tuple(args.queue_workers or (1, 2)))
     out = []
-    for name in args.section or list(SECTIONS):
+    # "large" (the full 1 M x 500 x 4-speed job, ~15 min on 2 cores) runs only when asked.
+    for name in args.section or [name for name in SECTIONS if name != "large"]:
         started = time.perf_counter()
         table = SECTIONS[name]()
         took = time.perf_counter() - started

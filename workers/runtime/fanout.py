@@ -31,8 +31,8 @@ from typing import Any
 
 from driftfleet.workers.runtime import cache
 
-POLL_INTERVAL_S = 0.05
-MAX_POLL_INTERVAL_S = 0.25
+POLL_INTERVAL_S = 0.02
+MAX_POLL_INTERVAL_S = 0.1
 DEADLINE_SHARE = 0.9
 """Part of the job timeout after which the parent plans unfinished batches itself."""
 CHUNK_TTL_S = 3600
@@ -147,8 +147,12 @@ class RQFanout:
         # Stop waiting for others a little before our own RQ timeout would kill us.
         started = self.job.started_at.timestamp() if self.job.started_at else time.time()
         deadline = started + self.settings.job_timeout_s * DEADLINE_SHARE
+        theirs = [key for b, batch in enumerate(batches) if b not in mine
+                  for key in outputs(batch)]
         pending, poll = list(jobs), POLL_INTERVAL_S
         while pending and time.time() < deadline:
+            if self.store.contains_all(theirs):
+                break  # every batch the others took is in: no need to wait for them to return
             statuses = self._statuses(pending)
             pending = [
                 job for job, status in zip(pending, statuses, strict=True)
@@ -168,8 +172,10 @@ class RQFanout:
             else:
                 local(batch)  # its helper failed, died or was too slow: plan it here
         self._record(len(batches), remote, len(jobs))
+        finishing = {job.id for job in pending if not queue.remove(job.id)}
         for helper in jobs:
-            helper.delete()
+            if helper.id not in finishing:  # a finishing one expires with its result TTL
+                helper.delete()
 
     def _record(self, chunks: int, remote: int, helpers: int) -> None:
         """Add to the job's totals: batches, batches other workers planned, helpers enqueued."""
