@@ -25,6 +25,7 @@ import tempfile
 import time
 import tracemalloc
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,15 +39,19 @@ def _label(planner: str, stencil: int) -> str:
     return "anyangle" if planner == "anyangle" else f"stencil {stencil}"
 
 
-def uniform_errors(planner: str, stencil: int, cell: float) -> np.ndarray:
-    from driftfleet.workers.planning import (
-        PlanningSpec,
-        Region,
-        UniformField,
-        build_planner,
-        target_fields,
-        times_from,
-    )
+def _leg_times(g: Any, sources: np.ndarray, targets: np.ndarray, direction: str) -> np.ndarray:
+    """``(s, k)`` leg times by the targets' time-to-go searches ("to", the matrix columns) or
+    the sources' forward searches ("from", any-angle: the vehicles' rows)."""
+    from driftfleet.workers.planning import origin_fields, target_fields, times_from, times_to
+
+    if direction == "to":
+        return times_from(g, target_fields(g, targets), sources)
+    return times_to(g, origin_fields(g, sources), targets)
+
+
+def uniform_errors(planner: str, stencil: int, cell: float,
+                   direction: str = "to") -> np.ndarray:
+    from driftfleet.workers.planning import PlanningSpec, Region, UniformField, build_planner
 
     target = np.array([203.0, 198.0])
     courses = np.linspace(0, 2 * np.pi, 72, endpoint=False)
@@ -58,27 +63,20 @@ def uniform_errors(planner: str, stencil: int, cell: float) -> np.ndarray:
             spec = PlanningSpec(Region(0, 0, 400, 400), cell, stencil, UniformField(tuple(w)),
                                 (), planner)
             g = build_planner(spec, 1.0)
-            got = times_from(g, target_fields(g, target[None]), sources)[:, 0]
+            got = _leg_times(g, sources, target[None], direction)[:, 0]
             want = np.array([uniform_time(target - s, w, 1.0) for s in sources])
             out.append(got / want - 1)
     return np.concatenate(out)
 
 
 def paper_errors(planner: str, stencil: int, cell: float, pairs: np.ndarray,
-                 want: np.ndarray) -> np.ndarray:
-    from driftfleet.workers.planning import (
-        LinearField,
-        PlanningSpec,
-        Region,
-        build_planner,
-        target_fields,
-        times_from,
-    )
+                 want: np.ndarray, direction: str = "to") -> np.ndarray:
+    from driftfleet.workers.planning import LinearField, PlanningSpec, Region, build_planner
 
     spec = PlanningSpec(Region(0, 0, 1000, 1000), cell, stencil, LinearField(PAPER_GRADIENT),
                         (), planner)
     g = build_planner(spec, 1.0)
-    got = np.diag(times_from(g, target_fields(g, pairs[:, 1]), pairs[:, 0]))
+    got = np.diag(_leg_times(g, pairs[:, 0], pairs[:, 1], direction))
     return got / want - 1
 
 
@@ -152,6 +150,16 @@ def run(repeats: int) -> str:
                 f"{100 * np.mean(u):.2f} % | {100 * np.max(p):.2f} % | {100 * np.mean(p):.2f} % | "
                 f"{100 * min(0.0, float(np.min(finite))):.3f} % | {t:.3f} | {t / base:.2f} |"
             )
+            if planner == "anyangle":  # the vehicles' rows: forward searches, same errors?
+                u = uniform_errors(planner, stencil, cell, "from")
+                p = paper_errors(planner, stencil, cell, pairs, want, "from")
+                finite = np.concatenate([u[np.isfinite(u)], p[np.isfinite(p)]])
+                lines.append(
+                    f"| {cell:g} | anyangle, forward (vehicle rows) | {100 * np.max(u):.2f} % | "
+                    f"{100 * np.mean(u):.2f} % | {100 * np.max(p):.2f} % | "
+                    f"{100 * np.mean(p):.2f} % | "
+                    f"{100 * min(0.0, float(np.min(finite))):.3f} % | (in the row above) | |"
+                )
     ratios = []
     for _ in range(repeats):
         a = pipeline_seconds("anyangle", 16, 4.0)

@@ -149,6 +149,11 @@ def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, spee
 _GRAPHS: dict[str, planning.Planner] = {}
 
 
+def has_graph(key: str) -> bool:
+    """Whether this process holds the graph with cache key ``key`` (its one-graph cache)."""
+    return key in _GRAPHS
+
+
 def plan_fields(graph: planning.Planner, points: np.ndarray,
                 direction: Direction = "to") -> planning.TargetFields:
     """Time-to-go fields of ``points`` (``"to"``) or forward fields from them (``"from"``)."""
@@ -743,22 +748,19 @@ def _fan_out_legs(plan_: SpeedPlan, wanted: dict[Direction, list[int]],
         stats.cache_bytes += size
 
     items: list[Item] = []
-    where: dict[tuple[Direction, str], int] = {}  # (direction, field key) -> field index
     for d, fs in wanted.items():
         points, keys, _ = plan_.of(d)
         ends = "starts" if d == "to" else "ends"
         for f in fs:
+            # "legs": the item's output keys (twins at one point share a field key, not legs)
             items.append({"point": points[f].tolist(), "key": keys[f], "direction": d,
-                          ends: [other.tolist() for _, other in todo[(p, d, f)]]})
-            where[(d, keys[f])] = f
-
-    def legs_of(item: Item) -> list[tuple[str, np.ndarray]]:
-        return todo[(p, item["direction"], where[(item["direction"], item["key"])])]
+                          ends: [other.tolist() for _, other in todo[(p, d, f)]],
+                          "legs": [key for key, _ in todo[(p, d, f)]]})
 
     fanout.compute(plan_.inputs, plan_.speed, items, task, local,
-                   lambda batch: [key for i in batch for key, _ in legs_of(i)])
+                   lambda batch: [key for i in batch for key in i["legs"]])
     for item in items:
-        missing = [key for key, _ in legs_of(item) if key not in got]
+        missing = [key for key in item["legs"] if key not in got]
         found = {k: v for k, v in zip(missing, store.get_many(missing), strict=True) if v}
         if len(found) == len(missing):
             got.update({key: cache.decode_route(value) for key, value in found.items()})

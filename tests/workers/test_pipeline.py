@@ -211,3 +211,42 @@ def test_moving_a_vehicle_plans_one_forward_search_not_every_target() -> None:
         fresh = execute(moved, Context(fields_in_memory_bytes=budget))["result"]
         assert got["features"] == fresh["features"]
         assert fresh["summary"]["runtime_s"]["fields_computed"] > 1
+
+
+class _StoreFanout:
+    """Plays the other workers of a fan-out in this process: plans every batch with the
+    helper job's own code into the shared store and never calls ``local``, so the parent
+    must take every output from the store."""
+
+    def __init__(self, store: cache.Store) -> None:
+        self.store = store
+
+    def compute(self, inputs, speed, items, task, local, outputs) -> None:  # type: ignore[no-untyped-def]
+        from driftfleet.schemas.scenario import PlanningInputs
+        from driftfleet.workers import convert
+        from driftfleet.workers.pipeline import build_graph_cached, plan_items
+
+        spec = convert.planning_spec(PlanningInputs.model_validate(inputs), None)
+        graph, _ = build_graph_cached(inputs, spec, speed, self.store)
+        for start in range(0, len(items), 2):
+            plan_items(graph, cache.graph_key(inputs, speed), items[start : start + 2], task,
+                       self.store)
+
+
+def test_remote_batches_with_twin_vehicles_and_targets_give_the_local_result() -> None:
+    # Two vehicles at one start and two targets at one point share their fields but not
+    # their legs: the parent must find every leg the helpers left, for each of them.
+    scenario = small_scenario()
+    scenario["vehicles"][1]["position"] = scenario["vehicles"][0]["position"]
+    scenario["vehicles"][1]["speed"] = scenario["vehicles"][0]["speed"]
+    scenario["vehicles"][1]["capability"] = scenario["vehicles"][0]["capability"]
+    twin = dict(scenario["targets"][0], id="T1-twin")
+    scenario["targets"].append(twin)
+    request = {"scenario": scenario, "algorithm": "greedy"}
+    alone = execute(request, Context(fields_in_memory_bytes=0))["result"]
+    store = cache.MemoryStore()
+    shared = execute(request, Context(store=store, fanout=_StoreFanout(store),
+                                      fields_in_memory_bytes=0))["result"]
+    assert shared["features"] == alone["features"]
+    routes = shared["summary"]["routes"]
+    assert routes[scenario["vehicles"][0]["id"]] and routes[scenario["vehicles"][1]["id"]]

@@ -6,8 +6,10 @@ enqueues one *helper* job per other worker listening on the queue (at the front)
 participant, the parent included, pops batch indices off that list (an atomic LPOP) until it
 is empty: the batches balance themselves over whoever is fastest, and a helper loads the
 graph once for all the batches it takes, not once per batch. The parent then takes back the
-helpers nobody has started (an atomic LREM), waits for the running ones, and plans itself any
-batch whose outputs are not in the store (a helper that died or whose entries were evicted).
+helpers nobody has started (an atomic LREM), waits for the running ones (until they ended, or
+until every batch they took has its outputs in the store: a helper that is only returning is
+not waited for, and its record expires with its result TTL), and plans itself any batch whose
+outputs are not in the store (a helper that died or whose entries were evicted).
 So one worker alone never waits on itself, and since every field is planned independently
 from the same graph the result is identical however the batches land.
 

@@ -26,6 +26,7 @@ from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
     Context,
     build_graph_cached,
+    has_graph,
     plan_items,
     solve_request,
 )
@@ -141,17 +142,46 @@ def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
     store = cache_store(job, get_worker_settings())
     inputs, speed = payload["planning"], float(payload["speed"])
     gkey = cache.graph_key(inputs, speed)
+    inherited = has_graph(gkey)  # loaded by this worker process (`preload_planner`)
     graph = None
     done = 0
     for b in pop_batches(job.connection, todo):
         if graph is None:
-            spec = convert.planning_spec(PlanningInputs.model_validate(inputs),
-                                         RedisDatasets(job.connection))
-            graph, _ = build_graph_cached(inputs, spec, speed, store)
+            graph = _planner_of(job, inputs, speed, store)
         plan_items(graph, gkey, payload["batches"][b], payload["task"], store)
         done += 1
         ended = parent_ended(job)
         if ended is not None:  # the parent died meanwhile: nobody needs the rest
             job.connection.delete(todo)
-            return {"batches": done, "stopped": f"parent job is {ended}"}
-    return {"batches": done}
+            return {"batches": done, "stopped": f"parent job is {ended}",
+                    "graph_inherited": inherited}
+    return {"batches": done, "graph_inherited": inherited}
+
+
+def _planner_of(job: Any, inputs: dict[str, Any], speed: float,
+                store: cache.Store) -> Any:
+    spec = convert.planning_spec(PlanningInputs.model_validate(inputs),
+                                 RedisDatasets(job.connection))
+    graph, _ = build_graph_cached(inputs, spec, speed, store)
+    return graph
+
+
+def preload_planner(job: Any) -> bool:
+    """Run by the worker process before it forks the work-horse of a job: for a fan-out
+    helper, load its planner (any-angle raster, or stencil graph from the cache) into the
+    process's one-graph cache, so that this and every later helper job the worker runs on the
+    same graph inherit it through the fork: built or decoded once per worker process, not
+    once per job. Whether it loaded one; never raises (the job then fails on its own)."""
+    if not str(job.func_name).endswith(".plan_batches"):
+        return False
+    try:
+        from driftfleet.workers.runtime.settings import get_worker_settings
+
+        payload = job.args[0]
+        inputs, speed = payload["planning"], float(payload["speed"])
+        if has_graph(cache.graph_key(inputs, speed)):
+            return False
+        _planner_of(job, inputs, speed, cache_store(job, get_worker_settings()))
+        return True
+    except Exception:  # noqa: BLE001 - the work-horse reports it properly
+        return False

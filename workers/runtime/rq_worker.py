@@ -129,6 +129,9 @@ class PromptWorker(_Resilient, _PromptPubSub, Worker):
         return int(interval + self.heartbeat_grace_s)
 
     def execute_job(self, job: Any, queue: Any) -> None:
+        from driftfleet.workers.runtime.jobs import preload_planner
+
+        preload_planner(job)  # a helper's planner once per worker process, not per fork
         # rq lets a Redis error while it waits on the work-horse end the worker; keep it alive:
         # the job's heartbeat then expires and it is retried once Redis is back.
         try:
