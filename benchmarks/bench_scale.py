@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import datetime
 import json
 import math
 import os
@@ -164,9 +165,9 @@ def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
 
 
 def poll_until_done(client: Any, job_id: str) -> None:
-    """Poll every 10 ms at first, backing off to 0.1 s (the resolution of the figures): a
-    fixed 10 ms poll would run the API 100 times a second in this process, on the cores the
-    workers are measured on."""
+    """Poll every 10 ms at first, backing off to 0.5 s: this process (API and poller) runs on
+    the cores the workers are measured on, so it polls rarely; the time is taken from the
+    job's own end (see `queue_run`), not from when a poll happened to see it."""
     deadline, poll = time.monotonic() + JOB_TIMEOUT_S, 0.01
     while time.monotonic() < deadline:
         body = client.get(f"/v1/jobs/{job_id}").json()
@@ -175,23 +176,32 @@ def poll_until_done(client: Any, job_id: str) -> None:
         if body["status"] == "succeeded":
             return
         time.sleep(poll)
-        poll = min(0.1, poll * 1.5)
+        poll = min(0.5, poll * 1.5)
     raise TimeoutError(job_id)
 
 
 def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, Any]]:
-    started = time.perf_counter()
-    job_id = client.post("/v1/jobs", json=request).json()["id"]
-    poll_until_done(client, job_id)
-    summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
-    took = time.perf_counter() - started
+    """Submit, wait, fetch: (submit to result, s; the summary's runtime_s with the job's
+    fan-out totals and ``api_cpu_s``, this process's CPU meanwhile). Submit to result is
+    from the POST to the job's end as RQ records it (``ended_at``), plus the GET of the
+    result: what a client waiting on the job sees, without the poll interval."""
     from redis import Redis
     from rq.job import Job
     from rq.serializers import JSONSerializer
 
-    meta = Job.fetch(job_id, connection=Redis.from_url(REDIS_URL),
-                     serializer=JSONSerializer).meta
-    return took, {**summary["runtime_s"], "fanout": meta.get("fanout", {})}
+    cpu = time.process_time()
+    started = time.time()
+    job_id = client.post("/v1/jobs", json=request).json()["id"]
+    poll_until_done(client, job_id)
+    job = Job.fetch(job_id, connection=Redis.from_url(REDIS_URL), serializer=JSONSerializer)
+    fetch = time.perf_counter()
+    summary = client.get(f"/v1/jobs/{job_id}/result?format=summary").json()
+    fetch = time.perf_counter() - fetch
+    assert job.ended_at is not None
+    ended = job.ended_at.replace(tzinfo=datetime.UTC).timestamp()
+    took = ended - started + fetch
+    return took, {**summary["runtime_s"], "fanout": job.meta.get("fanout", {}),
+                  "api_cpu_s": time.process_time() - cpu}
 
 
 def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
@@ -208,11 +218,11 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
     moved = copy.deepcopy(request)
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
-    lines = [f"| run ({side * side:,} cells, 16 dirs, "
+    lines = [f"| run ({side * side:,} cells, any-angle, "
              f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
-             "peak RSS, workers (MiB) | worker CPU (s) | fields planned | planned again | "
-             "cache bytes | batches (by other workers) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "peak RSS, workers (MiB) | worker CPU (s) | API + poller CPU (s) | "
+             "fields planned | planned again | cache bytes | batches (by other workers) |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     # One worker session per cold run (its CPU is then that run's, plus a small warm-up job
     # per worker); the repeats run in a session of their own on the cache the cold run left.
     sessions: list[tuple[int, tuple[tuple[str, dict[str, Any]], ...]]] = []
@@ -243,7 +253,8 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
                      else f"{wall / cold1:.3f}x of cold")
             cpu_text = f"{cpu:.1f}" if len(runs) == 1 else f"{cpu:.1f} (both runs)"
             lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
-                         f"{ratio} | {rss:.0f} | {cpu_text} | {rt['fields_computed']} | "
+                         f"{ratio} | {rss:.0f} | {cpu_text} | {rt['api_cpu_s']:.1f} | "
+                         f"{rt['fields_computed']} | "
                          f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} | "
                          f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)}) |")
     redis.flushdb()
