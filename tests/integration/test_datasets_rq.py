@@ -79,10 +79,14 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
         "task": {"sources": sources.tolist(), "keep_fields": True},
         "batches": [[{"point": p.tolist(), "key": k}] for p, k in zip(points, keys,
                                                                       strict=True)]},))
+    from driftfleet.workers import pipeline
+
+    pipeline._GRAPHS.clear()  # this test process may hold the graph from an earlier test
     PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
         burst=True)
     job.refresh()
-    assert job.return_value() == {"batches": 2}, job.latest_result()
+    # A simple (non-forking) worker runs the job in its own process: no preload, it builds.
+    assert job.return_value() == {"batches": 2, "graph_inherited": False}, job.latest_result()
     digest = cache.sources_digest(sources)
     assert cache.RedisStore(redis_conn).contains_all(
         keys + [cache.column_key(k, digest) for k in keys])

@@ -11,7 +11,7 @@ from rq import Queue
 from rq.serializers import JSONSerializer
 
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import convert
+from driftfleet.workers import convert, pipeline
 from driftfleet.workers.pipeline import has_graph, planning_inputs
 from driftfleet.workers.runtime import cache
 from driftfleet.workers.runtime.jobs import preload_planner
@@ -66,6 +66,7 @@ def test_preload_loads_a_helpers_planner_once_and_ignores_other_jobs(rq_settings
     payload, _ = _helper_payload(redis_conn, "anyangle", 0)
     helper = queue.enqueue_call(HELPER, args=(payload,))
     key = cache.graph_key(payload["planning"], 1.0)
+    pipeline._GRAPHS.clear()  # this test process may hold it from an earlier test
     assert preload_planner(helper) is True and has_graph(key)
     assert preload_planner(helper) is False and has_graph(key)  # already held
     solve = queue.enqueue_call("driftfleet.workers.runtime.jobs.solve", args=("{}",))

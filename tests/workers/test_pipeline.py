@@ -224,7 +224,8 @@ class _StoreFanout:
     def compute(self, inputs, speed, items, task, local, outputs) -> None:  # type: ignore[no-untyped-def]
         from driftfleet.schemas.scenario import PlanningInputs
         from driftfleet.workers import convert
-        from driftfleet.workers.pipeline import build_graph_cached, plan_items
+        from driftfleet.workers.batches import plan_items
+        from driftfleet.workers.pipeline import build_graph_cached
 
         spec = convert.planning_spec(PlanningInputs.model_validate(inputs), None)
         graph, _ = build_graph_cached(inputs, spec, speed, self.store)

@@ -21,13 +21,13 @@ from pydantic import ValidationError
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.scenario import PlanningInputs
 from driftfleet.workers import convert
+from driftfleet.workers.batches import plan_items
 from driftfleet.workers.datasets import RedisDatasets
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import (
     Context,
     build_graph_cached,
     has_graph,
-    plan_items,
     solve_request,
 )
 from driftfleet.workers.runtime import cache
