@@ -21,9 +21,10 @@ columns measured from the vehicles would need every target's field again."""
 
 
 Item = dict[str, Any]
-"""One field of a batch, JSON-able: ``{"point": [x, y], "key": field key}``, plus ``"starts":
-[[x, y], ...]`` (direction "to") or ``"ends"`` (direction "from") when the legs from those
-starts (to those ends) are wanted instead of matrix lines."""
+"""One field of a batch, JSON-able: ``{"point": [x, y], "key": field key, "direction": "to" |
+"from"}`` (the task's direction when absent), plus ``"starts": [[x, y], ...]`` ("to") or
+``"ends"`` ("from") when the legs from those starts (to those ends) are wanted instead of
+matrix lines, with ``"legs"``: their store keys."""
 
 
 def plan_fields(graph: planning.Planner, points: np.ndarray,

@@ -52,7 +52,7 @@ again, so memory no longer grows with cells x targets x speeds."""
 
 class Fanout(Protocol):
     """Runs batches of items, possibly on other workers, which leave their outputs (matrix
-    columns, fields, legs: see `plan_items`) in the store; ``local`` runs a batch here and
+    lines, fields, legs: see `batches.plan_items`) in the store; ``local`` runs a batch here and
     ``outputs`` names the store keys a finished batch has left."""
 
     def compute(
