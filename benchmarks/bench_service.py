@@ -33,11 +33,12 @@ def small_request() -> dict[str, Any]:
     return {"scenario": small_scenario(), "algorithm": "dtaa", "seed": 0}
 
 
-def paper_request(cell_size: float) -> dict[str, Any]:
+def paper_request(cell_size: float, planner: str = "stencil") -> dict[str, Any]:
     from driftfleet.paper.scenarios import paper_scenario
 
-    return {"scenario": paper_scenario(50, 3, 0, cell_size=cell_size, stencil=16),
-            "algorithm": "dtaa"}
+    scenario = paper_scenario(50, 3, 0, cell_size=cell_size, stencil=16)
+    scenario["grid"]["planner"] = planner
+    return {"scenario": scenario, "algorithm": "dtaa"}
 
 
 def start_workers(settings: Any, count: int) -> list[subprocess.Popen[bytes]]:
@@ -106,7 +107,10 @@ def matrix_times(client: Any, request: dict[str, Any]) -> dict[str, float]:
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [min(990.0, v["position"][0] + 7.0), v["position"][1]]
     moved_rt = run(moved)
-    assert cached["cache_hit"] and moved_rt["fields_computed"] == 0
+    # The stencil reuses every target's field; any-angle plans one forward search per vehicle.
+    forward = request["scenario"]["grid"]["planner"] == "anyangle"
+    m = len(request["scenario"]["vehicles"])
+    assert cached["cache_hit"] and moved_rt["fields_computed"] == (m if forward else 0)
     return {"cold": cold["cost_matrix"], "cached": cached["cost_matrix"],
             "moved": moved_rt["cost_matrix"]}
 
@@ -140,14 +144,19 @@ def main(argv: list[str] | None = None) -> int:
                 rates[count] = throughput(client, small, jobs)
                 if count == 1:
                     for cell in ((10.0,) if args.quick else (10.0, 5.0)):
-                        t = matrix_times(client, paper_request(cell))
-                        rows.append((f"cost matrix n50 m10, {cell:g} m cells, 16 dirs: cold",
-                                     f"{t['cold']:.3f} s", "1.00x"))
-                        rows.append(("  identical request (cached fields)", f"{t['cached']:.3f} s",
-                                     f"{t['cached'] / t['cold']:.2f}x of cold"))
-                        rows.append(("  every vehicle moved (targets' fields reused)",
-                                     f"{t['moved']:.3f} s",
-                                     f"{t['moved'] / t['cold']:.2f}x of cold"))
+                        for planner in ("stencil", "anyangle"):
+                            t = matrix_times(client, paper_request(cell, planner))
+                            label = "16 dirs" if planner == "stencil" else "any-angle"
+                            moved = ("targets' fields reused" if planner == "stencil" else
+                                     "a forward search each, targets' fields reused")
+                            rows.append((f"cost matrix n50 m10, {cell:g} m cells, {label}: "
+                                         "cold", f"{t['cold']:.3f} s", "1.00x"))
+                            rows.append(("  identical request (cached fields)",
+                                         f"{t['cached']:.3f} s",
+                                         f"{t['cached'] / t['cold']:.2f}x of cold"))
+                            rows.append((f"  every vehicle moved ({moved})",
+                                         f"{t['moved']:.3f} s",
+                                         f"{t['moved'] / t['cold']:.2f}x of cold"))
         finally:
             stop_workers(procs)
     rows.insert(1, (f"throughput, 1 worker ({jobs} small jobs)", f"{rates[1]:.1f} jobs/s", "1.00x"))
