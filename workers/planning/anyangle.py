@@ -620,40 +620,42 @@ def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, c
 
 
 @njit(cache=True)
-def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
-               cell, kind, prm, uu, vv, speed):
-    """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
-    stack = np.empty((64, 2))
+def _chain(px, py, b, roots, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
+           sprm, suu, svv, prm, uu, vv, speed, reverse, stack):
+    """One refined leg between the point ``p`` and root ``b`` of ``roots``' fields, searched
+    in the current ``sprm/suu/svv``: the start join (``_start``) and the parent chain
+    (``_polyline``) from ``p`` to the root, turned round when ``reverse`` (a forward field:
+    the leg runs from the root to ``p``), then refined (``_refine``) in the true current
+    ``prm/uu/vv``. Waypoints and segment times; empty arrays when unreachable."""
     best, first, join, direct = _start(
-        px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
-        prm, uu, vv, speed, stack)
+        px, py, b, roots, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
+        sprm, suu, svv, speed, stack)
     if not best < np.inf:
         return np.empty((0, 2)), np.empty(0)
-    pts = _polyline(px, py, targets[b, 0], targets[b, 1], first, parent[b], vix, viy, ox, oy,
+    pts = _polyline(px, py, roots[b, 0], roots[b, 1], first, parent[b], vix, viy, ox, oy,
                     cell)
+    if reverse:
+        pts = pts[::-1].copy()
     if best == 0.0:
         return pts, np.zeros(pts.shape[0] - 1)
     return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
 
 
 @njit(cache=True)
+def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
+               cell, kind, prm, uu, vv, speed):
+    """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
+    return _chain(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
+                  cell, kind, prm, uu, vv, prm, uu, vv, speed, False, np.empty((64, 2)))
+
+
+@njit(cache=True)
 def _out_leg(qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
              kind, nprm, nuu, nvv, prm, uu, vv, speed, stack):
     """The leg from origin ``a`` to the point ``q`` on the origin's forward field (searched
-    in the reversed current, so its parents lead back to the origin): the start join and
-    parent chain as ``_start`` / ``_polyline`` find them from ``q`` in the reversed current,
-    turned round, then refined in the true current. Empty arrays when unreachable."""
-    best, first, join, direct = _start(
-        qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
-        nprm, nuu, nvv, speed, stack)
-    if not best < np.inf:
-        return np.empty((0, 2)), np.empty(0)
-    back = _polyline(qx, qy, origins[a, 0], origins[a, 1], first, parent[a], vix, viy, ox, oy,
-                     cell)
-    pts = back[::-1].copy()
-    if best == 0.0:
-        return pts, np.zeros(pts.shape[0] - 1)
-    return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
+    in the reversed current ``nprm/nuu/nvv``, so its parents lead back to the origin)."""
+    return _chain(qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy,
+                  cell, kind, nprm, nuu, nvv, prm, uu, vv, speed, True, stack)
 
 
 @njit(cache=True)

@@ -8,6 +8,8 @@ give ``TargetFields`` of the same shape, so caching, fan-out and re-plans do not
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from . import time_to_go
@@ -44,9 +46,15 @@ def target_fields(planner: Planner, target_points: np.ndarray) -> TargetFields:
     """
     if isinstance(planner, StencilGraph):
         return time_to_go.target_fields(planner, target_points)
-    points = np.array(target_points, dtype=float).reshape(-1, 2)
-    time_to_go.check_in_free_cells(planner, points, "targets")
-    times, parent = field_arrays(planner, points)
+    return _anyangle_fields(planner, target_points, "targets", field_arrays)
+
+
+def _anyangle_fields(planner: AnyAngleGrid, points_in: np.ndarray, kind: str,
+                     search: Callable[[AnyAngleGrid, np.ndarray],
+                                      tuple[np.ndarray, np.ndarray]]) -> TargetFields:
+    points = np.array(points_in, dtype=float).reshape(-1, 2)
+    time_to_go.check_in_free_cells(planner, points, kind)
+    times, parent = search(planner, points)
     for arr in (times, parent, points):
         arr.setflags(write=False)
     return TargetFields(times, parent, points)
@@ -90,12 +98,7 @@ def origin_fields(planner: Planner, origin_points: np.ndarray) -> TargetFields:
     """
     if not isinstance(planner, AnyAngleGrid):
         raise TypeError("forward fields are an any-angle planner feature")
-    points = np.array(origin_points, dtype=float).reshape(-1, 2)
-    time_to_go.check_in_free_cells(planner, points, "sources")
-    times, parent = origin_field_arrays(planner, points)
-    for arr in (times, parent, points):
-        arr.setflags(write=False)
-    return TargetFields(times, parent, points)
+    return _anyangle_fields(planner, origin_points, "sources", origin_field_arrays)
 
 
 def times_to(planner: AnyAngleGrid, fields: TargetFields, target_points: np.ndarray) -> np.ndarray:
