@@ -195,11 +195,6 @@ class SpeedPlan:
         self.okeys = [cache.origin_key(self.gkey, p) for p in self.origins]
         self.kept = {"to": {}, "from": {}}
 
-    @property
-    def fields(self) -> dict[int, tuple[np.ndarray, np.ndarray]]:
-        """The targets' kept fields by target index."""
-        return self.kept["to"]
-
     def of(self, direction: Direction) -> tuple[np.ndarray, list[str], np.ndarray]:
         """The points, field keys and the points their lines are measured at."""
         if direction == "to":
