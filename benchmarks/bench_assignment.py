@@ -27,10 +27,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from benchmarks.drift_costs import drift_times
 from driftfleet.workers.assignment import Problem, solve
 from driftfleet.workers.assignment.hgs import DEFAULT_TIME_LIMIT
+
+from benchmarks.drift_costs import drift_times
 
 RESULTS = Path(__file__).resolve().parent / "results" / "assignment.md"
 # Paper, Table 2: mean assignment time (s) at |A| = 1 and 10.

@@ -26,7 +26,6 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-
 from driftfleet.schemas.examples import matrix_scenario, small_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -72,8 +71,9 @@ def _stop(process: subprocess.Popen[bytes]) -> None:
             process.wait(15)
 
 
-async def _client(http: httpx.AsyncClient, request: dict[str, Any], until: float,
-                  tally: Tally) -> None:
+async def _client(
+    http: httpx.AsyncClient, request: dict[str, Any], until: float, tally: Tally
+) -> None:
     while time.monotonic() < until:
         started = time.monotonic()
         try:
@@ -149,24 +149,59 @@ def _percentile(values: list[float], q: float) -> float:
     return statistics.quantiles(values, n=100, method="inclusive")[int(q) - 1]
 
 
-def run(clients: int = 50, seconds: float = 60.0, workers: int = 2, scenario: str = "matrix",
-        redis_url: str = DEFAULT_REDIS_URL) -> dict[str, Any]:
+def run(
+    clients: int = 50,
+    seconds: float = 60.0,
+    workers: int = 2,
+    scenario: str = "matrix",
+    redis_url: str = DEFAULT_REDIS_URL,
+) -> dict[str, Any]:
     """Run the benchmark and return its numbers (processes are always cleaned up)."""
     queue = f"bench-{uuid.uuid4().hex[:8]}"
     env = _env(redis_url, queue)
     port = free_port()
     base_url = f"http://127.0.0.1:{port}"
-    request = {"scenario": matrix_scenario() if scenario == "matrix" else small_scenario(),
-               "algorithm": "greedy"}
+    request = {
+        "scenario": matrix_scenario() if scenario == "matrix" else small_scenario(),
+        "algorithm": "greedy",
+    }
     procs: list[subprocess.Popen[bytes]] = []
     try:
-        procs.append(subprocess.Popen(
-            [sys.executable, "-m", "driftfleet", "serve", "--host", "127.0.0.1", "--port",
-             str(port), "--log-level", "warning"], env=env, cwd=ROOT))
+        procs.append(
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    "-m",
+                    "driftfleet",
+                    "serve",
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    str(port),
+                    "--log-level",
+                    "warning",
+                ],
+                env=env,
+                cwd=ROOT,
+            )
+        )
         for i in range(workers):
-            procs.append(subprocess.Popen(
-                [sys.executable, "-m", "driftfleet", "worker", "--name", f"{queue}-w{i}",
-                 "--log-level", "warning"], env=env, cwd=ROOT))
+            procs.append(
+                subprocess.Popen(
+                    [
+                        sys.executable,
+                        "-m",
+                        "driftfleet",
+                        "worker",
+                        "--name",
+                        f"{queue}-w{i}",
+                        "--log-level",
+                        "warning",
+                    ],
+                    env=env,
+                    cwd=ROOT,
+                )
+            )
         _wait_healthy(base_url, procs[0])
         tally = asyncio.run(_drive(base_url, clients, seconds, request))
     finally:
@@ -176,13 +211,21 @@ def run(clients: int = 50, seconds: float = 60.0, workers: int = 2, scenario: st
     elapsed = max(1e-9, (tally.last_done or time.monotonic()) - tally.first_submit)
     lat = sorted(tally.submit_latency_s)
     return {
-        "clients": clients, "seconds": seconds, "workers": workers, "scenario": scenario,
-        "accepted": len(tally.accepted), "succeeded": tally.succeeded,
-        "failed": len(tally.failed), "unfinished": tally.unfinished,
-        "server_errors": tally.server_errors, "transport_errors": tally.transport_errors,
+        "clients": clients,
+        "seconds": seconds,
+        "workers": workers,
+        "scenario": scenario,
+        "accepted": len(tally.accepted),
+        "succeeded": tally.succeeded,
+        "failed": len(tally.failed),
+        "unfinished": tally.unfinished,
+        "server_errors": tally.server_errors,
+        "transport_errors": tally.transport_errors,
         "refused": tally.refused,
-        "submit_p50_ms": 1000 * _percentile(lat, 50), "submit_p99_ms": 1000 * _percentile(lat, 99),
-        "jobs_per_s": tally.succeeded / elapsed, "failures": tally.failed[:5],
+        "submit_p50_ms": 1000 * _percentile(lat, 50),
+        "submit_p99_ms": 1000 * _percentile(lat, 99),
+        "jobs_per_s": tally.succeeded / elapsed,
+        "failures": tally.failed[:5],
     }
 
 
@@ -192,29 +235,33 @@ def _forget(redis_url: str, queue: str, tally: Tally | None) -> None:
         from redis import Redis
 
         conn = Redis.from_url(redis_url, socket_connect_timeout=1, socket_timeout=5)
-        keys = [k for k in conn.scan_iter(match=f"*{queue}*", count=1000)]
+        keys = list(conn.scan_iter(match=f"*{queue}*", count=1000))
         if tally is not None:
             keys += [f"rq:job:{job_id}" for job_id in tally.accepted]
             keys += [f"rq:results:{job_id}" for job_id in tally.accepted]
         for start in range(0, len(keys), 500):
             conn.delete(*keys[start : start + 500])
         conn.close()
-    except Exception as exc:  # noqa: BLE001 - cleaning up is best effort
+    except Exception as exc:
         print(f"warning: could not clean Redis: {exc}", file=sys.stderr)
 
 
 def table(numbers: dict[str, Any]) -> str:
     n = numbers
-    return "\n".join([
-        f"Load: {n['clients']} concurrent clients for {n['seconds']:g} s, {n['workers']} workers, "
-        f"`{n['scenario']}` scenario, loopback ({platform.node()}, {os.cpu_count()} CPUs)",
-        "",
-        "| accepted | succeeded | failed | unfinished | 5xx | submit p50 | submit p99 | jobs/s |",
-        "|---:|---:|---:|---:|---:|---:|---:|---:|",
-        f"| {n['accepted']} | {n['succeeded']} | {n['failed']} | {n['unfinished']} | "
-        f"{n['server_errors']} | {n['submit_p50_ms']:.1f} ms | {n['submit_p99_ms']:.1f} ms | "
-        f"{n['jobs_per_s']:.1f} |",
-    ])
+    return "\n".join(
+        [
+            f"Load: {n['clients']} concurrent clients for {n['seconds']:g} s, "
+            f"{n['workers']} workers, `{n['scenario']}` scenario, "
+            f"loopback ({platform.node()}, {os.cpu_count()} CPUs)",
+            "",
+            "| accepted | succeeded | failed | unfinished | 5xx "
+            "| submit p50 | submit p99 | jobs/s |",
+            "|---:|---:|---:|---:|---:|---:|---:|---:|",
+            f"| {n['accepted']} | {n['succeeded']} | {n['failed']} | {n['unfinished']} | "
+            f"{n['server_errors']} | {n['submit_p50_ms']:.1f} ms | {n['submit_p99_ms']:.1f} ms | "
+            f"{n['jobs_per_s']:.1f} |",
+        ]
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,13 +26,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from driftfleet.paper.scenarios import paper_scenario
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import convert, pipeline, planning
+from driftfleet.workers import pipeline, planning
 from driftfleet.workers.assignment import Problem, check_routes, solve
 from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.errors import InfeasibleError, MissionError
+from driftfleet.workers.pipeline import convert
+
+from driftfleet.paper.scenarios import paper_scenario
 
 RESULTS = Path(__file__).resolve().parent / "results" / "mission.md"
 SERVICE_S = 120.0
@@ -47,8 +48,10 @@ def paper_problem(n: int, heterogeneity: int, index: int) -> Problem:
     """The paper's scenario ``(n, |A|, index)`` planned, as an unconstrained Problem."""
     scenario = Scenario.model_validate(paper_scenario(n, heterogeneity, index))
     matrix = planning.cost_matrix(
-        convert.planning_spec(scenario), convert.target_points(scenario),
-        convert.vehicle_points(scenario), [v.speed for v in scenario.vehicles],
+        convert.planning_spec(scenario),
+        convert.target_points(scenario),
+        convert.vehicle_points(scenario),
+        [v.speed for v in scenario.vehicles],
     )
     return pipeline.problem_of(scenario, matrix.times)
 
@@ -56,8 +59,14 @@ def paper_problem(n: int, heterogeneity: int, index: int) -> Problem:
 def run_one(problem: Problem, algorithm: str, options: dict[str, Any]) -> dict[str, Any]:
     """One solve: status, both objectives, q and time (NaN when not feasible)."""
     nan = math.nan
-    row: dict[str, Any] = {"status": "ok", "objective": nan, "q": nan, "total_time": nan,
-                           "makespan": nan, "time_s": nan}
+    row: dict[str, Any] = {
+        "status": "ok",
+        "objective": nan,
+        "q": nan,
+        "total_time": nan,
+        "makespan": nan,
+        "time_s": nan,
+    }
     started = time.perf_counter()
     try:
         s = solve(problem, algorithm, seed=0, options=options)
@@ -68,8 +77,13 @@ def run_one(problem: Problem, algorithm: str, options: dict[str, Any]) -> dict[s
         row["status"] = "refused" if "does not support" in exc.message else "n/a"
         return row
     check_routes(problem, s.routes)
-    row.update(objective=s.objective, q=s.q, total_time=s.total_time, makespan=s.makespan,
-               time_s=time.perf_counter() - started)
+    row.update(
+        objective=s.objective,
+        q=s.q,
+        total_time=s.total_time,
+        makespan=s.makespan,
+        time_s=time.perf_counter() - started,
+    )
     return row
 
 
@@ -84,15 +98,21 @@ def run(scenarios: int, time_limit: float) -> list[dict[str, Any]]:
             free = solve(served, "hgs", options=hgs)
             endurance = ENDURANCE_SHARE * free.makespan
             for objective in OBJECTIVES:
-                problem = replace(served, objective=objective,
-                                  endurance=np.full(base.n_vehicles, endurance))
+                problem = replace(
+                    served, objective=objective, endurance=np.full(base.n_vehicles, endurance)
+                )
                 for algorithm in ALGORITHMS:
                     if algorithm == "exact" and n > 12:
                         continue
                     row = run_one(problem, algorithm, hgs if algorithm == "hgs" else {})
-                    row.update(group=f"n{n} \\|A\\|={a}", index=index, objective_kind=objective,
-                               algorithm=algorithm, free_total=free.total_time,
-                               free_makespan=free.makespan)
+                    row.update(
+                        group=f"n{n} \\|A\\|={a}",
+                        index=index,
+                        objective_kind=objective,
+                        algorithm=algorithm,
+                        free_total=free.total_time,
+                        free_makespan=free.makespan,
+                    )
                     rows.append(row)
             print(f"n{n} A={a} #{index}: L = {free.makespan:.0f} s", flush=True)
     return rows
@@ -115,19 +135,26 @@ def tables(rows: list[dict[str, Any]]) -> str:
         "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     groups = list(dict.fromkeys(r["group"] for r in rows))
-    hgs_value = {(r["group"], r["index"], r["objective_kind"]): r["objective"]
-                 for r in rows if r["algorithm"] == "hgs"}
+    hgs_value = {
+        (r["group"], r["index"], r["objective_kind"]): r["objective"]
+        for r in rows
+        if r["algorithm"] == "hgs"
+    }
     for g in groups:
         for objective in OBJECTIVES:
             for algorithm in ALGORITHMS:
-                mine = [r for r in rows if r["group"] == g and r["algorithm"] == algorithm
-                        and r["objective_kind"] == objective]
+                mine = [
+                    r
+                    for r in rows
+                    if r["group"] == g
+                    and r["algorithm"] == algorithm
+                    and r["objective_kind"] == objective
+                ]
                 if not mine:
                     continue
                 ok = [r for r in mine if r["status"] == "ok"]
                 refused = all(r["status"] == "refused" for r in mine)
-                rel = _mean([r["objective"] / hgs_value[(g, r["index"], objective)]
-                             for r in ok])
+                rel = _mean([r["objective"] / hgs_value[(g, r["index"], objective)] for r in ok])
                 out.append(
                     f"| {g} | {objective} | {algorithm} | "
                     f"{'refused' if refused else f'{len(ok)}/{len(mine)}'} | "
@@ -149,20 +176,27 @@ def tables(rows: list[dict[str, Any]]) -> str:
     for g in groups:
         pairs = []
         for index in sorted({r["index"] for r in rows if r["group"] == g}):
-            by = {r["objective_kind"]: r for r in rows if r["group"] == g and
-                  r["index"] == index and r["algorithm"] == "hgs" and r["status"] == "ok"}
+            by = {
+                r["objective_kind"]: r
+                for r in rows
+                if r["group"] == g
+                and r["index"] == index
+                and r["algorithm"] == "hgs"
+                and r["status"] == "ok"
+            }
             if len(by) == 2:
                 pairs.append(by)
         if not pairs:
             out.append(f"| {g} | - | - | - | - | - | - |")
             continue
+
         def avg(kind: str, key: str, pairs: list[dict[str, Any]] = pairs) -> float:
             return _mean([p[kind][key] for p in pairs])
 
-        saved = 1 - _mean([p["makespan"]["makespan"] / p["total_time"]["makespan"]
-                           for p in pairs])
-        paid = _mean([p["makespan"]["total_time"] / p["total_time"]["total_time"]
-                      for p in pairs]) - 1
+        saved = 1 - _mean([p["makespan"]["makespan"] / p["total_time"]["makespan"] for p in pairs])
+        paid = (
+            _mean([p["makespan"]["total_time"] / p["total_time"]["total_time"] for p in pairs]) - 1
+        )
         out.append(
             f"| {g} ({len(pairs)}) | {_fmt(avg('total_time', 'free_total'))} "
             f"| {_fmt(avg('total_time', 'free_makespan'))} "

@@ -49,8 +49,7 @@ def _leg_times(g: Any, sources: np.ndarray, targets: np.ndarray, direction: str)
     return times_to(g, origin_fields(g, sources), targets)
 
 
-def uniform_errors(planner: str, stencil: int, cell: float,
-                   direction: str = "to") -> np.ndarray:
+def uniform_errors(planner: str, stencil: int, cell: float, direction: str = "to") -> np.ndarray:
     from driftfleet.workers.planning import PlanningSpec, Region, UniformField, build_planner
 
     target = np.array([203.0, 198.0])
@@ -60,8 +59,9 @@ def uniform_errors(planner: str, stencil: int, cell: float,
     for ratio in (0.3, 0.54, 0.9):
         for ang in (0.0, 0.4, 1.1, 2.6, 4.0):
             w = ratio * np.array([np.cos(ang), np.sin(ang)])
-            spec = PlanningSpec(Region(0, 0, 400, 400), cell, stencil, UniformField(tuple(w)),
-                                (), planner)
+            spec = PlanningSpec(
+                Region(0, 0, 400, 400), cell, stencil, UniformField(tuple(w)), (), planner
+            )
             g = build_planner(spec, 1.0)
             got = _leg_times(g, sources, target[None], direction)[:, 0]
             want = np.array([uniform_time(target - s, w, 1.0) for s in sources])
@@ -69,21 +69,29 @@ def uniform_errors(planner: str, stencil: int, cell: float,
     return np.concatenate(out)
 
 
-def paper_errors(planner: str, stencil: int, cell: float, pairs: np.ndarray,
-                 want: np.ndarray, direction: str = "to") -> np.ndarray:
+def paper_errors(
+    planner: str,
+    stencil: int,
+    cell: float,
+    pairs: np.ndarray,
+    want: np.ndarray,
+    direction: str = "to",
+) -> np.ndarray:
     from driftfleet.workers.planning import LinearField, PlanningSpec, Region, build_planner
 
-    spec = PlanningSpec(Region(0, 0, 1000, 1000), cell, stencil, LinearField(PAPER_GRADIENT),
-                        (), planner)
+    spec = PlanningSpec(
+        Region(0, 0, 1000, 1000), cell, stencil, LinearField(PAPER_GRADIENT), (), planner
+    )
     g = build_planner(spec, 1.0)
     got = np.diag(_leg_times(g, pairs[:, 0], pairs[:, 1], direction))
     return got / want - 1
 
 
 def pipeline_seconds(planner: str, stencil: int, cell: float) -> float:
-    from driftfleet.paper.scenarios import paper_scenario
     from driftfleet.schemas.jobs import JobRequest
     from driftfleet.workers import pipeline
+
+    from driftfleet.paper.scenarios import paper_scenario
 
     scenario = paper_scenario(50, 10, 0, 0, cell, stencil, None)
     scenario["grid"]["planner"] = planner
@@ -117,8 +125,18 @@ def compile_seconds() -> tuple[float, float]:
     """(first call with an empty cache, first call with the cache filled), fresh processes."""
     with tempfile.TemporaryDirectory() as tmp:
         env = dict(os.environ, NUMBA_CACHE_DIR=tmp)
-        runs = [float(subprocess.run([sys.executable, "-c", _COMPILE], env=env, check=True,
-                                     capture_output=True, text=True).stdout) for _ in range(2)]
+        runs = [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", _COMPILE],
+                    env=env,
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                ).stdout
+            )
+            for _ in range(2)
+        ]
     return runs[0], runs[1]
 
 
@@ -138,7 +156,8 @@ def run(repeats: int) -> str:
         for _ in range(repeats):  # interleaved, so load on the machine hits every planner
             for planner, stencil in PLANNERS:
                 times.setdefault(_label(planner, stencil), []).append(
-                    pipeline_seconds(planner, stencil, cell))
+                    pipeline_seconds(planner, stencil, cell)
+                )
         base = statistics.median(times["stencil 16"])
         for planner, stencil in PLANNERS:
             u = uniform_errors(planner, stencil, cell)

@@ -24,8 +24,6 @@ from pathlib import Path
 
 import numpy as np
 import scipy
-from scipy.sparse.csgraph import dijkstra
-
 from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
@@ -39,6 +37,7 @@ from driftfleet.workers.planning import (
     times_from,
 )
 from driftfleet.workers.planning.obstacles import inside_any
+from scipy.sparse.csgraph import dijkstra
 
 REGION = Region(0, 0, 1000, 1000)
 PAPER_FIELD = LinearField(((3e-4, 2e-4), (-2e-4, 3e-4)))

@@ -42,8 +42,14 @@ JOB_TIMEOUT_S = 3600
 def timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float, str]:
     """Run ``cmd`` under /usr/bin/time: (wall s, peak RSS MiB, stdout)."""
     with tempfile.NamedTemporaryFile("r", suffix=".time") as log:
-        r = subprocess.run(TIME[:1] + ["-o", log.name] + TIME[1:] + cmd, capture_output=True,
-                           text=True, cwd=ROOT, env=env, check=False)
+        r = subprocess.run(
+            [*TIME[:1], "-o", log.name, *TIME[1:], *cmd],
+            capture_output=True,
+            text=True,
+            cwd=ROOT,
+            env=env,
+            check=False,
+        )
         if r.returncode != 0:
             raise RuntimeError(r.stderr[-2000:])
         wall, kib = log.read().split()[-2:]
@@ -54,8 +60,9 @@ def cli_solve(request: dict[str, Any], algorithm: str = "dtaa") -> dict[str, Any
     with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
         json.dump(request, f)
     try:
-        wall, rss, out = timed([sys.executable, "-m", "driftfleet", "solve", f.name, "--json",
-                                "-q", "-a", algorithm])
+        wall, rss, out = timed(
+            [sys.executable, "-m", "driftfleet", "solve", f.name, "--json", "-q", "-a", algorithm]
+        )
     finally:
         os.unlink(f.name)
     summary = json.loads(out)
@@ -64,13 +71,17 @@ def cli_solve(request: dict[str, Any], algorithm: str = "dtaa") -> dict[str, Any
 
 def row(label: str, cells: int, n: int, m: int, speeds: int, res: dict[str, Any]) -> str:
     rt = res["rt"]
-    return (f"| {label} | {cells:,} | {n} | {m} | {speeds} | {res['wall']:.1f} | "
-            f"{res['rss']:.0f} | {rt['fields_computed']} | {rt.get('fields_replanned', 0)} |")
+    return (
+        f"| {label} | {cells:,} | {n} | {m} | {speeds} | {res['wall']:.1f} | "
+        f"{res['rss']:.0f} | {rt['fields_computed']} | {rt.get('fields_replanned', 0)} |"
+    )
 
 
-HEADER = ("| run | cells | targets | vehicles | speeds | wall (s) | peak RSS (MiB) | "
-          "fields planned | fields planned again for legs |\n"
-          "|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+HEADER = (
+    "| run | cells | targets | vehicles | speeds | wall (s) | peak RSS (MiB) | "
+    "fields planned | fields planned again for legs |\n"
+    "|---|---:|---:|---:|---:|---:|---:|---:|---:|"
+)
 
 
 def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
@@ -78,7 +89,8 @@ def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
     lx, ly = [math.log(x) for x in xs], [math.log(y) for y in ys]
     mx, my = sum(lx) / len(lx), sum(ly) / len(ly)
     return sum((a - mx) * (b - my) for a, b in zip(lx, ly, strict=True)) / sum(
-        (a - mx) ** 2 for a in lx)
+        (a - mx) ** 2 for a in lx
+    )
 
 
 def section_cells() -> str:
@@ -88,8 +100,9 @@ def section_cells() -> str:
         lines.append(row("CLI, cold", side * side, 50, 10, 1, res))
         xs.append(side * side)
         ys.append(res["rt"]["cost_matrix"] + 1e-9)
-    return "\n".join(lines) + (f"\n\nCost-matrix time grows as cells^{slope(xs, ys):.2f} "
-                               "(least squares over the rows).")
+    return "\n".join(lines) + (
+        f"\n\nCost-matrix time grows as cells^{slope(xs, ys):.2f} (least squares over the rows)."
+    )
 
 
 def section_targets() -> str:
@@ -100,8 +113,9 @@ def section_targets() -> str:
         lines.append(row("CLI, cold", 90_000, n, m, 1, res))
         xs.append(n)
         ys.append(res["rt"]["cost_matrix"])
-    return "\n".join(lines) + (f"\n\nCost-matrix time grows as targets^{slope(xs, ys):.2f} "
-                               "(least squares over the rows).")
+    return "\n".join(lines) + (
+        f"\n\nCost-matrix time grows as targets^{slope(xs, ys):.2f} (least squares over the rows)."
+    )
 
 
 def section_memory() -> str:
@@ -111,16 +125,37 @@ def section_memory() -> str:
 
 def start_workers(settings: Any, count: int, tag: str) -> list[subprocess.Popen[str]]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DRIFTFLEET_")}
-    env.update(REDIS_URL=settings.redis_url, DRIFTFLEET_QUEUE_NAME=settings.queue_name,
-               DRIFTFLEET_JOB_TIMEOUT_S=str(settings.job_timeout_s), PYTHONPATH=str(ROOT))
+    env.update(
+        REDIS_URL=settings.redis_url,
+        DRIFTFLEET_QUEUE_NAME=settings.queue_name,
+        DRIFTFLEET_JOB_TIMEOUT_S=str(settings.job_timeout_s),
+        PYTHONPATH=str(ROOT),
+    )
     procs = []
     for i in range(count):
         log = Path(tempfile.gettempdir()) / f"bench-scale-{tag}-{i}.time"
-        procs.append(subprocess.Popen(
-            TIME[:1] + ["-o", str(log), "-f", "%e %M %U %S"]
-            + [sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
-               "--name", f"scale-{uuid.uuid4().hex[:6]}"],
-            env=env, cwd=ROOT, text=True))
+        procs.append(
+            subprocess.Popen(
+                [
+                    *TIME[:1],
+                    "-o",
+                    str(log),
+                    "-f",
+                    "%e %M %U %S",
+                    sys.executable,
+                    "-m",
+                    "driftfleet",
+                    "worker",
+                    "--log-level",
+                    "warning",
+                    "--name",
+                    f"scale-{uuid.uuid4().hex[:6]}",
+                ],
+                env=env,
+                cwd=ROOT,
+                text=True,
+            )
+        )
     return procs
 
 
@@ -150,10 +185,9 @@ def stop_workers(procs: list[subprocess.Popen[str]], tag: str) -> tuple[float, f
 def warm_up(client: Any, settings: Any, redis: Any, count: int) -> None:
     """Wait until the workers listen and run one small job on each. The job gives its own
     cost matrix, so it plans nothing and leaves nothing in the cache."""
+    from driftfleet.schemas.examples import matrix_scenario
     from rq import Queue, Worker
     from rq.serializers import JSONSerializer
-
-    from driftfleet.schemas.examples import matrix_scenario
 
     queue = Queue(settings.queue_name, connection=redis, serializer=JSONSerializer)
     deadline = time.monotonic() + 120
@@ -200,43 +234,54 @@ def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, An
     assert job.ended_at is not None
     ended = job.ended_at.replace(tzinfo=datetime.UTC).timestamp()
     took = ended - started + fetch
-    return took, {**summary["runtime_s"], "fanout": job.meta.get("fanout", {}),
-                  "api_cpu_s": time.process_time() - cpu}
+    return took, {
+        **summary["runtime_s"],
+        "fanout": job.meta.get("fanout", {}),
+        "api_cpu_s": time.process_time() - cpu,
+    }
 
 
-def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
-                  counts: Sequence[int] = (1, 2)) -> str:
+def section_queue(
+    side: int = 1000, targets: int = 40, vehicles: int = 10, counts: Sequence[int] = (1, 2)
+) -> str:
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
     from fastapi.testclient import TestClient
     from redis import Redis
 
-    from driftfleet.service.app import create_app
-    from driftfleet.service.settings import Settings
-
     redis = Redis.from_url(REDIS_URL)
-    request: dict[str, Any] = {"scenario": scale_scenario(side, targets, vehicles),
-                               "algorithm": "dtaa"}
+    request: dict[str, Any] = {
+        "scenario": scale_scenario(side, targets, vehicles),
+        "algorithm": "dtaa",
+    }
     moved = copy.deepcopy(request)
     for v in moved["scenario"]["vehicles"]:
         v["position"] = [v["position"][0], min(990.0, v["position"][1] + 3.0)]
-    lines = [f"| run ({side * side:,} cells, any-angle, "
-             f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
-             "peak RSS, workers (MiB) | worker CPU (s) | API + poller CPU (s) | "
-             "fields planned | planned again | cache bytes | batches (by other workers) |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        f"| run ({side * side:,} cells, any-angle, "
+        f"{targets} targets, {vehicles} vehicles) | submit to result (s) | ratio | "
+        "peak RSS, workers (MiB) | worker CPU (s) | API + poller CPU (s) | "
+        "fields planned | planned again | cache bytes | batches (by other workers) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     # One worker session per cold run (its CPU is then that run's, plus a small warm-up job
     # per worker); the repeats run in a session of their own on the cache the cold run left.
     sessions: list[tuple[int, tuple[tuple[str, dict[str, Any]], ...]]] = []
     for count in counts:
         sessions.append((count, (("cold", request),)))
         if count == 1:
-            sessions.append((1, (("identical request", request),
-                                 ("every vehicle moved 3 m", moved))))
+            sessions.append(
+                (1, (("identical request", request), ("every vehicle moved 3 m", moved)))
+            )
     cold1 = None
     for count, jobs in sessions:
         if jobs[0][0] == "cold":
             redis.flushdb()
-        settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}",
-                            job_timeout_s=JOB_TIMEOUT_S)
+        settings = Settings(
+            redis_url=REDIS_URL,
+            queue_name=f"scale-{uuid.uuid4().hex[:6]}",
+            job_timeout_s=JOB_TIMEOUT_S,
+        )
         tag = f"{count}-{uuid.uuid4().hex[:4]}"
         procs = start_workers(settings, count, tag)
         runs = []
@@ -249,35 +294,41 @@ def section_queue(side: int = 1000, targets: int = 40, vehicles: int = 10,
             rss, cpu = stop_workers(procs, tag)
         for label, wall, rt in runs:
             cold1 = cold1 or wall
-            ratio = (f"{cold1 / wall:.2f}x faster than 1 worker cold" if count > counts[0]
-                     else f"{wall / cold1:.3f}x of cold")
+            ratio = (
+                f"{cold1 / wall:.2f}x faster than 1 worker cold"
+                if count > counts[0]
+                else f"{wall / cold1:.3f}x of cold"
+            )
             cpu_text = f"{cpu:.1f}" if len(runs) == 1 else f"{cpu:.1f} (both runs)"
-            lines.append(f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
-                         f"{ratio} | {rss:.0f} | {cpu_text} | {rt['api_cpu_s']:.1f} | "
-                         f"{rt['fields_computed']} | "
-                         f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} | "
-                         f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)}) |")
+            lines.append(
+                f"| {count} worker{'s' if count > 1 else ''}, {label} | {wall:.2f} | "
+                f"{ratio} | {rss:.0f} | {cpu_text} | {rt['api_cpu_s']:.1f} | "
+                f"{rt['fields_computed']} | "
+                f"{rt.get('fields_replanned', 0)} | {rt.get('cache_bytes', 0):,} | "
+                f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)}) |"
+            )
     redis.flushdb()
     return "\n".join(lines)
 
 
-def section_large(side: int = 1000, targets: int = 500, vehicles: int = 100,
-                  speeds: int = 4, workers: int = 2) -> str:
+def section_large(
+    side: int = 1000, targets: int = 500, vehicles: int = 100, speeds: int = 4, workers: int = 2
+) -> str:
     """The issue's full size through the queue: a million cells, 500 targets, 100 vehicles of
     4 distinct speeds, on ``workers`` workers (it streams). Its time and the workers' peak
     RSS; no baseline is run (one worker would take twice as long), the ratio is against the
     job's own field count."""
-    from fastapi.testclient import TestClient
-    from redis import Redis
-
     from driftfleet.service.app import create_app
     from driftfleet.service.settings import Settings
+    from fastapi.testclient import TestClient
+    from redis import Redis
 
     redis = Redis.from_url(REDIS_URL)
     request = {"scenario": scale_scenario(side, targets, vehicles, speeds), "algorithm": "dtaa"}
     redis.flushdb()
-    settings = Settings(redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}",
-                        job_timeout_s=JOB_TIMEOUT_S)
+    settings = Settings(
+        redis_url=REDIS_URL, queue_name=f"scale-{uuid.uuid4().hex[:6]}", job_timeout_s=JOB_TIMEOUT_S
+    )
     tag = f"large-{uuid.uuid4().hex[:4]}"
     procs = start_workers(settings, workers, tag)
     try:
@@ -288,25 +339,30 @@ def section_large(side: int = 1000, targets: int = 500, vehicles: int = 100,
         rss, cpu = stop_workers(procs, tag)
     redis.flushdb()
     searches = rt["fields_computed"] + rt.get("fields_replanned", 0)
-    return "\n".join([
-        "| run | cells | targets | vehicles | speeds | submit to result (s) | peak RSS, "
-        "workers (MiB) | worker CPU (s) | fields planned | planned again | CPU s per field "
-        "search | cache bytes |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
-        f"| {workers} workers, cold | {side * side:,} | {targets} | {vehicles} | {speeds} | "
-        f"{wall:.1f} | {rss:.0f} | {cpu:.0f} | {rt['fields_computed']} | "
-        f"{rt.get('fields_replanned', 0)} | {cpu / max(1, searches):.2f} | "
-        f"{rt.get('cache_bytes', 0):,} |",
-    ])
+    return "\n".join(
+        [
+            "| run | cells | targets | vehicles | speeds | submit to result (s) | peak RSS, "
+            "workers (MiB) | worker CPU (s) | fields planned | planned again | CPU s per field "
+            "search | cache bytes |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+            f"| {workers} workers, cold | {side * side:,} | {targets} | {vehicles} | {speeds} | "
+            f"{wall:.1f} | {rss:.0f} | {cpu:.0f} | {rt['fields_computed']} | "
+            f"{rt.get('fields_replanned', 0)} | {cpu / max(1, searches):.2f} | "
+            f"{rt.get('cache_bytes', 0):,} |",
+        ]
+    )
 
 
 def section_assignment(ga: bool = True) -> str:
     from driftfleet.workers.assignment import solve
+
     from tests.assignment.instances import random_problem
 
     problem = random_problem(500, 100, n_caps=1, seed=0)
-    lines = ["| algorithm (n500 m100, 1 capability) | time (s) | time / dtaa | q |",
-             "|---|---:|---:|---:|"]
+    lines = [
+        "| algorithm (n500 m100, 1 capability) | time (s) | time / dtaa | q |",
+        "|---|---:|---:|---:|",
+    ]
     base = None
     for name in ("dtaa", "greedy", "hgs") + (("ga",) if ga else ()):
         started = time.perf_counter()
@@ -314,29 +370,49 @@ def section_assignment(ga: bool = True) -> str:
         took = time.perf_counter() - started
         base = base or took
         label = {"hgs": "hgs (2 s default)", "ga": "ga (paper settings, the defaults)"}
-        lines.append(f"| {label.get(name, name)} | {took:.3f} | {took / base:.1f} | "
-                     f"{sol.q:.4f} |")
+        lines.append(f"| {label.get(name, name)} | {took:.3f} | {took / base:.1f} | {sol.q:.4f} |")
     return "\n".join(lines)
 
 
-SECTIONS = {"cells": section_cells, "targets": section_targets, "memory": section_memory,
-            "queue": section_queue, "assignment": section_assignment, "large": section_large}
+SECTIONS = {
+    "cells": section_cells,
+    "targets": section_targets,
+    "memory": section_memory,
+    "queue": section_queue,
+    "assignment": section_assignment,
+    "large": section_large,
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--section", action="append", choices=sorted(SECTIONS),
-                        help="run only these sections (repeatable; default all)")
-    parser.add_argument("--queue-side", type=int, default=1000,
-                        help="cells per side of the queue section's grid (smoke: 200)")
+    parser.add_argument(
+        "--section",
+        action="append",
+        choices=sorted(SECTIONS),
+        help="run only these sections (repeatable; default all)",
+    )
+    parser.add_argument(
+        "--queue-side",
+        type=int,
+        default=1000,
+        help="cells per side of the queue section's grid (smoke: 200)",
+    )
     parser.add_argument("--queue-targets", type=int, default=40)
     parser.add_argument("--queue-vehicles", type=int, default=10)
-    parser.add_argument("--queue-workers", type=int, action="append",
-                        help="worker counts to run (repeatable; default 1 and 2)")
+    parser.add_argument(
+        "--queue-workers",
+        type=int,
+        action="append",
+        help="worker counts to run (repeatable; default 1 and 2)",
+    )
     args = parser.parse_args(argv)
-    SECTIONS["queue"] = lambda: section_queue(args.queue_side, args.queue_targets,
-                                              args.queue_vehicles,
-                                              tuple(args.queue_workers or (1, 2)))
+    SECTIONS["queue"] = lambda: section_queue(
+        args.queue_side,
+        args.queue_targets,
+        args.queue_vehicles,
+        tuple(args.queue_workers or (1, 2)),
+    )
     out = []
     # "large" (the full 1 M x 500 x 4-speed job, ~15 min on 2 cores) runs only when asked.
     for name in args.section or [name for name in SECTIONS if name != "large"]:
@@ -348,8 +424,10 @@ def main(argv: list[str] | None = None) -> int:
         out.append(block)
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
     with RESULTS.open("a") as f:
-        f.write(f"<!-- python -m benchmarks.bench_scale {' '.join(argv or sys.argv[1:])}, "
-                f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores -->\n")
+        f.write(
+            f"<!-- python -m benchmarks.bench_scale {' '.join(argv or sys.argv[1:])}, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores -->\n"
+        )
         f.write("\n".join(out) + "\n")
     return 0
 

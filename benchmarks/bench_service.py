@@ -43,11 +43,26 @@ def paper_request(cell_size: float, planner: str = "stencil") -> dict[str, Any]:
 
 def start_workers(settings: Any, count: int) -> list[subprocess.Popen[bytes]]:
     env = {k: v for k, v in os.environ.items() if not k.startswith("DRIFTFLEET_")}
-    env.update(REDIS_URL=settings.redis_url, DRIFTFLEET_QUEUE_NAME=settings.queue_name,
-               PYTHONPATH=str(ROOT))
+    env.update(
+        REDIS_URL=settings.redis_url,
+        DRIFTFLEET_QUEUE_NAME=settings.queue_name,
+        PYTHONPATH=str(ROOT),
+    )
     procs = [
-        subprocess.Popen([sys.executable, "-m", "driftfleet", "worker", "--log-level", "warning",
-                          "--name", f"bench-{uuid.uuid4().hex[:6]}"], env=env, cwd=ROOT)
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "driftfleet",
+                "worker",
+                "--log-level",
+                "warning",
+                "--name",
+                f"bench-{uuid.uuid4().hex[:6]}",
+            ],
+            env=env,
+            cwd=ROOT,
+        )
         for _ in range(count)
     ]
     time.sleep(1.5)  # let them import and register
@@ -111,19 +126,21 @@ def matrix_times(client: Any, request: dict[str, Any]) -> dict[str, float]:
     forward = request["scenario"]["grid"]["planner"] == "anyangle"
     m = len(request["scenario"]["vehicles"])
     assert cached["cache_hit"] and moved_rt["fields_computed"] == (m if forward else 0)
-    return {"cold": cold["cost_matrix"], "cached": cached["cost_matrix"],
-            "moved": moved_rt["cost_matrix"]}
+    return {
+        "cold": cold["cost_matrix"],
+        "cached": cached["cost_matrix"],
+        "moved": moved_rt["cost_matrix"],
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--quick", action="store_true", help="fewer repeats (CI smoke)")
     args = parser.parse_args(argv)
-    from fastapi.testclient import TestClient
-    from redis import Redis
-
     from driftfleet.service.app import create_app
     from driftfleet.service.settings import Settings
+    from fastapi.testclient import TestClient
+    from redis import Redis
 
     repeats, jobs = (5, 10) if args.quick else (20, 40)
     Redis.from_url(REDIS_URL).flushdb()
@@ -138,30 +155,56 @@ def main(argv: list[str] | None = None) -> int:
             with TestClient(create_app(settings)) as client:
                 if count == 1:
                     lat = latency(client, small, repeats)
-                    rows.append(("job latency, small scenario (submit to result), median",
-                                 f"{statistics.median(lat) * 1000:.0f} ms",
-                                 f"p90 {sorted(lat)[int(0.9 * (len(lat) - 1))] * 1000:.0f} ms"))
+                    rows.append(
+                        (
+                            "job latency, small scenario (submit to result), median",
+                            f"{statistics.median(lat) * 1000:.0f} ms",
+                            f"p90 {sorted(lat)[int(0.9 * (len(lat) - 1))] * 1000:.0f} ms",
+                        )
+                    )
                 rates[count] = throughput(client, small, jobs)
                 if count == 1:
-                    for cell in ((10.0,) if args.quick else (10.0, 5.0)):
+                    for cell in (10.0,) if args.quick else (10.0, 5.0):
                         for planner in ("stencil", "anyangle"):
                             t = matrix_times(client, paper_request(cell, planner))
                             label = "16 dirs" if planner == "stencil" else "any-angle"
-                            moved = ("targets' fields reused" if planner == "stencil" else
-                                     "a forward search each, targets' fields reused")
-                            rows.append((f"cost matrix n50 m10, {cell:g} m cells, {label}: "
-                                         "cold", f"{t['cold']:.3f} s", "1.00x"))
-                            rows.append(("  identical request (cached fields)",
-                                         f"{t['cached']:.3f} s",
-                                         f"{t['cached'] / t['cold']:.2f}x of cold"))
-                            rows.append((f"  every vehicle moved ({moved})",
-                                         f"{t['moved']:.3f} s",
-                                         f"{t['moved'] / t['cold']:.2f}x of cold"))
+                            moved = (
+                                "targets' fields reused"
+                                if planner == "stencil"
+                                else "a forward search each, targets' fields reused"
+                            )
+                            rows.append(
+                                (
+                                    f"cost matrix n50 m10, {cell:g} m cells, {label}: cold",
+                                    f"{t['cold']:.3f} s",
+                                    "1.00x",
+                                )
+                            )
+                            rows.append(
+                                (
+                                    "  identical request (cached fields)",
+                                    f"{t['cached']:.3f} s",
+                                    f"{t['cached'] / t['cold']:.2f}x of cold",
+                                )
+                            )
+                            rows.append(
+                                (
+                                    f"  every vehicle moved ({moved})",
+                                    f"{t['moved']:.3f} s",
+                                    f"{t['moved'] / t['cold']:.2f}x of cold",
+                                )
+                            )
         finally:
             stop_workers(procs)
     rows.insert(1, (f"throughput, 1 worker ({jobs} small jobs)", f"{rates[1]:.1f} jobs/s", "1.00x"))
-    rows.insert(2, (f"throughput, 2 workers ({jobs} small jobs)", f"{rates[2]:.1f} jobs/s",
-                    f"{rates[2] / rates[1]:.2f}x of 1 worker"))
+    rows.insert(
+        2,
+        (
+            f"throughput, 2 workers ({jobs} small jobs)",
+            f"{rates[2]:.1f} jobs/s",
+            f"{rates[2] / rates[1]:.2f}x of 1 worker",
+        ),
+    )
     lines = ["| measure | value | ratio |", "|---|---|---|"]
     lines += [f"| {a} | {b} | {c} |" for a, b, c in rows]
     table = "\n".join(lines)

@@ -12,8 +12,9 @@ from driftfleet.paper.scenarios import FIELD, OBSTACLES, REGION, _free_points
 SPEEDS = (1.0, 1.5, 2.0, 2.5)
 
 
-def scale_scenario(side: int, targets: int, vehicles: int = 10, speeds: int = 1,
-                   stencil: int = 16, seed: int = 0) -> dict[str, Any]:
+def scale_scenario(
+    side: int, targets: int, vehicles: int = 10, speeds: int = 1, stencil: int = 16, seed: int = 0
+) -> dict[str, Any]:
     """``side`` x ``side`` cells, one capability, vehicle speeds cycling through ``speeds``
     of SPEEDS; positions uniform outside the obstacles (seeded)."""
     rng = np.random.default_rng([seed, side, targets, vehicles, speeds])
@@ -24,9 +25,17 @@ def scale_scenario(side: int, targets: int, vehicles: int = 10, speeds: int = 1,
         "grid": {"cell_size": cell, "stencil": stencil},
         "field": FIELD,
         "obstacles": OBSTACLES,
-        "targets": [{"id": f"T{i + 1}", "position": pts[i].round(3).tolist(), "demands": ["A"]}
-                    for i in range(targets)],
-        "vehicles": [{"id": f"V{k + 1}", "position": pts[targets + k].round(3).tolist(),
-                      "capability": "A", "speed": SPEEDS[k % speeds]}
-                     for k in range(vehicles)],
+        "targets": [
+            {"id": f"T{i + 1}", "position": pts[i].round(3).tolist(), "demands": ["A"]}
+            for i in range(targets)
+        ],
+        "vehicles": [
+            {
+                "id": f"V{k + 1}",
+                "position": pts[targets + k].round(3).tolist(),
+                "capability": "A",
+                "speed": SPEEDS[k % speeds],
+            }
+            for k in range(vehicles)
+        ],
     }

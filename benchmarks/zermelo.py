@@ -43,17 +43,25 @@ def _rhs(gradient: np.ndarray, offset: np.ndarray, v: float):
     def f(_t: float, s: np.ndarray) -> np.ndarray:
         x, y, th = s
         cs, sn = np.cos(th), np.sin(th)
-        return np.array([
-            v * cs + a * x + b * y + offset[0],
-            v * sn + c * x + d * y + offset[1],
-            c * sn * sn + (a - d) * sn * cs - b * cs * cs,
-        ])
+        return np.array(
+            [
+                v * cs + a * x + b * y + offset[0],
+                v * sn + c * x + d * y + offset[1],
+                c * sn * sn + (a - d) * sn * cs - b * cs * cs,
+            ]
+        )
 
     return f
 
 
-def linear_time(gradient: np.ndarray, start: np.ndarray, end: np.ndarray, v: float,
-                offset: np.ndarray | None = None, tries: int = 5) -> float:
+def linear_time(
+    gradient: np.ndarray,
+    start: np.ndarray,
+    end: np.ndarray,
+    v: float,
+    offset: np.ndarray | None = None,
+    tries: int = 5,
+) -> float:
     """Least time from ``start`` to ``end`` in the linear current ``gradient @ x + offset``
     by shooting Zermelo extremals (no obstacles; ``inf`` if no shot converges)."""
     g = np.asarray(gradient, dtype=float)
@@ -76,8 +84,9 @@ def linear_time(gradient: np.ndarray, start: np.ndarray, end: np.ndarray, v: flo
         th0, t_end = p
         if t_end <= 0:
             return np.array([1e6, 1e6])
-        sol = solve_ivp(f, (0.0, t_end), [start[0], start[1], th0], rtol=1e-11, atol=1e-9,
-                        method="DOP853")
+        sol = solve_ivp(
+            f, (0.0, t_end), [start[0], start[1], th0], rtol=1e-11, atol=1e-9, method="DOP853"
+        )
         return (sol.y[:2, -1] - end) / dist
 
     best = np.inf

@@ -19,8 +19,9 @@ EXIT_INVALID = 2
 EXIT_FAILED = 3
 
 
-def _load_request(path: str, algorithm: str, seed: int, options: list[str],
-                  objective: str | None = None) -> dict[str, Any]:
+def _load_request(
+    path: str, algorithm: str, seed: int, options: list[str], objective: str | None = None
+) -> dict[str, Any]:
     """A scenario file (or a whole job request) plus the command-line choices; the objective
     is the flag's, else the job request's, else ``total_time``."""
     text = sys.stdin.read() if path == "-" else Path(path).read_text()
@@ -32,8 +33,13 @@ def _load_request(path: str, algorithm: str, seed: int, options: list[str],
         name, _, value = item.partition("=")
         parsed[name] = json.loads(value) if value else True
     chosen = objective or (data.get("objective") if is_request else None) or "total_time"
-    return {"scenario": scenario, "algorithm": algorithm, "seed": seed, "options": parsed,
-            "objective": chosen}
+    return {
+        "scenario": scenario,
+        "algorithm": algorithm,
+        "seed": seed,
+        "options": parsed,
+        "objective": chosen,
+    }
 
 
 def _fmt(x: Any, digits: int = 1) -> str:
@@ -77,8 +83,13 @@ def summary_table(fc: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _solve_locally(request: dict[str, Any], quiet: bool, currents: str | None = None,
-                   time: str | None = None, depth: float | None = None) -> dict[str, Any] | None:
+def _solve_locally(
+    request: dict[str, Any],
+    quiet: bool,
+    currents: str | None = None,
+    time: str | None = None,
+    depth: float | None = None,
+) -> dict[str, Any] | None:
     """The result of solving ``request`` in-process (a tqdm bar on a terminal), with the
     currents of a NetCDF file if given, or None after printing the error's code, field path
     and message."""
@@ -95,9 +106,17 @@ def _solve_locally(request: dict[str, Any], quiet: bool, currents: str | None = 
             bar.refresh()
 
         try:
-            return solve(request["scenario"], request["algorithm"], request["seed"],
-                         request["options"], objective=request["objective"], progress=progress,
-                         currents=currents, time=time, depth=depth).model_dump(mode="json")
+            return solve(
+                request["scenario"],
+                request["algorithm"],
+                request["seed"],
+                request["options"],
+                objective=request["objective"],
+                progress=progress,
+                currents=currents,
+                time=time,
+                depth=depth,
+            ).model_dump(mode="json")
         except MissionError as exc:
             path = "--currents" if exc.path == ("currents",) else ".".join(map(str, exc.path))
             print(f"error ({exc.code}) at {path or '-'}: {exc.message}", file=sys.stderr)
@@ -107,7 +126,7 @@ def _solve_locally(request: dict[str, Any], quiet: bool, currents: str | None = 
 def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
     """Write the result as GeoJSON, GPX (one file) or QGroundControl plans (one
     ``OUT/<vehicle>.plan`` per routed vehicle); the paths written."""
-    from driftfleet.workers import exports
+    from driftfleet.workers.outputs import exports
 
     if fmt == "geojson":
         Path(out).write_text(json.dumps(fc, allow_nan=False))
@@ -126,14 +145,13 @@ def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [],
-                            args.objective)
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
     fc = _solve_locally(request, args.quiet, args.currents, args.time, args.depth)
     if fc is None:
         return EXIT_INVALID
     written: list[str] = []
     if args.out:
-        from driftfleet.workers.exports import ExportError
+        from driftfleet.workers.outputs.exports import ExportError
 
         try:
             written = write_output(fc, args.out, args.format)
@@ -151,18 +169,21 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def cmd_plot(args: argparse.Namespace) -> int:
     from driftfleet.plot import draw
-    from driftfleet.workers.map_layers import map_layers
+    from driftfleet.workers.outputs.map_layers import map_layers
 
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [],
-                            args.objective)
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
     if args.result:
         fc = json.loads(Path(args.result).read_text())
     else:
         fc = _solve_locally(request, args.quiet)
         if fc is None:
             return EXIT_INVALID
-    out = draw(map_layers(request["scenario"], fc), args.out, size_px=(args.width, args.height),
-               dpi=args.dpi)
+    out = draw(
+        map_layers(request["scenario"], fc),
+        args.out,
+        size_px=(args.width, args.height),
+        dpi=args.dpi,
+    )
     print(f"map written to {out} ({args.width} x {args.height} px)")
     return 0
 
@@ -178,9 +199,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
     # Slow or idle clients cannot hold connections: deadlines for headers, bodies and
     # keep-alive, and a cap on open connections (README, Operating).
     uvicorn.run(
-        create_app(settings), host=args.host, port=args.port, log_level=args.log_level,
-        http=guarded_protocol(settings.headers_timeout_s, settings.body_timeout_s,
-                              settings.max_connections),
+        create_app(settings),
+        host=args.host,
+        port=args.port,
+        log_level=args.log_level,
+        http=guarded_protocol(
+            settings.headers_timeout_s, settings.body_timeout_s, settings.max_connections
+        ),
         timeout_keep_alive=settings.keep_alive_s,
     )
     return 0
@@ -201,18 +226,18 @@ def cmd_worker(args: argparse.Namespace) -> int:
     # Import the job code (numpy, scipy, PyVRP, the planner) and load the planner's compiled
     # kernels once, before forking: each job's work-horse then starts warm instead of paying
     # ~0.5 s of imports and ~1 s of kernel loading.
-    import driftfleet.workers.pipeline  # noqa: F401
+    import driftfleet.workers.pipeline
     import driftfleet.workers.runtime.jobs  # noqa: F401
     from driftfleet.workers.planning.planner import warm_up
 
     warm_up()
 
     connection = Redis.from_url(settings.redis_url)
-    queue = Queue(args.queue or settings.queue_name, connection=connection,
-                  serializer=JSONSerializer)
+    queue = Queue(
+        args.queue or settings.queue_name, connection=connection, serializer=JSONSerializer
+    )
     worker_class = PromptSimpleWorker if args.simple else PromptWorker
-    worker = worker_class([queue], connection=connection, serializer=JSONSerializer,
-                          name=args.name)
+    worker = worker_class([queue], connection=connection, serializer=JSONSerializer, name=args.name)
     worker.work(burst=args.burst, with_scheduler=True, logging_level=args.log_level.upper())
     return 0
 
@@ -220,13 +245,18 @@ def cmd_worker(args: argparse.Namespace) -> int:
 def cmd_submit(args: argparse.Namespace) -> int:
     from driftfleet_client import DriftFleetClient, DriftFleetError, JobFailedError
 
-    request = _load_request(args.file, args.algorithm, args.seed, args.option or [],
-                            args.objective)
+    request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
     try:
         with DriftFleetClient(base_url=args.url, api_key=args.api_key) as client:
-            fc = client.solve(request["scenario"], algorithm=args.algorithm, seed=args.seed,
-                              options=request["options"], objective=request["objective"],
-                              progress=not args.quiet, timeout=args.timeout)
+            fc = client.solve(
+                request["scenario"],
+                algorithm=args.algorithm,
+                seed=args.seed,
+                options=request["options"],
+                objective=request["objective"],
+                progress=not args.quiet,
+                timeout=args.timeout,
+            )
     except JobFailedError as exc:
         print(f"job failed: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -261,8 +291,10 @@ def jobs_table(jobs: list[Any]) -> str:
     for job in jobs:
         when = job.created_at.strftime("%Y-%m-%d %H:%M:%S") if job.created_at else "-"
         error = f"{job.error.code}: {job.error.message}" if job.error else ""
-        lines.append(f"{job.id:<32}  {job.status.value:<9}  {job.progress:>8.0%}  {when:<19}  "
-                     f"{error}".rstrip())
+        lines.append(
+            f"{job.id:<32}  {job.status.value:<9}  {job.progress:>8.0%}  {when:<19}  "
+            f"{error}".rstrip()
+        )
     return "\n".join(lines)
 
 
@@ -301,10 +333,19 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("file", help="scenario JSON file (or a job request), - for stdin")
         p.add_argument("--algorithm", "-a", choices=ALGORITHMS, default="dtaa")
         p.add_argument("--seed", type=int, default=0)
-        p.add_argument("--objective", choices=OBJECTIVES, default=None,
-                       help="what to minimise (default total_time)")
-        p.add_argument("--option", "-o", action="append", metavar="NAME=VALUE",
-                       help="algorithm option, e.g. -o time_limit=5 (repeatable)")
+        p.add_argument(
+            "--objective",
+            choices=OBJECTIVES,
+            default=None,
+            help="what to minimise (default total_time)",
+        )
+        p.add_argument(
+            "--option",
+            "-o",
+            action="append",
+            metavar="NAME=VALUE",
+            help="algorithm option, e.g. -o time_limit=5 (repeatable)",
+        )
         p.add_argument("--quiet", "-q", action="store_true", help="no progress bar")
 
     def add_request_args(p: argparse.ArgumentParser) -> None:
@@ -314,20 +355,29 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
-    p.add_argument("--currents", metavar="FILE.nc",
-                   help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field")
+    p.add_argument(
+        "--currents",
+        metavar="FILE.nc",
+        help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field",
+    )
     p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
-    p.add_argument("--depth", type=float, help="depth of the currents, m (nearest; default "
-                   "the shallowest)")
-    p.add_argument("--format", choices=("geojson", "gpx", "qgc"), default="geojson",
-                   help="--out as GeoJSON, GPX 1.1, or QGroundControl plans (--out is then a "
-                   "folder receiving <vehicle>.plan)")
+    p.add_argument(
+        "--depth", type=float, help="depth of the currents, m (nearest; default the shallowest)"
+    )
+    p.add_argument(
+        "--format",
+        choices=("geojson", "gpx", "qgc"),
+        default="geojson",
+        help="--out as GeoJSON, GPX 1.1, or QGroundControl plans (--out is then a "
+        "folder receiving <vehicle>.plan)",
+    )
     p.set_defaults(func=cmd_solve)
 
     p = sub.add_parser("plot", help="draw the routes over the field and obstacles as a PNG")
     add_choices(p)
-    p.add_argument("--result", help="draw this result GeoJSON (from solve --out) instead of "
-                   "solving first")
+    p.add_argument(
+        "--result", help="draw this result GeoJSON (from solve --out) instead of solving first"
+    )
     p.add_argument("--out", required=True, help="the PNG to write")
     p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
     p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")

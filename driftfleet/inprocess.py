@@ -19,14 +19,19 @@ def invalid_input(exc: ValidationError) -> InvalidInputError:
     message naming up to ten of them."""
     errors: list[dict[str, object]] = [
         {"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
-        for e in exc.errors(include_url=False)]
+        for e in exc.errors(include_url=False)
+    ]
     path = tuple(exc.errors()[0]["loc"]) if errors else ()
     return InvalidInputError(issues_message(errors), path, errors)
 
 
-def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
-                options: Mapping[str, Any] | None = None,
-                objective: str = "total_time") -> JobRequest:
+def job_request(
+    scenario: Mapping[str, Any] | BaseModel,
+    algorithm: str = "dtaa",
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+    objective: str = "total_time",
+) -> JobRequest:
     """The validated job request for a scenario (a dict or a ``Scenario``).
 
     Raises
@@ -36,18 +41,31 @@ def job_request(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa"
     """
     data = scenario.model_dump(mode="json") if isinstance(scenario, BaseModel) else scenario
     try:
-        return JobRequest.model_validate({"scenario": data, "algorithm": algorithm,
-                                          "seed": seed, "options": dict(options or {}),
-                                          "objective": objective})
+        return JobRequest.model_validate(
+            {
+                "scenario": data,
+                "algorithm": algorithm,
+                "seed": seed,
+                "options": dict(options or {}),
+                "objective": objective,
+            }
+        )
     except ValidationError as exc:
         raise invalid_input(exc) from None
 
 
-def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed: int = 0,
-          options: Mapping[str, Any] | None = None, *, objective: str = "total_time",
-          progress: Callable[[float], None] | None = None,
-          currents: str | os.PathLike[str] | bytes | None = None, time: str | None = None,
-          depth: float | None = None) -> FeatureCollection:
+def solve(
+    scenario: Mapping[str, Any] | BaseModel,
+    algorithm: str = "dtaa",
+    seed: int = 0,
+    options: Mapping[str, Any] | None = None,
+    *,
+    objective: str = "total_time",
+    progress: Callable[[float], None] | None = None,
+    currents: str | os.PathLike[str] | bytes | None = None,
+    time: str | None = None,
+    depth: float | None = None,
+) -> FeatureCollection:
     """Path-plan and assign ``scenario`` in-process and return the routes with their summary.
 
     Parameters
@@ -87,7 +105,7 @@ def solve(scenario: Mapping[str, Any] | BaseModel, algorithm: str = "dtaa", seed
     >>> import json, driftfleet
     >>> fc = driftfleet.solve(json.load(open("examples/paper.json")), seed=0)  # doctest: +SKIP
     """
-    from driftfleet.workers import datasets
+    from driftfleet.workers.geo import datasets
 
     store = datasets.MemoryDatasets()
     if currents is not None:

@@ -21,9 +21,14 @@ ARROW_SPACING = 0.09
 """Distance between two arrowheads on a route, as a fraction of the axes' width."""
 SPEED_COLOURS = ListedColormap(colormaps["viridis"](np.linspace(0.0, 0.9, 256)), "speed")
 """Viridis up to 0.9 (as the HTML map): its palest yellow would vanish on the sea."""
-_LABEL_OFFSETS = ((4, 3, "left", "bottom"), (-4, 3, "right", "bottom"),
-                  (4, -3, "left", "top"), (-4, -3, "right", "top"),
-                  (0, 5, "center", "bottom"), (0, -5, "center", "top"))
+_LABEL_OFFSETS = (
+    (4, 3, "left", "bottom"),
+    (-4, 3, "right", "bottom"),
+    (4, -3, "left", "top"),
+    (-4, -3, "right", "top"),
+    (0, 5, "center", "bottom"),
+    (0, -5, "center", "top"),
+)
 """(dx, dy) in points and alignment of the candidate places for a target's label."""
 
 
@@ -44,8 +49,10 @@ def _vehicle_label(route: dict[str, Any]) -> str:
     n = len(route["stops"])
     if not n:
         return f"{route['vehicle']} ({route['capability']}): idle"
-    return (f"{route['vehicle']} ({route['capability']}): {n} target{'s' if n > 1 else ''}, "
-            f"{_clock(route['travel_time'])}")
+    return (
+        f"{route['vehicle']} ({route['capability']}): {n} target{'s' if n > 1 else ''}, "
+        f"{_clock(route['travel_time'])}"
+    )
 
 
 def _route_arrows(ax: Any, xy: np.ndarray, colour: str) -> None:
@@ -65,13 +72,24 @@ def _route_arrows(ax: Any, xy: np.ndarray, colour: str) -> None:
         tail = screen[k] + t * seg[k]
         head = tail + seg[k] / length[k] * 1e-3 * ax.bbox.width
         a, b = inverse.transform(tail), inverse.transform(head)
-        ax.annotate("", xy=b, xytext=a, zorder=4,
-                    arrowprops={"arrowstyle": "-|>,head_length=0.5,head_width=0.25",
-                                "color": colour, "lw": 0, "shrinkA": 0, "shrinkB": 0})
+        ax.annotate(
+            "",
+            xy=b,
+            xytext=a,
+            zorder=4,
+            arrowprops={
+                "arrowstyle": "-|>,head_length=0.5,head_width=0.25",
+                "color": colour,
+                "lw": 0,
+                "shrinkA": 0,
+                "shrinkB": 0,
+            },
+        )
 
 
-def _label_targets(ax: Any, fig: Any, targets: list[dict[str, Any]], fixed: list[Any],
-                   starts: list[list[float]]) -> None:
+def _label_targets(
+    ax: Any, fig: Any, targets: list[dict[str, Any]], fixed: list[Any], starts: list[list[float]]
+) -> None:
     """Label each target with "id demands" where it overlaps the fewest labels (``fixed``
     ones, the vehicles', included) and markers (targets and vehicle ``starts``)."""
     renderer = fig.canvas.get_renderer()
@@ -82,14 +100,26 @@ def _label_targets(ax: Any, fig: Any, targets: list[dict[str, Any]], fixed: list
         text = f"{target['id']} {'·'.join(target['demands'])}"
         best: tuple[float, Any] | None = None
         for dx, dy, ha, va in _LABEL_OFFSETS:
-            label = ax.annotate(text, target["position"], xytext=(dx, dy),
-                                textcoords="offset points", ha=ha, va=va, fontsize=5.5,
-                                zorder=6, color="#111")
+            label = ax.annotate(
+                text,
+                target["position"],
+                xytext=(dx, dy),
+                textcoords="offset points",
+                ha=ha,
+                va=va,
+                fontsize=5.5,
+                zorder=6,
+                color="#111",
+            )
             box = label.get_window_extent(renderer)
             cost = sum(box.overlaps(b) for b in placed)
             cost += sum(1 for x, y in markers if box.contains(x, y) and (x, y) != (mx, my))
-            if not (frame.x0 <= box.x0 and box.x1 <= frame.x1 and frame.y0 <= box.y0
-                    and box.y1 <= frame.y1):
+            if not (
+                frame.x0 <= box.x0
+                and box.x1 <= frame.x1
+                and frame.y0 <= box.y0
+                and box.y1 <= frame.y1
+            ):
                 cost += 100
             if best is None or cost < best[0]:
                 if best is not None:
@@ -110,8 +140,12 @@ def _halo() -> list[Any]:
     return [patheffects.withStroke(linewidth=1.6, foreground="white")]
 
 
-def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEFAULT_SIZE_PX,
-         dpi: int = DEFAULT_DPI) -> Path:
+def draw(
+    layers: dict[str, Any],
+    out: str | Path,
+    size_px: tuple[int, int] = DEFAULT_SIZE_PX,
+    dpi: int = DEFAULT_DPI,
+) -> Path:
     """Draw ``layers`` (from `workers.map_layers.map_layers`) into the PNG ``out``."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -141,11 +175,21 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
         u, v = np.asarray(field["u"]), np.asarray(field["v"])
         speed = np.hypot(u, v)
         cell = min(field["spacing"][0], field["spacing"][1] * layers["aspect"])
-        quiver = ax.quiver(xy[:, 0], xy[:, 1], u, v, speed, zorder=1,
-                           scale_units="xy", angles="xy", width=0.0022, headwidth=4,
-                           cmap=SPEED_COLOURS,
-                           scale=max(float(speed.max()), 1e-12) / (0.85 * cell),
-                           clim=(field["speed_min"], field["speed_max"] or 1.0))
+        quiver = ax.quiver(
+            xy[:, 0],
+            xy[:, 1],
+            u,
+            v,
+            speed,
+            zorder=1,
+            scale_units="xy",
+            angles="xy",
+            width=0.0022,
+            headwidth=4,
+            cmap=SPEED_COLOURS,
+            scale=max(float(speed.max()), 1e-12) / (0.85 * cell),
+            clim=(field["speed_min"], field["speed_max"] or 1.0),
+        )
         bar_ax = fig.add_axes((0.74, 0.79, 0.22, 0.018))
         bar = fig.colorbar(quiver, cax=bar_ax, orientation="horizontal")
         bar.set_label("current speed (m/s)", fontsize=6)
@@ -156,56 +200,114 @@ def draw(layers: dict[str, Any], out: str | Path, size_px: tuple[int, int] = DEF
         codes: list[np.uint8] = []
         for ring in rings:
             vertices += [*ring, ring[0]]
-            codes += ([MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1)
-                      + [MplPath.CLOSEPOLY])
-        ax.add_patch(PathPatch(MplPath(vertices, codes), facecolor="#8c8c8c", alpha=0.85,
-                               edgecolor="#4d4d4d", lw=0.6, zorder=2))
+            codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1) + [MplPath.CLOSEPOLY]
+        ax.add_patch(
+            PathPatch(
+                MplPath(vertices, codes),
+                facecolor="#8c8c8c",
+                alpha=0.85,
+                edgecolor="#4d4d4d",
+                lw=0.6,
+                zorder=2,
+            )
+        )
 
     handles: list[Any] = []
     vehicle_labels: list[Any] = []
     for r in layers["routes"]:
         xy = np.asarray(r["coordinates"], dtype=float)
         if len(xy) > 1:
-            ax.plot(xy[:, 0], xy[:, 1], color=r["colour"], lw=1.1, zorder=3,
-                    solid_joinstyle="round")
+            ax.plot(
+                xy[:, 0], xy[:, 1], color=r["colour"], lw=1.1, zorder=3, solid_joinstyle="round"
+            )
             _route_arrows(ax, xy, r["colour"])
-        ax.scatter(xy[:1, 0], xy[:1, 1], marker="s", s=22, color=r["colour"],
-                   edgecolor="black", lw=0.5, zorder=5)
-        vehicle_labels.append(ax.annotate(
-            r["vehicle"], xy[0], xytext=(4, -4), textcoords="offset points", fontsize=6,
-            fontweight="bold", color=r["colour"], va="top", zorder=6, path_effects=_halo()))
+        ax.scatter(
+            xy[:1, 0],
+            xy[:1, 1],
+            marker="s",
+            s=22,
+            color=r["colour"],
+            edgecolor="black",
+            lw=0.5,
+            zorder=5,
+        )
+        vehicle_labels.append(
+            ax.annotate(
+                r["vehicle"],
+                xy[0],
+                xytext=(4, -4),
+                textcoords="offset points",
+                fontsize=6,
+                fontweight="bold",
+                color=r["colour"],
+                va="top",
+                zorder=6,
+                path_effects=_halo(),
+            )
+        )
         if len(handles) < LEGEND_VEHICLES:
             handles.append(Line2D([], [], color=r["colour"], lw=2, label=_vehicle_label(r)))
     if len(layers["routes"]) > LEGEND_VEHICLES:
-        handles.append(Line2D([], [], ls="", label=f"... and "
-                              f"{len(layers['routes']) - LEGEND_VEHICLES} more vehicles"))
+        handles.append(
+            Line2D(
+                [],
+                [],
+                ls="",
+                label=f"... and {len(layers['routes']) - LEGEND_VEHICLES} more vehicles",
+            )
+        )
 
     targets = layers["targets"]
     if targets:
         xy = np.asarray([t["position"] for t in targets])
-        ax.scatter(xy[:, 0], xy[:, 1], s=14, facecolor="white", edgecolor="black", lw=0.8,
-                   zorder=5)
-        _label_targets(ax, fig, targets, vehicle_labels,
-                       [r["coordinates"][0] for r in layers["routes"]])
+        ax.scatter(xy[:, 0], xy[:, 1], s=14, facecolor="white", edgecolor="black", lw=0.8, zorder=5)
+        _label_targets(
+            ax, fig, targets, vehicle_labels, [r["coordinates"][0] for r in layers["routes"]]
+        )
 
     legend = layers["legend"]
     title = layers.get("name") or "driftfleet job"
     ax.set_title(title, fontsize=8, loc="left")
-    figures = (f"{legend['algorithm']} (seed {legend['seed']})\n"
-               f"objective {_fmt(legend['objective'], 1)} s "
-               f"({_clock(legend['objective'] or 0)})\n"
-               f"lower bound {_fmt(legend['lower_bound'], 1)} s (certified)\n"
-               f"q = {_fmt(legend['q'], 3)}   paper q = {_fmt(legend['paper_q'], 3)}")
+    figures = (
+        f"{legend['algorithm']} (seed {legend['seed']})\n"
+        f"objective {_fmt(legend['objective'], 1)} s "
+        f"({_clock(legend['objective'] or 0)})\n"
+        f"lower bound {_fmt(legend['lower_bound'], 1)} s (certified)\n"
+        f"q = {_fmt(legend['q'], 3)}   paper q = {_fmt(legend['paper_q'], 3)}"
+    )
     fig.text(0.74, 0.93, figures, fontsize=6.5, va="top", linespacing=1.5)
     handles += [
-        Line2D([], [], marker="o", ls="", markerfacecolor="white", markeredgecolor="black",
-               markersize=4, label="target: id and demands"),
-        Line2D([], [], marker="s", ls="", color="#888", markeredgecolor="black",
-               markersize=4, label="vehicle start"),
+        Line2D(
+            [],
+            [],
+            marker="o",
+            ls="",
+            markerfacecolor="white",
+            markeredgecolor="black",
+            markersize=4,
+            label="target: id and demands",
+        ),
+        Line2D(
+            [],
+            [],
+            marker="s",
+            ls="",
+            color="#888",
+            markeredgecolor="black",
+            markersize=4,
+            label="vehicle start",
+        ),
         Patch(facecolor="#8c8c8c", edgecolor="#4d4d4d", label="obstacle or land"),
     ]
-    fig.legend(handles=handles, loc="upper left", bbox_to_anchor=(0.735, 0.70), fontsize=5.5,
-               frameon=False, handlelength=1.6, borderaxespad=0)
+    fig.legend(
+        handles=handles,
+        loc="upper left",
+        bbox_to_anchor=(0.735, 0.70),
+        fontsize=5.5,
+        frameon=False,
+        handlelength=1.6,
+        borderaxespad=0,
+    )
     out = Path(out)
     fig.savefig(out, dpi=dpi, format="png")
     return out

@@ -45,8 +45,9 @@ def currents(lon: np.ndarray, lat: np.ndarray, hour: float = 0.0) -> tuple[np.nd
     east, north = -np.cos(np.radians(y)), -slope
     norm = np.hypot(east, north)
     u, v = core * east / norm, core * north / norm
-    land = (offshore < 0) | (np.hypot((x - ISLAND[0]) * np.cos(np.radians(y)),
-                                      y - ISLAND[1]) < ISLAND[2])
+    land = (offshore < 0) | (
+        np.hypot((x - ISLAND[0]) * np.cos(np.radians(y)), y - ISLAND[1]) < ISLAND[2]
+    )
     u[land] = np.nan
     v[land] = np.nan
     return u, v
@@ -63,33 +64,75 @@ def cmems_dataset(hours: tuple[float, ...] = (0.0, 24.0)):  # type: ignore[no-un
     dims = ("time", "depth", "latitude", "longitude")
     ds = xr.Dataset(
         {
-            "uo": (dims, u, {"standard_name": "eastward_sea_water_velocity",
-                             "long_name": "Eastward velocity", "units": "m s-1",
-                             "valid_min": -5.0, "valid_max": 5.0}),
-            "vo": (dims, v, {"standard_name": "northward_sea_water_velocity",
-                             "long_name": "Northward velocity", "units": "m s-1",
-                             "valid_min": -5.0, "valid_max": 5.0}),
+            "uo": (
+                dims,
+                u,
+                {
+                    "standard_name": "eastward_sea_water_velocity",
+                    "long_name": "Eastward velocity",
+                    "units": "m s-1",
+                    "valid_min": -5.0,
+                    "valid_max": 5.0,
+                },
+            ),
+            "vo": (
+                dims,
+                v,
+                {
+                    "standard_name": "northward_sea_water_velocity",
+                    "long_name": "Northward velocity",
+                    "units": "m s-1",
+                    "valid_min": -5.0,
+                    "valid_max": 5.0,
+                },
+            ),
         },
         coords={
-            "time": ("time", times, {"standard_name": "time", "long_name": "Time",
-                                     "axis": "T"}),
-            "depth": ("depth", np.array([0.494025], dtype=np.float32),
-                      {"standard_name": "depth", "long_name": "Depth", "units": "m",
-                       "positive": "down", "axis": "Z"}),
-            "latitude": ("latitude", LAT.astype(np.float32),
-                         {"standard_name": "latitude", "long_name": "Latitude",
-                          "units": "degrees_north", "axis": "Y"}),
-            "longitude": ("longitude", LON.astype(np.float32),
-                          {"standard_name": "longitude", "long_name": "Longitude",
-                           "units": "degrees_east", "axis": "X"}),
+            "time": ("time", times, {"standard_name": "time", "long_name": "Time", "axis": "T"}),
+            "depth": (
+                "depth",
+                np.array([0.494025], dtype=np.float32),
+                {
+                    "standard_name": "depth",
+                    "long_name": "Depth",
+                    "units": "m",
+                    "positive": "down",
+                    "axis": "Z",
+                },
+            ),
+            "latitude": (
+                "latitude",
+                LAT.astype(np.float32),
+                {
+                    "standard_name": "latitude",
+                    "long_name": "Latitude",
+                    "units": "degrees_north",
+                    "axis": "Y",
+                },
+            ),
+            "longitude": (
+                "longitude",
+                LON.astype(np.float32),
+                {
+                    "standard_name": "longitude",
+                    "long_name": "Longitude",
+                    "units": "degrees_east",
+                    "axis": "X",
+                },
+            ),
         },
-        attrs={"Conventions": "CF-1.8", "title": "driftfleet example: coastal jet (synthetic)",
-               "source": "examples/make_geo_example.py", "institution": "driftfleet"},
+        attrs={
+            "Conventions": "CF-1.8",
+            "title": "driftfleet example: coastal jet (synthetic)",
+            "source": "examples/make_geo_example.py",
+            "institution": "driftfleet",
+        },
     )
     for name in ("uo", "vo"):
         ds[name].encoding.update(_FillValue=np.float32(np.nan), dtype="float32")
-    ds["time"].encoding.update(units="hours since 1950-01-01", calendar="gregorian",
-                               dtype="float64")
+    ds["time"].encoding.update(
+        units="hours since 1950-01-01", calendar="gregorian", dtype="float64"
+    )
     return ds
 
 
@@ -100,9 +143,16 @@ SCENARIO = {
     "grid": {"cell_size": 500, "stencil": 16},
     "field": {"kind": "dataset", "id": "0" * 64},
     "obstacles": [
-        {"kind": "geojson", "geometry": {"type": "Polygon", "coordinates": [
-            [[4.42, 43.05], [4.52, 43.05], [4.52, 43.12], [4.42, 43.12], [4.42, 43.05]],
-            [[4.45, 43.07], [4.49, 43.07], [4.49, 43.10], [4.45, 43.10], [4.45, 43.07]]]}},
+        {
+            "kind": "geojson",
+            "geometry": {
+                "type": "Polygon",
+                "coordinates": [
+                    [[4.42, 43.05], [4.52, 43.05], [4.52, 43.12], [4.42, 43.12], [4.42, 43.05]],
+                    [[4.45, 43.07], [4.49, 43.07], [4.49, 43.10], [4.45, 43.10], [4.45, 43.07]],
+                ],
+            },
+        },
     ],
     "targets": [
         {"id": "T1", "position": [4.05, 43.20], "demands": ["survey"]},
@@ -135,10 +185,24 @@ def picture(routes: Path, out: Path) -> None:
     u, v = currents(LON, LAT)
     fig, ax = plt.subplots(figsize=(8, 5.6), dpi=100)
     speed = np.hypot(u, v)
-    ax.pcolormesh(LON, LAT, np.where(np.isnan(speed), np.nan, speed), cmap="Blues",
-                  shading="nearest", vmin=0, vmax=0.9)
-    ax.pcolormesh(LON, LAT, np.where(np.isnan(speed), 1.0, np.nan), cmap="Greys", vmin=0,
-                  vmax=1.6, shading="nearest")
+    ax.pcolormesh(
+        LON,
+        LAT,
+        np.where(np.isnan(speed), np.nan, speed),
+        cmap="Blues",
+        shading="nearest",
+        vmin=0,
+        vmax=0.9,
+    )
+    ax.pcolormesh(
+        LON,
+        LAT,
+        np.where(np.isnan(speed), 1.0, np.nan),
+        cmap="Greys",
+        vmin=0,
+        vmax=1.6,
+        shading="nearest",
+    )
     ax.quiver(LON[::2], LAT[::2], u[::2, ::2], v[::2, ::2], color="#355", scale=12, width=0.002)
     for obstacle in SCENARIO["obstacles"]:
         for ring in obstacle["geometry"]["coordinates"]:
@@ -149,13 +213,17 @@ def picture(routes: Path, out: Path) -> None:
         p, g = feature["properties"], feature["geometry"]
         xy = np.asarray(g["coordinates"]).reshape(-1, 2)
         if p["role"] == "route":
-            ax.plot(xy[:, 0], xy[:, 1], lw=2, color=next(colours),
-                    label=f"{p['vehicle']} ({p['capability']}, {p['travel_time'] / 3600:.1f} h)")
+            ax.plot(
+                xy[:, 0],
+                xy[:, 1],
+                lw=2,
+                color=next(colours),
+                label=f"{p['vehicle']} ({p['capability']}, {p['travel_time'] / 3600:.1f} h)",
+            )
             ax.plot(*xy[0], "s", color="k", ms=6)
         elif p["role"] == "target":
             ax.plot(*xy[0], "o", color="gold", mec="k", ms=7)
-            ax.annotate(p["target"], xy[0], xytext=(4, 4), textcoords="offset points",
-                        fontsize=8)
+            ax.annotate(p["target"], xy[0], xytext=(4, 4), textcoords="offset points", fontsize=8)
         else:
             ax.plot(*xy[0], "s", color="grey", mec="k", ms=6, label=f"{p['vehicle']} (idle)")
     r = SCENARIO["region"]
@@ -164,8 +232,9 @@ def picture(routes: Path, out: Path) -> None:
     ax.set_aspect(1 / np.cos(np.radians(43.2)))
     ax.set_xlabel("longitude (°E)")
     ax.set_ylabel("latitude (°N)")
-    ax.set_title("driftfleet: routes through a coastal jet (land grey, exclusion zone red)",
-                 fontsize=10)
+    ax.set_title(
+        "driftfleet: routes through a coastal jet (land grey, exclusion zone red)", fontsize=10
+    )
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=8)
     fig.tight_layout()
     fig.savefig(out)

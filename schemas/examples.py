@@ -11,8 +11,11 @@ JOB_REQUEST_EXAMPLE: dict[str, dict[str, Any]] = {
                 "name": "docs example",
                 "region": {"x_min": 0, "y_min": 0, "x_max": 1000, "y_max": 1000},
                 "grid": {"cell_size": 25, "stencil": 16},
-                "field": {"kind": "linear", "gradient": [[3e-4, 2e-4], [-2e-4, 3e-4]],
-                          "offset": [0, 0]},
+                "field": {
+                    "kind": "linear",
+                    "gradient": [[3e-4, 2e-4], [-2e-4, 3e-4]],
+                    "offset": [0, 0],
+                },
                 "obstacles": [{"kind": "rectangle", "x": [400, 420], "y": [350, 500]}],
                 "targets": [
                     {"id": "T1", "position": [200, 800], "demands": ["A"]},

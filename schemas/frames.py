@@ -75,8 +75,9 @@ def geographic_frame(x_min: float, y_min: float, x_max: float, y_max: float) -> 
     return Frame(0.5 * (x_min + x_max), 0.5 * (y_min + y_max))
 
 
-def local_bounds(frame: Frame, x_min: float, y_min: float, x_max: float,
-                 y_max: float) -> tuple[float, float, float, float]:
+def local_bounds(
+    frame: Frame, x_min: float, y_min: float, x_max: float, y_max: float
+) -> tuple[float, float, float, float]:
     """The local bounding box ``(x_min, y_min, x_max, y_max)`` (metres) of a lon/lat box."""
     xy = frame.to_local(region_outline(x_min, y_min, x_max, y_max))
     lo, hi = xy.min(axis=0), xy.max(axis=0)

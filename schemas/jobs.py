@@ -4,9 +4,6 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from pydantic import Field, Strict, StrictBool, StrictInt, model_validator
-
-from driftfleet import limits
 from driftfleet.schemas.scenario import ErrorItem, Model, Scenario, raise_at
 from driftfleet_client.models import (
     ALGORITHMS,
@@ -25,6 +22,9 @@ from driftfleet_client.models import (
     ResultFormat,
     ValidationIssue,
 )
+from pydantic import Field, Strict, StrictBool, StrictInt, model_validator
+
+from driftfleet import limits
 
 OptionValue = (
     StrictBool
@@ -81,15 +81,23 @@ class JobRequest(Model):
         used = constraints_used(self.scenario)
         if used:
             errors.append(
-                (("algorithm",), "unsupported_constraint",
-                 f"{self.algorithm} does not support mission constraints; the scenario sets "
-                 f"{', '.join(used)} (use dtaa, greedy, exact or hgs)", self.algorithm)
+                (
+                    ("algorithm",),
+                    "unsupported_constraint",
+                    f"{self.algorithm} does not support mission constraints; the scenario sets "
+                    f"{', '.join(used)} (use dtaa, greedy, exact or hgs)",
+                    self.algorithm,
+                )
             )
         if self.objective != "total_time":
             errors.append(
-                (("objective",), "unsupported_objective",
-                 f"{self.algorithm} does not support the objective {self.objective} (use "
-                 "dtaa, greedy, exact or hgs)", self.objective)
+                (
+                    ("objective",),
+                    "unsupported_objective",
+                    f"{self.algorithm} does not support the objective {self.objective} (use "
+                    "dtaa, greedy, exact or hgs)",
+                    self.objective,
+                )
             )
         raise_at(errors, "JobRequest")
         return self
@@ -97,9 +105,9 @@ class JobRequest(Model):
 
 __all__ = [
     "ALGORITHMS",
+    "FINISHED_STATES",
     "OBJECTIVES",
     "UNCONSTRAINED_ONLY",
-    "FINISHED_STATES",
     "Algorithm",
     "ErrorInfo",
     "ErrorResponse",
@@ -112,7 +120,7 @@ __all__ = [
     "JobStatus",
     "Objective",
     "OptionValue",
-    "constraints_used",
     "ResultFormat",
     "ValidationIssue",
+    "constraints_used",
 ]

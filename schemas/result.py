@@ -20,6 +20,18 @@ from driftfleet_client.models import (
     TargetProperties,
 )
 
-__all__ = ["GEO_UNITS", "UNITS", "Feature", "FeatureCollection", "FeatureProperties", "Geometry",
-           "IdleVehicleProperties", "LineString", "Point", "RouteProperties", "Runtime",
-           "Summary", "TargetProperties"]
+__all__ = [
+    "GEO_UNITS",
+    "UNITS",
+    "Feature",
+    "FeatureCollection",
+    "FeatureProperties",
+    "Geometry",
+    "IdleVehicleProperties",
+    "LineString",
+    "Point",
+    "RouteProperties",
+    "Runtime",
+    "Summary",
+    "TargetProperties",
+]

@@ -18,12 +18,12 @@ from collections.abc import Sequence
 from datetime import datetime
 from typing import Annotated, Any, Literal
 
+from driftfleet.schemas import frames
+from driftfleet_client.models import Model
 from pydantic import Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from driftfleet import limits
-from driftfleet.schemas import frames
-from driftfleet_client.models import Model
 
 Real = Annotated[float, Strict()]
 """A JSON number (an integer is fine); strings and booleans are refused, not coerced."""
@@ -194,13 +194,20 @@ class DatasetField(Model):
 
     kind: Literal["dataset"] = "dataset"
     id: str = Field(pattern=DATASET_ID_PATTERN, description="The id POST /v1/datasets answered")
-    u: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH,
-                          description="Eastward velocity variable; default: found by CF "
-                          "standard_name, else uo, water_u, u")
-    v: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH,
-                          description="Northward velocity variable; default as for u")
-    time: str | None = Field(None, max_length=64,
-                             description="ISO 8601 instant, nearest is used; default the first")
+    u: str | None = Field(
+        None,
+        max_length=limits.MAX_NAME_LENGTH,
+        description="Eastward velocity variable; default: found by CF "
+        "standard_name, else uo, water_u, u",
+    )
+    v: str | None = Field(
+        None,
+        max_length=limits.MAX_NAME_LENGTH,
+        description="Northward velocity variable; default as for u",
+    )
+    time: str | None = Field(
+        None, max_length=64, description="ISO 8601 instant, nearest is used; default the first"
+    )
     depth: Annotated[float, Strict(), Field(ge=-1e5, le=1e5)] | None = Field(
         None, description="Metres, nearest is used; default the shallowest"
     )
@@ -214,8 +221,17 @@ class DatasetField(Model):
             try:
                 datetime.fromisoformat(self.time.replace("Z", "+00:00"))
             except ValueError:
-                raise_at([(("time",), "iso8601", f"{self.time!r} is not an ISO 8601 instant",
-                           self.time)], "DatasetField")
+                raise_at(
+                    [
+                        (
+                            ("time",),
+                            "iso8601",
+                            f"{self.time!r} is not an ISO 8601 instant",
+                            self.time,
+                        )
+                    ],
+                    "DatasetField",
+                )
         return self
 
 
@@ -267,8 +283,9 @@ class PolygonGeometry(Model):
 
 class MultiPolygonGeometry(Model):
     type: Literal["MultiPolygon"]
-    coordinates: Annotated[list[PolygonRings], Field(min_length=1,
-                                                     max_length=limits.MAX_POLYGON_RINGS)]
+    coordinates: Annotated[
+        list[PolygonRings], Field(min_length=1, max_length=limits.MAX_POLYGON_RINGS)
+    ]
 
 
 class GeoJSONObstacle(Model):
@@ -284,26 +301,33 @@ class GeoJSONObstacle(Model):
         from shapely.geometry import shape
 
         errors: list[ErrorItem] = []
-        polygons = (self.geometry.coordinates if isinstance(self.geometry, MultiPolygonGeometry)
-                    else [self.geometry.coordinates])
+        polygons = (
+            self.geometry.coordinates
+            if isinstance(self.geometry, MultiPolygonGeometry)
+            else [self.geometry.coordinates]
+        )
         for p, rings in enumerate(polygons):
             for r, ring in enumerate(rings):
                 if tuple(ring[0]) != tuple(ring[-1]):
                     loc: tuple[str | int, ...] = ("geometry", "coordinates")
                     loc += (p, r) if isinstance(self.geometry, MultiPolygonGeometry) else (r,)
-                    errors.append((loc, "open_ring", "a ring must end at its first position",
-                                   list(ring[-1])))
+                    errors.append(
+                        (loc, "open_ring", "a ring must end at its first position", list(ring[-1]))
+                    )
         raise_at(errors, "GeoJSONObstacle")
         geometry = shape(self.geometry.model_dump())
         if not shapely.is_valid(geometry) or geometry.area == 0.0:
             reason = shapely.is_valid_reason(geometry) if geometry.area else "zero area"
-            raise_at([(("geometry",), "invalid_geometry", f"invalid polygon: {reason}", None)],
-                     "GeoJSONObstacle")
+            raise_at(
+                [(("geometry",), "invalid_geometry", f"invalid polygon: {reason}", None)],
+                "GeoJSONObstacle",
+            )
         return self
 
 
-Obstacle = Annotated[RectangleObstacle | PolygonObstacle | GeoJSONObstacle,
-                     Field(discriminator="kind")]
+Obstacle = Annotated[
+    RectangleObstacle | PolygonObstacle | GeoJSONObstacle, Field(discriminator="kind")
+]
 
 
 class Target(Model):
@@ -315,7 +339,9 @@ class Target(Model):
         description="Capabilities that must each visit this target once",
     )
     service_time: Real = Field(
-        0.0, ge=0, le=limits.MAX_TIME,
+        0.0,
+        ge=0,
+        le=limits.MAX_TIME,
         description="Seconds each visiting vehicle spends at the target (a cast, a sample)",
     )
 
@@ -326,7 +352,9 @@ class Vehicle(Model):
     capability: Identifier
     speed: Real = Field(1.0, gt=0, le=limits.MAX_SPEED, description="Speed through water, m/s")
     endurance: Real | None = Field(
-        None, gt=0, le=limits.MAX_TIME,
+        None,
+        gt=0,
+        le=limits.MAX_TIME,
         description="Longest route, s: travel plus service time, final leg to `end` included; "
         "null for no limit",
     )
@@ -361,9 +389,7 @@ class CostMatrix(Model):
     )
     times: list[
         Annotated[list[TimeEntry], Field(max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES)]
-    ] = Field(
-        max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES, description="times[i][j], s"
-    )
+    ] = Field(max_length=limits.MAX_TARGETS + 2 * limits.MAX_VEHICLES, description="times[i][j], s")
 
     @model_validator(mode="after")
     def _square(self) -> CostMatrix:
@@ -371,14 +397,22 @@ class CostMatrix(Model):
         errors: list[ErrorItem] = []
         if len(self.times) != n:
             errors.append(
-                (("times",), "matrix_shape", f"times has {len(self.times)} rows, nodes has {n}",
-                 len(self.times))
+                (
+                    ("times",),
+                    "matrix_shape",
+                    f"times has {len(self.times)} rows, nodes has {n}",
+                    len(self.times),
+                )
             )
         for i, row in enumerate(self.times):
             if len(row) != n:
                 errors.append(
-                    (("times", i), "matrix_shape", f"row {i} has {len(row)} entries, expected {n}",
-                     len(row))
+                    (
+                        ("times", i),
+                        "matrix_shape",
+                        f"row {i} has {len(row)} entries, expected {n}",
+                        len(row),
+                    )
                 )
             elif i < n and row[i] not in (0, 0.0):
                 errors.append(
@@ -395,9 +429,10 @@ class CostMatrix(Model):
 
 Crs = Literal["local", "EPSG:4326"]
 LonLat = Annotated[
-    tuple[Annotated[float, Strict(), Field(ge=-180, le=180)],
-          Annotated[float, Strict(), Field(ge=-frames.MAX_ABS_LATITUDE,
-                                           le=frames.MAX_ABS_LATITUDE)]],
+    tuple[
+        Annotated[float, Strict(), Field(ge=-180, le=180)],
+        Annotated[float, Strict(), Field(ge=-frames.MAX_ABS_LATITUDE, le=frames.MAX_ABS_LATITUDE)],
+    ],
     Field(description="[lon, lat] degrees (WGS 84)"),
 ]
 
@@ -429,8 +464,7 @@ def metric_bounds(crs: str, region: Region) -> tuple[float, float, float, float]
     if crs == "EPSG:4326":
         frame = frame_of(crs, None, region)
         assert frame is not None
-        return frames.local_bounds(frame, region.x_min, region.y_min, region.x_max,
-                                   region.y_max)
+        return frames.local_bounds(frame, region.x_min, region.y_min, region.x_max, region.y_max)
     return region.x_min, region.y_min, region.x_max, region.y_max
 
 
@@ -443,16 +477,17 @@ OBSTACLES_DESCRIPTION = (
 
 class Scenario(Model):
     name: str | None = Field(None, max_length=limits.MAX_NAME_LENGTH)
-    crs: Crs = Field("local", description='"local" (metres east/north) or "EPSG:4326" '
-                     "(positions, vertices and region in [lon, lat] degrees)")
+    crs: Crs = Field(
+        "local",
+        description='"local" (metres east/north) or "EPSG:4326" '
+        "(positions, vertices and region in [lon, lat] degrees)",
+    )
     origin: LonLat | None = Field(
         None, description="[lon, lat] of a local frame's (0, 0); makes results WGS 84"
     )
     region: Region = Region()
     grid: GridSpec = GridSpec()
-    field: CurrentField | None = Field(
-        None, description="Required unless cost_matrix is given"
-    )
+    field: CurrentField | None = Field(None, description="Required unless cost_matrix is given")
     obstacles: list[Obstacle] = Field(
         default_factory=list, max_length=limits.MAX_OBSTACLES, description=OBSTACLES_DESCRIPTION
     )
@@ -487,16 +522,24 @@ class Scenario(Model):
             for i, item in enumerate(items):
                 if item.id in seen:
                     errors.append(
-                        ((kind, i, "id"), "duplicate_id",
-                         f"id {item.id!r} is already used by {seen[item.id]}", item.id)
+                        (
+                            (kind, i, "id"),
+                            "duplicate_id",
+                            f"id {item.id!r} is already used by {seen[item.id]}",
+                            item.id,
+                        )
                     )
                 else:
                     seen[item.id] = f"{kind}[{i}]"
         for i, target in enumerate(self.targets):
             if len(set(target.demands)) != len(target.demands):
                 errors.append(
-                    (("targets", i, "demands"), "duplicate_demand",
-                     f"target {target.id!r} demands a capability twice", target.demands)
+                    (
+                        ("targets", i, "demands"),
+                        "duplicate_demand",
+                        f"target {target.id!r} demands a capability twice",
+                        target.demands,
+                    )
                 )
 
     @property
@@ -509,39 +552,72 @@ class Scenario(Model):
         r = self.region
         if self.crs == "EPSG:4326":
             if self.origin is not None:
-                errors.append((("origin",), "origin_geographic",
-                               "origin places a local frame; an EPSG:4326 scenario has none",
-                               list(self.origin)))
-            bad = [(name, value) for name, value, lim in (
-                ("x_min", r.x_min, 180.0), ("x_max", r.x_max, 180.0),
-                ("y_min", r.y_min, frames.MAX_ABS_LATITUDE),
-                ("y_max", r.y_max, frames.MAX_ABS_LATITUDE)) if abs(value) > lim]
+                errors.append(
+                    (
+                        ("origin",),
+                        "origin_geographic",
+                        "origin places a local frame; an EPSG:4326 scenario has none",
+                        list(self.origin),
+                    )
+                )
+            bad = [
+                (name, value)
+                for name, value, lim in (
+                    ("x_min", r.x_min, 180.0),
+                    ("x_max", r.x_max, 180.0),
+                    ("y_min", r.y_min, frames.MAX_ABS_LATITUDE),
+                    ("y_max", r.y_max, frames.MAX_ABS_LATITUDE),
+                )
+                if abs(value) > lim
+            ]
             for name, value in bad:
-                errors.append((("region", name), "out_of_range",
-                               f"region.{name} = {value} is not a longitude in [-180, 180] or "
-                               f"a latitude in [-{frames.MAX_ABS_LATITUDE:g}, "
-                               f"{frames.MAX_ABS_LATITUDE:g}]", value))
+                errors.append(
+                    (
+                        ("region", name),
+                        "out_of_range",
+                        f"region.{name} = {value} is not a longitude in [-180, 180] or "
+                        f"a latitude in [-{frames.MAX_ABS_LATITUDE:g}, "
+                        f"{frames.MAX_ABS_LATITUDE:g}]",
+                        value,
+                    )
+                )
             if bad:
                 return True
             if isinstance(self.field, LinearField | GridField):
-                errors.append((("field",), "field_frame",
-                               f"a {self.field.kind} field is defined in local metres; with "
-                               '"crs": "EPSG:4326" use a uniform or a dataset field',
-                               self.field.kind))
+                errors.append(
+                    (
+                        ("field",),
+                        "field_frame",
+                        f"a {self.field.kind} field is defined in local metres; with "
+                        '"crs": "EPSG:4326" use a uniform or a dataset field',
+                        self.field.kind,
+                    )
+                )
         elif isinstance(self.field, DatasetField) and self.origin is None:
-            errors.append((("field",), "dataset_frame",
-                           'a dataset field needs a place on the Earth: "crs": "EPSG:4326" '
-                           'or an "origin"', None))
+            errors.append(
+                (
+                    ("field",),
+                    "dataset_frame",
+                    'a dataset field needs a place on the Earth: "crs": "EPSG:4326" or an "origin"',
+                    None,
+                )
+            )
         frame = self.frame
         if frame is None:
             return False
         x0, y0, x1, y1 = metric_bounds(self.crs, r)
         reach = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
         if reach > frames.MAX_GEO_RADIUS_M:
-            errors.append((("region",), "region_too_large",
-                           f"the region reaches {reach / 1000:.0f} km from its centre; a "
-                           "geographic region must lie within "
-                           f"{frames.MAX_GEO_RADIUS_M / 1000:.0f} km of it", None))
+            errors.append(
+                (
+                    ("region",),
+                    "region_too_large",
+                    f"the region reaches {reach / 1000:.0f} km from its centre; a "
+                    "geographic region must lie within "
+                    f"{frames.MAX_GEO_RADIUS_M / 1000:.0f} km of it",
+                    None,
+                )
+            )
             return True
         return False
 
@@ -551,9 +627,13 @@ class Scenario(Model):
             for j, cap in enumerate(target.demands):
                 if cap not in available:
                     errors.append(
-                        (("targets", i, "demands", j), "missing_capability",
-                         f"target {target.id!r} demands capability {cap!r}, which no vehicle has",
-                         cap)
+                        (
+                            ("targets", i, "demands", j),
+                            "missing_capability",
+                            f"target {target.id!r} demands capability {cap!r}, "
+                            "which no vehicle has",
+                            cap,
+                        )
                     )
 
     def _check_planning_inputs(self, errors: list[ErrorItem]) -> None:
@@ -567,19 +647,25 @@ class Scenario(Model):
         cells = ny * nx
         if cells > limits.MAX_CELLS:
             errors.append(
-                (("grid", "cell_size"), "too_many_cells",
-                 f"{cells} cells exceed the limit of {limits.MAX_CELLS}; use a larger cell_size",
-                 self.grid.cell_size)
+                (
+                    ("grid", "cell_size"),
+                    "too_many_cells",
+                    f"{cells} cells exceed the limit of {limits.MAX_CELLS}; use a larger cell_size",
+                    self.grid.cell_size,
+                )
             )
         crossings = self._row_crossings()
         if cells <= limits.MAX_CELLS and crossings > limits.MAX_POLYGON_ROW_CROSSINGS:
             errors.append(
-                (("obstacles",), "too_many_row_crossings",
-                 f"polygon edges cross {crossings:.0f} cell rows (sum of |dy| / cell_size + 1 "
-                 f"over every edge), more than the limit of "
-                 f"{limits.MAX_POLYGON_ROW_CROSSINGS}; use fewer or simpler polygons or a "
-                 "larger cell_size",
-                 len(self.obstacles))
+                (
+                    ("obstacles",),
+                    "too_many_row_crossings",
+                    f"polygon edges cross {crossings:.0f} cell rows (sum of |dy| / cell_size + 1 "
+                    f"over every edge), more than the limit of "
+                    f"{limits.MAX_POLYGON_ROW_CROSSINGS}; use fewer or simpler polygons or a "
+                    "larger cell_size",
+                    len(self.obstacles),
+                )
             )
         groups: tuple[tuple[str, Sequence[Target | Vehicle]], ...] = (
             ("targets", self.targets),
@@ -589,16 +675,23 @@ class Scenario(Model):
             for i, item in enumerate(items):
                 if not r.contains(item.position):
                     errors.append(
-                        ((kind, i, "position"), "outside_region",
-                         f"{kind[:-1]} {item.id!r} at {list(item.position)} is outside the region",
-                         list(item.position))
+                        (
+                            (kind, i, "position"),
+                            "outside_region",
+                            f"{kind[:-1]} {item.id!r} at {list(item.position)} "
+                            "is outside the region",
+                            list(item.position),
+                        )
                     )
         for i, vehicle in enumerate(self.vehicles):
             if vehicle.end is not None and not r.contains(vehicle.end):
                 errors.append(
-                    (("vehicles", i, "end"), "outside_region",
-                     f"vehicle {vehicle.id!r}'s end {list(vehicle.end)} is outside the region",
-                     list(vehicle.end))
+                    (
+                        ("vehicles", i, "end"),
+                        "outside_region",
+                        f"vehicle {vehicle.id!r}'s end {list(vehicle.end)} is outside the region",
+                        list(vehicle.end),
+                    )
                 )
         if isinstance(self.field, GridField):
             x0, y0, x1, y1 = self.field.extent
@@ -606,10 +699,13 @@ class Scenario(Model):
             # midpoints, the exact positions), so the grid must cover all of it.
             if x0 > r.x_min or y0 > r.y_min or x1 < r.x_max or y1 < r.y_max:
                 errors.append(
-                    (("field",), "field_coverage",
-                     f"grid field covers [{x0}, {x1}] x [{y0}, {y1}] but the region is "
-                     f"[{r.x_min}, {r.x_max}] x [{r.y_min}, {r.y_max}]",
-                     None)
+                    (
+                        ("field",),
+                        "field_coverage",
+                        f"grid field covers [{x0}, {x1}] x [{y0}, {y1}] but the region is "
+                        f"[{r.x_min}, {r.x_max}] x [{r.y_min}, {r.y_max}]",
+                        None,
+                    )
                 )
 
     def _row_crossings(self) -> float:
@@ -628,8 +724,12 @@ class Scenario(Model):
         ends = {end_node(v) for v in self.vehicles if v.end is not None}
         for node in sorted(ends & expected):
             errors.append(
-                (("cost_matrix", "nodes"), "ambiguous_node",
-                 f"{node!r} names both a target or vehicle and a recovery point", node)
+                (
+                    ("cost_matrix", "nodes"),
+                    "ambiguous_node",
+                    f"{node!r} names both a target or vehicle and a recovery point",
+                    node,
+                )
             )
         expected |= ends
         given = set(self.cost_matrix.nodes)
@@ -637,11 +737,19 @@ class Scenario(Model):
         extra = sorted(given - expected)
         if missing:
             errors.append(
-                (("cost_matrix", "nodes"), "missing_node",
-                 f"cost_matrix.nodes lacks {missing}", missing)
+                (
+                    ("cost_matrix", "nodes"),
+                    "missing_node",
+                    f"cost_matrix.nodes lacks {missing}",
+                    missing,
+                )
             )
         if extra:
             errors.append(
-                (("cost_matrix", "nodes"), "unknown_node",
-                 f"cost_matrix.nodes has unknown ids {extra}", extra)
+                (
+                    ("cost_matrix", "nodes"),
+                    "unknown_node",
+                    f"cost_matrix.nodes has unknown ids {extra}",
+                    extra,
+                )
             )

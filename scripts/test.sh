@@ -8,8 +8,9 @@ PY=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
   "$PY" -m venv .venv
 fi
-.venv/bin/python -m pip install --quiet --upgrade pip
-.venv/bin/python -m pip install --quiet -e ".[test]"
+.venv/bin/python -m pip install --quiet --upgrade pip "setuptools>=77" wheel
+# The SDK is its own distribution and a dependency of the server: both from the checkout.
+.venv/bin/python -m pip install --quiet -e ./clients -e ".[test]"
 
 REDIS_HOST=127.0.0.1
 REDIS_PORT=${DRIFTFLEET_TEST_REDIS_PORT:-6379}
@@ -32,6 +33,5 @@ if ! command -v chromium >/dev/null 2>&1 && ! command -v chromium-browser >/dev/
 fi
 export DRIFTFLEET_TEST_REDIS_URL="redis://$REDIS_HOST:$REDIS_PORT/15"
 
-.venv/bin/ruff check .
-.venv/bin/mypy -p driftfleet -p driftfleet_client -p benchmarks
+bash scripts/check.sh
 .venv/bin/python -m pytest "$@"

@@ -7,13 +7,6 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from fastapi import FastAPI
-from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
-from fastapi.responses import HTMLResponse, Response
-from fastapi.routing import APIRoute
-from fastapi.staticfiles import StaticFiles
-
-from driftfleet import __version__
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.service.backends import make_backend
 from driftfleet.service.bodies import BodyValidator
@@ -21,6 +14,13 @@ from driftfleet.service.errors import install_error_handlers
 from driftfleet.service.limits import BodyLimits
 from driftfleet.service.routes import api_router
 from driftfleet.service.settings import Settings, get_settings
+from fastapi import FastAPI
+from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+from fastapi.responses import HTMLResponse, Response
+from fastapi.routing import APIRoute
+from fastapi.staticfiles import StaticFiles
+
+from driftfleet import __version__
 
 DESCRIPTION = """Plans missions for fleets of heterogeneous vehicles in a time-invariant current
 field with obstacles (Bai, Yan, Cao & Xue 2019, and beyond): time-optimal paths through the
@@ -41,8 +41,10 @@ def _static_dir() -> Path:
 
 REDOC_LOGO_URL = "https://cdn.redoc.ly/redoc/logo-mini.svg"
 """The one outside resource ReDoc's bundle loads (its "API docs by Redocly" logo)."""
-REDOC_LOGO = ("data:image/svg+xml,%3Csvg xmlns='http://www.w3.org/2000/svg' viewBox='0 0 16 16'"
-              "%3E%3Ccircle cx='8' cy='8' r='6' fill='%23888'/%3E%3C/svg%3E")
+REDOC_LOGO = (
+    "data:image/svg+xml,%3Csvg xmlns='http://www.w3.org/2000/svg' viewBox='0 0 16 16'"
+    "%3E%3Ccircle cx='8' cy='8' r='6' fill='%23888'/%3E%3C/svg%3E"
+)
 
 
 def _operation_id(route: APIRoute) -> str:
@@ -86,9 +88,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     _install_docs(app)
     _install_openapi(app, settings)
     install_error_handlers(app, settings.retry_after_s)
-    app.add_middleware(BodyLimits, max_bytes=settings.max_body_bytes,
-                       timeout_s=settings.body_timeout_s,
-                       overrides={"/v1/datasets": settings.max_dataset_bytes})
+    app.add_middleware(
+        BodyLimits,
+        max_bytes=settings.max_body_bytes,
+        timeout_s=settings.body_timeout_s,
+        overrides={"/v1/datasets": settings.max_dataset_bytes},
+    )
     return app
 
 
@@ -99,8 +104,11 @@ def _install_docs(app: FastAPI) -> None:
 
     @app.get("/static-docs/redoc.offline.js", include_in_schema=False)
     def redoc_js() -> Response:
-        return Response(_offline_redoc_js(), media_type="text/javascript",
-                        headers={"Cache-Control": "public, max-age=86400"})
+        return Response(
+            _offline_redoc_js(),
+            media_type="text/javascript",
+            headers={"Cache-Control": "public, max-age=86400"},
+        )
 
     app.mount("/static-docs", StaticFiles(directory=_static_dir()), name="static-docs")
 
@@ -126,9 +134,11 @@ def _install_docs(app: FastAPI) -> None:
         )
 
 
-BODY_ERRORS = {"408": "Request body not received within DRIFTFLEET_BODY_TIMEOUT_S",
-               "413": "Request body (decompressed) over the configured limit",
-               "415": "Content-Encoding other than identity or gzip"}
+BODY_ERRORS = {
+    "408": "Request body not received within DRIFTFLEET_BODY_TIMEOUT_S",
+    "413": "Request body (decompressed) over the configured limit",
+    "415": "Content-Encoding other than identity or gzip",
+}
 """What the body-reading layer (service.limits) may answer on any route with a body."""
 
 
@@ -173,8 +183,9 @@ def _install_openapi(app: FastAPI, settings: Settings) -> None:
                     operation.pop("security", None)
                     answers.pop("401", None)
                 # Job bodies are validated by a bounded pool: saturated, it answers 503.
-                if not settings.redis_url and not (path == "/v1/jobs"
-                                                   and "requestBody" in operation):
+                if not settings.redis_url and not (
+                    path == "/v1/jobs" and "requestBody" in operation
+                ):
                     answers.pop("503", None)
                 if "requestBody" in operation:
                     for code, text in BODY_ERRORS.items():

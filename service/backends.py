@@ -19,14 +19,19 @@ from typing import Any, Protocol
 
 from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
-from driftfleet.workers.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 from driftfleet.workers.errors import timeout_message
+from driftfleet.workers.geo.datasets import DatasetStore, MemoryDatasets, RedisDatasets
 from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
 
 # The job states are the contract's (JobState, a str enum): one definition for the API, the
 # backends and the SDK.
 QUEUED, RUNNING, SUCCEEDED, FAILED, CANCELED = (
-    JobState.queued, JobState.running, JobState.succeeded, JobState.failed, JobState.canceled)
+    JobState.queued,
+    JobState.running,
+    JobState.succeeded,
+    JobState.failed,
+    JobState.canceled,
+)
 FINISHED = FINISHED_STATES
 Payload = dict[str, Any] | str
 """A JobRequest: its wire dict, or its JSON text (what the API enqueues; see service.bodies)."""
@@ -64,17 +69,20 @@ class Backend(Protocol):
     kind: str
     datasets: DatasetStore
 
-    def submit(self, payload: Payload, owner: str | None,
-               idempotency_key: str | None = None) -> tuple[str, bool]:
+    def submit(
+        self, payload: Payload, owner: str | None, idempotency_key: str | None = None
+    ) -> tuple[str, bool]:
         """Queue a job; (its id, True) or, for a key seen before with the same payload, (the
         first job's id, False). Raises IdempotencyConflictError for another payload."""
         ...
 
-    def get(self, job_id: str, with_result: bool = False,
-            with_request: bool = False) -> JobView | None: ...
+    def get(
+        self, job_id: str, with_result: bool = False, with_request: bool = False
+    ) -> JobView | None: ...
 
-    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
-            list[JobView], str | None]:
+    def list_jobs(
+        self, owner: str | None, limit: int, cursor: str | None
+    ) -> tuple[list[JobView], str | None]:
         """The owner's jobs newest first, after ``cursor``; and the cursor of the next page."""
         ...
 
@@ -184,8 +192,9 @@ class EmbeddedBackend:
         """Idempotency slot -> job id."""
         self.lock = threading.Lock()
 
-    def submit(self, payload: Payload, owner: str | None,
-               idempotency_key: str | None = None) -> tuple[str, bool]:
+    def submit(
+        self, payload: Payload, owner: str | None, idempotency_key: str | None = None
+    ) -> tuple[str, bool]:
         job_id = new_job_id()
         with self.lock:
             idempotency = None
@@ -197,9 +206,13 @@ class EmbeddedBackend:
                         raise IdempotencyConflictError(self.idempotent[idempotency[0]])
                     return self.idempotent[idempotency[0]], False
                 self.idempotent[idempotency[0]] = job_id
-            self.jobs[job_id] = _Record(owner=owner, submitted=time.monotonic(),
-                                        request=as_text(payload),
-                                        created=time.time(), idempotency=idempotency)
+            self.jobs[job_id] = _Record(
+                owner=owner,
+                submitted=time.monotonic(),
+                request=as_text(payload),
+                created=time.time(),
+                idempotency=idempotency,
+            )
             if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
                 done = [k for k, r in self.jobs.items() if r.status in FINISHED]
                 for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
@@ -225,11 +238,16 @@ class EmbeddedBackend:
             record.progress = fraction
 
         timeout = self.settings.job_timeout_s
-        ctx = Context(store=self.store, datasets=self.datasets, progress=throttled(write),
-                      deadline=record.started + timeout, timeout_s=timeout)
+        ctx = Context(
+            store=self.store,
+            datasets=self.datasets,
+            progress=throttled(write),
+            deadline=record.started + timeout,
+            timeout_s=timeout,
+        )
         try:
             returned = execute(payload, ctx)
-        except Exception as exc:  # noqa: BLE001 - a crash must end the job, not the thread
+        except Exception as exc:
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
         with self.lock:
             if record.status != RUNNING:  # timed out or canceled meanwhile: keep that
@@ -238,8 +256,9 @@ class EmbeddedBackend:
             if record.status == SUCCEEDED:
                 record.progress = 1.0
 
-    def get(self, job_id: str, with_result: bool = False,
-            with_request: bool = False) -> JobView | None:
+    def get(
+        self, job_id: str, with_result: bool = False, with_request: bool = False
+    ) -> JobView | None:
         with self.lock:
             record = self.jobs.get(job_id)
             if record is None:
@@ -258,19 +277,29 @@ class EmbeddedBackend:
             return self._view(job_id, record, with_result, with_request)
 
     @staticmethod
-    def _view(job_id: str, record: _Record, with_result: bool = False,
-              with_request: bool = False) -> JobView:
-        return JobView(id=job_id, status=record.status, progress=record.progress,
-                       owner=record.owner, error=record.error,
-                       result=record.result if with_result else None, created=record.created,
-                       request=json.loads(record.request) if with_request and record.request
-                       else None)
+    def _view(
+        job_id: str, record: _Record, with_result: bool = False, with_request: bool = False
+    ) -> JobView:
+        return JobView(
+            id=job_id,
+            status=record.status,
+            progress=record.progress,
+            owner=record.owner,
+            error=record.error,
+            result=record.result if with_result else None,
+            created=record.created,
+            request=json.loads(record.request) if with_request and record.request else None,
+        )
 
-    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
-            list[JobView], str | None]:
+    def list_jobs(
+        self, owner: str | None, limit: int, cursor: str | None
+    ) -> tuple[list[JobView], str | None]:
         with self.lock:
-            mine = [(round(r.created * 1e6), job_id) for job_id, r in self.jobs.items()
-                    if r.owner == owner]
+            mine = [
+                (round(r.created * 1e6), job_id)
+                for job_id, r in self.jobs.items()
+                if r.owner == owner
+            ]
         mine.sort(reverse=True)
         if cursor is not None:
             after = parse_cursor(cursor)
@@ -322,12 +351,16 @@ class RQBackend:
         """The owner's jobs: a sorted set of ids scored by submission time (microseconds)."""
         return self._key("jobs", owner or "-")
 
-    def submit(self, payload: Payload, owner: str | None,
-               idempotency_key: str | None = None) -> tuple[str, bool]:
+    def submit(
+        self, payload: Payload, owner: str | None, idempotency_key: str | None = None
+    ) -> tuple[str, bool]:
         from redis.exceptions import WatchError
 
-        slot = None if idempotency_key is None else self._key(
-            "idempotency", idempotency_slot(owner, idempotency_key))
+        slot = (
+            None
+            if idempotency_key is None
+            else self._key("idempotency", idempotency_slot(owner, idempotency_key))
+        )
         body = fingerprint(payload)
         while True:
             with self.connection.pipeline() as pipe:
@@ -359,8 +392,9 @@ class RQBackend:
             raise IdempotencyConflictError(record["job"])
         return str(record["job"])
 
-    def _enqueue(self, payload: Payload, owner: str | None, pipe: Any,
-                 slot: str | None, body: str) -> str:
+    def _enqueue(
+        self, payload: Payload, owner: str | None, pipe: Any, slot: str | None, body: str
+    ) -> str:
         from rq import Retry
 
         s = self.settings
@@ -389,8 +423,9 @@ class RQBackend:
         pipe.expire(index, keep)
         return job_id
 
-    def get(self, job_id: str, with_result: bool = False,
-            with_request: bool = False) -> JobView | None:
+    def get(
+        self, job_id: str, with_result: bool = False, with_request: bool = False
+    ) -> JobView | None:
         from rq.exceptions import NoSuchJobError
         from rq.job import Job, JobStatus
 
@@ -411,8 +446,14 @@ class RQBackend:
         owner = job.meta.get("owner")
         progress = float(job.meta.get("progress", 0.0))
         created = job.meta.get("created")
-        view = JobView(job.id, QUEUED, progress, owner, created=created,
-                       request=as_dict(job.args[0]) if with_request and job.args else None)
+        view = JobView(
+            job.id,
+            QUEUED,
+            progress,
+            owner,
+            created=created,
+            request=as_dict(job.args[0]) if with_request and job.args else None,
+        )
         if state == JobStatus.FINISHED:
             view.status, view.error, result = outcome(job.return_value())
             view.progress = 1.0 if view.status == SUCCEEDED else progress
@@ -425,8 +466,9 @@ class RQBackend:
             view.status, view.error = FAILED, self._failure(job)
         return view  # otherwise queued, deferred or scheduled (a retry): queued
 
-    def list_jobs(self, owner: str | None, limit: int, cursor: str | None) -> tuple[
-            list[JobView], str | None]:
+    def list_jobs(
+        self, owner: str | None, limit: int, cursor: str | None
+    ) -> tuple[list[JobView], str | None]:
         from rq.job import Job
 
         index = self._index(owner)
@@ -441,30 +483,41 @@ class RQBackend:
             gone = [job_id for job_id, job in zip(ids, jobs, strict=True) if job is None]
             if gone:  # expired since: forget them
                 self.connection.zrem(index, *gone)
-            page += [(self._view(job), micros) for job, (_, micros)
-                     in zip(jobs, entries, strict=True) if job is not None]
+            page += [
+                (self._view(job), micros)
+                for job, (_, micros) in zip(jobs, entries, strict=True)
+                if job is not None
+            ]
             after = (entries[-1][1], entries[-1][0])
         if len(page) <= limit:
             return [view for view, _ in page], None
         view, micros = page[limit - 1]
         return [view for view, _ in page[:limit]], f"{micros}-{view.id}"
 
-    def _older(self, index: str, after: tuple[int, str] | None, count: int
-               ) -> list[tuple[str, int]]:
+    def _older(
+        self, index: str, after: tuple[int, str] | None, count: int
+    ) -> list[tuple[str, int]]:
         """Up to ``count`` (id, micros) after ``after`` in newest-first order; ties in time go
         by id, descending, as ZREVRANGEBYSCORE orders them."""
+
         def decoded(raw: Any) -> list[tuple[str, int]]:
             return [(member.decode(), int(score)) for member, score in raw]
 
         if after is None:
-            return decoded(self.connection.zrevrangebyscore(
-                index, "+inf", "-inf", start=0, num=count, withscores=True))
+            return decoded(
+                self.connection.zrevrangebyscore(
+                    index, "+inf", "-inf", start=0, num=count, withscores=True
+                )
+            )
         micros, last = after
         ties = decoded(self.connection.zrevrangebyscore(index, micros, micros, withscores=True))
         entries = [entry for entry in ties if entry[0] < last][:count]
         if len(entries) < count:
-            entries += decoded(self.connection.zrevrangebyscore(
-                index, f"({micros}", "-inf", start=0, num=count - len(entries), withscores=True))
+            entries += decoded(
+                self.connection.zrevrangebyscore(
+                    index, f"({micros}", "-inf", start=0, num=count - len(entries), withscores=True
+                )
+            )
         return entries
 
     def cancel(self, job_id: str) -> JobView | None:
@@ -476,9 +529,13 @@ class RQBackend:
             job = Job.fetch(job_id, connection=self.connection, serializer=self.serializer)
         except NoSuchJobError:
             return None
-        if job.get_status(refresh=False) not in (JobStatus.STARTED, JobStatus.FINISHED,
-                                                 JobStatus.FAILED, JobStatus.STOPPED,
-                                                 JobStatus.CANCELED):
+        if job.get_status(refresh=False) not in (
+            JobStatus.STARTED,
+            JobStatus.FINISHED,
+            JobStatus.FAILED,
+            JobStatus.STOPPED,
+            JobStatus.CANCELED,
+        ):
             with contextlib.suppress(InvalidJobOperation):
                 job.cancel()  # off the queue (or the retry schedule): it never starts
         # A worker may have taken the job meanwhile (or had it already): ask it to kill the

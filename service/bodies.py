@@ -29,13 +29,12 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Annotated, Any
 
 import anyio.to_thread
-from fastapi import Depends, Request
-from fastapi.exceptions import RequestValidationError
-from pydantic import ValidationError
-
 from driftfleet.schemas.examples import JOB_REQUEST_EXAMPLE
 from driftfleet.service.errors import ServiceError
 from driftfleet.service.settings import Settings
+from fastapi import Depends, Request
+from fastapi.exceptions import RequestValidationError
+from pydantic import ValidationError
 
 INLINE_MAX_BYTES = 256 * 1024
 """Bodies up to this size are validated on a thread (their GIL holds are milliseconds)."""
@@ -63,8 +62,9 @@ def validate_job_request(body: bytes) -> tuple[str, Any]:
     try:
         data = json.loads(body)  # as Starlette parses JSON (NaN tokens reach the schema)
     except json.JSONDecodeError as exc:
-        return "invalid", [{"loc": ["body", exc.pos], "msg": "JSON decode error",
-                            "type": "json_invalid"}]
+        return "invalid", [
+            {"loc": ["body", exc.pos], "msg": "JSON decode error", "type": "json_invalid"}
+        ]
     except ValueError:  # not UTF-8/16/32 text
         return "undecodable", "There was an error parsing the body"
     try:
@@ -122,7 +122,8 @@ class BodyValidator:
         if self.pool is None:  # created on first use: most apps (and tests) never need it
             # spawn, not fork: the API's process has threads (and Redis sockets) to not copy.
             self.pool = ProcessPoolExecutor(
-                self.processes, mp_context=multiprocessing.get_context("spawn"),
+                self.processes,
+                mp_context=multiprocessing.get_context("spawn"),
                 initializer=_start_process,
             )
         return self.pool
@@ -134,7 +135,8 @@ class BodyValidator:
         else:
             if self.pending >= self.capacity:
                 raise ServiceError(
-                    503, "validation_busy",
+                    503,
+                    "validation_busy",
                     "too many large requests are being validated; retry later",
                     headers={"Retry-After": str(self.retry_after_s)},
                 )
@@ -146,7 +148,9 @@ class BodyValidator:
                 # A validation process died (e.g. the OOM killer): start afresh next time.
                 self._discard_pool()
                 raise ServiceError(
-                    503, "validation_busy", "request validation was interrupted; retry later",
+                    503,
+                    "validation_busy",
+                    "request validation was interrupted; retry later",
                     headers={"Retry-After": str(self.retry_after_s)},
                 ) from exc
             finally:
@@ -172,8 +176,9 @@ class BodyValidator:
 
 def _is_json(content_type: str | None) -> bool:
     media = (content_type or "").split(";")[0].strip().lower()
-    return media == "application/json" or (media.startswith("application/")
-                                            and media.endswith("+json"))
+    return media == "application/json" or (
+        media.startswith("application/") and media.endswith("+json")
+    )
 
 
 async def _job_payload(request: Request) -> str:
@@ -182,8 +187,13 @@ async def _job_payload(request: Request) -> str:
     body = await request.body()
     if not _is_json(request.headers.get("content-type")):
         raise RequestValidationError(
-            [{"loc": ["body"], "msg": "the body must be JSON (Content-Type: application/json)",
-              "type": "content_type"}]
+            [
+                {
+                    "loc": ["body"],
+                    "msg": "the body must be JSON (Content-Type: application/json)",
+                    "type": "content_type",
+                }
+            ]
         )
     validator: BodyValidator = request.app.state.body_validator
     return await validator.validate(body)

@@ -33,8 +33,9 @@ class _GuardedH11Protocol(H11Protocol):
     def connection_made(self, transport: asyncio.Transport) -> None:  # type: ignore[override]
         super().connection_made(transport)
         if len(self.connections) > self.max_connections:
-            self.logger.warning("connection cap of %d reached: closing a new connection",
-                                self.max_connections)
+            self.logger.warning(
+                "connection cap of %d reached: closing a new connection", self.max_connections
+            )
             transport.close()
             return
         self._watch()
@@ -60,8 +61,11 @@ class _GuardedH11Protocol(H11Protocol):
         self._cancel()
         self._phase = phase
         if phase is not None and not self.transport.is_closing():
-            delay = self.headers_timeout_s if phase == "headers" else (
-                self.body_timeout_s + BODY_GRACE_S)
+            delay = (
+                self.headers_timeout_s
+                if phase == "headers"
+                else (self.body_timeout_s + BODY_GRACE_S)
+            )
             self._timer = self.loop.call_later(delay, self._expire, phase)
 
     def _cancel(self) -> None:
@@ -76,11 +80,16 @@ class _GuardedH11Protocol(H11Protocol):
             self.transport.close()
 
 
-def guarded_protocol(headers_timeout_s: float, body_timeout_s: float,
-                     max_connections: int) -> type[Any]:
+def guarded_protocol(
+    headers_timeout_s: float, body_timeout_s: float, max_connections: int
+) -> type[Any]:
     """An h11 protocol class for uvicorn (``http=``) with these deadlines and cap."""
-    return type("GuardedH11Protocol", (_GuardedH11Protocol,), {
-        "headers_timeout_s": headers_timeout_s,
-        "body_timeout_s": body_timeout_s,
-        "max_connections": max_connections,
-    })
+    return type(
+        "GuardedH11Protocol",
+        (_GuardedH11Protocol,),
+        {
+            "headers_timeout_s": headers_timeout_s,
+            "body_timeout_s": body_timeout_s,
+            "max_connections": max_connections,
+        },
+    )

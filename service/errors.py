@@ -12,6 +12,8 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from driftfleet.schemas.jobs import ErrorResponse
+from driftfleet.workers.errors import issues_message
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -19,9 +21,6 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
-
-from driftfleet.schemas.jobs import ErrorResponse
-from driftfleet.workers.errors import issues_message
 
 CODE_BY_STATUS = {
     400: "bad_request",
@@ -52,15 +51,23 @@ DESCRIPTIONS = {
 class ServiceError(Exception):
     """An error answer: HTTP status, stable code, message, and the request path at fault."""
 
-    def __init__(self, status: int, code: str, message: str, path: Sequence[str | int] = (),
-                 headers: Mapping[str, str] | None = None, **extra: Any) -> None:
+    def __init__(
+        self,
+        status: int,
+        code: str,
+        message: str,
+        path: Sequence[str | int] = (),
+        headers: Mapping[str, str] | None = None,
+        **extra: Any,
+    ) -> None:
         super().__init__(message)
         self.status_code, self.code, self.message = status, code, message
         self.path, self.headers, self.extra = list(path), dict(headers or {}), extra
 
 
-def error_body(code: str, message: str, path: Sequence[str | int] = (),
-               **extra: Any) -> dict[str, Any]:
+def error_body(
+    code: str, message: str, path: Sequence[str | int] = (), **extra: Any
+) -> dict[str, Any]:
     """The JSON of an `ErrorResponse`, validated so no handler can drift from the model."""
     return ErrorResponse(code=code, message=message, path=list(path), **extra).model_dump(
         mode="json", exclude_none=True
@@ -72,13 +79,13 @@ def error_json(code: str, message: str) -> bytes:
     return json.dumps(error_body(code, message)).encode()
 
 
-def responses(*statuses: int, descriptions: Mapping[int, str] | None = None
-              ) -> dict[int | str, dict[str, Any]]:
+def responses(
+    *statuses: int, descriptions: Mapping[int, str] | None = None
+) -> dict[int | str, dict[str, Any]]:
     """OpenAPI ``responses`` declaring `ErrorResponse` for each status (``descriptions``
     overrides the default wording)."""
     wording = {**DESCRIPTIONS, **(descriptions or {})}
-    return {status: {"model": ErrorResponse, "description": wording[status]}
-            for status in statuses}
+    return {status: {"model": ErrorResponse, "description": wording[status]} for status in statuses}
 
 
 def refuse_unknown_query(request: Request) -> None:
@@ -95,14 +102,25 @@ def refuse_unknown_query(request: Request) -> None:
         pending += dependant.dependencies
     unknown = sorted(set(request.query_params) - known)
     if unknown:
-        raise ServiceError(422, "invalid_input", f"unknown query parameter {unknown[0]!r}",
-                           ["query", unknown[0]], detail=[
-                               {"loc": ["query", name], "msg": "unknown query parameter",
-                                "type": "extra_forbidden"} for name in unknown])
+        raise ServiceError(
+            422,
+            "invalid_input",
+            f"unknown query parameter {unknown[0]!r}",
+            ["query", unknown[0]],
+            detail=[
+                {
+                    "loc": ["query", name],
+                    "msg": "unknown query parameter",
+                    "type": "extra_forbidden",
+                }
+                for name in unknown
+            ],
+        )
 
 
-def _answer(status: int, body: dict[str, Any], headers: Mapping[str, str] | None = None
-            ) -> JSONResponse:
+def _answer(
+    status: int, body: dict[str, Any], headers: Mapping[str, str] | None = None
+) -> JSONResponse:
     return JSONResponse(body, status_code=status, headers=dict(headers or {}))
 
 
@@ -130,8 +148,9 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
 
     @app.exception_handler(ServiceError)
     async def service_error(request: Request, exc: ServiceError) -> JSONResponse:
-        return _answer(exc.status_code, error_body(exc.code, exc.message, exc.path, **exc.extra),
-                       exc.headers)
+        return _answer(
+            exc.status_code, error_body(exc.code, exc.message, exc.path, **exc.extra), exc.headers
+        )
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
@@ -158,13 +177,23 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
         # Only input can drive our validators into overflow (e.g. a subnormal cell_size makes
         # the cell count infinite); it is the caller's error, not a server fault.
         message = f"a number is out of range: {exc}"
-        return _answer(422, error_body("invalid_input", message, detail=[
-            {"loc": ["body"], "msg": message, "type": "out_of_range"}]))
+        return _answer(
+            422,
+            error_body(
+                "invalid_input",
+                message,
+                detail=[{"loc": ["body"], "msg": message, "type": "out_of_range"}],
+            ),
+        )
 
     async def unavailable(request: Request, exc: Exception) -> JSONResponse:
-        return _answer(503, error_body(
-            "queue_unavailable", f"job queue unavailable ({type(exc).__name__}); retry later"),
-            {"Retry-After": str(retry_after_s)})
+        return _answer(
+            503,
+            error_body(
+                "queue_unavailable", f"job queue unavailable ({type(exc).__name__}); retry later"
+            ),
+            {"Retry-After": str(retry_after_s)},
+        )
 
     # Unreachable, timing out, out of memory (noeviction) or read-only: all mean "not now".
     for error in (RedisConnectionError, RedisTimeoutError, OutOfMemoryError, ReadOnlyError):

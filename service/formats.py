@@ -5,10 +5,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from fastapi.responses import JSONResponse, Response
-
 from driftfleet.service.errors import ServiceError
-from driftfleet.workers import exports
+from driftfleet.workers.outputs import exports
+from fastapi.responses import JSONResponse, Response
 
 GEOJSON_MEDIA_TYPE = "application/geo+json"
 GPX_MEDIA_TYPE = "application/gpx+xml"
@@ -19,8 +18,7 @@ EXPORT_CONTENT: dict[str, Any] = {
 """What else a 200 result may be: geographic GeoJSON, GPX (QGC plans are JSON)."""
 
 
-def result_response(result: dict[str, Any], format: str,
-                    vehicle: str | None) -> Response:
+def result_response(result: dict[str, Any], format: str, vehicle: str | None) -> Response:
     """The response for a finished job's ``result`` (the stored FeatureCollection)."""
     # The job layer built (and the tests validate) this document; returning it as a response
     # skips re-validating a possibly large GeoJSON against the declared model on every GET.
@@ -35,7 +33,8 @@ def result_response(result: dict[str, Any], format: str,
         if vehicle is None:
             raise exports.ExportError(
                 "format=qgc answers one vehicle's plan: add &vehicle=<id>; routed vehicles: "
-                f"{exports.routed_vehicles(result)}")
+                f"{exports.routed_vehicles(result)}"
+            )
         return JSONResponse(exports.qgc_plan(result, vehicle))
     except exports.ExportError as exc:
         raise ServiceError(409, "export_unavailable", str(exc)) from None

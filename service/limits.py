@@ -22,7 +22,6 @@ import zlib
 from typing import Any
 
 import anyio
-
 from driftfleet.service.errors import ServiceError, error_json
 
 Scope = dict[str, Any]
@@ -59,8 +58,9 @@ class BodyLimits:
     """ASGI middleware enforcing the size limit, gzip decoding and the read deadline on
     request bodies (see the module docstring)."""
 
-    def __init__(self, app: Any, max_bytes: int, timeout_s: float,
-                 overrides: dict[str, int] | None = None) -> None:
+    def __init__(
+        self, app: Any, max_bytes: int, timeout_s: float, overrides: dict[str, int] | None = None
+    ) -> None:
         self.app = app
         self.max_bytes = max_bytes
         self.timeout_s = timeout_s
@@ -72,14 +72,19 @@ class BodyLimits:
             await self.app(scope, receive, send)
             return
         path = str(scope.get("path", ""))
-        limit = next((n for prefix, n in self.overrides.items() if path.startswith(prefix)),
-                     self.max_bytes)
+        limit = next(
+            (n for prefix, n in self.overrides.items() if path.startswith(prefix)), self.max_bytes
+        )
         headers = dict(scope.get("headers") or [])
         encoding = headers.get(b"content-encoding", b"").strip().lower()
         if encoding not in IDENTITY + GZIP:
-            await self._refuse(send, 415, "unsupported_encoding",
-                               f"Content-Encoding {encoding.decode('latin-1')!r} is not "
-                               "supported; send identity or gzip")
+            await self._refuse(
+                send,
+                415,
+                "unsupported_encoding",
+                f"Content-Encoding {encoding.decode('latin-1')!r} is not "
+                "supported; send identity or gzip",
+            )
             return
         declared = headers.get(b"content-length")
         if declared is not None and declared.isdigit() and int(declared) > limit:
@@ -88,10 +93,14 @@ class BodyLimits:
         gunzip = _Gunzip() if encoding in GZIP else None
         if gunzip is not None:
             # The app sees the decoded body: its length is unknown until it is read.
-            scope = dict(scope, headers=[
-                (k, v) for k, v in scope["headers"]
-                if k not in (b"content-encoding", b"content-length")
-            ])
+            scope = dict(
+                scope,
+                headers=[
+                    (k, v)
+                    for k, v in scope["headers"]
+                    if k not in (b"content-encoding", b"content-length")
+                ],
+            )
         await self.app(scope, self._reader(receive, gunzip, limit), send)
 
     def _reader(self, receive: Any, gunzip: _Gunzip | None, limit: int) -> Any:
@@ -109,9 +118,12 @@ class BodyLimits:
             with anyio.move_on_after(deadline - now) as waited:
                 message = await receive()
             if waited.cancelled_caught:
-                raise ServiceError(408, "body_timeout",
-                                   f"request body not received within {self.timeout_s:g} s",
-                                   headers=CLOSE)
+                raise ServiceError(
+                    408,
+                    "body_timeout",
+                    f"request body not received within {self.timeout_s:g} s",
+                    headers=CLOSE,
+                )
             if message["type"] != "http.request":
                 return message
             chunk = message.get("body", b"")
@@ -120,8 +132,9 @@ class BodyLimits:
                 try:
                     chunk = gunzip.feed(chunk, limit - size)
                 except zlib.error as exc:
-                    raise ServiceError(400, "invalid_gzip", f"invalid gzip body: {exc}",
-                                       headers=CLOSE) from exc
+                    raise ServiceError(
+                        400, "invalid_gzip", f"invalid gzip body: {exc}", headers=CLOSE
+                    ) from exc
                 if not more and not gunzip.complete and size + len(chunk) <= limit:
                     raise ServiceError(400, "invalid_gzip", "truncated gzip body", headers=CLOSE)
             size += len(chunk)

@@ -6,11 +6,10 @@ import hashlib
 import hmac
 from typing import Annotated
 
-from fastapi import Depends, Request, Security
-from fastapi.security import APIKeyHeader
-
 from driftfleet.service.errors import ServiceError
 from driftfleet.service.settings import Settings
+from fastapi import Depends, Request, Security
+from fastapi.security import APIKeyHeader
 
 API_KEY_HEADER = APIKeyHeader(name="X-API-Key", auto_error=False, description="API key")
 REFUSED = {"WWW-Authenticate": "ApiKey", "Connection": "close"}
@@ -29,14 +28,20 @@ def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
     if not keys:
         return None
     if given is None:
-        raise ServiceError(401, "missing_api_key", "missing X-API-Key header",
-                           ["header", "X-API-Key"], headers=REFUSED)
+        raise ServiceError(
+            401,
+            "missing_api_key",
+            "missing X-API-Key header",
+            ["header", "X-API-Key"],
+            headers=REFUSED,
+        )
     matched = False
     for key in keys:
         matched |= hmac.compare_digest(given.encode(), key.encode())
     if not matched:
-        raise ServiceError(401, "invalid_api_key", "invalid API key", ["header", "X-API-Key"],
-                           headers=REFUSED)
+        raise ServiceError(
+            401, "invalid_api_key", "invalid API key", ["header", "X-API-Key"], headers=REFUSED
+        )
     return owner_of(given)
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from functools import lru_cache
 
+from driftfleet.workers.runtime.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 from pydantic import Field
 
 from driftfleet import limits
-from driftfleet.workers.runtime.settings import DEFAULT_REDIS_TIMEOUT_S, WorkerSettings
 
 DEFAULT_RETRY_AFTER_S = 5
 DEFAULT_REDIS_READ_TIMEOUT_S = 5.0
@@ -16,32 +16,47 @@ DEFAULT_REDIS_READ_TIMEOUT_S = 5.0
 disk: ~1 s seen under load), so they delay a reply instead of failing it with 503; a Redis
 that is down refuses the connection, or misses the 0.5 s connect timeout, at once."""
 
-__all__ = ["DEFAULT_REDIS_READ_TIMEOUT_S", "DEFAULT_REDIS_TIMEOUT_S", "DEFAULT_RETRY_AFTER_S",
-           "Settings", "get_settings"]
+__all__ = [
+    "DEFAULT_REDIS_READ_TIMEOUT_S",
+    "DEFAULT_REDIS_TIMEOUT_S",
+    "DEFAULT_RETRY_AFTER_S",
+    "Settings",
+    "get_settings",
+]
 
 
 class Settings(WorkerSettings):
     api_keys: str = Field("", description="Comma-separated API keys; empty = open")
     max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
-    max_dataset_bytes: int = Field(limits.DEFAULT_MAX_DATASET_BYTES, gt=0,
-                                   description="Largest NetCDF upload to POST /v1/datasets")
+    max_dataset_bytes: int = Field(
+        limits.DEFAULT_MAX_DATASET_BYTES,
+        gt=0,
+        description="Largest NetCDF upload to POST /v1/datasets",
+    )
     dataset_ttl_s: int = Field(30 * 24 * 3600, gt=0, description="How long Redis keeps a dataset")
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
     redis_read_timeout_s: float = Field(
-        DEFAULT_REDIS_READ_TIMEOUT_S, gt=0,
-        description="How long the API waits for a Redis reply (rides out fsync stalls)")
+        DEFAULT_REDIS_READ_TIMEOUT_S,
+        gt=0,
+        description="How long the API waits for a Redis reply (rides out fsync stalls)",
+    )
     validation_processes: int = Field(
-        2, gt=0, le=64, description="Processes validating large job bodies (service.bodies)")
+        2, gt=0, le=64, description="Processes validating large job bodies (service.bodies)"
+    )
     validation_queue: int = Field(
-        16, ge=0, le=1024, description="Large bodies that may wait for one; more: 503")
+        16, ge=0, le=1024, description="Large bodies that may wait for one; more: 503"
+    )
     headers_timeout_s: float = Field(
-        10.0, gt=0, description="Time a connection has to send a request's headers")
+        10.0, gt=0, description="Time a connection has to send a request's headers"
+    )
     body_timeout_s: float = Field(
-        20.0, gt=0, description="Time a request has to send its whole body (then 408)")
+        20.0, gt=0, description="Time a request has to send its whole body (then 408)"
+    )
     keep_alive_s: int = Field(5, gt=0, description="Idle time before a keep-alive closes")
     max_connections: int = Field(
-        200, gt=0, description="Open connections beyond which new ones are closed at once")
+        200, gt=0, description="Open connections beyond which new ones are closed at once"
+    )
 
     @property
     def keys(self) -> tuple[str, ...]:

@@ -21,8 +21,16 @@ from tests.helpers.processes import (
 )
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 
-__all__ = ["ROOT", "TEST_REDIS_URL", "matrix_scenario", "small_scenario", "start_worker", "stop",
-           "wait_status", "worker_env"]
+__all__ = [
+    "ROOT",
+    "TEST_REDIS_URL",
+    "matrix_scenario",
+    "small_scenario",
+    "start_worker",
+    "stop",
+    "wait_status",
+    "worker_env",
+]
 
 
 @pytest.fixture
@@ -38,7 +46,7 @@ def redis_conn() -> Iterator[Any]:
     conn = Redis.from_url(TEST_REDIS_URL)
     try:
         conn.ping()
-    except Exception as exc:  # noqa: BLE001
+    except Exception as exc:
         pytest.fail(f"Redis not reachable at {TEST_REDIS_URL} ({exc}); run scripts/test.sh")
     conn.flushdb()
     yield conn

@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
 import pytest
 import shapely.geometry
-
 from driftfleet.schemas.result import FeatureCollection
 
 
@@ -36,7 +36,7 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
                 line = coords if feature["geometry"]["type"] == "LineString" else [coords]
                 # Degenerate routes (every target at the start) are Points; lines never
                 # repeat a position, so every segment has a length.
-                assert all(a != b for a, b in zip(line, line[1:], strict=False))
+                assert all(a != b for a, b in itertools.pairwise(line))
                 assert line[0] == start
                 last_target = targets[props["targets"][-1]]
                 end = vehicles[props["vehicle"]].get("end")
@@ -44,13 +44,14 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
                 assert math.dist(line[-1], last) < 1e-6
                 eta = props["eta"]
                 assert len(eta) == len(line)
-                assert all(b >= a for a, b in zip(eta, eta[1:], strict=False))
+                assert all(b >= a for a, b in itertools.pairwise(eta))
                 # Without a recovery point the route ends with the last target's service.
                 wait = 0.0 if end is not None else last_target.get("service_time", 0.0)
                 assert math.isclose(eta[-1] + wait, props["travel_time"], rel_tol=1e-9)
                 service = [targets[t].get("service_time", 0.0) for t in props["targets"]]
-                assert [d - a for a, d in zip(props["arrival"], props["departure"],
-                                              strict=True)] == pytest.approx(service)
+                assert [
+                    d - a for a, d in zip(props["arrival"], props["departure"], strict=True)
+                ] == pytest.approx(service)
             else:
                 assert props["targets"] == []
     assert seen_vehicles == set(vehicles)
@@ -63,6 +64,9 @@ def assert_valid_result(fc: dict[str, Any], scenario: dict[str, Any]) -> None:
     summary = fc["summary"]
     assert math.isclose(total, summary.get("total_time", summary["objective"]), rel_tol=1e-6)
     if "makespan" in summary:
-        longest = max(f["properties"]["travel_time"] for f in fc["features"]
-                      if f["properties"]["role"] != "target")
+        longest = max(
+            f["properties"]["travel_time"]
+            for f in fc["features"]
+            if f["properties"]["role"] != "target"
+        )
         assert math.isclose(longest, summary["makespan"], rel_tol=1e-6)

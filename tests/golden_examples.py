@@ -30,13 +30,23 @@ def case_result(example: str, objective: str, algorithm: str) -> dict[str, Any]:
     """One example solved by one algorithm: the result less its run times, floats as repr."""
     scenario = json.loads((EXAMPLES / f"{example}.json").read_text())
     currents = EXAMPLES / "gulf_currents.nc" if example == "gulf" else None
-    fc = driftfleet.solve(scenario, algorithm, seed=3, options=OPTIONS.get(algorithm, {}),
-                          objective=objective, currents=currents)
+    fc = driftfleet.solve(
+        scenario,
+        algorithm,
+        seed=3,
+        options=OPTIONS.get(algorithm, {}),
+        objective=objective,
+        currents=currents,
+    )
     data = fc.model_dump(mode="json")
     data["summary"].pop("runtime_s", None)
     text = json.dumps(data, sort_keys=True, allow_nan=True)
-    return {"example": example, "objective": objective, "algorithm": algorithm,
-            "result": json.loads(text)}
+    return {
+        "example": example,
+        "objective": objective,
+        "algorithm": algorithm,
+        "result": json.loads(text),
+    }
 
 
 def results() -> list[dict[str, Any]]:

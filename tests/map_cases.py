@@ -20,8 +20,10 @@ M_PER_DEG_LAT = 111_320.0
 
 def to_lonlat(p: list[float]) -> list[float]:
     """Local metres -> lon/lat degrees on a tangent plane at (LON0, LAT0)."""
-    return [LON0 + p[0] / (M_PER_DEG_LAT * math.cos(math.radians(LAT0))),
-            LAT0 + p[1] / M_PER_DEG_LAT]
+    return [
+        LON0 + p[0] / (M_PER_DEG_LAT * math.cos(math.radians(LAT0))),
+        LAT0 + p[1] / M_PER_DEG_LAT,
+    ]
 
 
 def local_case(algorithm: str = "dtaa") -> tuple[dict[str, Any], dict[str, Any]]:
@@ -43,8 +45,9 @@ def geographic_case() -> tuple[dict[str, Any], dict[str, Any]]:
     geo["field"] = {"kind": "uniform", "velocity": [0.2, -0.1]}
     outer = [to_lonlat(p) for p in ([380, 330], [440, 330], [440, 520], [380, 520], [380, 330])]
     hole = [to_lonlat(p) for p in ([400, 350], [420, 350], [420, 500], [400, 500], [400, 350])]
-    geo["obstacles"] = [{"kind": "geojson",
-                         "geometry": {"type": "Polygon", "coordinates": [outer, hole]}}]
+    geo["obstacles"] = [
+        {"kind": "geojson", "geometry": {"type": "Polygon", "coordinates": [outer, hole]}}
+    ]
     for t in geo["targets"]:
         t["position"] = to_lonlat(t["position"])
     for v in geo["vehicles"]:
@@ -52,7 +55,10 @@ def geographic_case() -> tuple[dict[str, Any], dict[str, Any]]:
     moved = copy.deepcopy(result)
     for feature in moved["features"]:
         g = feature["geometry"]
-        g["coordinates"] = ([to_lonlat(c) for c in g["coordinates"]] if g["type"] == "LineString"
-                            else to_lonlat(g["coordinates"]))
+        g["coordinates"] = (
+            [to_lonlat(c) for c in g["coordinates"]]
+            if g["type"] == "LineString"
+            else to_lonlat(g["coordinates"])
+        )
     moved["summary"]["crs"] = "EPSG:4326"
     return geo, moved

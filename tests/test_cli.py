@@ -15,8 +15,14 @@ from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
 def cli(*args: str, stdin: str | None = None) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "driftfleet", *args], cwd=ROOT, text=True,
-                          capture_output=True, input=stdin, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "driftfleet", *args],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        input=stdin,
+        timeout=300,
+    )
 
 
 def test_solve_prints_table_and_writes_geojson(tmp_path: Path) -> None:
@@ -38,13 +44,30 @@ def test_solve_json_prints_exactly_the_summary(tmp_path: Path) -> None:
     summary = json.loads(r.stdout)
     assert summary["algorithm"] == "exact" and summary["seed"] == 4
     assert summary["routes"] == {"V1": ["T1", "T2"]}
-    assert set(summary) >= {"objective", "lower_bound", "q", "paper_lower_bound", "paper_q",
-                            "routes", "runtime_s"}
+    assert set(summary) >= {
+        "objective",
+        "lower_bound",
+        "q",
+        "paper_lower_bound",
+        "paper_q",
+        "routes",
+        "runtime_s",
+    }
 
 
 def test_solve_reads_stdin_and_options() -> None:
-    r = cli("solve", "-", "--json", "-a", "ga", "-o", "generations=5", "-o", "population=12",
-            stdin=json.dumps(small_scenario()))
+    r = cli(
+        "solve",
+        "-",
+        "--json",
+        "-a",
+        "ga",
+        "-o",
+        "generations=5",
+        "-o",
+        "population=12",
+        stdin=json.dumps(small_scenario()),
+    )
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["algorithm"] == "ga"
 
@@ -65,10 +88,10 @@ OBSTACLE_MESSAGE = "target 'T3' at [410, 400] is inside an obstacle"
 
 
 def test_solve_job_error_is_worded_as_the_api_words_it(tmp_path: Path) -> None:
-    from fastapi.testclient import TestClient
-
     from driftfleet.service.app import create_app
     from driftfleet.service.settings import Settings
+    from fastapi.testclient import TestClient
+
     from tests.conftest import wait_status
 
     scenario = small_scenario()
@@ -78,7 +101,8 @@ def test_solve_job_error_is_worded_as_the_api_words_it(tmp_path: Path) -> None:
     r = cli("solve", str(path))
     assert r.returncode == 2
     assert r.stderr.strip() == (
-        f"error (planning_error) at scenario.targets.2.position: {OBSTACLE_MESSAGE}")
+        f"error (planning_error) at scenario.targets.2.position: {OBSTACLE_MESSAGE}"
+    )
     with TestClient(create_app(Settings(redis_url=None))) as client:
         job_id = client.post("/v1/jobs", json={"scenario": scenario}).json()["id"]
         assert wait_status(client, job_id)["error"]["message"] == OBSTACLE_MESSAGE
@@ -93,9 +117,14 @@ def test_missing_file_is_a_clear_error() -> None:
 
 
 def test_worker_needs_redis_url() -> None:
-    r = subprocess.run([sys.executable, "-m", "driftfleet", "worker", "--burst"], cwd=ROOT,
-                       text=True, capture_output=True, timeout=60,
-                       env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)})
+    r = subprocess.run(
+        [sys.executable, "-m", "driftfleet", "worker", "--burst"],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin", "PYTHONPATH": str(ROOT)},
+    )
     assert r.returncode == 2 and "REDIS_URL" in r.stderr
 
 
@@ -105,8 +134,16 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         path = tmp_path / "s.json"
         path.write_text(json.dumps(small_scenario()))
         out = tmp_path / "r.geojson"
-        r = cli("submit", str(path), "--url", f"http://127.0.0.1:{port}", "--json", "-q",
-                "--out", str(out))
+        r = cli(
+            "submit",
+            str(path),
+            "--url",
+            f"http://127.0.0.1:{port}",
+            "--json",
+            "-q",
+            "--out",
+            str(out),
+        )
         assert r.returncode == 0, r.stderr
         summary = json.loads(r.stdout)
         assert summary["algorithm"] == "dtaa" and summary["objective"] > 0
@@ -115,9 +152,14 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         url = f"http://127.0.0.1:{port}"
         done = json.loads(cli("jobs", "--url", url, "--json").stdout)["jobs"][0]
         assert done["status"] == "succeeded"
-        long = httpx.post(f"{url}/v1/jobs", json={
-            "scenario": small_scenario(), "algorithm": "ga",
-            "options": {"generations": 10**6}}).json()["id"]
+        long = httpx.post(
+            f"{url}/v1/jobs",
+            json={
+                "scenario": small_scenario(),
+                "algorithm": "ga",
+                "options": {"generations": 10**6},
+            },
+        ).json()["id"]
         r = cli("cancel", long, "--url", url)
         assert r.returncode == 0 and r.stdout.split() == [long, "canceled"], r.stderr
         table = cli("jobs", "--url", url, "--limit", "1")

@@ -37,8 +37,7 @@ def test_solve_ga_with_endurance_names_algorithm_and_constraint(tmp_path: Path) 
 
 def test_mission_example_solves_with_both_objectives() -> None:
     for objective in ("total_time", "makespan"):
-        r = cli("solve", "examples/mission.json", "-a", "exact", "--objective", objective,
-                "--json")
+        r = cli("solve", "examples/mission.json", "-a", "exact", "--objective", objective, "--json")
         assert r.returncode == 0, r.stderr
         summary = json.loads(r.stdout)
         assert summary["objective"] == summary[objective]

@@ -13,15 +13,18 @@ from tests.helpers.processes import ROOT
 
 
 def dockerfile() -> list[str]:
-    return [line.strip() for line in (ROOT / "Dockerfile").read_text().splitlines()
-            if line.strip() and not line.strip().startswith("#")]
+    return [
+        line.strip()
+        for line in (ROOT / "Dockerfile").read_text().splitlines()
+        if line.strip() and not line.strip().startswith("#")
+    ]
 
 
 def test_dockerfile_is_multi_stage_non_root_and_copies_real_paths() -> None:
     lines = dockerfile()
     stages = [line for line in lines if line.startswith("FROM ")]
     assert len(stages) == 2 and "AS build" in stages[0] and "AS runtime" in stages[1]
-    runtime = lines[lines.index(stages[1]):]
+    runtime = lines[lines.index(stages[1]) :]
     user = [line for line in runtime if line.startswith("USER ")]
     assert user and user[-1] != "USER root"
     for line in lines:
@@ -41,12 +44,14 @@ def test_entrypoint_dispatches_api_worker_and_commands(tmp_path: Path) -> None:
     env = {**os.environ, "PATH": f"{tmp_path}:{os.environ['PATH']}", "PORT": "9001"}
 
     def run(*args: str) -> str:
-        return subprocess.run(["sh", str(script), *args], env=env, capture_output=True,
-                              text=True, check=True).stdout.strip()
+        return subprocess.run(
+            ["sh", str(script), *args], env=env, capture_output=True, text=True, check=True
+        ).stdout.strip()
 
     assert run() == "driftfleet serve --host 0.0.0.0 --port 9001"
     assert run("api", "--log-level", "debug") == (
-        "driftfleet serve --host 0.0.0.0 --port 9001 --log-level debug")
+        "driftfleet serve --host 0.0.0.0 --port 9001 --log-level debug"
+    )
     assert run("worker", "--burst") == "driftfleet worker --burst"
     assert run("solve", "examples/paper.json") == "driftfleet solve examples/paper.json"
 

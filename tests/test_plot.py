@@ -23,14 +23,27 @@ def colours(path: Path) -> int:
     return len(np.unique(pixels, axis=0))
 
 
-def plot_result(tmp_path: Path, scenario: dict[str, Any], result: dict[str, Any],
-                *args: str) -> Path:
+def plot_result(
+    tmp_path: Path, scenario: dict[str, Any], result: dict[str, Any], *args: str
+) -> Path:
     """Run `driftfleet plot --result` on files of ``scenario`` and ``result``."""
     (tmp_path / "s.json").write_text(json.dumps(scenario))
     (tmp_path / "r.geojson").write_text(json.dumps(result))
     out = tmp_path / "map.png"
-    assert main(["plot", str(tmp_path / "s.json"), "--result", str(tmp_path / "r.geojson"),
-                 "--out", str(out), *args]) == 0
+    assert (
+        main(
+            [
+                "plot",
+                str(tmp_path / "s.json"),
+                "--result",
+                str(tmp_path / "r.geojson"),
+                "--out",
+                str(out),
+                *args,
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -46,8 +59,7 @@ def test_plot_solves_and_writes_the_default_size(tmp_path: Path) -> None:
 
 
 def test_plot_draws_a_given_result_at_a_chosen_size(tmp_path: Path) -> None:
-    out = plot_result(tmp_path, *local_case(), "--width", "800", "--height", "600",
-                      "--dpi", "100")
+    out = plot_result(tmp_path, *local_case(), "--width", "800", "--height", "600", "--dpi", "100")
     assert image.imread(out).shape[:2] == (600, 800)
 
 
@@ -58,7 +70,8 @@ def test_plot_draws_a_geographic_result(tmp_path: Path) -> None:
 
 
 def test_plot_of_an_invalid_scenario_exits_2_naming_the_field(
-        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     scenario, _ = local_case()
     scenario["vehicles"][0]["speed"] = 0
     (tmp_path / "s.json").write_text(json.dumps(scenario))

@@ -53,26 +53,45 @@ def test_first_command_in_a_fresh_venv_writes_valid_geojson(tmp_path: Path) -> N
     assert python is not None
     copy = copy_checkout(tmp_path / "repo")
     command = readme_commands()[0]
-    r = subprocess.run(["bash", "-c", command], cwd=copy, capture_output=True, text=True,
-                       timeout=900)
+    r = subprocess.run(
+        ["bash", "-c", command], cwd=copy, capture_output=True, text=True, timeout=900
+    )
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
     assert "objective" in r.stdout
     scenario = json.loads((ROOT / "examples" / "paper.json").read_text())
     assert_valid_result(json.loads((copy / "routes.geojson").read_text()), scenario)
 
     # One namespace: nothing generic lands at the top of site-packages.
-    site = subprocess.run([str(copy / ".venv/bin/python"), "-c",
-                           "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          capture_output=True, text=True, check=True).stdout.strip()
+    site = subprocess.run(
+        [
+            str(copy / ".venv/bin/python"),
+            "-c",
+            "import sysconfig; print(sysconfig.get_paths()['purelib'])",
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.strip()
     top = {p.name for p in Path(site).iterdir()}
     assert {"driftfleet", "driftfleet_client"} <= top
     assert not top & {"schemas", "workers", "service", "clients", "benchmarks", "tests"}
     # driftfleet.solve() is what the CLI runs: the same objective, outside the checkout.
-    cli = subprocess.run([str(copy / ".venv/bin/driftfleet"), "solve", "examples/paper.json",
-                          "--json", "-q"], cwd=copy, capture_output=True, text=True, check=True)
-    code = ("import json, sys, driftfleet; fc = driftfleet.solve(json.load(open(sys.argv[1]))); "
-            "print(fc.summary.objective)")
-    api = subprocess.run([str(copy / ".venv/bin/python"), "-c", code,
-                          str(copy / "examples/paper.json")], cwd=tmp_path,
-                         capture_output=True, text=True, check=True)
+    cli = subprocess.run(
+        [str(copy / ".venv/bin/driftfleet"), "solve", "examples/paper.json", "--json", "-q"],
+        cwd=copy,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    code = (
+        "import json, sys, driftfleet; fc = driftfleet.solve(json.load(open(sys.argv[1]))); "
+        "print(fc.summary.objective)"
+    )
+    api = subprocess.run(
+        [str(copy / ".venv/bin/python"), "-c", code, str(copy / "examples/paper.json")],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert float(api.stdout) == json.loads(cli.stdout)["objective"]

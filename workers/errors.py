@@ -19,6 +19,7 @@ def point(xy: Iterable[float]) -> str:
 def issues_message(issues: Sequence[Mapping[str, object]], limit: int = 10) -> str:
     """``path: msg`` of the first ``limit`` validation issues (``loc`` from the request root),
     ``; `` separated: the one wording of invalid input in the API, the CLI and job errors."""
+
     def where(loc: object) -> str:
         return ".".join(map(str, loc)) if isinstance(loc, list | tuple) and loc else "body"
 
@@ -55,8 +56,12 @@ class InvalidInputError(MissionError):
 
     code = "invalid_input"
 
-    def __init__(self, message: str, path: tuple[str | int, ...] = (),
-                 errors: list[dict[str, object]] | None = None) -> None:
+    def __init__(
+        self,
+        message: str,
+        path: tuple[str | int, ...] = (),
+        errors: list[dict[str, object]] | None = None,
+    ) -> None:
         super().__init__(message, path)
         self.errors = errors or []
 
@@ -88,8 +93,9 @@ class InfeasibleError(MissionError):
 
     code = "infeasible"
 
-    def __init__(self, message: str, path: tuple[str | int, ...] = (),
-                 proven: bool = False) -> None:
+    def __init__(
+        self, message: str, path: tuple[str | int, ...] = (), proven: bool = False
+    ) -> None:
         super().__init__(message, path)
         self.proven = proven
 

@@ -67,6 +67,7 @@ ExportFormat = Literal["gpx", "qgc"]
 DEFAULT_POLL_INTERVAL = 0.5
 """Seconds between status polls in ``wait()`` and ``solve()``."""
 
+
 def _version() -> str:
     for distribution in ("driftfleet-client", "driftfleet"):
         try:
@@ -171,21 +172,26 @@ class _BaseClient(Generic[_HttpT]):
             headers[IDEMPOTENCY_HEADER] = idempotency_key
         extra: dict[str, Any] = {} if self._timeout is None else {"timeout": self._timeout}
         return self._client.build_request(
-            method, self.base_url + path, json=json, params=params, headers=headers,
-            content=content, **extra
+            method,
+            self.base_url + path,
+            json=json,
+            params=params,
+            headers=headers,
+            content=content,
+            **extra,
         )
 
     def _upload_request(self, dataset: str | os.PathLike[str] | bytes) -> httpx.Request:
         data = dataset if isinstance(dataset, bytes) else Path(dataset).read_bytes()
-        return self._build("POST", "/v1/datasets", content=data,
-                           content_type=NETCDF_MEDIA_TYPE)
+        return self._build("POST", "/v1/datasets", content=data, content_type=NETCDF_MEDIA_TYPE)
 
     @staticmethod
     def _dataset_path(dataset_id: str) -> str:
         return f"/v1/datasets/{quote(dataset_id, safe='')}"
 
-    def _export_request(self, job_id: str, format: ExportFormat,
-                        vehicle: str | None) -> httpx.Request:
+    def _export_request(
+        self, job_id: str, format: ExportFormat, vehicle: str | None
+    ) -> httpx.Request:
         if format not in ("gpx", "qgc"):
             raise ValueError(f"format must be 'gpx' or 'qgc', got {format!r}")
         params = {"format": format, **({"vehicle": vehicle} if vehicle is not None else {})}
@@ -218,7 +224,8 @@ class _BaseClient(Generic[_HttpT]):
             # A POST with an Idempotency-Key is as safe to resend as a GET: the service
             # answers the first job for a repeated key instead of queueing another.
             and self.retry.should_retry_exception(
-                exc, request.method, keyed=IDEMPOTENCY_HEADER in request.headers)
+                exc, request.method, keyed=IDEMPOTENCY_HEADER in request.headers
+            )
         ):
             return None
         return self.retry.delay(retries, self._rng, response)
@@ -254,8 +261,7 @@ class _BaseClient(Generic[_HttpT]):
         if isinstance(data, Mapping):
             # Dicts go out as given: the service validates and answers 422 with exact paths,
             # and a newer service may accept fields these models do not know yet.
-            body: dict[str, Any] = (
-                dict(data) if "scenario" in data else {"scenario": dict(data)})
+            body: dict[str, Any] = dict(data) if "scenario" in data else {"scenario": dict(data)}
         else:
             raise TypeError(
                 f"expected a job request or scenario (dict or model), got {type(request).__name__}"
@@ -314,9 +320,12 @@ class _BaseClient(Generic[_HttpT]):
         if response.status_code == 409:
             error = status_error(response)
             if error.error is not None and error.error.job_status in (
-                    JobState.failed, JobState.canceled):
-                info = ErrorInfo(code=error.error.code, message=error.error.message,
-                                 path=error.error.path)
+                JobState.failed,
+                JobState.canceled,
+            ):
+                info = ErrorInfo(
+                    code=error.error.code, message=error.error.message, path=error.error.path
+                )
                 raise JobFailedError(job_id, info) from error
             raise error
         if format == "summary":
@@ -531,9 +540,7 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
     @overload
     def result(self, job_id: str, format: Literal["summary"]) -> Summary: ...
 
-    def result(
-        self, job_id: str, format: ResultFormat = "geojson"
-    ) -> FeatureCollection | Summary:
+    def result(self, job_id: str, format: ResultFormat = "geojson") -> FeatureCollection | Summary:
         """A finished job's routes: ``GET /v1/jobs/{id}/result``.
 
         Parameters
@@ -792,9 +799,7 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         return self._parse(JobStatus, response)
 
     @overload
-    async def result(
-        self, job_id: str, format: Literal["geojson"] = ...
-    ) -> FeatureCollection: ...
+    async def result(self, job_id: str, format: Literal["geojson"] = ...) -> FeatureCollection: ...
     @overload
     async def result(self, job_id: str, format: Literal["summary"]) -> Summary: ...
 

@@ -125,8 +125,9 @@ class RetryPolicy:
         return response.status_code in self.retry_statuses
 
     @staticmethod
-    def should_retry_exception(exc: httpx.TransportError, method: str, *,
-                               keyed: bool = False) -> bool:
+    def should_retry_exception(
+        exc: httpx.TransportError, method: str, *, keyed: bool = False
+    ) -> bool:
         """Whether resending after this transport error cannot duplicate work: ``keyed`` says
         the request carries an ``Idempotency-Key``, which makes any method safe to resend."""
         if isinstance(exc, _NEVER_SENT):

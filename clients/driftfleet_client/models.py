@@ -65,8 +65,10 @@ class ErrorInfo(Model):
 class ValidationIssue(Model):
     """One culprit of a 422, in FastAPI's shape."""
 
-    loc: list[str | int] = Field(description='Path from the request root, e.g. ["body", '
-                                 '"scenario", "targets", 3, "position"]')
+    loc: list[str | int] = Field(
+        description='Path from the request root, e.g. ["body", '
+        '"scenario", "targets", 3, "position"]'
+    )
     msg: str
     type: str = Field(description="pydantic's error type, e.g. greater_than, missing")
 
@@ -92,9 +94,7 @@ class ErrorResponse(Model):
     detail: list[ValidationIssue] | None = Field(
         None, description="422 only: every culprit (the first is also in path and message)"
     )
-    job_status: JobState | None = Field(
-        None, description="409 about a job: the state it is in"
-    )
+    job_status: JobState | None = Field(None, description="409 about a job: the state it is in")
 
 
 class JobAccepted(Model):

@@ -19,10 +19,20 @@ from typing import Any
 from driftfleet.paper.reference import PAPER_MACHINE, PAPER_TIME_S, PAPER_VAR_Q
 from driftfleet.paper.summary import RUN_COLUMNS, SUMMARY_COLUMNS, summarise
 
-LABELS = {"dtaa": "DTAA", "ga": "GA", "greedy": "GTAA (greedy)", "hgs": "HGS (PyVRP)",
-          "exact": "exact"}
-COLOURS = {"dtaa": "tab:blue", "ga": "tab:red", "greedy": "tab:green", "hgs": "tab:purple",
-           "exact": "black"}
+LABELS = {
+    "dtaa": "DTAA",
+    "ga": "GA",
+    "greedy": "GTAA (greedy)",
+    "hgs": "HGS (PyVRP)",
+    "exact": "exact",
+}
+COLOURS = {
+    "dtaa": "tab:blue",
+    "ga": "tab:red",
+    "greedy": "tab:green",
+    "hgs": "tab:purple",
+    "exact": "black",
+}
 
 
 def _missing(x: Any) -> bool:
@@ -62,7 +72,8 @@ def summary_table(summary: Sequence[dict[str, Any]]) -> list[str]:
     algorithms = _algorithms(summary)
     cell = {(r["n"], r["heterogeneity"], r["algorithm"]): r for r in summary}
     lines = [
-        "| n | \\|A\\| | " + " | ".join(LABELS.get(a, a) for a in algorithms)
+        "| n | \\|A\\| | "
+        + " | ".join(LABELS.get(a, a) for a in algorithms)
         + " | cost matrix (s) |",
         "|---:|---:|" + "---:|" * (len(algorithms) + 1),
     ]
@@ -70,21 +81,32 @@ def summary_table(summary: Sequence[dict[str, Any]]) -> list[str]:
         parts = []
         for alg in algorithms:
             r = cell.get((n, a, alg))
-            parts.append("—" if r is None else f"{_fmt(r['mean_paper_q'], 3)} / "
-                         f"{_fmt(r['mean_q'], 3)} / {_fmt(r['mean_time_s'], 3)}")
+            parts.append(
+                "—"
+                if r is None
+                else f"{_fmt(r['mean_paper_q'], 3)} / "
+                f"{_fmt(r['mean_q'], 3)} / {_fmt(r['mean_time_s'], 3)}"
+            )
         cm = cell[(n, a, algorithms[0])]["mean_cost_matrix_s"]
         lines.append(f"| {n} | {a} | " + " | ".join(parts) + f" | {_fmt(cm, 2)} |")
     return lines
 
 
-def side_by_side(summary: Sequence[dict[str, Any]], key: str, reference: dict[
-        tuple[int, str, int], float], digits: int, ref_digits: int) -> list[str]:
+def side_by_side(
+    summary: Sequence[dict[str, Any]],
+    key: str,
+    reference: dict[tuple[int, str, int], float],
+    digits: int,
+    ref_digits: int,
+) -> list[str]:
     """A paper-shaped table (rows n and algorithm, columns |A|) with ``ours (paper, ratio)``
     in every cell, for the paper's three algorithms."""
     cell = {(r["n"], r["algorithm"], r["heterogeneity"]): r[key] for r in summary}
     hets = sorted({r["heterogeneity"] for r in summary})
-    lines = ["| I | algorithm | " + " | ".join(f"\\|A\\| = {a}" for a in hets) + " |",
-             "|:---|:---|" + "---:|" * len(hets)]
+    lines = [
+        "| I | algorithm | " + " | ".join(f"\\|A\\| = {a}" for a in hets) + " |",
+        "|:---|:---|" + "---:|" * len(hets),
+    ]
     for n in sorted({r["n"] for r in summary}):
         for alg in ("ga", "greedy", "dtaa"):
             if (n, alg, hets[0]) not in cell:
@@ -100,9 +122,14 @@ def side_by_side(summary: Sequence[dict[str, Any]], key: str, reference: dict[
 
 def paper_tables(summary: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str:
     """Markdown: our means, our Table 1 and Table 2 next to the paper's, with ratios."""
-    rows = sorted(summary, key=lambda r: (r["n"], list(LABELS).index(r["algorithm"])
-                                          if r["algorithm"] in LABELS else 99,
-                                          r["heterogeneity"]))
+    rows = sorted(
+        summary,
+        key=lambda r: (
+            r["n"],
+            list(LABELS).index(r["algorithm"]) if r["algorithm"] in LABELS else 99,
+            r["heterogeneity"],
+        ),
+    )
     m = meta["machine"]
     s = meta["settings"]
     lines = [
@@ -135,8 +162,7 @@ def paper_tables(summary: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str
         "",
         "## Mean q",
         "",
-        "| n | algorithm | \\|A\\| | mean paper q | mean q (certified) | scenarios "
-        "| paper q < 1 |",
+        "| n | algorithm | \\|A\\| | mean paper q | mean q (certified) | scenarios | paper q < 1 |",
         "|---:|:---|---:|---:|---:|---:|---:|",
     ]
     for r in rows:
@@ -181,10 +207,14 @@ def paper_tables(summary: Sequence[dict[str, Any]], meta: dict[str, Any]) -> str
     return "\n".join(lines) + "\n"
 
 
-def _series(summary: Sequence[dict[str, Any]], n: int, algorithm: str,
-            key: str) -> tuple[list[int], list[float]]:
-    pts = sorted((r["heterogeneity"], r[key]) for r in summary
-                 if r["n"] == n and r["algorithm"] == algorithm and not _missing(r[key]))
+def _series(
+    summary: Sequence[dict[str, Any]], n: int, algorithm: str, key: str
+) -> tuple[list[int], list[float]]:
+    pts = sorted(
+        (r["heterogeneity"], r[key])
+        for r in summary
+        if r["n"] == n and r["algorithm"] == algorithm and not _missing(r[key])
+    )
     return [p[0] for p in pts], [p[1] for p in pts]
 
 
@@ -234,19 +264,20 @@ def plot_times(path: Path, summary: Sequence[dict[str, Any]]) -> Path:
     import matplotlib.pyplot as plt
 
     sizes = sorted({r["n"] for r in summary})
-    fig, axes = plt.subplots(1, len(sizes), figsize=(4.5 * len(sizes), 4), squeeze=False,
-                             sharey=True)
+    fig, axes = plt.subplots(
+        1, len(sizes), figsize=(4.5 * len(sizes), 4), squeeze=False, sharey=True
+    )
     for ax, n in zip(axes[0], sizes, strict=True):
         for algorithm in _algorithms(summary):
             colour = COLOURS.get(algorithm)
             x, y = _series(summary, n, algorithm, "mean_time_s")
             if x:
                 ax.plot(x, y, "o-", color=colour, label=LABELS.get(algorithm, algorithm))
-            ref = sorted((a, t) for (m, alg, a), t in PAPER_TIME_S.items()
-                         if m == n and alg == algorithm)
+            ref = sorted(
+                (a, t) for (m, alg, a), t in PAPER_TIME_S.items() if m == n and alg == algorithm
+            )
             if ref:
-                ax.plot([p[0] for p in ref], [p[1] for p in ref], ":", color=colour,
-                        alpha=0.7)
+                ax.plot([p[0] for p in ref], [p[1] for p in ref], ":", color=colour, alpha=0.7)
         x, y = _series(summary, n, _algorithms(summary)[0], "mean_cost_matrix_s")
         ax.plot(x, y, "x-", color="grey", label="cost matrix")
         ax.plot([], [], "k:", label="paper Table 2")
@@ -263,8 +294,12 @@ def plot_times(path: Path, summary: Sequence[dict[str, Any]]) -> Path:
     return path
 
 
-def write_all(out: Path, rows: Sequence[dict[str, Any]], summary: Sequence[dict[str, Any]],
-              meta: dict[str, Any]) -> list[Path]:
+def write_all(
+    out: Path,
+    rows: Sequence[dict[str, Any]],
+    summary: Sequence[dict[str, Any]],
+    meta: dict[str, Any],
+) -> list[Path]:
     """Write every output of the study into ``out``; the paths written."""
 
     written = [
@@ -289,8 +324,16 @@ def read_runs(path: Path) -> list[dict[str, Any]]:
     with path.open() as f:
         rows = list(csv.DictReader(f))
     return [
-        {c: r[c] if c in text else int(r[c]) if c in ints
-         else math.nan if r[c] == "n/a" else float(r[c]) for c in RUN_COLUMNS}
+        {
+            c: r[c]
+            if c in text
+            else int(r[c])
+            if c in ints
+            else math.nan
+            if r[c] == "n/a"
+            else float(r[c])
+            for c in RUN_COLUMNS
+        }
         for r in rows
     ]
 

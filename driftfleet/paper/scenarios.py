@@ -70,12 +70,19 @@ def paper_scenario(
         k = int(rng.integers(1, heterogeneity + 1))
         chosen = sorted(rng.choice(heterogeneity, size=k, replace=False).tolist())
         targets.append(
-            {"id": f"T{j + 1}", "position": points[j].round(3).tolist(),
-             "demands": [caps[q] for q in chosen]}
+            {
+                "id": f"T{j + 1}",
+                "position": points[j].round(3).tolist(),
+                "demands": [caps[q] for q in chosen],
+            }
         )
     vehicles = [
-        {"id": f"V{k + 1}", "position": points[n + k].round(3).tolist(), "capability": fleet[k],
-         "speed": SPEED}
+        {
+            "id": f"V{k + 1}",
+            "position": points[n + k].round(3).tolist(),
+            "capability": fleet[k],
+            "speed": SPEED,
+        }
         for k in range(VEHICLES)
     ]
     return {
@@ -101,8 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--communication-range", type=float, default=None)
     a = parser.parse_args(argv)
     json.dump(
-        paper_scenario(a.n, a.heterogeneity, a.index, a.seed, a.cell_size, a.stencil,
-                       a.communication_range),
+        paper_scenario(
+            a.n, a.heterogeneity, a.index, a.seed, a.cell_size, a.stencil, a.communication_range
+        ),
         sys.stdout,
         indent=1,
     )

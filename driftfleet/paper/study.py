@@ -106,38 +106,66 @@ def run_scenario(key: tuple[int, int, int], settings: Settings) -> list[dict[str
     whose numbers are NaN and whose ``status`` carries the reason.
     """
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import convert, pipeline, planning
+    from driftfleet.workers import pipeline, planning
     from driftfleet.workers.assignment import solve
     from driftfleet.workers.errors import MissionError
+    from driftfleet.workers.pipeline import convert
 
     n, a, index = key
     scenario = Scenario.model_validate(
-        paper_scenario(n, a, index, settings.seed, settings.cell_size, settings.stencil,
-                       settings.communication_range)
+        paper_scenario(
+            n,
+            a,
+            index,
+            settings.seed,
+            settings.cell_size,
+            settings.stencil,
+            settings.communication_range,
+        )
     )
     started = time.perf_counter()
     matrix = planning.cost_matrix(
-        convert.planning_spec(scenario), convert.target_points(scenario),
-        convert.vehicle_points(scenario), [v.speed for v in scenario.vehicles],
+        convert.planning_spec(scenario),
+        convert.target_points(scenario),
+        convert.vehicle_points(scenario),
+        [v.speed for v in scenario.vehicles],
     )
     cost_matrix_s = time.perf_counter() - started
     problem = pipeline.problem_of(scenario, matrix.times)
     seed = algorithm_seed(settings.seed, n, a, index)
     rows = []
     for algorithm in settings.algorithms:
-        row: dict[str, Any] = {"n": n, "heterogeneity": a, "index": index,
-                               "algorithm": algorithm, "cost_matrix_s": cost_matrix_s,
-                               "seed": seed, "status": "ok"}
+        row: dict[str, Any] = {
+            "n": n,
+            "heterogeneity": a,
+            "index": index,
+            "algorithm": algorithm,
+            "cost_matrix_s": cost_matrix_s,
+            "seed": seed,
+            "status": "ok",
+        }
         try:
             s = solve(problem, algorithm, seed=seed, options=settings.options.get(algorithm))
         except MissionError as exc:
             nan = math.nan
-            row.update(objective=nan, lower_bound=nan, paper_lower_bound=nan, q=nan,
-                       paper_q=nan, time_s=nan, status=f"{NOT_AVAILABLE}: {exc.message}")
+            row.update(
+                objective=nan,
+                lower_bound=nan,
+                paper_lower_bound=nan,
+                q=nan,
+                paper_q=nan,
+                time_s=nan,
+                status=f"{NOT_AVAILABLE}: {exc.message}",
+            )
         else:
-            row.update(objective=s.objective, lower_bound=s.lower_bound,
-                       paper_lower_bound=s.paper_lower_bound, q=s.q, paper_q=s.paper_q,
-                       time_s=s.runtime_s)
+            row.update(
+                objective=s.objective,
+                lower_bound=s.lower_bound,
+                paper_lower_bound=s.paper_lower_bound,
+                q=s.q,
+                paper_q=s.paper_q,
+                time_s=s.runtime_s,
+            )
         rows.append({c: row[c] for c in RUN_COLUMNS})
     return rows
 
@@ -148,8 +176,14 @@ def run(settings: Settings) -> list[dict[str, Any]]:
 
     keys = settings.keys()
     by_key: dict[tuple[int, int, int], list[dict[str, Any]]] = {}
-    bar = tqdm(total=len(keys), unit="scenario", disable=settings.quiet, file=sys.stderr,
-               desc="paper study", dynamic_ncols=True)
+    bar = tqdm(
+        total=len(keys),
+        unit="scenario",
+        disable=settings.quiet,
+        file=sys.stderr,
+        desc="paper study",
+        dynamic_ncols=True,
+    )
     with bar:
         if settings.jobs == 1:
             for key in keys:
@@ -176,9 +210,13 @@ def _cpu_model() -> str:
 
 def machine() -> dict[str, Any]:
     """Where the study ran, for comparing times with the paper's."""
-    return {"platform": platform.platform(), "processor": _cpu_model(),
-            "cpus": os.cpu_count(), "python": platform.python_version(),
-            "numpy": np.__version__}
+    return {
+        "platform": platform.platform(),
+        "processor": _cpu_model(),
+        "cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+    }
 
 
 def settings_from(args: argparse.Namespace) -> Settings:
@@ -188,11 +226,18 @@ def settings_from(args: argparse.Namespace) -> Settings:
         return tuple(int(x) for x in str(text).split(",") if x.strip())
 
     return Settings(
-        scenarios=args.scenarios, sizes=ints(args.sizes), heterogeneity=ints(args.heterogeneity),
+        scenarios=args.scenarios,
+        sizes=ints(args.sizes),
+        heterogeneity=ints(args.heterogeneity),
         algorithms=tuple(x.strip() for x in args.algorithms.split(",") if x.strip()),
-        seed=args.seed, jobs=args.jobs, cell_size=args.cell_size, stencil=args.stencil,
-        communication_range=args.communication_range, ga_generations=args.ga_generations,
-        hgs_time_limit=args.hgs_time_limit, quiet=args.quiet,
+        seed=args.seed,
+        jobs=args.jobs,
+        cell_size=args.cell_size,
+        stencil=args.stencil,
+        communication_range=args.communication_range,
+        ga_generations=args.ga_generations,
+        hgs_time_limit=args.hgs_time_limit,
+        quiet=args.quiet,
     )
 
 
@@ -208,19 +253,32 @@ def add_arguments(p: argparse.ArgumentParser) -> argparse.ArgumentParser:
     p.add_argument("--cell-size", type=float, default=10.0)
     p.add_argument("--stencil", type=int, default=8, choices=(8, 16, 32))
     p.add_argument("--quiet", "-q", action="store_true")
-    p.add_argument("--ga-generations", type=int, default=None,
-                   help="GA generations (default: the paper's 350)")
-    p.add_argument("--hgs-time-limit", type=float, default=DEFAULT_HGS_TIME_LIMIT,
-                   help="PyVRP seconds per scenario, shared among sub-problems")
-    p.add_argument("--communication-range", type=float, default=None,
-                   help="metres (default: fully connected, as the paper assumes)")
+    p.add_argument(
+        "--ga-generations", type=int, default=None, help="GA generations (default: the paper's 350)"
+    )
+    p.add_argument(
+        "--hgs-time-limit",
+        type=float,
+        default=DEFAULT_HGS_TIME_LIMIT,
+        help="PyVRP seconds per scenario, shared among sub-problems",
+    )
+    p.add_argument(
+        "--communication-range",
+        type=float,
+        default=None,
+        help="metres (default: fully connected, as the paper assumes)",
+    )
     return p
 
 
 def build_parser() -> argparse.ArgumentParser:
-    return add_arguments(argparse.ArgumentParser(
-        prog="python -m driftfleet.paper.study", description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter))
+    return add_arguments(
+        argparse.ArgumentParser(
+            prog="python -m driftfleet.paper.study",
+            description=__doc__,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
+    )
 
 
 def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
@@ -244,14 +302,22 @@ def main(args: argparse.Namespace | Sequence[str] | None = None) -> int:
     rows = run(settings)
     wall_s = time.perf_counter() - started
     summary = summarise(rows)
-    meta = {"settings": {k: v for k, v in asdict(settings).items() if k != "options"},
-            "options": settings.options, "machine": machine(), "wall_s": wall_s,
-            "command": " ".join(sys.argv)}
+    meta = {
+        "settings": {k: v for k, v in asdict(settings).items() if k != "options"},
+        "options": settings.options,
+        "machine": machine(),
+        "wall_s": wall_s,
+        "command": " ".join(sys.argv),
+    }
     written = report.write_all(out, rows, summary, meta)
     failed = sum(r["status"] != "ok" for r in rows)
     if not settings.quiet:
-        print(f"{len(rows)} runs ({failed} n/a) in {wall_s:.0f} s; wrote "
-              + ", ".join(p.name for p in written) + f" to {out}", file=sys.stderr)
+        print(
+            f"{len(rows)} runs ({failed} n/a) in {wall_s:.0f} s; wrote "
+            + ", ".join(p.name for p in written)
+            + f" to {out}",
+            file=sys.stderr,
+        )
     return 0
 
 

@@ -9,13 +9,34 @@ from typing import Any
 import numpy as np
 
 RUN_COLUMNS = (
-    "n", "heterogeneity", "index", "algorithm", "objective", "lower_bound",
-    "paper_lower_bound", "q", "paper_q", "time_s", "cost_matrix_s", "seed", "status",
+    "n",
+    "heterogeneity",
+    "index",
+    "algorithm",
+    "objective",
+    "lower_bound",
+    "paper_lower_bound",
+    "q",
+    "paper_q",
+    "time_s",
+    "cost_matrix_s",
+    "seed",
+    "status",
 )
 SUMMARY_COLUMNS = (
-    "n", "heterogeneity", "algorithm", "mean_paper_q", "var_paper_q", "mean_q", "var_q",
-    "mean_time_s", "mean_cost_matrix_s", "scenarios", "paper_q_below_1",
+    "n",
+    "heterogeneity",
+    "algorithm",
+    "mean_paper_q",
+    "var_paper_q",
+    "mean_q",
+    "var_q",
+    "mean_time_s",
+    "mean_cost_matrix_s",
+    "scenarios",
+    "paper_q_below_1",
 )
+
 
 def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per ``(n, |A|, algorithm)``: means and (population) variances over the scenarios that
@@ -34,15 +55,19 @@ def summarise(rows: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
         def stat(values: np.ndarray, fn: Any) -> float:
             return float(fn(values)) if values.size else math.nan
 
-        out.append({
-            "n": n, "heterogeneity": a, "algorithm": algorithm,
-            "mean_paper_q": stat(col("paper_q"), np.mean),
-            "var_paper_q": stat(col("paper_q"), np.var),
-            "mean_q": stat(col("q"), np.mean),
-            "var_q": stat(col("q"), np.var),
-            "mean_time_s": stat(col("time_s"), np.mean),
-            "mean_cost_matrix_s": float(np.mean([r["cost_matrix_s"] for r in group])),
-            "scenarios": len(ok),
-            "paper_q_below_1": int(np.sum(col("paper_q") < 1.0)),
-        })
+        out.append(
+            {
+                "n": n,
+                "heterogeneity": a,
+                "algorithm": algorithm,
+                "mean_paper_q": stat(col("paper_q"), np.mean),
+                "var_paper_q": stat(col("paper_q"), np.var),
+                "mean_q": stat(col("q"), np.mean),
+                "var_q": stat(col("q"), np.var),
+                "mean_time_s": stat(col("time_s"), np.mean),
+                "mean_cost_matrix_s": float(np.mean([r["cost_matrix_s"] for r in group])),
+                "scenarios": len(ok),
+                "paper_q_below_1": int(np.sum(col("paper_q") < 1.0)),
+            }
+        )
     return out

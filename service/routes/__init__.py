@@ -1,8 +1,7 @@
 """Routers per resource, aggregated in `api_router`."""
 
-from fastapi import APIRouter
-
 from driftfleet.service.routes import datasets, health, jobs, maps
+from fastapi import APIRouter
 
 api_router = APIRouter(prefix="/v1")
 api_router.include_router(jobs.router)

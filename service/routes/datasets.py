@@ -5,18 +5,18 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from fastapi import APIRouter, Depends, Request, Response
-from starlette.concurrency import run_in_threadpool
-
 from driftfleet.schemas.scenario import DATASET_ID_PATTERN
 from driftfleet.service.backends import Backend
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.security import Owner
-from driftfleet.workers import currents, datasets
+from driftfleet.workers.geo import currents, datasets
 from driftfleet_client.models import DatasetInfo
+from fastapi import APIRouter, Depends, Request, Response
+from starlette.concurrency import run_in_threadpool
 
-router = APIRouter(prefix="/datasets", tags=["datasets"],
-                   dependencies=[Depends(refuse_unknown_query)])
+router = APIRouter(
+    prefix="/datasets", tags=["datasets"], dependencies=[Depends(refuse_unknown_query)]
+)
 
 DATASET_ID = re.compile(DATASET_ID_PATTERN)
 
@@ -32,13 +32,25 @@ def _store(request: Request) -> datasets.DatasetStore:
     status_code=201,
     response_model=DatasetInfo,
     responses={
-        201: {"description": "Stored (or already stored: the id is the content's hash)",
-              "headers": {"Location": {"description": "The dataset's URL, /v1/datasets/{id}",
-                                       "schema": {"type": "string"}}}},
-        **responses(401, 413, 422, 503, descriptions={
-            413: "File over DRIFTFLEET_MAX_DATASET_BYTES (default 64 MiB)",
-            422: "Not NetCDF, or no recognisable current; the message says what was looked "
-                 "for"}),
+        201: {
+            "description": "Stored (or already stored: the id is the content's hash)",
+            "headers": {
+                "Location": {
+                    "description": "The dataset's URL, /v1/datasets/{id}",
+                    "schema": {"type": "string"},
+                }
+            },
+        },
+        **responses(
+            401,
+            413,
+            422,
+            503,
+            descriptions={
+                413: "File over DRIFTFLEET_MAX_DATASET_BYTES (default 64 MiB)",
+                422: "Not NetCDF, or no recognisable current; the message says what was looked for",
+            },
+        ),
     },
     summary="Upload ocean currents (NetCDF classic or NetCDF-4)",
     openapi_extra={
@@ -47,9 +59,10 @@ def _store(request: Request) -> datasets.DatasetStore:
             # application/x-netcdf (the contract's) is accepted just the same; the document
             # names only octet-stream, the binary type client generators understand.
             "description": "The bytes of a NetCDF file (CMEMS, HYCOM, ...), sent as "
-                           "application/x-netcdf or application/octet-stream",
-            "content": {"application/octet-stream": {"schema": {"type": "string",
-                                                                "format": "binary"}}},
+            "application/x-netcdf or application/octet-stream",
+            "content": {
+                "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
+            },
         }
     },
 )
@@ -60,8 +73,13 @@ async def upload(request: Request, response: Response, owner: Owner) -> Any:
         # Decoding a NetCDF file takes a while: off the event loop.
         meta = await run_in_threadpool(currents.info, data, dataset_id)
     except currents.DatasetError as exc:
-        raise ServiceError(422, exc.code, exc.message, ["body"], detail=[
-            {"loc": ["body"], "msg": exc.message, "type": exc.code}]) from None
+        raise ServiceError(
+            422,
+            exc.code,
+            exc.message,
+            ["body"],
+            detail=[{"loc": ["body"], "msg": exc.message, "type": exc.code}],
+        ) from None
     await run_in_threadpool(_store(request).put, dataset_id, data, meta, owner)
     response.headers["Location"] = f"/v1/datasets/{dataset_id}"
     return DatasetInfo.model_validate(meta)

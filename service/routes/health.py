@@ -1,8 +1,7 @@
 from __future__ import annotations
 
-from fastapi import APIRouter, Request, Response
-
 from driftfleet.schemas.jobs import Health
+from fastapi import APIRouter, Request, Response
 
 router = APIRouter(tags=["health"])
 

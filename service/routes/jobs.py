@@ -4,8 +4,6 @@ import re
 from datetime import UTC, datetime
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Header, Query, Request, Response
-
 from driftfleet.schemas.jobs import (
     ErrorInfo,
     JobAccepted,
@@ -21,6 +19,7 @@ from driftfleet.service.bodies import JOB_REQUEST_BODY, JobPayload
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.formats import EXPORT_CONTENT, result_response
 from driftfleet.service.security import Owner
+from fastapi import APIRouter, Depends, Header, Query, Request, Response
 
 router = APIRouter(prefix="/jobs", tags=["jobs"], dependencies=[Depends(refuse_unknown_query)])
 
@@ -33,8 +32,10 @@ MAX_PAGE = 100
 
 ACCEPTED_HEADERS = {
     "Location": {"description": "The job's URL, /v1/jobs/{id}", "schema": {"type": "string"}},
-    "Idempotent-Replayed": {"description": "true when a repeated Idempotency-Key answered "
-                            "the job it first created", "schema": {"type": "string"}},
+    "Idempotent-Replayed": {
+        "description": "true when a repeated Idempotency-Key answered the job it first created",
+        "schema": {"type": "string"},
+    },
 }
 
 
@@ -43,11 +44,19 @@ def _backend(request: Request) -> Backend:
     return backend
 
 
-def find(request: Request, job_id: str, owner: str | None, with_result: bool = False,
-         with_request: bool = False) -> JobView:
+def find(
+    request: Request,
+    job_id: str,
+    owner: str | None,
+    with_result: bool = False,
+    with_request: bool = False,
+) -> JobView:
     """The caller's job ``job_id``, or 404 (also for another API key's job)."""
-    view = (_backend(request).get(job_id, with_result=with_result, with_request=with_request)
-            if JOB_ID.match(job_id) else None)
+    view = (
+        _backend(request).get(job_id, with_result=with_result, with_request=with_request)
+        if JOB_ID.match(job_id)
+        else None
+    )
     # Another key's job is indistinguishable from a missing one.
     if view is None or view.owner != owner:
         raise ServiceError(404, "job_not_found", f"no job {job_id!r}")
@@ -58,11 +67,13 @@ def require_succeeded(view: JobView) -> dict[str, Any]:
     """The job's result; 409 while it is not finished, or when it failed or was canceled."""
     if view.status in ("failed", "canceled"):
         error = view.error or {"code": view.status, "message": f"job {view.id!r} {view.status}"}
-        raise ServiceError(409, error["code"], error["message"], error.get("path", ()),
-                           job_status=view.status)
+        raise ServiceError(
+            409, error["code"], error["message"], error.get("path", ()), job_status=view.status
+        )
     if view.status != "succeeded" or view.result is None:
-        raise ServiceError(409, "not_ready", f"job {view.id!r} is {view.status}",
-                           job_status=view.status)
+        raise ServiceError(
+            409, "not_ready", f"job {view.id!r} is {view.status}", job_status=view.status
+        )
     return view.result
 
 
@@ -83,10 +94,19 @@ def _status(view: JobView) -> JobStatus:
     status_code=202,
     response_model=JobAccepted,
     responses={
-        202: {"description": "Queued (or, for a repeated Idempotency-Key, the first job)",
-              "headers": ACCEPTED_HEADERS},
-        **responses(400, 401, 409, 413, 422, 503, descriptions={
-            409: "Idempotency-Key already used with another body"}),
+        202: {
+            "description": "Queued (or, for a repeated Idempotency-Key, the first job)",
+            "headers": ACCEPTED_HEADERS,
+        },
+        **responses(
+            400,
+            401,
+            409,
+            413,
+            422,
+            503,
+            descriptions={409: "Idempotency-Key already used with another body"},
+        ),
     },
     summary="Submit a scenario to plan and assign",
     openapi_extra=JOB_REQUEST_BODY,
@@ -96,21 +116,29 @@ def submit(
     response: Response,
     owner: Owner,
     job: JobPayload,
-    idempotency_key: Annotated[str | None, Header(
-        alias="Idempotency-Key", pattern=IDEMPOTENCY_KEY,
-        description="Resending the same body with the same key answers the first job instead "
-        "of queueing another, for as long as that job is kept; another body is 409. Keys "
-        "are per API key")] = None,
+    idempotency_key: Annotated[
+        str | None,
+        Header(
+            alias="Idempotency-Key",
+            pattern=IDEMPOTENCY_KEY,
+            description="Resending the same body with the same key answers the first job instead "
+            "of queueing another, for as long as that job is kept; another body is 409. Keys "
+            "are per API key",
+        ),
+    ] = None,
 ) -> JobAccepted:
     try:
         # `owner` before `job`: the key is checked before the body is read; the body arrives
         # validated off the event loop as the job's payload (canonical JSON text).
         job_id, created = _backend(request).submit(job, owner, idempotency_key)
     except IdempotencyConflictError as exc:
-        raise ServiceError(409, "idempotency_key_reused",
-                           f"Idempotency-Key {idempotency_key!r} was used for job "
-                           f"{exc.job_id!r} with another body", ["header", "Idempotency-Key"]
-                           ) from None
+        raise ServiceError(
+            409,
+            "idempotency_key_reused",
+            f"Idempotency-Key {idempotency_key!r} was used for job "
+            f"{exc.job_id!r} with another body",
+            ["header", "Idempotency-Key"],
+        ) from None
     response.headers["Location"] = f"/v1/jobs/{job_id}"
     if not created:
         response.headers["Idempotent-Replayed"] = "true"
@@ -130,8 +158,9 @@ def list_jobs(
     request: Request,
     owner: Owner,
     limit: Annotated[int, Query(ge=1, le=MAX_PAGE, description="Jobs per page")] = 20,
-    cursor: Annotated[str | None, Query(
-        pattern=CURSOR, description="next_cursor of the previous page")] = None,
+    cursor: Annotated[
+        str | None, Query(pattern=CURSOR, description="next_cursor of the previous page")
+    ] = None,
 ) -> JobList:
     views, next_cursor = _backend(request).list_jobs(owner, limit, cursor)
     return JobList(jobs=[_status(v) for v in views], next_cursor=next_cursor)
@@ -152,15 +181,17 @@ def status(request: Request, job_id: str, owner: Owner) -> JobStatus:
     "/{job_id}",
     operation_id="cancel_job",
     response_model=JobStatus,
-    responses=responses(401, 404, 409, 503, descriptions={
-        409: "The job had already succeeded or failed"}),
+    responses=responses(
+        401, 404, 409, 503, descriptions={409: "The job had already succeeded or failed"}
+    ),
     summary="Cancel a queued or running job (its status becomes canceled)",
 )
 def cancel(request: Request, job_id: str, owner: Owner) -> JobStatus:
     view = find(request, job_id, owner)
     if view.status in FINISHED and view.status != JobState.canceled:
-        raise ServiceError(409, "already_finished", f"job {job_id!r} already {view.status}",
-                           job_status=view.status)
+        raise ServiceError(
+            409, "already_finished", f"job {job_id!r} already {view.status}", job_status=view.status
+        )
     after = _backend(request).cancel(job_id) or view
     return _status(after)
 
@@ -171,9 +202,17 @@ def cancel(request: Request, job_id: str, owner: Owner) -> JobStatus:
     response_model=FeatureCollection | Summary,
     responses={
         200: {"content": EXPORT_CONTENT},
-        **responses(401, 404, 409, 422, 503, descriptions={
-            409: "Job not finished, failed or canceled, or a GPX/QGC export of a local (not "
-                 "geographic) result (code and job_status say which)"}),
+        **responses(
+            401,
+            404,
+            409,
+            422,
+            503,
+            descriptions={
+                409: "Job not finished, failed or canceled, or a GPX/QGC export of a local (not "
+                "geographic) result (code and job_status say which)"
+            },
+        ),
     },
     summary="Routes as GeoJSON (default), the summary alone, GPX 1.1 or a QGroundControl plan",
 )
@@ -182,10 +221,12 @@ def result(
     job_id: str,
     owner: Owner,
     output: Annotated[ResultFormat, Query(description="The same as format")] = (
-        ResultFormat.geojson),
+        ResultFormat.geojson
+    ),
     format: Annotated[ResultFormat | None, Query(include_in_schema=False)] = None,
-    vehicle: Annotated[str | None, Query(max_length=64,
-                                         description="output=qgc: whose plan")] = None,
+    vehicle: Annotated[
+        str | None, Query(max_length=64, description="output=qgc: whose plan")
+    ] = None,
 ) -> Any:
     # The contract's name is format; output, its documented twin, spares generated clients a
     # parameter that shadows Python's format() (they would call it format_).

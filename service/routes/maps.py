@@ -17,12 +17,11 @@ from functools import lru_cache
 from importlib import resources
 from typing import Any
 
-from fastapi import APIRouter, Request
-from fastapi.responses import HTMLResponse
-
 from driftfleet.service.errors import responses
 from driftfleet.service.routes.jobs import find, require_succeeded
 from driftfleet.service.security import Owner
+from fastapi import APIRouter, Request
+from fastapi.responses import HTMLResponse
 
 router = APIRouter(prefix="/jobs", tags=["jobs"])
 
@@ -37,9 +36,11 @@ def _assets() -> tuple[str, str, str]:
     def digest(text: str) -> str:
         return base64.b64encode(hashlib.sha256(text.encode()).digest()).decode()
 
-    policy = (f"default-src 'none'; script-src 'sha256-{digest(script)}'; "
-              f"style-src 'sha256-{digest(style)}'; img-src data:; base-uri 'none'; "
-              "form-action 'none'")
+    policy = (
+        f"default-src 'none'; script-src 'sha256-{digest(script)}'; "
+        f"style-src 'sha256-{digest(style)}'; img-src data:; base-uri 'none'; "
+        "form-action 'none'"
+    )
     return script, style, policy
 
 
@@ -66,25 +67,40 @@ def map_page(layers: dict[str, Any]) -> tuple[str, str]:
     response_class=HTMLResponse,
     operation_id="get_job_map",
     responses={
-        200: {"content": {"text/html": {}},
-              "description": "A self-contained HTML page (no external requests): the current "
-              "field, obstacles, every route with its direction and ETAs, targets with ids and "
-              "demands, and a legend with objective, bound and q"},
+        200: {
+            "content": {"text/html": {}},
+            "description": "A self-contained HTML page (no external requests): the current "
+            "field, obstacles, every route with its direction and ETAs, targets with ids and "
+            "demands, and a legend with objective, bound and q",
+        },
         # Errors are JSON (ErrorResponse), not the page's text/html.
-        **{status: {"description": answer["description"], "content": {"application/json": {
-            "schema": {"$ref": "#/components/schemas/ErrorResponse"}}}}
-           for status, answer in responses(401, 404, 409, 503, descriptions={
-               409: "Job not finished, failed or canceled (code and job_status say which)"},
-           ).items()},
+        **{
+            status: {
+                "description": answer["description"],
+                "content": {
+                    "application/json": {"schema": {"$ref": "#/components/schemas/ErrorResponse"}}
+                },
+            }
+            for status, answer in responses(
+                401,
+                404,
+                409,
+                503,
+                descriptions={
+                    409: "Job not finished, failed or canceled (code and job_status say which)"
+                },
+            ).items()
+        },
     },
     summary="Map of the result (HTML)",
 )
 def job_map(request: Request, job_id: str, owner: Owner) -> HTMLResponse:
-    from driftfleet.workers.map_layers import map_layers
+    from driftfleet.workers.outputs.map_layers import map_layers
 
     view = find(request, job_id, owner, with_result=True, with_request=True)
     result = require_succeeded(view)
     assert view.request is not None, "every backend keeps a job's request with its result"
     page, policy = map_page(map_layers(view.request["scenario"], result))
-    return HTMLResponse(page, headers={"Content-Security-Policy": policy,
-                                       "X-Content-Type-Options": "nosniff"})
+    return HTMLResponse(
+        page, headers={"Content-Security-Policy": policy, "X-Content-Type-Options": "nosniff"}
+    )

@@ -6,15 +6,12 @@ and messages from hop distances."""
 from __future__ import annotations
 
 import numpy as np
-
 from driftfleet.workers.assignment.dtaa import AuctionResult
 from driftfleet.workers.assignment.split import SubCosts
 from driftfleet.workers.errors import AssignmentError
 
 
-def reference_auction(
-    costs: SubCosts, members: np.ndarray, adjacency: np.ndarray
-) -> AuctionResult:
+def reference_auction(costs: SubCosts, members: np.ndarray, adjacency: np.ndarray) -> AuctionResult:
     """Algorithm 2 exchanged round by round, as the service computed it before the auction
     kept only each target's best bid: the oracle of ``distributed_auction``, with the same
     arguments, result and errors."""

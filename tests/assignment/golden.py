@@ -9,6 +9,7 @@ import sys
 from typing import Any
 
 from driftfleet.workers.assignment import ALGORITHMS, solve
+
 from tests.assignment.instances import random_problem
 
 CASES = (
@@ -31,8 +32,10 @@ def results() -> list[dict[str, Any]]:
                     "case": case["seed"],
                     "algorithm": algorithm,
                     "routes": [list(r) for r in s.routes],
-                    "figures": [repr(x) for x in (s.objective, s.lower_bound, s.q,
-                                                  s.paper_lower_bound, s.paper_q)],
+                    "figures": [
+                        repr(x)
+                        for x in (s.objective, s.lower_bound, s.q, s.paper_lower_bound, s.paper_q)
+                    ],
                 }
             )
     return out

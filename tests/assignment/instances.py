@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+from driftfleet.workers.assignment import Problem
 
 from benchmarks.drift_costs import GRADIENT, drift_times
-from driftfleet.workers.assignment import Problem
 
 REGION = 1000.0
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
-
 from driftfleet.workers.assignment import ALGORITHMS, Problem, check_routes, solve
 from driftfleet.workers.errors import AssignmentError
+from hypothesis import HealthCheck, given, settings
+
 from tests.assignment.brute import brute_force
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems

@@ -6,10 +6,10 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-
 from driftfleet.workers.assignment import lower_bound, paper_lower_bound, solve
 from driftfleet.workers.assignment.bounds import min_arborescence
+from hypothesis import given, settings
+
 from tests.assignment.brute import brute_force
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from driftfleet.schemas.jobs import UNCONSTRAINED_ONLY as SCHEMA_UNCONSTRAINED_ONLY
 from driftfleet.workers.assignment import (
     UNCONSTRAINED_ONLY,
@@ -22,6 +21,7 @@ from driftfleet.workers.assignment import (
     total_time,
 )
 from driftfleet.workers.errors import AssignmentError, InfeasibleError
+
 from tests.assignment.brute import brute_force_mission
 from tests.assignment.golden import results
 from tests.assignment.instances import random_problem
@@ -85,15 +85,17 @@ def test_makespan_exact_breaks_ties_by_total_time() -> None:
     problem, _ = mission(2, "makespan")
     s = solve(problem, "exact")
     # No assignment with the same makespan has a smaller total time.
-    capped = replace(problem, objective="total_time",
-                     endurance=np.minimum(problem.endurance, s.makespan))
+    capped = replace(
+        problem, objective="total_time", endurance=np.minimum(problem.endurance, s.makespan)
+    )
     assert s.total_time == pytest.approx(brute_force_mission(capped), rel=1e-12)
 
 
 def test_service_time_and_final_leg_are_counted() -> None:
     times = np.array([[[0.0, 5.0], [5.0, 0.0], [3.0, 9.0]]])  # 2 targets, 1 vehicle
-    base = Problem(times, ("T1", "T2"), ("V1",), (("A",), ("A",)), ("A",), np.array([0]),
-                   np.zeros((1, 2)))
+    base = Problem(
+        times, ("T1", "T2"), ("V1",), (("A",), ("A",)), ("A",), np.array([0]), np.zeros((1, 2))
+    )
     p = replace(base, service=np.array([10.0, 20.0]), end_times=np.array([[1.0, 100.0]]))
     s = solve(p, "exact")
     # V1 -> T2 -> T1 -> end: 9 + 5 + 1 + 30 of service beats V1 -> T1 -> T2 -> end (3+5+100+30).
@@ -164,8 +166,13 @@ def test_unconstrained_results_are_bit_for_bit_unchanged() -> None:
 
 def test_explicit_defaults_are_unconstrained() -> None:
     base = random_problem(7, 3, 2, seed=5)
-    same = replace(base, service=np.zeros(7), endurance=np.full(3, np.inf),
-                   end_times=np.zeros((3, 7)), objective="total_time")
+    same = replace(
+        base,
+        service=np.zeros(7),
+        endurance=np.full(3, np.inf),
+        end_times=np.zeros((3, 7)),
+        objective="total_time",
+    )
     assert not same.constrained
     for algorithm in ("dtaa", "greedy", "exact", "ga"):
         a, b = solve(base, algorithm, seed=2), solve(same, algorithm, seed=2)

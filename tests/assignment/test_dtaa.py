@@ -6,8 +6,6 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-
 from driftfleet.workers.assignment import Problem, solve, split
 from driftfleet.workers.assignment.dtaa import (
     centralised_assignment,
@@ -20,6 +18,8 @@ from driftfleet.workers.assignment.dtaa import (
 from driftfleet.workers.assignment.ordering import order_targets
 from driftfleet.workers.assignment.split import SubCosts, sub_costs
 from driftfleet.workers.errors import AssignmentError
+from hypothesis import given, settings
+
 from tests.assignment.dtaa_reference import neighbour_min, reference_auction
 from tests.assignment.instances import random_problem
 from tests.assignment.strategies import problems

@@ -4,24 +4,24 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from driftfleet.workers.assignment import Problem, split
 from driftfleet.workers.errors import AssignmentError, UnreachableError
+
 from tests.assignment.instances import drift_times, max_current, random_problem
 
 
 def tiny(**overrides):
     # Two targets, two vehicles with capabilities A and B; T2 demands both (Remark 2).
     times = np.array([[[0.0, 4.0], [4.0, 0.0], [1.0, 3.0], [2.0, 1.0]]])
-    args = dict(
-        times=times,
-        target_ids=("T1", "T2"),
-        vehicle_ids=("V1", "V2"),
-        demands=(("A",), ("A", "B")),
-        capabilities=("A", "B"),
-        profiles=np.array([0, 0]),
-        vehicle_positions=np.zeros((2, 2)),
-    )
+    args = {
+        "times": times,
+        "target_ids": ("T1", "T2"),
+        "vehicle_ids": ("V1", "V2"),
+        "demands": (("A",), ("A", "B")),
+        "capabilities": ("A", "B"),
+        "profiles": np.array([0, 0]),
+        "vehicle_positions": np.zeros((2, 2)),
+    }
     args.update(overrides)
     return Problem(**args)
 

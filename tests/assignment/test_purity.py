@@ -7,8 +7,15 @@ import subprocess
 import sys
 from pathlib import Path
 
-FORBIDDEN = ("pydantic", "redis", "rq", "fastapi", "httpx", "driftfleet.schemas",
-             "driftfleet.service")
+FORBIDDEN = (
+    "pydantic",
+    "redis",
+    "rq",
+    "fastapi",
+    "httpx",
+    "driftfleet.schemas",
+    "driftfleet.service",
+)
 
 
 def test_import_does_not_load_service_modules():

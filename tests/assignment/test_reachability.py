@@ -7,7 +7,6 @@ from collections import deque
 
 import numpy as np
 import pytest
-
 from driftfleet.workers.assignment import ALGORITHMS, Problem, solve, split
 from driftfleet.workers.assignment.split import SubProblem, servable, sub_costs
 from driftfleet.workers.errors import UnreachableError
@@ -124,6 +123,7 @@ def test_servable_matches_per_vehicle_search(seed):
 
 def test_planner_matrix_with_a_boxed_in_target():
     from driftfleet.workers.planning import cost_matrix
+
     from tests.planning.helpers import boxed_in_spec
 
     spec, targets, vehicles = boxed_in_spec()  # V2 is boxed in with T2

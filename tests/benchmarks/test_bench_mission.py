@@ -19,8 +19,14 @@ def test_rows_and_tables() -> None:
             problem = replace(served, objective=objective, endurance=np.full(2, 1e5))
             opts = {"max_iterations": 100} if algorithm == "hgs" else {}
             row = run_one(problem, algorithm, opts)
-            row.update(group="tiny", index=0, objective_kind=objective, algorithm=algorithm,
-                       free_total=1.0, free_makespan=1.0)
+            row.update(
+                group="tiny",
+                index=0,
+                objective_kind=objective,
+                algorithm=algorithm,
+                free_total=1.0,
+                free_makespan=1.0,
+            )
             rows.append(row)
     assert [r["status"] for r in rows if r["algorithm"] == "ga"] == ["refused"] * 2
     tight = run_one(replace(served, endurance=np.full(2, 10.0)), "dtaa", {})

@@ -15,9 +15,21 @@ from driftfleet.paper import study as paper
 from driftfleet.paper import summary
 
 ROOT = Path(__file__).resolve().parents[2]
-SMALL = ["--scenarios", "1", "--sizes", "50", "--heterogeneity", "1,3",
-         "--algorithms", "dtaa,greedy,ga,hgs,exact", "--ga-generations", "30",
-         "--hgs-time-limit", "0.2", "--quiet"]
+SMALL = [
+    "--scenarios",
+    "1",
+    "--sizes",
+    "50",
+    "--heterogeneity",
+    "1,3",
+    "--algorithms",
+    "dtaa,greedy,ga,hgs,exact",
+    "--ga-generations",
+    "30",
+    "--hgs-time-limit",
+    "0.2",
+    "--quiet",
+]
 
 
 def read_csv(path: Path) -> tuple[list[str], list[dict[str, str]]]:
@@ -34,8 +46,14 @@ def small_study(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_writes_every_file(small_study: Path) -> None:
-    for name in ("runs.csv", "summary.csv", "summary.json", "paper_tables.md", "q_n50.png",
-                 "times.png"):
+    for name in (
+        "runs.csv",
+        "summary.csv",
+        "summary.json",
+        "paper_tables.md",
+        "q_n50.png",
+        "times.png",
+    ):
         assert (small_study / name).stat().st_size > 0, name
     assert (small_study / "q_n50.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -77,8 +95,19 @@ def test_summary_files(small_study: Path) -> None:
 
 
 def test_results_do_not_depend_on_jobs(tmp_path: Path) -> None:
-    args = ["--scenarios", "2", "--sizes", "50", "--heterogeneity", "3",
-            "--algorithms", "dtaa,greedy,ga", "--ga-generations", "10", "--quiet"]
+    args = [
+        "--scenarios",
+        "2",
+        "--sizes",
+        "50",
+        "--heterogeneity",
+        "3",
+        "--algorithms",
+        "dtaa,greedy,ga",
+        "--ga-generations",
+        "10",
+        "--quiet",
+    ]
     paper.main(["--out", str(tmp_path / "one"), *args, "--jobs", "1"])
     paper.main(["--out", str(tmp_path / "two"), *args, "--jobs", "2"])
 
@@ -92,10 +121,28 @@ def test_results_do_not_depend_on_jobs(tmp_path: Path) -> None:
 def test_cli_entry_point(tmp_path: Path) -> None:
     out = tmp_path / "cli"
     done = subprocess.run(
-        [sys.executable, "-m", "driftfleet", "bench", "paper", "--out", str(out),
-         "--scenarios", "1", "--sizes", "50", "--heterogeneity", "1",
-         "--algorithms", "dtaa,greedy", "--quiet"],
-        cwd=ROOT, capture_output=True, text=True, timeout=120,
+        [
+            sys.executable,
+            "-m",
+            "driftfleet",
+            "bench",
+            "paper",
+            "--out",
+            str(out),
+            "--scenarios",
+            "1",
+            "--sizes",
+            "50",
+            "--heterogeneity",
+            "1",
+            "--algorithms",
+            "dtaa,greedy",
+            "--quiet",
+        ],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert done.returncode == 0, done.stderr
     _, rows = read_csv(out / "runs.csv")

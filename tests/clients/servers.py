@@ -168,8 +168,11 @@ class DroppingServer:
                 if data:
                     self.requests += 1
                     head = data.split(b"\r\n\r\n", 1)[0].decode("latin-1").lower()
-                    keys = [line.split(":", 1)[1].strip() for line in head.split("\r\n")
-                            if line.startswith("idempotency-key:")]
+                    keys = [
+                        line.split(":", 1)[1].strip()
+                        for line in head.split("\r\n")
+                        if line.startswith("idempotency-key:")
+                    ]
                     self.idempotency_keys.append(keys[0] if keys else None)
 
 
@@ -191,10 +194,17 @@ FEATURES: dict[str, Any] = {
         {
             "type": "Feature",
             "geometry": {"type": "LineString", "coordinates": [[0, 0], [10, 0], [20, 0]]},
-            "properties": {"role": "route", "vehicle": "V1", "capability": "A", "speed": 1.0,
-                           "targets": ["T1", "T2"], "travel_time": 30.0,
-                           "eta": [0.0, 10.0, 30.0], "heading": [0.0, 0.0, None],
-                           "leg_times": [10.0, 20.0]},
+            "properties": {
+                "role": "route",
+                "vehicle": "V1",
+                "capability": "A",
+                "speed": 1.0,
+                "targets": ["T1", "T2"],
+                "travel_time": 30.0,
+                "eta": [0.0, 10.0, 30.0],
+                "heading": [0.0, 0.0, None],
+                "leg_times": [10.0, 20.0],
+            },
         }
     ],
     "summary": SUMMARY,

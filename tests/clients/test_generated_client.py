@@ -20,9 +20,9 @@ from types import ModuleType
 from typing import Any
 
 import pytest
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+
 from tests.clients.servers import LiveServer
 from tests.conftest import small_scenario
 
@@ -42,9 +42,19 @@ def generate(document: dict[str, Any], root: Path) -> None:
     path.write_text(json.dumps(document))
     tools = str(Path(sys.executable).parent)  # openapi-python-client and the ruff it runs
     run = subprocess.run(
-        [os.path.join(tools, "openapi-python-client"), "generate", "--path", str(path),
-         "--meta", "none", "--output-path", str(root / PACKAGE)],
-        capture_output=True, text=True, timeout=120,
+        [
+            os.path.join(tools, "openapi-python-client"),
+            "generate",
+            "--path",
+            str(path),
+            "--meta",
+            "none",
+            "--output-path",
+            str(root / PACKAGE),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
         env={**os.environ, "PATH": tools + os.pathsep + os.environ.get("PATH", "")},
     )
     output = run.stdout + run.stderr
@@ -115,8 +125,7 @@ def test_round_trip_with_typed_results(client: Any) -> None:
     assert len(route.properties.eta) == len(route.geometry.coordinates)
     assert fc.summary.objective > 0
 
-    summary = get_job_result.sync(job_id=job_id, client=client,
-                                  output=models.ResultFormat.SUMMARY)
+    summary = get_job_result.sync(job_id=job_id, client=client, output=models.ResultFormat.SUMMARY)
     assert isinstance(summary, models.Summary) and summary.objective == fc.summary.objective
 
     page = list_jobs.sync(client=client, limit=5)
@@ -141,14 +150,17 @@ def test_error_bodies_parse_as_error_response(client: Any) -> None:
     assert invalid.parsed.path == ["scenario", "vehicles", 0, "speed"]
     assert invalid.parsed.detail[0].loc == ["body", "scenario", "vehicles", 0, "speed"]
 
-    first = submit.sync_detailed(client=client, body=_request(small_scenario()),
-                                 idempotency_key="generated-1")
+    first = submit.sync_detailed(
+        client=client, body=_request(small_scenario()), idempotency_key="generated-1"
+    )
     assert first.status_code == 202
-    again = submit.sync_detailed(client=client, body=_request(small_scenario()),
-                                 idempotency_key="generated-1")
+    again = submit.sync_detailed(
+        client=client, body=_request(small_scenario()), idempotency_key="generated-1"
+    )
     assert again.status_code == 202 and again.parsed.id == first.parsed.id
-    other = submit.sync_detailed(client=client, body=_request(small_scenario(), seed=5),
-                                 idempotency_key="generated-1")
+    other = submit.sync_detailed(
+        client=client, body=_request(small_scenario(), seed=5), idempotency_key="generated-1"
+    )
     assert other.status_code == 409 and isinstance(other.parsed, models.ErrorResponse)
     assert other.parsed.code == "idempotency_key_reused"
 

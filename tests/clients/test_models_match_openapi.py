@@ -6,19 +6,33 @@ from __future__ import annotations
 
 from typing import Any
 
+import driftfleet_client.models as sdk
 import pytest
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-import driftfleet_client.models as sdk
-from driftfleet.service.app import create_app
-from driftfleet.service.settings import Settings
-
-RESPONSE_MODELS = [sdk.ErrorInfo, sdk.ErrorResponse, sdk.ValidationIssue, sdk.JobAccepted,
-                   sdk.JobStatus, sdk.JobList, sdk.JobLinks, sdk.Health, sdk.Runtime,
-                   sdk.Summary, sdk.Point, sdk.LineString, sdk.RouteProperties,
-                   sdk.IdleVehicleProperties, sdk.TargetProperties, sdk.Feature,
-                   sdk.FeatureCollection, sdk.DatasetInfo]
+RESPONSE_MODELS = [
+    sdk.ErrorInfo,
+    sdk.ErrorResponse,
+    sdk.ValidationIssue,
+    sdk.JobAccepted,
+    sdk.JobStatus,
+    sdk.JobList,
+    sdk.JobLinks,
+    sdk.Health,
+    sdk.Runtime,
+    sdk.Summary,
+    sdk.Point,
+    sdk.LineString,
+    sdk.RouteProperties,
+    sdk.IdleVehicleProperties,
+    sdk.TargetProperties,
+    sdk.Feature,
+    sdk.FeatureCollection,
+    sdk.DatasetInfo,
+]
 
 
 @pytest.fixture(scope="module")
@@ -28,14 +42,16 @@ def components() -> dict[str, Any]:
 
 
 def sdk_schemas(models: list[type[BaseModel]]) -> dict[str, Any]:
-    _, top = models_json_schema([(m, "serialization") for m in models],
-                                ref_template="#/components/schemas/{model}")
+    _, top = models_json_schema(
+        [(m, "serialization") for m in models], ref_template="#/components/schemas/{model}"
+    )
     return top["$defs"]
 
 
 @pytest.mark.parametrize("model", RESPONSE_MODELS, ids=lambda m: m.__name__)
-def test_sdk_model_is_the_served_component(model: type[BaseModel],
-                                           components: dict[str, Any]) -> None:
+def test_sdk_model_is_the_served_component(
+    model: type[BaseModel], components: dict[str, Any]
+) -> None:
     served = components[model.__name__]
     ours = sdk_schemas([model])[model.__name__]
     assert set(ours["properties"]) == set(served["properties"])

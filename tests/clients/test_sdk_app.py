@@ -9,9 +9,6 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import pytest
-from fastapi import FastAPI
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 from driftfleet_client import (
@@ -25,6 +22,9 @@ from driftfleet_client import (
     PayloadTooLargeError,
     UnprocessableEntityError,
 )
+from fastapi import FastAPI
+from fastapi.testclient import TestClient
+
 from tests.clients.servers import TINY_SCENARIO
 
 POLL = 0.02

@@ -9,9 +9,9 @@ import sys
 
 import httpx
 import pytest
-
 from driftfleet.schemas import FeatureCollection, JobRequest, Scenario, Summary
 from driftfleet_client import AsyncDriftFleetClient, DriftFleetClient, NotFoundError
+
 from tests.clients.servers import FEATURES, SUMMARY, TINY_SCENARIO, Reply, Scripted, status_body
 
 JOB = ("GET", "/v1/jobs/j1")
@@ -105,7 +105,9 @@ def test_submit_bodies(scripted: Scripted, given: object) -> None:
     assert plain["algorithm"] in ("dtaa", "ga")
     assert plain["seed"] == (5 if plain["algorithm"] == "ga" else 0)
     assert (overridden["algorithm"], overridden["seed"], overridden["options"]) == (
-        "greedy", 9, {"population": 20}
+        "greedy",
+        9,
+        {"population": 20},
     )
 
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-
 from driftfleet_client import (
     APIError,
     APIResponseValidationError,
@@ -21,13 +20,17 @@ from driftfleet_client import (
     ServiceUnavailableError,
     UnprocessableEntityError,
 )
+
 from tests.clients.servers import FEATURES, TINY_SCENARIO, Reply, Scripted, status_body
 
 JOB = ("GET", "/v1/jobs/j1")
 RESULT = ("GET", "/v1/jobs/j1/result")
 SUBMIT = ("POST", "/v1/jobs")
-UNREACHABLE = {"code": "unreachable", "message": "T2 cannot be reached",
-               "path": ["scenario", "targets", 1, "position"]}
+UNREACHABLE = {
+    "code": "unreachable",
+    "message": "T2 cannot be reached",
+    "path": ["scenario", "targets", 1, "position"],
+}
 
 
 def client_for(server: Scripted, **kwargs: object) -> DriftFleetClient:
@@ -46,14 +49,26 @@ def test_404_raises_not_found(scripted: Scripted) -> None:
 
 def test_422_parses_the_errors_list(scripted: Scripted) -> None:
     detail = [
-        {"loc": ["body", "scenario", "targets", 1, "position"], "msg": "outside the region",
-         "type": "outside_region"},
+        {
+            "loc": ["body", "scenario", "targets", 1, "position"],
+            "msg": "outside the region",
+            "type": "outside_region",
+        },
         {"loc": ["body", "seed"], "msg": "must be >= 0", "type": "greater_than_equal"},
     ]
     message = "scenario.targets.1.position: outside the region; seed: must be >= 0"
-    scripted.on(*SUBMIT, Reply(422, {"code": "invalid_input", "message": message,
-                                     "path": ["scenario", "targets", 1, "position"],
-                                     "detail": detail}))
+    scripted.on(
+        *SUBMIT,
+        Reply(
+            422,
+            {
+                "code": "invalid_input",
+                "message": message,
+                "path": ["scenario", "targets", 1, "position"],
+                "detail": detail,
+            },
+        ),
+    )
     with client_for(scripted) as client, pytest.raises(UnprocessableEntityError) as info:
         client.submit(TINY_SCENARIO)
     assert info.value.errors == detail
@@ -76,8 +91,14 @@ def test_401_raises_authentication_error_and_the_key_is_sent(
 
 @pytest.mark.parametrize(
     ("status", "error"),
-    [(400, BadRequestError), (413, PayloadTooLargeError), (500, InternalServerError),
-     (502, InternalServerError), (503, ServiceUnavailableError), (418, APIStatusError)],
+    [
+        (400, BadRequestError),
+        (413, PayloadTooLargeError),
+        (500, InternalServerError),
+        (502, InternalServerError),
+        (503, ServiceUnavailableError),
+        (418, APIStatusError),
+    ],
 )
 def test_statuses_map_to_their_classes(
     scripted: Scripted, status: int, error: type[APIStatusError]
@@ -94,8 +115,18 @@ def test_503_is_a_server_error() -> None:
 
 
 def test_result_not_ready_raises_conflict_with_code(scripted: Scripted) -> None:
-    scripted.on(*RESULT, Reply(409, {"code": "not_ready", "message": "job 'j1' is running",
-                                     "path": [], "job_status": "running"}))
+    scripted.on(
+        *RESULT,
+        Reply(
+            409,
+            {
+                "code": "not_ready",
+                "message": "job 'j1' is running",
+                "path": [],
+                "job_status": "running",
+            },
+        ),
+    )
     with client_for(scripted) as client, pytest.raises(ConflictError) as info:
         client.result("j1")
     assert info.value.code == "not_ready"
@@ -114,13 +145,18 @@ def test_result_of_a_failed_job_raises_job_failed(scripted: Scripted) -> None:
 
 def test_wait_and_solve_raise_job_failed_with_error_info(scripted: Scripted) -> None:
     scripted.on(*SUBMIT, Reply(202, {"id": "j1", "status": "queued"}))
-    scripted.on(*JOB, Reply(200, status_body("running", 0.2)),
-                Reply(200, status_body("failed", 1.0, UNREACHABLE)))
+    scripted.on(
+        *JOB,
+        Reply(200, status_body("running", 0.2)),
+        Reply(200, status_body("failed", 1.0, UNREACHABLE)),
+    )
     with client_for(scripted) as client:
         with pytest.raises(JobFailedError) as info:
             client.wait("j1", poll_interval=0.01)
-        assert (info.value.code, info.value.error.message) == ("unreachable",
-                                                               "T2 cannot be reached")
+        assert (info.value.code, info.value.error.message) == (
+            "unreachable",
+            "T2 cannot be reached",
+        )
         assert "scenario.targets.1.position" in str(info.value)
         with pytest.raises(JobFailedError) as info:
             client.solve(TINY_SCENARIO, progress=False, poll_interval=0.01)

@@ -10,7 +10,6 @@ from email.utils import format_datetime
 
 import httpx
 import pytest
-
 from driftfleet_client import (
     APIConnectionError,
     APITimeoutError,
@@ -21,6 +20,7 @@ from driftfleet_client import (
     ServiceUnavailableError,
     parse_retry_after,
 )
+
 from tests.clients.servers import TINY_SCENARIO, DroppingServer, Reply, Scripted, status_body
 
 JOB = ("GET", "/v1/jobs/j1")
@@ -75,9 +75,7 @@ def test_503_exhausting_retries_raises_service_unavailable(
     assert "job queue unavailable" in str(info.value)
 
 
-def test_429_exhausting_retries_raises_rate_limit(
-    scripted: Scripted, delays: list[float]
-) -> None:
+def test_429_exhausting_retries_raises_rate_limit(scripted: Scripted, delays: list[float]) -> None:
     scripted.on(*SUBMIT, limited())
     with (
         DriftFleetClient(scripted.url, sleep=delays.append) as client,
@@ -231,8 +229,17 @@ async def test_async_exhausted_retries_and_refused_connection(
 
 @pytest.mark.parametrize(
     ("value", "expected"),
-    [("0", 0.0), ("2", 2.0), ("1.5", 1.5), ("-3", 0.0), ("", None), (None, None),
-     ("soon", None), ("nan", None), ("Wed, 21 Oct 2015 07:28:00 GMT", 0.0)],
+    [
+        ("0", 0.0),
+        ("2", 2.0),
+        ("1.5", 1.5),
+        ("-3", 0.0),
+        ("", None),
+        (None, None),
+        ("soon", None),
+        ("nan", None),
+        ("Wed, 21 Oct 2015 07:28:00 GMT", 0.0),
+    ],
 )
 def test_parse_retry_after(value: str | None, expected: float | None) -> None:
     assert parse_retry_after(value) == expected

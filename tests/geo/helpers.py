@@ -11,16 +11,16 @@ from types import ModuleType
 from typing import Any
 
 import numpy as np
-
-from driftfleet.workers import currents, datasets
+from driftfleet.workers.geo import currents, datasets
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def example() -> ModuleType:
     """examples/make_geo_example.py imported as a module."""
-    spec = importlib.util.spec_from_file_location("make_geo_example",
-                                                  ROOT / "examples" / "make_geo_example.py")
+    spec = importlib.util.spec_from_file_location(
+        "make_geo_example", ROOT / "examples" / "make_geo_example.py"
+    )
     assert spec is not None and spec.loader is not None
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
@@ -49,8 +49,9 @@ def hycom_layout(ds: Any) -> Any:
     import xarray as xr
 
     out = ds.rename({"uo": "water_u", "vo": "water_v", "latitude": "lat", "longitude": "lon"})
-    out = out.assign_coords(lon=("lon", (out["lon"].values % 360.0).astype(np.float64),
-                                 {"units": "degrees_east"}))
+    out = out.assign_coords(
+        lon=("lon", (out["lon"].values % 360.0).astype(np.float64), {"units": "degrees_east"})
+    )
     out = out.sortby("lon").isel(lat=slice(None, None, -1))
     deeper = out.assign_coords(depth=("depth", [10.0])) * 0.5
     out = xr.concat([deeper, out.assign_coords(depth=("depth", [0.0]))], dim="depth")

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import convert, currents, planning
+from driftfleet.workers import planning
+from driftfleet.workers.geo import currents
+from driftfleet.workers.pipeline import convert
+
 from tests.geo.helpers import (
     cmems_bytes,
     example,
@@ -41,8 +43,10 @@ def test_cmems_and_hycom_layouts_give_the_same_planning_field() -> None:
     hycom = hycom_layout(ds)
     assert float(hycom["lon"][0]) < 1e-3 and float(hycom["lon"][-1]) > 359
     store, (cmems_id, hycom_id) = store_with(to_bytes(ds), to_bytes(hycom))
-    specs = [convert.planning_spec(Scenario.model_validate(shifted_scenario(i)), store)
-             for i in (cmems_id, hycom_id)]
+    specs = [
+        convert.planning_spec(Scenario.model_validate(shifted_scenario(i)), store)
+        for i in (cmems_id, hycom_id)
+    ]
     a, b = (s.field for s in specs)
     assert isinstance(a, planning.GridField) and isinstance(b, planning.GridField)
     assert np.abs(a.u).max() > 0.5, "the jet is in the planning field"
@@ -88,9 +92,11 @@ def test_land_is_nan_and_blocks_cells_and_still_does_not() -> None:
     island = frame.to_local(np.array([[4.30, 43.10]]))
     assert mask.contains(island)[0]
     still = convert.planning_spec(
-        Scenario.model_validate(scenario_with(dataset_id, land="still")), store)
-    assert not any(isinstance(o, planning.CellMask) and o.contains(island)[0]
-                   for o in still.obstacles)
+        Scenario.model_validate(scenario_with(dataset_id, land="still")), store
+    )
+    assert not any(
+        isinstance(o, planning.CellMask) and o.contains(island)[0] for o in still.obstacles
+    )
     assert isinstance(still.field, planning.GridField)
     assert still.field.sample(island)[0] == pytest.approx([0.0, 0.0], abs=1e-9)
 
@@ -106,10 +112,16 @@ def test_netcdf_classic_reads_too() -> None:
     ("make", "message"),
     [
         (lambda: b"not a netcdf file at all", "not a readable NetCDF file"),
-        (lambda: to_bytes(example().cmems_dataset().rename({"uo": "a", "vo": "b"})
-                          .drop_attrs()), "looked for standard_name eastward_sea_water_velocity"),
-        (lambda: to_bytes(example().cmems_dataset().assign(
-            uo=lambda d: d["uo"].assign_attrs(units="knots"))), "units 'knots'"),
+        (
+            lambda: to_bytes(example().cmems_dataset().rename({"uo": "a", "vo": "b"}).drop_attrs()),
+            "looked for standard_name eastward_sea_water_velocity",
+        ),
+        (
+            lambda: to_bytes(
+                example().cmems_dataset().assign(uo=lambda d: d["uo"].assign_attrs(units="knots"))
+            ),
+            "units 'knots'",
+        ),
     ],
 )
 def test_bad_files_say_what_was_looked_for(make, message: str) -> None:  # type: ignore[no-untyped-def]

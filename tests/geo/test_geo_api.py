@@ -8,11 +8,11 @@ from typing import Any
 
 import gpxpy
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 from driftfleet_client import DriftFleetClient, UnprocessableEntityError
+from fastapi.testclient import TestClient
+
 from tests.conftest import small_scenario, wait_status
 from tests.geo.helpers import cmems_bytes, example, scenario_with, to_bytes
 
@@ -21,8 +21,9 @@ NETCDF = {"Content-Type": "application/x-netcdf"}
 
 @pytest.fixture
 def client() -> Iterator[TestClient]:
-    with TestClient(create_app(Settings(redis_url=None, api_keys="k1,k2",
-                                        max_dataset_bytes=200_000))) as c:
+    with TestClient(
+        create_app(Settings(redis_url=None, api_keys="k1,k2", max_dataset_bytes=200_000))
+    ) as c:
         c.headers["X-API-Key"] = "k1"
         yield c
 
@@ -59,12 +60,15 @@ def test_upload_describe_visibility_and_limits(client: TestClient) -> None:
     [
         (b"CDF\x01 truncated", "not a readable NetCDF file"),
         (b"", "not a readable NetCDF file"),
-        (to_bytes(example().cmems_dataset().rename({"uo": "x", "vo": "y"}).drop_attrs()),
-         "uo/vo, water_u/water_v, u/v"),
+        (
+            to_bytes(example().cmems_dataset().rename({"uo": "x", "vo": "y"}).drop_attrs()),
+            "uo/vo, water_u/water_v, u/v",
+        ),
     ],
 )
-def test_bad_files_are_422_saying_what_was_looked_for(client: TestClient, data: bytes,
-                                                      message: str) -> None:
+def test_bad_files_are_422_saying_what_was_looked_for(
+    client: TestClient, data: bytes, message: str
+) -> None:
     answer = client.post("/v1/datasets", content=data, headers=NETCDF)
     assert answer.status_code == 422
     detail = answer.json()["detail"][0]
@@ -80,10 +84,10 @@ def test_geographic_job_geojson_gpx_qgc(client: TestClient) -> None:
     fc = result.json()
     assert fc["summary"]["crs"] == "EPSG:4326"
     gpx = client.get(f"/v1/jobs/{job_id}/result", params={"format": "gpx"})
-    assert gpx.status_code == 200 and gpx.headers["content-type"].startswith(
-        "application/gpx+xml")
+    assert gpx.status_code == 200 and gpx.headers["content-type"].startswith("application/gpx+xml")
     assert len(gpxpy.parse(gpx.text).routes) == len(fc["summary"]["routes"]) - sum(
-        1 for r in fc["summary"]["routes"].values() if not r)
+        1 for r in fc["summary"]["routes"].values() if not r
+    )
     vehicle = next(v for v, r in fc["summary"]["routes"].items() if r)
     plan = client.get(f"/v1/jobs/{job_id}/result", params={"format": "qgc", "vehicle": vehicle})
     assert plan.status_code == 200 and plan.json()["fileType"] == "Plan"
@@ -138,15 +142,16 @@ def test_async_sdk_upload_and_describe() -> None:
     import asyncio
 
     import httpx
-
     from driftfleet_client import AsyncDriftFleetClient
 
     app = create_app(Settings(redis_url=None))
 
     async def run() -> None:
         transport = httpx.ASGITransport(app=app)
-        async with (httpx.AsyncClient(transport=transport, base_url="http://t") as http,
-                    AsyncDriftFleetClient(http_client=http) as sdk):
+        async with (
+            httpx.AsyncClient(transport=transport, base_url="http://t") as http,
+            AsyncDriftFleetClient(http_client=http) as sdk,
+        ):
             info = await sdk.upload_dataset(cmems_bytes())
             assert (await sdk.dataset(info.id)).shape == (37, 49)
 

@@ -26,13 +26,36 @@ def test_readme_command_geojson_gpx_and_qgc(tmp_path: Path) -> None:
     fc = json.loads(out.read_text())
     assert fc["summary"]["crs"] == "EPSG:4326"
     gpx = tmp_path / "gulf.gpx"
-    r = cli("solve", SCENARIO, "--currents", CURRENTS, "--time", "2024-06-02T00:00:00Z",
-            "--depth", "0", "--format", "gpx", "--out", str(gpx), "-q")
+    r = cli(
+        "solve",
+        SCENARIO,
+        "--currents",
+        CURRENTS,
+        "--time",
+        "2024-06-02T00:00:00Z",
+        "--depth",
+        "0",
+        "--format",
+        "gpx",
+        "--out",
+        str(gpx),
+        "-q",
+    )
     assert r.returncode == 0, r.stderr
     assert gpxpy.parse(gpx.read_text()).routes
     plans = tmp_path / "plans"
-    r = cli("solve", SCENARIO, "--currents", CURRENTS, "--format", "qgc", "--out", str(plans),
-            "-q", "--json")
+    r = cli(
+        "solve",
+        SCENARIO,
+        "--currents",
+        CURRENTS,
+        "--format",
+        "qgc",
+        "--out",
+        str(plans),
+        "-q",
+        "--json",
+    )
     assert r.returncode == 0, r.stderr
     routed = [v for v, targets in json.loads(r.stdout)["routes"].items() if targets]
     assert sorted(p.stem for p in plans.glob("*.plan")) == sorted(routed)
@@ -46,8 +69,15 @@ def test_without_currents_the_placeholder_dataset_is_named(tmp_path: Path) -> No
 
 
 def test_gpx_of_a_local_scenario_says_why(tmp_path: Path) -> None:
-    r = cli("solve", str(ROOT / "examples" / "paper.json"), "--format", "gpx", "--out",
-            str(tmp_path / "x.gpx"), "-q")
+    r = cli(
+        "solve",
+        str(ROOT / "examples" / "paper.json"),
+        "--format",
+        "gpx",
+        "--out",
+        str(tmp_path / "x.gpx"),
+        "-q",
+    )
     assert r.returncode == 2 and "local metres" in r.stderr
 
 

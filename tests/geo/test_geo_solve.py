@@ -4,6 +4,7 @@ simulation through the dataset, land, obstacles with holes, and the GPX / QGC ex
 from __future__ import annotations
 
 import copy
+import itertools
 import json
 from functools import cache
 from typing import Any
@@ -11,12 +12,12 @@ from typing import Any
 import gpxpy
 import numpy as np
 import pytest
+from driftfleet.workers.outputs import exports
+from driftfleet.workers.pipeline import Context
+from driftfleet.workers.runtime.jobs import execute
 from pyproj import Geod
 from scipy.interpolate import RegularGridInterpolator
 
-from driftfleet.workers import exports
-from driftfleet.workers.pipeline import Context
-from driftfleet.workers.runtime.jobs import execute
 from tests.geo.helpers import cmems_bytes, example, scenario_with, store_with
 from tests.geojson_check import assert_valid_result
 
@@ -27,8 +28,9 @@ GEOD = Geod(ellps="WGS84")
 def solved() -> tuple[dict[str, Any], dict[str, Any]]:
     store, (dataset_id,) = store_with(cmems_bytes())
     scenario = scenario_with(dataset_id)
-    outcome = execute({"scenario": scenario, "algorithm": "dtaa", "seed": 0},
-                      Context(datasets=store))
+    outcome = execute(
+        {"scenario": scenario, "algorithm": "dtaa", "seed": 0}, Context(datasets=store)
+    )
     assert "result" in outcome, outcome
     return scenario, outcome["result"]
 
@@ -58,17 +60,19 @@ class IndependentCurrents:
         return np.column_stack([self.u(p) / w, self.v(p) / w])
 
 
-def simulate(coords: list[list[float]], speed: float, field: IndependentCurrents,
-             step_m: float = 100.0) -> float:
+def simulate(
+    coords: list[list[float]], speed: float, field: IndependentCurrents, step_m: float = 100.0
+) -> float:
     """Travel time along a lon/lat polyline, each edge a geodesic crossed in sub-steps of
     ``step_m`` metres: steering so the ground track follows the geodesic, the ground speed is
     w.d + sqrt(s^2 - (w x d)^2) with the current w at the sub-step's midpoint."""
     total = 0.0
-    for (lon0, lat0), (lon1, lat1) in zip(coords, coords[1:], strict=False):
+    for (lon0, lat0), (lon1, lat1) in itertools.pairwise(coords):
         az, _, length = GEOD.inv(lon0, lat0, lon1, lat1)
         n = max(1, int(np.ceil(length / step_m)))
-        mid_lon, mid_lat, mid_az = GEOD.fwd(np.full(n, lon0), np.full(n, lat0), np.full(n, az),
-                                            (np.arange(n) + 0.5) * length / n)
+        mid_lon, mid_lat, mid_az = GEOD.fwd(
+            np.full(n, lon0), np.full(n, lat0), np.full(n, az), (np.arange(n) + 0.5) * length / n
+        )
         # The geodesic's direction at the midpoint: its forward azimuth there.
         back = np.radians(mid_az + 180.0)
         d = np.column_stack([np.sin(back), np.cos(back)])
@@ -123,7 +127,7 @@ def test_no_route_vertex_or_segment_on_land() -> None:
     for feature in routes(fc):
         coords = np.asarray(feature["geometry"]["coordinates"])
         # Every vertex, and points every ~50 m along every segment, have water nearby.
-        for a, b in zip(coords, coords[1:], strict=False):
+        for a, b in itertools.pairwise(coords):
             _, _, length = GEOD.inv(*a, *b)
             t = np.linspace(0, 1, max(2, int(length / 50)))[:, None]
             pts = a + t * (b - a)
@@ -155,8 +159,9 @@ def test_geojson_obstacle_with_a_hole() -> None:
         "region": {"x_min": -500, "y_min": -500, "x_max": 1500, "y_max": 1500},
         "grid": {"cell_size": 50},
         "field": {"kind": "uniform", "velocity": [0.0, 0.0]},
-        "obstacles": [{"kind": "geojson", "geometry": {"type": "Polygon",
-                                                       "coordinates": [ring, hole]}}],
+        "obstacles": [
+            {"kind": "geojson", "geometry": {"type": "Polygon", "coordinates": [ring, hole]}}
+        ],
         "targets": [{"id": "T1", "position": [1400, 500], "demands": ["A"]}],
         "vehicles": [{"id": "V1", "position": [-400, 500], "capability": "A"}],
     }
@@ -203,12 +208,16 @@ def test_gpx_parses_and_matches_the_routes() -> None:
         p = feature["properties"]
         points = by_name[p["vehicle"]].points
         coords = feature["geometry"]["coordinates"]
-        np.testing.assert_allclose([[pt.longitude, pt.latitude] for pt in points], coords,
-                                   atol=1e-9)
+        np.testing.assert_allclose(
+            [[pt.longitude, pt.latitude] for pt in points], coords, atol=1e-9
+        )
         named = [pt.name for pt in points if not pt.name.startswith(p["vehicle"] + "-")]
         assert named == p["targets"]
-        targets = {f["id"]: f["geometry"]["coordinates"] for f in fc["features"]
-                   if f["properties"]["role"] == "target"}
+        targets = {
+            f["id"]: f["geometry"]["coordinates"]
+            for f in fc["features"]
+            if f["properties"]["role"] == "target"
+        }
         for pt in points:
             if pt.name in targets:
                 assert [pt.longitude, pt.latitude] == pytest.approx(targets[pt.name], abs=1e-7)
@@ -252,7 +261,8 @@ def test_driftfleet_solve_with_currents_matches_the_job_path() -> None:
 
 
 def test_curvilinear_grids_are_refused_not_misread() -> None:
-    from driftfleet.workers import currents
+    from driftfleet.workers.geo import currents
+
     from tests.geo.helpers import to_bytes
 
     ds = example().cmems_dataset().rename({"latitude": "y", "longitude": "x"})

@@ -37,13 +37,23 @@ def worker_env(settings: Any, **extra: str) -> dict[str, str]:
     return env
 
 
-def start_worker(settings: Any, name: str, *args: str, new_session: bool = False,
-                 **env: str) -> subprocess.Popen[bytes]:
+def start_worker(
+    settings: Any, name: str, *args: str, new_session: bool = False, **env: str
+) -> subprocess.Popen[bytes]:
     """A real `driftfleet worker` process on the settings' queue; with ``new_session`` it
     leads a session of its own, so its work-horse and scheduler can be killed with it."""
     return subprocess.Popen(
-        [sys.executable, "-m", "driftfleet", "worker", "--name", name, "--log-level", "warning",
-         *args],
+        [
+            sys.executable,
+            "-m",
+            "driftfleet",
+            "worker",
+            "--name",
+            name,
+            "--log-level",
+            "warning",
+            *args,
+        ],
         env=worker_env(settings, **env),
         cwd=ROOT,
         start_new_session=new_session,
@@ -80,11 +90,25 @@ def wait_healthy(url: str, timeout: float = 60.0) -> None:
 def start_api(port: int, *args: str, **env: str) -> Iterator[subprocess.Popen[bytes]]:
     """`driftfleet serve` on loopback ``port`` (embedded executor unless REDIS_URL is given),
     healthy on entry and stopped on exit."""
-    environment = {k: v for k, v in os.environ.items()
-                   if k != "REDIS_URL" and not k.startswith("DRIFTFLEET_")}
+    environment = {
+        k: v for k, v in os.environ.items() if k != "REDIS_URL" and not k.startswith("DRIFTFLEET_")
+    }
     environment.update(env)
-    server = subprocess.Popen([sys.executable, "-m", "driftfleet", "serve", "--port", str(port),
-                               "--log-level", "warning", *args], cwd=ROOT, env=environment)
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "driftfleet",
+            "serve",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+            *args,
+        ],
+        cwd=ROOT,
+        env=environment,
+    )
     try:
         wait_healthy(f"http://127.0.0.1:{port}")
         yield server

@@ -7,13 +7,13 @@ import threading
 import time
 from typing import Any
 
+from driftfleet.service.app import create_app
 from fastapi.testclient import TestClient
 from rq import Queue
 from rq.job import Job
 from rq.job import JobStatus as RQStatus
 from rq.serializers import JSONSerializer
 
-from driftfleet.service.app import create_app
 from tests.conftest import small_scenario, wait_status
 from tests.integration.test_rq_jobs import wait_for_workers
 
@@ -36,8 +36,10 @@ def test_idempotency_and_listing_on_redis(rq_settings: Any, redis_conn: Any) -> 
 
         # Concurrent retries with one key still make one job (WATCH on the key).
         ids: list[str] = []
-        threads = [threading.Thread(target=lambda: ids.append(_post(client, "k-2").json()["id"]))
-                   for _ in range(6)]
+        threads = [
+            threading.Thread(target=lambda: ids.append(_post(client, "k-2").json()["id"]))
+            for _ in range(6)
+        ]
         for t in threads:
             t.start()
         for t in threads:
@@ -48,8 +50,9 @@ def test_idempotency_and_listing_on_redis(rq_settings: Any, redis_conn: Any) -> 
         expected = [*more[::-1], ids[0], first.json()["id"]]
         seen, cursor = [], None
         while True:
-            page = client.get("/v1/jobs", params={"limit": 2, **(
-                {"cursor": cursor} if cursor else {})}).json()
+            page = client.get(
+                "/v1/jobs", params={"limit": 2, **({"cursor": cursor} if cursor else {})}
+            ).json()
             seen += [j["id"] for j in page["jobs"]]
             assert all(j["status"] == "queued" for j in page["jobs"])
             cursor = page["next_cursor"]
@@ -75,8 +78,9 @@ def test_cancel_queued_job_leaves_the_queue(rq_settings: Any, redis_conn: Any) -
         assert client.get(f"/v1/jobs/{job_id}/result").json()["code"] == "canceled"
 
 
-def test_cancel_running_job_stops_the_work_horse(rq_settings: Any, redis_conn: Any,
-                                                 worker: Any) -> None:
+def test_cancel_running_job_stops_the_work_horse(
+    rq_settings: Any, redis_conn: Any, worker: Any
+) -> None:
     wait_for_workers(rq_settings, redis_conn, 1)
     with TestClient(create_app(rq_settings)) as client:
         job_id = _post(client, **LONG).json()["id"]

@@ -6,11 +6,11 @@ from __future__ import annotations
 import uuid
 from typing import Any
 
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.workers.pipeline import Context
 from driftfleet.workers.runtime.jobs import execute
+from fastapi.testclient import TestClient
+
 from tests.conftest import start_worker, stop, wait_status
 from tests.geo.helpers import cmems_bytes, scenario_with, store_with
 
@@ -18,14 +18,14 @@ from tests.geo.helpers import cmems_bytes, scenario_with, store_with
 def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_conn: Any) -> None:
     # Small fan-out thresholds: the parent job splits its fields into chunk jobs, which the
     # second worker process takes, reading the dataset from Redis on its own.
-    settings = rq_settings.model_copy(update={"fanout_min_cells": 1000,
-                                              "fanout_chunk_targets": 2})
+    settings = rq_settings.model_copy(update={"fanout_min_cells": 1000, "fanout_chunk_targets": 2})
     data = cmems_bytes()
     workers = [start_worker(settings, f"geo-{uuid.uuid4().hex[:6]}") for _ in range(2)]
     try:
         with TestClient(create_app(settings)) as client:
-            upload = client.post("/v1/datasets", content=data,
-                                 headers={"Content-Type": "application/x-netcdf"})
+            upload = client.post(
+                "/v1/datasets", content=data, headers={"Content-Type": "application/x-netcdf"}
+            )
             assert upload.status_code == 201, upload.text
             dataset_id = upload.json()["id"]
             assert redis_conn.get(f"driftfleet:dataset:{dataset_id}") == data
@@ -53,18 +53,16 @@ def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_con
 def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: Any) -> None:
     """The fan-out helper job alone, on a real worker: it finds the dataset in Redis and
     leaves the matrix columns (and fields) of its batches in the cache."""
+    from driftfleet.schemas.scenario import Scenario
+    from driftfleet.workers.geo.datasets import RedisDatasets
+    from driftfleet.workers.pipeline import convert, planning_inputs
+    from driftfleet.workers.runtime import cache
+    from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
     from rq import Queue
     from rq.serializers import JSONSerializer
 
-    from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import convert
-    from driftfleet.workers.datasets import RedisDatasets
-    from driftfleet.workers.pipeline import planning_inputs
-    from driftfleet.workers.runtime import cache
-    from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
-
     data = cmems_bytes()
-    store, (dataset_id,) = store_with(data)
+    _store, (dataset_id,) = store_with(data)
     RedisDatasets(redis_conn).put(dataset_id, data, {"id": dataset_id}, None)
     scenario = Scenario.model_validate(scenario_with(dataset_id))
     inputs = planning_inputs(scenario)
@@ -74,19 +72,28 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     todo = "driftfleet:fanout:test:batches"
     redis_conn.rpush(todo, 0, 1)
     queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
-    job = queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_batches", args=({
-        "planning": inputs, "speed": 1.5, "todo": todo,
-        "task": {"sources": sources.tolist(), "keep_fields": True},
-        "batches": [[{"point": p.tolist(), "key": k}] for p, k in zip(points, keys,
-                                                                      strict=True)]},))
+    job = queue.enqueue_call(
+        "driftfleet.workers.runtime.jobs.plan_batches",
+        args=(
+            {
+                "planning": inputs,
+                "speed": 1.5,
+                "todo": todo,
+                "task": {"sources": sources.tolist(), "keep_fields": True},
+                "batches": [
+                    [{"point": p.tolist(), "key": k}] for p, k in zip(points, keys, strict=True)
+                ],
+            },
+        ),
+    )
     from driftfleet.workers import pipeline
 
     pipeline._GRAPHS.clear()  # this test process may hold the graph from an earlier test
-    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
-        burst=True)
+    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(burst=True)
     job.refresh()
     # A simple (non-forking) worker runs the job in its own process: no preload, it builds.
     assert job.return_value() == {"batches": 2, "graph_inherited": False}, job.latest_result()
     digest = cache.sources_digest(sources)
     assert cache.RedisStore(redis_conn).contains_all(
-        keys + [cache.column_key(k, digest) for k in keys])
+        keys + [cache.column_key(k, digest) for k in keys]
+    )

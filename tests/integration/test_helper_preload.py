@@ -7,14 +7,14 @@ from typing import Any
 
 import numpy as np
 import pytest
+from driftfleet.schemas.scenario import Scenario
+from driftfleet.workers import pipeline
+from driftfleet.workers.pipeline import convert, has_graph, planning_inputs
+from driftfleet.workers.runtime import cache
+from driftfleet.workers.runtime.jobs import preload_planner
 from rq import Queue
 from rq.serializers import JSONSerializer
 
-from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import convert, pipeline
-from driftfleet.workers.pipeline import has_graph, planning_inputs
-from driftfleet.workers.runtime import cache
-from driftfleet.workers.runtime.jobs import preload_planner
 from tests.helpers.processes import start_worker, stop
 from tests.helpers.scenarios import small_scenario
 
@@ -24,22 +24,29 @@ HELPER = "driftfleet.workers.runtime.jobs.plan_batches"
 def _helper_payload(redis_conn: Any, planner: str, h: int) -> tuple[dict[str, Any], str]:
     """A parentless helper job's payload: one batch (one target's column) on its own list;
     and the store key the batch leaves."""
-    scenario = Scenario.model_validate(small_scenario(grid={"cell_size": 20, "stencil": 16,
-                                                            "planner": planner}))
+    scenario = Scenario.model_validate(
+        small_scenario(grid={"cell_size": 20, "stencil": 16, "planner": planner})
+    )
     points = convert.target_points(scenario)
     todo = f"driftfleet:fanout:preload-test-{planner}-{h}"
     redis_conn.rpush(todo, 0)
     key = f"preload-test-{planner}-{h}"
     task = {"keep_fields": False, "sources": points.tolist()}
     batch = [{"point": points[h].tolist(), "key": key, "direction": "to"}]
-    payload = {"planning": planning_inputs(scenario), "speed": 1.0, "task": task,
-               "batches": [batch], "todo": todo}
+    payload = {
+        "planning": planning_inputs(scenario),
+        "speed": 1.0,
+        "task": task,
+        "batches": [batch],
+        "todo": todo,
+    }
     return payload, cache.column_key(key, cache.sources_digest(points))
 
 
 @pytest.mark.parametrize("planner", ["anyangle", "stencil"])
-def test_every_helper_job_of_a_worker_inherits_its_planner(rq_settings: Any, redis_conn: Any,
-                                                           planner: str) -> None:
+def test_every_helper_job_of_a_worker_inherits_its_planner(
+    rq_settings: Any, redis_conn: Any, planner: str
+) -> None:
     queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
     jobs, outputs = [], []
     for h in range(3):
@@ -60,8 +67,9 @@ def test_every_helper_job_of_a_worker_inherits_its_planner(rq_settings: Any, red
     assert column is not None and np.isfinite(cache.decode_arrays(column)["times"]).all()
 
 
-def test_preload_loads_a_helpers_planner_once_and_ignores_other_jobs(rq_settings: Any,
-                                                                     redis_conn: Any) -> None:
+def test_preload_loads_a_helpers_planner_once_and_ignores_other_jobs(
+    rq_settings: Any, redis_conn: Any
+) -> None:
     queue = Queue(rq_settings.queue_name, connection=redis_conn, serializer=JSONSerializer)
     payload, _ = _helper_payload(redis_conn, "anyangle", 0)
     helper = queue.enqueue_call(HELPER, args=(payload,))

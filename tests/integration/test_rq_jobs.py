@@ -7,14 +7,14 @@ import time
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-from rq import Queue
-from rq.serializers import JSONSerializer
-
 from driftfleet.service.app import create_app
 from driftfleet.workers.pipeline import Context
 from driftfleet.workers.runtime.jobs import execute
 from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
+from fastapi.testclient import TestClient
+from rq import Queue
+from rq.serializers import JSONSerializer
+
 from tests.geojson_check import assert_valid_result
 from tests.helpers.processes import start_worker, stop, wait_status
 from tests.helpers.scenarios import small_scenario
@@ -46,7 +46,9 @@ def test_simple_worker_burst_equals_in_process(rq_settings: Any, redis_conn: Any
     request = {"scenario": small_scenario(), "algorithm": "dtaa", "seed": 0}
     with TestClient(create_app(rq_settings)) as client:
         assert client.get("/v1/health").json() == {
-            "status": "ok", "queue": "rq", "redis": "ok",
+            "status": "ok",
+            "queue": "rq",
+            "redis": "ok",
             "version": client.get("/v1/health").json()["version"],
         }
         fc = run_burst(client, rq_settings, redis_conn, request)
@@ -55,8 +57,12 @@ def test_simple_worker_burst_equals_in_process(rq_settings: Any, redis_conn: Any
 
 
 def test_real_worker_process(rq_settings: Any, redis_conn: Any, worker: Any) -> None:
-    request = {"scenario": small_scenario(), "algorithm": "ga", "seed": 7,
-               "options": {"generations": 40}}
+    request = {
+        "scenario": small_scenario(),
+        "algorithm": "ga",
+        "seed": 7,
+        "options": {"generations": 40},
+    }
     with TestClient(create_app(rq_settings)) as client:
         job_id = client.post("/v1/jobs", json=request).json()["id"]
         status = wait_status(client, job_id, timeout=60)
@@ -93,7 +99,8 @@ def test_cache_repeat_and_moved_vehicle(rq_settings: Any, redis_conn: Any) -> No
         shifted = copy.deepcopy(scenario)
         shifted["targets"][0]["position"] = [210, 790]
         rt = run_burst(client, rq_settings, redis_conn, {"scenario": shifted})["summary"][
-            "runtime_s"]
+            "runtime_s"
+        ]
         assert rt["fields_computed"] == profiles  # only the moved target, once per speed
         assert rt["fields_reused"] == fields - profiles
 
@@ -132,9 +139,10 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
     results, fanouts = [], []
     for workers in (1, 2):
         redis_conn.flushdb()  # cold cache each time
-        procs = [start_worker(settings, f"fan-{workers}-{i}",
-                              DRIFTFLEET_FIELDS_IN_MEMORY_BYTES=budget)
-                 for i in range(workers)]
+        procs = [
+            start_worker(settings, f"fan-{workers}-{i}", DRIFTFLEET_FIELDS_IN_MEMORY_BYTES=budget)
+            for i in range(workers)
+        ]
         try:
             wait_for_workers(settings, redis_conn, workers)
             with TestClient(create_app(settings)) as client:
@@ -144,8 +152,9 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
                 results.append(client.get(f"/v1/jobs/{job_id}/result").json())
             from rq.job import Job
 
-            fanouts.append(Job.fetch(job_id, connection=redis_conn,
-                                     serializer=JSONSerializer).meta["fanout"])
+            fanouts.append(
+                Job.fetch(job_id, connection=redis_conn, serializer=JSONSerializer).meta["fanout"]
+            )
         finally:
             for p in procs:
                 stop(p)
@@ -166,12 +175,15 @@ def test_fanout_two_workers_equals_one(rq_settings: Any, redis_conn: Any, budget
     same_solution(results[1], execute(request, Context())["result"])
 
 
-def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any,
-                                            worker: Any) -> None:
+def test_progress_is_reported_while_running(rq_settings: Any, redis_conn: Any, worker: Any) -> None:
     from driftfleet.paper.scenarios import paper_scenario
 
-    request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga", "seed": 1,
-               "options": {"generations": 2000}}
+    request = {
+        "scenario": paper_scenario(50, 1, 0),
+        "algorithm": "ga",
+        "seed": 1,
+        "options": {"generations": 2000},
+    }
     seen: list[float] = []
     with TestClient(create_app(rq_settings)) as client:
         job_id = client.post("/v1/jobs", json=request).json()["id"]

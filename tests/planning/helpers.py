@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-
 from driftfleet.workers.planning import LinearField, PlanningSpec, Rectangle, Region
 
 PAPER_GRADIENT = ((3e-4, 2e-4), (-2e-4, 3e-4))
@@ -18,8 +17,12 @@ def paper_spec(cell_size: float = 10.0, stencil: int = 8, planner: str = "stenci
     """Section 7 of the paper: 1 km square, linear field, three rectangles (the paper's
     stencil planner unless ``planner`` says otherwise)."""
     return PlanningSpec(
-        Region(0, 0, 1000, 1000), cell_size, stencil, LinearField(PAPER_GRADIENT),
-        PAPER_OBSTACLES, planner,
+        Region(0, 0, 1000, 1000),
+        cell_size,
+        stencil,
+        LinearField(PAPER_GRADIENT),
+        PAPER_OBSTACLES,
+        planner,
     )
 
 

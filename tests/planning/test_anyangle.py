@@ -1,11 +1,9 @@
 """The default any-angle planner against continuous optima, executed routes and obstacles."""
 
+import itertools
+
 import numpy as np
 import pytest
-from shapely.geometry import LineString, box
-from shapely.ops import unary_union
-
-from benchmarks.zermelo import linear_time, uniform_time
 from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,
@@ -23,6 +21,10 @@ from driftfleet.workers.planning import (
     times_from,
     times_to,
 )
+from shapely.geometry import LineString, box
+from shapely.ops import unary_union
+
+from benchmarks.zermelo import linear_time, uniform_time
 
 from .helpers import PAPER_GRADIENT, PAPER_OBSTACLES, ground_speed
 
@@ -55,8 +57,9 @@ def _ring(radius, angles):
 @pytest.mark.parametrize("ratio", [0.0, 0.3, 0.54, 0.7, 0.8, 0.9])
 @pytest.mark.parametrize("current_angle", [0.0, 0.4, 1.1, 2.6, 4.0])
 @DIRECTIONS
-def test_uniform_current_matches_the_closed_form_in_every_direction(ratio, current_angle,
-                                                                     direction):
+def test_uniform_current_matches_the_closed_form_in_every_direction(
+    ratio, current_angle, direction
+):
     w = ratio * V * np.array([np.cos(current_angle), np.sin(current_angle)])
     courses = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     sources = _ring(170.0, courses)
@@ -73,8 +76,12 @@ def test_current_faster_than_the_vehicle_reaches_exactly_the_cone(ratio, directi
     """With |w| > v the vehicle can hold a course within asin(v/|w|) of downstream only."""
     w = np.array([ratio * V, 0.0])
     half = np.arcsin(V / ratio)
-    off = np.concatenate([np.linspace(-half + 0.05, half - 0.05, 15),  # inside the cone
-                          np.array([half + 0.05, -half - 0.05, 1.5, np.pi])])  # outside
+    off = np.concatenate(
+        [
+            np.linspace(-half + 0.05, half - 0.05, 15),  # inside the cone
+            np.array([half + 0.05, -half - 0.05, 1.5, np.pi]),
+        ]
+    )  # outside
     sources = _ring(150.0, off)
     got = _uniform_times(w, sources, direction=direction)
     inside = np.abs(off) < half
@@ -93,9 +100,16 @@ def test_8_degrees_off_a_3_ms_current_is_reachable(direction):
     assert got == pytest.approx(uniform_time(TARGET - src[0], w, V), rel=0.01)
 
 
-PAIRS = np.array([[[80.0, 90.0], [910.0, 870.0]], [[900.0, 120.0], [130.0, 860.0]],
-                  [[500.0, 950.0], [520.0, 60.0]], [[70.0, 600.0], [940.0, 420.0]],
-                  [[610.0, 330.0], [260.0, 740.0]], [[950.0, 950.0], [60.0, 60.0]]])
+PAIRS = np.array(
+    [
+        [[80.0, 90.0], [910.0, 870.0]],
+        [[900.0, 120.0], [130.0, 860.0]],
+        [[500.0, 950.0], [520.0, 60.0]],
+        [[70.0, 600.0], [940.0, 420.0]],
+        [[610.0, 330.0], [260.0, 740.0]],
+        [[950.0, 950.0], [60.0, 60.0]],
+    ]
+)
 
 
 def _paper_times(pairs, cell, direction="to"):
@@ -126,7 +140,7 @@ def _executed(points, field, speed, samples=400):
     """Time to fly a polyline holding each segment's course by eq. (1) while the current
     varies along it: the integral of ds / ground speed, finely sampled (independent code)."""
     etas = [0.0]
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         length = float(np.hypot(*(b - a)))
         u = (b - a) / length
         s = (np.arange(samples) + 0.5) / samples
@@ -138,8 +152,9 @@ def _executed(points, field, speed, samples=400):
 
 
 def _paper_matrix(planner="anyangle", cell=10.0):
-    spec = PlanningSpec(Region(0, 0, 1000, 1000), cell, 16, LinearField(PAPER_GRADIENT),
-                        PAPER_OBSTACLES, planner)
+    spec = PlanningSpec(
+        Region(0, 0, 1000, 1000), cell, 16, LinearField(PAPER_GRADIENT), PAPER_OBSTACLES, planner
+    )
     rng = np.random.default_rng(5)
     g = build_planner(spec, V)
     free = g.grid.centres[rng.choice(g.n_free, 10, replace=False)] + rng.uniform(-4, 4, (10, 2))
@@ -147,7 +162,7 @@ def _paper_matrix(planner="anyangle", cell=10.0):
 
 
 def test_routes_execute_through_the_field_in_their_travel_time():
-    spec, pts, m = _paper_matrix()
+    spec, _pts, m = _paper_matrix()
     for i in range(10):
         for j in range(6):
             if i == j:
@@ -170,15 +185,24 @@ def _blocked_union(grid):
     iy, ix = np.nonzero(grid.blocked)
     ox, oy = grid.origin
     c = grid.cell
-    return unary_union([box(ox + x * c, oy + y * c, ox + (x + 1) * c, oy + (y + 1) * c)
-                        for x, y in zip(ix, iy, strict=True)])
+    return unary_union(
+        [
+            box(ox + x * c, oy + y * c, ox + (x + 1) * c, oy + (y + 1) * c)
+            for x, y in zip(ix, iy, strict=True)
+        ]
+    )
 
 
 def test_no_route_touches_a_blocked_cell_not_even_at_a_corner():
     # Two blocked cells touching at one corner, with the straight line through that corner.
     corner = (Rectangle((100, 110), (100, 110)), Rectangle((110, 120), (110, 120)))
-    spec = PlanningSpec(Region(0, 0, 300, 300), 10.0, 16, UniformField((0.2, 0.1)),
-                        corner + (Rectangle((150, 160), (20, 200)),))
+    spec = PlanningSpec(
+        Region(0, 0, 300, 300),
+        10.0,
+        16,
+        UniformField((0.2, 0.1)),
+        (*corner, Rectangle((150, 160), (20, 200))),
+    )
     g = build_planner(spec, V)
     blocked = _blocked_union(g.grid)
     starts = np.array([[115.0, 95.0], [5.0, 5.0], [100.0, 150.0], [290.0, 20.0]])
@@ -206,15 +230,16 @@ def test_no_route_touches_a_blocked_cell_not_even_at_a_corner():
 def test_obstacle_detour_matches_the_corner_path(w):
     """Around a wall in a uniform current the optimum runs straight via the blocked
     region's corners (the fine reference: exact geometry, no grid)."""
-    spec = PlanningSpec(Region(0, 0, 1000, 1000), 10.0, 16, UniformField(w),
-                        (Rectangle((495, 505), (0, 700)),))
+    spec = PlanningSpec(
+        Region(0, 0, 1000, 1000), 10.0, 16, UniformField(w), (Rectangle((495, 505), (0, 700)),)
+    )
     g = build_planner(spec, V)
     s, t = np.array([300.0, 300.0]), np.array([700.0, 310.0])
     got = times_from(g, target_fields(g, t[None]), s[None])[0, 0]
     wv = np.asarray(w)
     corners = [np.array([490.0, 700.0]), np.array([510.0, 700.0])]  # blocked: [490,510]x[0,700]
     legs = [s, *corners, t]
-    want = sum(uniform_time(b - a, wv, V) for a, b in zip(legs[:-1], legs[1:], strict=True))
+    want = sum(uniform_time(b - a, wv, V) for a, b in itertools.pairwise(legs))
     assert want <= got * (1 + 1e-9)
     assert got / want - 1 < 0.01
 

@@ -4,7 +4,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.planning import (
     PLANNERS,
@@ -61,8 +60,9 @@ def test_rows_are_times_from_each_node(matrix):
         out = origin_fields(g, VEHICLES[mine])
         np.testing.assert_array_equal(matrix.times[0, 4 + mine], times_to(g, out, TARGETS))
         # Both directions plan the same legs to the planner's accuracy.
-        np.testing.assert_allclose(matrix.times[0, 4 + mine],
-                                   times_from(g, f, VEHICLES[mine]), rtol=0.005)
+        np.testing.assert_allclose(
+            matrix.times[0, 4 + mine], times_from(g, f, VEHICLES[mine]), rtol=0.005
+        )
 
 
 def test_chunked_fields_are_identical(matrix):

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.planning import GridField, LinearField, UniformField
 

@@ -5,7 +5,6 @@ import tempfile
 from pathlib import Path
 
 import numba
-
 from driftfleet.workers.planning import jit
 
 

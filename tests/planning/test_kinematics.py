@@ -1,5 +1,4 @@
 import numpy as np
-
 from driftfleet.workers.planning import heading, move_times, net_speed
 from driftfleet.workers.planning.fields import UniformField
 

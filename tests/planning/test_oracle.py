@@ -2,8 +2,6 @@
 
 import numpy as np
 import pytest
-
-from benchmarks.zermelo import uniform_time as oracle_time
 from driftfleet.workers.planning import (
     PlanningSpec,
     Region,
@@ -13,6 +11,8 @@ from driftfleet.workers.planning import (
     target_fields,
     times_from,
 )
+
+from benchmarks.zermelo import uniform_time as oracle_time
 
 from .helpers import stencil_gauge
 
@@ -26,8 +26,7 @@ WORST_AT_054 = {8: 0.13845, 16: 0.04606, 32: 0.02191}
 
 def _ring(radius_cells, n_dirs, centre=(500.0, 500.0), phase=0.0):
     ang = phase + np.linspace(0, 2 * np.pi, n_dirs, endpoint=False)
-    pts = np.asarray(centre) + radius_cells * CELL * np.column_stack([np.cos(ang), np.sin(ang)])
-    return pts
+    return np.asarray(centre) + radius_cells * CELL * np.column_stack([np.cos(ang), np.sin(ang)])
 
 
 def _graph(stencil, w):

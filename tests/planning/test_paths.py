@@ -1,8 +1,9 @@
 """Obstacles, strong currents and the paper's Fig. 2 setting, end to end."""
 
+import itertools
+
 import numpy as np
 import pytest
-
 from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.planning import (
     GridField,
@@ -29,7 +30,7 @@ def _leg(spec, start, end, speed=1.0):
 def _samples(points, step=0.05):
     """Dense points along a polyline (independent of the planner's own segment test)."""
     out = []
-    for a, b in zip(points[:-1], points[1:], strict=True):
+    for a, b in itertools.pairwise(points):
         n = max(2, int(np.ceil(np.hypot(*(b - a)) / step)) + 1)
         out.append(a + np.linspace(0, 1, n)[:, None] * (b - a))
     return np.vstack(out)

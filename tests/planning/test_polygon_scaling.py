@@ -7,7 +7,6 @@ import tracemalloc
 
 import numpy as np
 import pytest
-
 from driftfleet.workers.planning import Polygon
 
 
@@ -141,8 +140,9 @@ def test_raster_fill_same_as_point_containment(cell):
         np.testing.assert_array_equal(poly.cells_inside(xs, ys), expected, err_msg=str(trial))
         # The dense reference agrees (on a sample): the fill keeps the closed-set convention.
         sample = rng.choice(centres.shape[0], 500, replace=False)
-        np.testing.assert_array_equal(expected.ravel()[sample],
-                                      dense_contains(verts, centres[sample]))
+        np.testing.assert_array_equal(
+            expected.ravel()[sample], dense_contains(verts, centres[sample])
+        )
         on_boundary += int(trial % 5 == 4 and expected.any())
     assert on_boundary > 0
 
@@ -150,8 +150,9 @@ def test_raster_fill_same_as_point_containment(cell):
 def test_many_polygons_on_a_million_cells_rasterise_in_seconds():
     """500 polygons of 1,000 vertices on 1,000 x 1,000 cells: the case that took ~49 s per
     polygon with per-point containment (issue 15); within the schema's crossing limit."""
-    from driftfleet import limits
     from driftfleet.workers.planning import PlanningSpec, Region, UniformField, rasterise
+
+    from driftfleet import limits
 
     rng = np.random.default_rng(0)
     polygons = [
@@ -160,8 +161,13 @@ def test_many_polygons_on_a_million_cells_rasterise_in_seconds():
     ]
     crossings = sum(np.abs(np.diff(p[:, 1], append=p[:1, 1])).sum() + len(p) for p in polygons)
     assert crossings <= limits.MAX_POLYGON_ROW_CROSSINGS
-    spec = PlanningSpec(Region(0, 0, 1000, 1000), 1.0, 8, UniformField((0.0, 0.0)),
-                        tuple(Polygon(tuple(map(tuple, p))) for p in polygons))
+    spec = PlanningSpec(
+        Region(0, 0, 1000, 1000),
+        1.0,
+        8,
+        UniformField((0.0, 0.0)),
+        tuple(Polygon(tuple(map(tuple, p))) for p in polygons),
+    )
     t0 = time.perf_counter()
     grid = rasterise(spec)
     elapsed = time.perf_counter() - t0

@@ -3,9 +3,6 @@
 import os
 
 import numpy as np
-from hypothesis import HealthCheck, given, settings
-from hypothesis import strategies as st
-
 from driftfleet.workers.planning import (
     PLANNERS,
     LinearField,
@@ -18,6 +15,8 @@ from driftfleet.workers.planning import (
 )
 from driftfleet.workers.planning.grid import rasterise
 from driftfleet.workers.planning.obstacles import inside_any
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 SIZE = 200.0
 V = 1.0

@@ -1,6 +1,5 @@
 import numpy as np
 import pytest
-
 from driftfleet.workers.planning import (
     LinearField,
     PlanningSpec,

@@ -31,9 +31,18 @@ def serve(settings: Any, **env: str) -> Iterator[tuple[str, subprocess.Popen[byt
     plus DRIFTFLEET_* overrides; yields (base URL, process)."""
     port = free_port()
     process = subprocess.Popen(
-        [sys.executable, "-m", "driftfleet", "serve", "--port", str(port),
-         "--log-level", "warning"],
-        env=worker_env(settings, **env), cwd=ROOT,
+        [
+            sys.executable,
+            "-m",
+            "driftfleet",
+            "serve",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        env=worker_env(settings, **env),
+        cwd=ROOT,
     )
     url = f"http://127.0.0.1:{port}"
     try:

@@ -7,11 +7,11 @@ import inspect
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service import security
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings, get_settings
+from fastapi.testclient import TestClient
+
 from tests.helpers.processes import start_worker, stop, wait_status
 from tests.helpers.scenarios import matrix_scenario
 
@@ -28,7 +28,8 @@ def keyed(request: pytest.FixtureRequest) -> Any:
             yield c
         return
     settings = request.getfixturevalue("rq_settings").model_copy(
-        update={"api_keys": "key-alpha,key-bravo"})
+        update={"api_keys": "key-alpha,key-bravo"}
+    )
     worker = start_worker(settings, "keys-worker")
     try:
         with TestClient(create_app(settings)) as c:

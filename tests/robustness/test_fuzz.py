@@ -19,11 +19,11 @@ from typing import Any
 
 import pytest
 import schemathesis
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from hypothesis import HealthCheck, settings
 from schemathesis.checks import positive_data_acceptance
 
-from driftfleet.service.app import create_app
-from driftfleet.service.settings import Settings
 from tests.helpers.processes import TEST_REDIS_URL
 
 KEY = "fuzz-key-1"

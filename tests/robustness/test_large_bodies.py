@@ -38,8 +38,9 @@ def large_request(target_bytes: int = 3_500_000) -> bytes:
         centre = rng.uniform([100, 100], [900, 900])
         # Away from the scenario's targets and vehicles (all at multiples of 100 + 0..50).
         centre = np.floor(centre / 100) * 100 + 75
-        vertices = np.round(centre + radius[:, None] * np.column_stack(
-            [np.cos(angle), np.sin(angle)]), 1)
+        vertices = np.round(
+            centre + radius[:, None] * np.column_stack([np.cos(angle), np.sin(angle)]), 1
+        )
         s["obstacles"].append({"kind": "polygon", "vertices": vertices.tolist()})
         if len(s["obstacles"]) % 20 == 0:
             body = json.dumps({"scenario": s}).encode()
@@ -49,6 +50,7 @@ def large_request(target_bytes: int = 3_500_000) -> bytes:
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Any:
     from driftfleet.service.settings import Settings
+
     from tests.conftest import TEST_REDIS_URL
 
     settings = Settings(redis_url=TEST_REDIS_URL, queue_name="large-bodies")
@@ -68,8 +70,9 @@ def test_health_answers_while_large_bodies_are_validated(server: tuple[str, Any]
 
     def submit() -> None:
         with httpx.Client(timeout=120) as client:
-            statuses.append(client.post(f"{url}/v1/jobs", content=body,
-                                        headers=headers).status_code)
+            statuses.append(
+                client.post(f"{url}/v1/jobs", content=body, headers=headers).status_code
+            )
 
     threads = [threading.Thread(target=submit) for _ in range(CONCURRENT)]
     for t in threads:
@@ -87,10 +90,12 @@ def test_health_answers_while_large_bodies_are_validated(server: tuple[str, Any]
     rss_after = rss_mib(process.pid)
     ordered = sorted(latencies)
     p95 = ordered[int(0.95 * (len(ordered) - 1))]
-    print(f"\nhealth during {CONCURRENT} x {len(body) / 1e6:.1f} MB bodies: {len(latencies)} "
-          f"polls, max {ordered[-1] * 1000:.0f} ms, p95 {p95 * 1000:.0f} ms, median "
-          f"{ordered[len(ordered) // 2] * 1000:.0f} ms; API RSS {rss_before:.0f} "
-          f"-> peak {peak_rss:.0f} -> {rss_after:.0f} MiB")
+    print(
+        f"\nhealth during {CONCURRENT} x {len(body) / 1e6:.1f} MB bodies: {len(latencies)} "
+        f"polls, max {ordered[-1] * 1000:.0f} ms, p95 {p95 * 1000:.0f} ms, median "
+        f"{ordered[len(ordered) // 2] * 1000:.0f} ms; API RSS {rss_before:.0f} "
+        f"-> peak {peak_rss:.0f} -> {rss_after:.0f} MiB"
+    )
     assert statuses == [202] * CONCURRENT, statuses
     assert len(latencies) >= 10
     assert p95 < HEALTH_BOUND_S, ordered
@@ -112,8 +117,12 @@ def test_gzip_bomb_is_413_at_once(server: tuple[str, Any]) -> None:
     assert len(bomb) < 1 << 20  # 300 MiB of zeros in well under 1 MiB
     rss_before = rss_mib(process.pid)
     started = time.monotonic()
-    r = httpx.post(f"{url}/v1/jobs", content=bomb, timeout=10,
-                   headers={"content-type": "application/json", "content-encoding": "gzip"})
+    r = httpx.post(
+        f"{url}/v1/jobs",
+        content=bomb,
+        timeout=10,
+        headers={"content-type": "application/json", "content-encoding": "gzip"},
+    )
     took = time.monotonic() - started
     assert r.status_code == 413, r.text
     assert took < 1.0, took
@@ -124,6 +133,10 @@ def test_gzip_bomb_is_413_at_once(server: tuple[str, Any]) -> None:
 def test_gzip_body_is_accepted(server: tuple[str, Any]) -> None:
     url, _ = server
     body = json.dumps({"scenario": small_scenario()}).encode()
-    r = httpx.post(f"{url}/v1/jobs", content=gzip.compress(body), timeout=10,
-                   headers={"content-type": "application/json", "content-encoding": "gzip"})
+    r = httpx.post(
+        f"{url}/v1/jobs",
+        content=gzip.compress(body),
+        timeout=10,
+        headers={"content-type": "application/json", "content-encoding": "gzip"},
+    )
     assert r.status_code == 202, r.text

@@ -6,11 +6,11 @@ import time
 from typing import Any
 
 import pytest
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from fastapi.testclient import TestClient
 
 from driftfleet import limits
-from driftfleet.service.app import create_app
-from driftfleet.service.settings import Settings
 from tests.helpers.processes import start_worker, stop, wait_status
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 
@@ -29,8 +29,9 @@ def test_oversized_body_is_413_before_parsing(rq_settings: Any, redis_conn: Any)
     settings = rq_settings.model_copy(update={"max_body_bytes": 64 * 1024})
     with TestClient(create_app(settings)) as client:
         # Not even JSON: a 413, not a 422, shows nothing parsed it.
-        r = client.post("/v1/jobs", content=b"x" * (65 * 1024),
-                        headers={"content-type": "application/json"})
+        r = client.post(
+            "/v1/jobs", content=b"x" * (65 * 1024), headers={"content-type": "application/json"}
+        )
         assert r.status_code == 413 and str(64 * 1024) in r.json()["message"]
         assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 0
 
@@ -65,16 +66,41 @@ def _ids(prefix: str, n: int) -> list[str]:
 @pytest.mark.parametrize(
     ("mutate", "loc"),
     [
-        (lambda s: s.update(targets=[{"id": i, "position": [1, 1], "demands": ["A"]}
-                                     for i in _ids("T", limits.MAX_TARGETS + 1)]),
-         ["scenario", "targets"]),
-        (lambda s: s.update(vehicles=[{"id": i, "position": [1, 1], "capability": "A"}
-                                      for i in _ids("V", limits.MAX_VEHICLES + 1)]),
-         ["scenario", "vehicles"]),
-        (lambda s: s.update(obstacles=[{"kind": "polygon", "vertices": [
-            [500 + 10 * __import__("math").cos(k / 200), 500 + 10 * __import__("math").sin(k / 200)]
-            for k in range(limits.MAX_POLYGON_VERTICES + 1)]}]),
-         ["scenario", "obstacles", 0, "polygon", "vertices"]),
+        (
+            lambda s: s.update(
+                targets=[
+                    {"id": i, "position": [1, 1], "demands": ["A"]}
+                    for i in _ids("T", limits.MAX_TARGETS + 1)
+                ]
+            ),
+            ["scenario", "targets"],
+        ),
+        (
+            lambda s: s.update(
+                vehicles=[
+                    {"id": i, "position": [1, 1], "capability": "A"}
+                    for i in _ids("V", limits.MAX_VEHICLES + 1)
+                ]
+            ),
+            ["scenario", "vehicles"],
+        ),
+        (
+            lambda s: s.update(
+                obstacles=[
+                    {
+                        "kind": "polygon",
+                        "vertices": [
+                            [
+                                500 + 10 * __import__("math").cos(k / 200),
+                                500 + 10 * __import__("math").sin(k / 200),
+                            ]
+                            for k in range(limits.MAX_POLYGON_VERTICES + 1)
+                        ],
+                    }
+                ]
+            ),
+            ["scenario", "obstacles", 0, "polygon", "vertices"],
+        ),
         (lambda s: s["grid"].update(cell_size=0.9), ["scenario", "grid", "cell_size"]),
         (_zigzags, ["scenario", "obstacles"]),
     ],
@@ -94,11 +120,15 @@ def test_caps_are_in_the_openapi_document(client: TestClient) -> None:
     assert schemas["Scenario"]["properties"]["targets"]["maxItems"] == limits.MAX_TARGETS
     assert schemas["Scenario"]["properties"]["vehicles"]["maxItems"] == limits.MAX_VEHICLES
     assert schemas["PolygonObstacle"]["properties"]["vertices"]["maxItems"] == (
-        limits.MAX_POLYGON_VERTICES)
-    assert f"{limits.MAX_POLYGON_ROW_CROSSINGS:,}" in schemas["Scenario"]["properties"][
-        "obstacles"]["description"]
-    assert str(Settings().max_body_bytes) in client.get("/openapi.json").json()["info"][
-        "description"]
+        limits.MAX_POLYGON_VERTICES
+    )
+    assert (
+        f"{limits.MAX_POLYGON_ROW_CROSSINGS:,}"
+        in schemas["Scenario"]["properties"]["obstacles"]["description"]
+    )
+    assert (
+        str(Settings().max_body_bytes) in client.get("/openapi.json").json()["info"]["description"]
+    )
 
 
 def test_job_timeout_fails_the_job_with_a_reason(rq_settings: Any, redis_conn: Any) -> None:
@@ -106,8 +136,11 @@ def test_job_timeout_fails_the_job_with_a_reason(rq_settings: Any, redis_conn: A
     worker = start_worker(settings, "timeout-worker", DRIFTFLEET_JOB_TIMEOUT_S="1")
     try:
         with TestClient(create_app(settings)) as client:
-            request = {"scenario": small_scenario(), "algorithm": "hgs",
-                       "options": {"time_limit": 5}}
+            request = {
+                "scenario": small_scenario(),
+                "algorithm": "hgs",
+                "options": {"time_limit": 5},
+            }
             job_id = client.post("/v1/jobs", json=request).json()["id"]
             started = time.monotonic()
             status = wait_status(client, job_id, timeout=60)
@@ -157,7 +190,10 @@ def test_gzip_bodies(rq_settings: Any, redis_conn: Any) -> None:
         assert r.status_code == 400 and "gzip" in r.json()["message"], r.text
         r = client.post("/v1/jobs", content=b"not gzip at all", headers=json_gzip)
         assert r.status_code == 400, r.text
-        r = client.post("/v1/jobs", content=body,
-                        headers={"content-type": "application/json", "content-encoding": "br"})
+        r = client.post(
+            "/v1/jobs",
+            content=body,
+            headers={"content-type": "application/json", "content-encoding": "br"},
+        )
         assert r.status_code == 415 and "br" in r.json()["message"], r.text
         assert redis_conn.llen(f"rq:queue:{settings.queue_name}") == 1  # only the first

@@ -7,11 +7,11 @@ from __future__ import annotations
 import time
 from typing import Any
 
+from driftfleet.service.app import create_app
 from fastapi.testclient import TestClient
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 
-from driftfleet.service.app import create_app
 from tests.helpers.processes import wait_status
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 from tests.robustness.conftest import kill_session, spawn_worker, stop_session
@@ -31,8 +31,10 @@ def slow_fanout_request() -> dict[str, Any]:
     scenario["grid"] = {"cell_size": 1, "planner": "stencil", "stencil": 8}
     for v in scenario["vehicles"]:
         v["speed"] = 1.0
-    scenario["targets"] += [{"id": f"X{i}", "position": [60 + 30 * i, 950 - 30 * i],
-                             "demands": ["A"]} for i in range(26)]
+    scenario["targets"] += [
+        {"id": f"X{i}", "position": [60 + 30 * i, 950 - 30 * i], "demands": ["A"]}
+        for i in range(26)
+    ]
     return {"scenario": scenario, "algorithm": "greedy"}
 
 
@@ -41,20 +43,24 @@ def helper_of(parent: str, conn: Any, timeout: float = 60) -> Job:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         for key in conn.scan_iter(match=f"rq:job:{parent}-chunk-*"):
-            job = Job.fetch(key.decode().split(":", 2)[2], connection=conn,
-                            serializer=JSONSerializer)
+            job = Job.fetch(
+                key.decode().split(":", 2)[2], connection=conn, serializer=JSONSerializer
+            )
             if job.get_status() == JobStatus.STARTED:
                 return job
         time.sleep(0.05)
     raise AssertionError("no helper started")
 
 
-def test_a_dead_parents_helper_stops_and_leaves_no_batches(rq_settings: Any,
-                                                           redis_conn: Any) -> None:
-    settings = rq_settings.model_copy(update={
-        "retry_max": 0, "fanout_min_cells": 1000, "fanout_chunk_targets": 2})
-    workers = {name: spawn_worker(settings, name, **FAST_REAPING)
-               for name in ("orphan-a", "orphan-b")}
+def test_a_dead_parents_helper_stops_and_leaves_no_batches(
+    rq_settings: Any, redis_conn: Any
+) -> None:
+    settings = rq_settings.model_copy(
+        update={"retry_max": 0, "fanout_min_cells": 1000, "fanout_chunk_targets": 2}
+    )
+    workers = {
+        name: spawn_worker(settings, name, **FAST_REAPING) for name in ("orphan-a", "orphan-b")
+    }
     try:
         for name in workers:
             wait_registered(settings, redis_conn, name)
@@ -87,13 +93,13 @@ def test_a_dead_parents_helper_stops_and_leaves_no_batches(rq_settings: Any,
 
 
 def test_a_queued_helper_of_an_ended_parent_plans_nothing_and_takes_its_siblings(
-        rq_settings: Any, redis_conn: Any) -> None:
+    rq_settings: Any, redis_conn: Any
+) -> None:
     """Helpers still queued when their parent ended: the first one a worker takes plans
     nothing, deletes the batch list, removes its queued siblings, and leaves no record."""
-    from rq import Queue
-
     from driftfleet.workers.runtime.fanout import helper_id
     from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
+    from rq import Queue
 
     parent, todo = "gone-parent", "driftfleet:fanout:gone-parent:abcd1234"
     redis_conn.rpush(todo, 0, 1, 2)
@@ -101,11 +107,13 @@ def test_a_queued_helper_of_an_ended_parent_plans_nothing_and_takes_its_siblings
     payload = {"planning": {}, "speed": 1.0, "task": {}, "batches": [[], [], []], "todo": todo}
     ids = [helper_id(parent, todo, h) for h in range(3)]
     for job_id in ids:
-        queue.enqueue_call("driftfleet.workers.runtime.jobs.plan_batches", args=(payload,),
-                           job_id=job_id, meta={"kind": "chunk", "parent": parent,
-                                                "helpers": 3})
-    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(
-        burst=True)
+        queue.enqueue_call(
+            "driftfleet.workers.runtime.jobs.plan_batches",
+            args=(payload,),
+            job_id=job_id,
+            meta={"kind": "chunk", "parent": parent, "helpers": 3},
+        )
+    PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(burst=True)
     assert not redis_conn.exists(todo)
     assert queue.count == 0
     assert not any(redis_conn.exists(Job.key_for(job_id)) for job_id in ids)

@@ -5,11 +5,11 @@ from __future__ import annotations
 
 import uuid
 
+from driftfleet.service.app import create_app
+from driftfleet.service.settings import Settings
 from fastapi.testclient import TestClient
 from redis import Redis
 
-from driftfleet.service.app import create_app
-from driftfleet.service.settings import Settings
 from tests.helpers.scenarios import matrix_scenario
 from tests.robustness.conftest import RedisServer
 
@@ -24,7 +24,7 @@ def test_full_redis_answers_503_then_recovers(redis_server: RedisServer) -> None
         while True:  # fill it up to the limit
             conn.set(f"filler:{i}", filler)
             i += 1
-    except Exception:  # noqa: BLE001 - OOM command not allowed: full
+    except Exception:
         pass
     settings = Settings(redis_url=redis_server.url, queue_name=f"full-{uuid.uuid4().hex[:8]}")
     with TestClient(create_app(settings)) as client:

@@ -9,10 +9,10 @@ import time
 import uuid
 from typing import Any
 
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from fastapi.testclient import TestClient
+
 from tests.helpers.processes import start_worker, stop, wait_status
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 from tests.robustness.conftest import RedisServer
@@ -34,8 +34,9 @@ def assert_unavailable(response: Any, took: float) -> None:
 
 
 def test_outage_answers_503_and_recovers(redis_server: RedisServer) -> None:
-    settings = Settings(redis_url=redis_server.url, queue_name=f"outage-{uuid.uuid4().hex[:8]}",
-                        retry_interval_s=0)
+    settings = Settings(
+        redis_url=redis_server.url, queue_name=f"outage-{uuid.uuid4().hex[:8]}", retry_interval_s=0
+    )
     worker = start_worker(settings, "outage-worker")
     try:
         with TestClient(create_app(settings)) as client:
@@ -51,7 +52,8 @@ def test_outage_answers_503_and_recovers(redis_server: RedisServer) -> None:
             redis_server.kill()
             timings = {}
             r, timings["submit"] = timed(
-                lambda: client.post("/v1/jobs", json={"scenario": matrix_scenario()}))
+                lambda: client.post("/v1/jobs", json={"scenario": matrix_scenario()})
+            )
             assert_unavailable(r, timings["submit"])
             r, timings["status"] = timed(lambda: client.get(f"/v1/jobs/{before}"))
             assert_unavailable(r, timings["status"])
@@ -80,10 +82,13 @@ def test_outage_answers_503_and_recovers(redis_server: RedisServer) -> None:
             after = client.post("/v1/jobs", json={"scenario": matrix_scenario()})
             assert after.status_code == 202
             assert wait_status(client, after.json()["id"], timeout=RECOVERY_S)["status"] == (
-                "succeeded")
+                "succeeded"
+            )
             assert client.get(f"/v1/jobs/{after.json()['id']}/result").status_code == 200
             assert worker.poll() is None
-            print(f"\noutage response times (s): {timings}; first health after restart: "
-                  f"{first_health}; recovered in {time.monotonic() - back:.1f} s")
+            print(
+                f"\noutage response times (s): {timings}; first health after restart: "
+                f"{first_health}; recovered in {time.monotonic() - back:.1f} s"
+            )
     finally:
         stop(worker)

@@ -11,10 +11,10 @@ import time
 import uuid
 from typing import Any
 
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from fastapi.testclient import TestClient
+
 from tests.conftest import matrix_scenario
 from tests.robustness.conftest import RedisServer
 
@@ -60,21 +60,26 @@ def test_stalled_redis_gives_no_503(redis_server: RedisServer) -> None:
             t.start()
         time.sleep(0.3)
         thaw = freeze(redis_server, STALL_S)
-        for t in threads + [thaw]:
+        for t in [*threads, thaw]:
             t.join()
     by_status: dict[int, int] = {}
     for _, status, _ in answers:
         by_status[status] = by_status.get(status, 0) + 1
     slowest = max(took for _, _, took in answers)
-    print(f"\n{len(answers)} answers around a {STALL_S:.0f} s SIGSTOP: {by_status}; slowest "
-          f"{slowest:.2f} s")
+    print(
+        f"\n{len(answers)} answers around a {STALL_S:.0f} s SIGSTOP: {by_status}; slowest "
+        f"{slowest:.2f} s"
+    )
     assert set(by_status) <= {200, 202}, by_status
     assert slowest > STALL_S - 0.5  # the stall did happen, and was waited out
 
 
 def test_frozen_redis_is_503_after_the_read_timeout(redis_server: RedisServer) -> None:
-    settings = Settings(redis_url=redis_server.url, queue_name=f"frozen-{uuid.uuid4().hex[:8]}",
-                        redis_read_timeout_s=1.0)
+    settings = Settings(
+        redis_url=redis_server.url,
+        queue_name=f"frozen-{uuid.uuid4().hex[:8]}",
+        redis_read_timeout_s=1.0,
+    )
     with TestClient(create_app(settings)) as client:
         assert client.get("/v1/health").status_code == 200
         thaw = freeze(redis_server, 3.0)

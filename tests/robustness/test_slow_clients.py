@@ -14,14 +14,19 @@ import pytest
 from tests.robustness.server import serve
 
 HEADERS_S, BODY_S, KEEP_ALIVE_S = 1.0, 2.0, 1
-ENV = {"DRIFTFLEET_HEADERS_TIMEOUT_S": str(HEADERS_S), "DRIFTFLEET_BODY_TIMEOUT_S": str(BODY_S),
-       "DRIFTFLEET_KEEP_ALIVE_S": str(KEEP_ALIVE_S), "DRIFTFLEET_MAX_CONNECTIONS": "20",
-       "DRIFTFLEET_API_KEYS": "key-alpha"}
+ENV = {
+    "DRIFTFLEET_HEADERS_TIMEOUT_S": str(HEADERS_S),
+    "DRIFTFLEET_BODY_TIMEOUT_S": str(BODY_S),
+    "DRIFTFLEET_KEEP_ALIVE_S": str(KEEP_ALIVE_S),
+    "DRIFTFLEET_MAX_CONNECTIONS": "20",
+    "DRIFTFLEET_API_KEYS": "key-alpha",
+}
 
 
 @pytest.fixture(scope="module")
 def server(tmp_path_factory: pytest.TempPathFactory) -> Any:
     from driftfleet.service.settings import Settings
+
     from tests.conftest import TEST_REDIS_URL
 
     settings = Settings(redis_url=TEST_REDIS_URL, queue_name="slow-clients")
@@ -31,8 +36,7 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Any:
 
 def connect(url: str) -> socket.socket:
     host, port = url.removeprefix("http://").split(":")
-    sock = socket.create_connection((host, int(port)), timeout=10)
-    return sock
+    return socket.create_connection((host, int(port)), timeout=10)
 
 
 def closed_after(sock: socket.socket, limit: float) -> tuple[float, bytes]:
@@ -56,8 +60,12 @@ def closed_after(sock: socket.socket, limit: float) -> tuple[float, bytes]:
 
 
 def post_head(length: int, key: str | None = "key-alpha") -> bytes:
-    lines = ["POST /v1/jobs HTTP/1.1", "Host: test", "Content-Type: application/json",
-             f"Content-Length: {length}"]
+    lines = [
+        "POST /v1/jobs HTTP/1.1",
+        "Host: test",
+        "Content-Type: application/json",
+        f"Content-Length: {length}",
+    ]
     if key:
         lines.append(f"X-API-Key: {key}")
     return ("\r\n".join(lines) + "\r\n\r\n").encode()

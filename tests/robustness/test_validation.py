@@ -8,10 +8,10 @@ import json
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from fastapi.testclient import TestClient
+
 from tests.helpers.processes import wait_status
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 
@@ -23,8 +23,13 @@ def client() -> Any:
 
 
 def grid_field(nx: int = 11, ny: int = 11, spacing: float = 100.0) -> dict[str, Any]:
-    return {"kind": "grid", "origin": [0, 0], "spacing": spacing,
-            "u": [[0.1] * nx for _ in range(ny)], "v": [[0.0] * nx for _ in range(ny)]}
+    return {
+        "kind": "grid",
+        "origin": [0, 0],
+        "spacing": spacing,
+        "u": [[0.1] * nx for _ in range(ny)],
+        "v": [[0.0] * nx for _ in range(ny)],
+    }
 
 
 def body_of(response: Any) -> str:
@@ -95,8 +100,7 @@ def test_grid_over_the_cell_limit(client: TestClient) -> None:
 
 
 @pytest.mark.parametrize(("kind", "index", "ident"), [("targets", 2, "T3"), ("vehicles", 1, "V2")])
-def test_position_outside_the_region(client: TestClient, kind: str, index: int,
-                                     ident: str) -> None:
+def test_position_outside_the_region(client: TestClient, kind: str, index: int, ident: str) -> None:
     s = small_scenario()
     s[kind][index]["position"] = [5000, 5]
     (e,) = errors_at(post(client, s), [*S, kind, index, "position"])
@@ -217,15 +221,38 @@ def disconnected() -> dict[str, Any]:
 
 
 JOB_TIME_CASES = [
-    ("target_in_obstacle", in_obstacle("targets", 2), "dtaa",
-     ["scenario", "targets", 2, "position"], "planning_error", ["T3", "obstacle"]),
-    ("vehicle_in_obstacle", in_obstacle("vehicles", 2), "dtaa",
-     ["scenario", "vehicles", 2, "position"], "planning_error", ["V3", "obstacle"]),
-    ("unreachable_demand", walled_in(), "dtaa",
-     ["scenario", "targets", 3, "demands", 0], "unreachable", ["T4", "'A'"]),
-    ("disconnected_network", disconnected(), "dtaa",
-     ["scenario", "communication_range"], "assignment_error",
-     ["disconnected", "[V1, V3]", "[V2]"]),
+    (
+        "target_in_obstacle",
+        in_obstacle("targets", 2),
+        "dtaa",
+        ["scenario", "targets", 2, "position"],
+        "planning_error",
+        ["T3", "obstacle"],
+    ),
+    (
+        "vehicle_in_obstacle",
+        in_obstacle("vehicles", 2),
+        "dtaa",
+        ["scenario", "vehicles", 2, "position"],
+        "planning_error",
+        ["V3", "obstacle"],
+    ),
+    (
+        "unreachable_demand",
+        walled_in(),
+        "dtaa",
+        ["scenario", "targets", 3, "demands", 0],
+        "unreachable",
+        ["T4", "'A'"],
+    ),
+    (
+        "disconnected_network",
+        disconnected(),
+        "dtaa",
+        ["scenario", "communication_range"],
+        "assignment_error",
+        ["disconnected", "[V1, V3]", "[V2]"],
+    ),
 ]
 
 
@@ -260,9 +287,11 @@ def rq_jobs() -> Any:
         conn.close()
 
 
-@pytest.mark.parametrize(("name", "path", "code", "fragments"),
-                         [(c[0], c[3], c[4], c[5]) for c in JOB_TIME_CASES],
-                         ids=[c[0] for c in JOB_TIME_CASES])
+@pytest.mark.parametrize(
+    ("name", "path", "code", "fragments"),
+    [(c[0], c[3], c[4], c[5]) for c in JOB_TIME_CASES],
+    ids=[c[0] for c in JOB_TIME_CASES],
+)
 def test_job_time_checks_fail_the_job_naming_the_culprit(
     rq_jobs: Any, name: str, path: list, code: str, fragments: list[str]
 ) -> None:

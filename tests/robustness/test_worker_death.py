@@ -15,12 +15,12 @@ import signal
 import time
 from typing import Any
 
+from driftfleet.service.app import create_app
 from fastapi.testclient import TestClient
 from rq.job import Job, JobStatus
 from rq.serializers import JSONSerializer
 from rq.worker import Worker
 
-from driftfleet.service.app import create_app
 from tests.helpers.processes import wait_status
 from tests.helpers.scenarios import small_scenario
 from tests.robustness.conftest import children, kill_session, spawn_worker, stop_session

@@ -5,10 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from driftfleet.schemas import JobRequest, Scenario
 from pydantic import ValidationError
 
 from driftfleet import limits
-from driftfleet.schemas import JobRequest, Scenario
 from tests.helpers.scenarios import matrix_scenario, small_scenario
 
 
@@ -80,17 +80,24 @@ def test_a_demand_no_vehicle_has_is_refused() -> None:
     assert any(loc[:2] == ("targets", 0) for loc in locs(info))
 
 
-@pytest.mark.parametrize(("side", "cell", "accepted"), [
-    (700.0, 0.7, True),      # exactly 1000 x 1000 cells, whatever the rounding of 700 / 0.7
-    (1000.0, 1.0, True),
-    (1000.0, 0.999, False),  # 1002 x 1002 cells
-])
-def test_the_cell_limit_uses_the_planners_cell_count(side: float, cell: float,
-                                                     accepted: bool) -> None:
+@pytest.mark.parametrize(
+    ("side", "cell", "accepted"),
+    [
+        (700.0, 0.7, True),  # exactly 1000 x 1000 cells, whatever the rounding of 700 / 0.7
+        (1000.0, 1.0, True),
+        (1000.0, 0.999, False),  # 1002 x 1002 cells
+    ],
+)
+def test_the_cell_limit_uses_the_planners_cell_count(
+    side: float, cell: float, accepted: bool
+) -> None:
     data = matrix_scenario()
     del data["cost_matrix"]
-    data.update(region={"x_min": 0, "y_min": 0, "x_max": side, "y_max": side},
-                grid={"cell_size": cell}, field={"kind": "uniform", "velocity": [0, 0]})
+    data.update(
+        region={"x_min": 0, "y_min": 0, "x_max": side, "y_max": side},
+        grid={"cell_size": cell},
+        field={"kind": "uniform", "velocity": [0, 0]},
+    )
     data["targets"] = [{"id": "T1", "position": [1, 1], "demands": ["A"]}]
     if accepted:
         Scenario.model_validate(data)

@@ -5,10 +5,10 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from fastapi.testclient import TestClient
+
 from tests.geojson_check import assert_valid_result
 from tests.helpers.processes import wait_status
 from tests.helpers.scenarios import matrix_scenario, small_scenario
@@ -75,15 +75,22 @@ def test_unknown_job_is_404(client: TestClient) -> None:
         (lambda s: s["vehicles"][0].update(speed=0), ["scenario", "vehicles", 0, "speed"], ""),
         (lambda s: s["grid"].update(stencil=12), ["scenario", "grid", "stencil"], ""),
         (lambda s: s["targets"][1].update(id="T1"), ["scenario", "targets", 1, "id"], "T1"),
-        (lambda s: s["targets"][2].update(position=[5000, 5]),
-         ["scenario", "targets", 2, "position"], "T3"),
-        (lambda s: s["targets"][0].update(demands=["Z"]),
-         ["scenario", "targets", 0, "demands", 0], "'Z'"),
+        (
+            lambda s: s["targets"][2].update(position=[5000, 5]),
+            ["scenario", "targets", 2, "position"],
+            "T3",
+        ),
+        (
+            lambda s: s["targets"][0].update(demands=["Z"]),
+            ["scenario", "targets", 0, "demands", 0],
+            "'Z'",
+        ),
         (lambda s: s["grid"].update(cell_size=0.5), ["scenario", "grid", "cell_size"], "cells"),
     ],
 )
-def test_invalid_input_names_the_field(client: TestClient, mutate: Any, loc: list,
-                                       fragment: str) -> None:
+def test_invalid_input_names_the_field(
+    client: TestClient, mutate: Any, loc: list, fragment: str
+) -> None:
     scenario = small_scenario()
     mutate(scenario)
     r = client.post("/v1/jobs", json={"scenario": scenario})
@@ -95,13 +102,17 @@ def test_invalid_input_names_the_field(client: TestClient, mutate: Any, loc: lis
 
 
 def test_nan_token_is_422(client: TestClient) -> None:
-    body = '{"scenario": {"targets": [{"id": "T1", "position": [NaN, 1], "demands": ["A"]}],' \
-           ' "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],' \
-           ' "field": {"kind": "uniform", "velocity": [0, 0]}}}'
+    body = (
+        '{"scenario": {"targets": [{"id": "T1", "position": [NaN, 1], "demands": ["A"]}],'
+        ' "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],'
+        ' "field": {"kind": "uniform", "velocity": [0, 0]}}}'
+    )
     r = client.post("/v1/jobs", content=body, headers={"content-type": "application/json"})
     assert r.status_code == 422
-    assert any(e["loc"][-3:] == ["targets", 0, "position"] or "position" in e["loc"]
-               for e in r.json()["detail"])
+    assert any(
+        e["loc"][-3:] == ["targets", 0, "position"] or "position" in e["loc"]
+        for e in r.json()["detail"]
+    )
 
 
 def test_obstacle_position_fails_the_job_naming_it(client: TestClient) -> None:
@@ -134,8 +145,9 @@ def test_walled_in_target_is_unreachable_error(client: TestClient) -> None:
 
 def test_body_over_limit_is_413_before_parsing() -> None:
     with TestClient(create_app(Settings(redis_url=None, max_body_bytes=1000))) as c:
-        r = c.post("/v1/jobs", content=b"{" + b" " * 5000,
-                   headers={"content-type": "application/json"})
+        r = c.post(
+            "/v1/jobs", content=b"{" + b" " * 5000, headers={"content-type": "application/json"}
+        )
         assert r.status_code == 413
         assert "1000" in r.json()["message"] and r.json()["code"] == "payload_too_large"
 
@@ -193,8 +205,12 @@ def test_the_largest_request_is_accepted_and_cells_stay_capped(client: TestClien
         for i in range(500)
     ]
     scenario["vehicles"] = [
-        {"id": f"V{k}", "position": [5 + 9 * k, 995], "capability": "A",
-         "speed": [1.0, 1.5, 2.0, 2.5][k % 4]}
+        {
+            "id": f"V{k}",
+            "position": [5 + 9 * k, 995],
+            "capability": "A",
+            "speed": [1.0, 1.5, 2.0, 2.5][k % 4],
+        }
         for k in range(100)
     ]
     request = JobRequest.model_validate({"scenario": scenario})

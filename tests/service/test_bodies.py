@@ -7,12 +7,12 @@ import asyncio
 import json
 
 import pytest
-from fastapi.exceptions import RequestValidationError
-
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.service.bodies import INLINE_MAX_BYTES, BodyValidator
 from driftfleet.service.errors import ServiceError
 from driftfleet.service.settings import Settings
+from fastapi.exceptions import RequestValidationError
+
 from tests.robustness.test_large_bodies import large_request
 
 
@@ -24,12 +24,12 @@ def body() -> bytes:
 
 
 def test_large_bodies_in_processes_bounded(body: bytes) -> None:
-    validator = BodyValidator(Settings(redis_url=None, validation_processes=1,
-                                       validation_queue=0))
+    validator = BodyValidator(Settings(redis_url=None, validation_processes=1, validation_queue=0))
 
     async def two_at_once() -> list[object]:
-        return await asyncio.gather(validator.validate(body), validator.validate(body),
-                                    return_exceptions=True)
+        return await asyncio.gather(
+            validator.validate(body), validator.validate(body), return_exceptions=True
+        )
 
     try:
         text, refused = asyncio.run(two_at_once())

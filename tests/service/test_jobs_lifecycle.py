@@ -7,11 +7,11 @@ import time
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.schemas import ErrorResponse, JobList
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from fastapi.testclient import TestClient
+
 from tests.conftest import small_scenario, wait_status
 
 A, B = {"X-API-Key": "key-a"}, {"X-API-Key": "key-b"}
@@ -25,11 +25,13 @@ def client() -> Any:
         yield c
 
 
-def _submit(client: TestClient, headers: dict[str, str], key: str | None = None,
-            **body: Any) -> Any:
+def _submit(
+    client: TestClient, headers: dict[str, str], key: str | None = None, **body: Any
+) -> Any:
     extra = {"Idempotency-Key": key} if key else {}
-    return client.post("/v1/jobs", json={"scenario": small_scenario(), **body},
-                       headers={**headers, **extra})
+    return client.post(
+        "/v1/jobs", json={"scenario": small_scenario(), **body}, headers={**headers, **extra}
+    )
 
 
 def _error(response: Any, status: int, code: str) -> ErrorResponse:
@@ -49,7 +51,9 @@ def test_idempotency_key_same_body_same_job_other_body_409(client: TestClient) -
     assert "Idempotent-Replayed" not in first.headers
     error = _error(_submit(client, A, "order-17", seed=9), 409, "idempotency_key_reused")
     assert f"'{first.json()['id']}'" in error.message and error.path == [
-        "header", "Idempotency-Key"]
+        "header",
+        "Idempotency-Key",
+    ]
     # Keys are per API key: B's "order-17" is another job.
     assert _submit(client, B, "order-17").json()["id"] != first.json()["id"]
     # Without a key every POST is a new job.
@@ -126,18 +130,27 @@ def test_cancel_queued_and_running_jobs(client: TestClient) -> None:
         ("GET", "/v1/jobs?limt=5", A, 422, "invalid_input"),
     ],
 )
-def test_every_error_is_an_error_response(client: TestClient, method: str, path: str,
-                                          headers: dict[str, str], status: int,
-                                          code: str) -> None:
+def test_every_error_is_an_error_response(
+    client: TestClient, method: str, path: str, headers: dict[str, str], status: int, code: str
+) -> None:
     _error(client.request(method, path, headers=headers), status, code)
 
 
 def test_openapi_document_fits_generators(client: TestClient) -> None:
     doc = client.get("/openapi.json").json()
-    ids = {op["operationId"]: (method, path) for path, ops in doc["paths"].items()
-           for method, op in ops.items()}
-    assert {"submit_job", "list_jobs", "get_job", "cancel_job", "get_job_result",
-            "get_health"} <= set(ids)
+    ids = {
+        op["operationId"]: (method, path)
+        for path, ops in doc["paths"].items()
+        for method, op in ops.items()
+    }
+    assert {
+        "submit_job",
+        "list_jobs",
+        "get_job",
+        "cancel_job",
+        "get_job_result",
+        "get_health",
+    } <= set(ids)
     post = doc["paths"]["/v1/jobs"]["post"]
     assert "Location" in post["responses"]["202"]["headers"]
     assert [p["name"] for p in post["parameters"]] == ["Idempotency-Key"]
@@ -149,11 +162,16 @@ def test_openapi_document_fits_generators(client: TestClient) -> None:
             for status, answer in op["responses"].items():
                 if int(status) >= 400:
                     assert answer["content"]["application/json"]["schema"] == error_ref, (
-                        method, path, status)
+                        method,
+                        path,
+                        status,
+                    )
             # Only a request with a body can be too large; without Redis only the job body
             # validation (a bounded pool) can answer 503.
             assert ("413" in op["responses"]) == (method == "post"), (method, path)
             assert ("503" in op["responses"]) == (path == "/v1/jobs" and method == "post"), (
-                method, path)
+                method,
+                path,
+            )
     properties = doc["components"]["schemas"]["Feature"]["properties"]["properties"]
     assert properties["discriminator"]["propertyName"] == "role"

@@ -7,11 +7,11 @@ import re
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 from driftfleet_client import DriftFleetClient
+from fastapi.testclient import TestClient
+
 from tests.conftest import small_scenario, wait_status
 
 KEY, OTHER = "k-one", "k-two"
@@ -34,13 +34,15 @@ def test_map_of_a_finished_job_is_a_self_contained_page(client: TestClient) -> N
     scenario = small_scenario(name="harbour </script><b>survey</b>")
     job = client.post("/v1/jobs", json={"scenario": scenario}).json()
     status = wait_status(client, job["id"])
-    assert status["links"] == {"result": f"/v1/jobs/{job['id']}/result",
-                               "map": f"/v1/jobs/{job['id']}/map"}
+    assert status["links"] == {
+        "result": f"/v1/jobs/{job['id']}/result",
+        "map": f"/v1/jobs/{job['id']}/map",
+    }
     r = client.get(status["links"]["map"])
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
     page = r.text
     # Nothing to fetch: no src/href to any URL, and a policy that forbids every request.
-    assert not re.search(r'\b(src|href)\s*=', page)
+    assert not re.search(r"\b(src|href)\s*=", page)
     policy = r.headers["content-security-policy"]
     assert "default-src 'none'" in policy and "script-src 'sha256-" in policy
     data = embedded_data(page)
@@ -67,8 +69,7 @@ def test_map_is_409_while_the_job_runs() -> None:
     # test for long): the second job waits in the queue.
     settings = Settings(redis_url=None, embedded_workers=1, job_timeout_s=2)
     with TestClient(create_app(settings)) as client:
-        slow = {"scenario": small_scenario(), "algorithm": "ga",
-                "options": {"generations": 200000}}
+        slow = {"scenario": small_scenario(), "algorithm": "ga", "options": {"generations": 200000}}
         client.post("/v1/jobs", json=slow)
         job = client.post("/v1/jobs", json={"scenario": small_scenario()}).json()
         r = client.get(f"/v1/jobs/{job['id']}/map")
@@ -104,5 +105,6 @@ def test_sdk_map_url_points_at_the_page(client: TestClient) -> None:
     assert url == f"{sdk.base_url}/v1/jobs/{job.id}/map"
     assert sdk.status(job.id).links is not None
     assert client.get(url).status_code == 200
-    assert DriftFleetClient("http://ship:8000/").map_url("a/b") == \
-        "http://ship:8000/v1/jobs/a%2Fb/map"
+    assert (
+        DriftFleetClient("http://ship:8000/").map_url("a/b") == "http://ship:8000/v1/jobs/a%2Fb/map"
+    )

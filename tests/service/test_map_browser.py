@@ -19,21 +19,30 @@ from urllib.parse import urlsplit
 import httpx
 import numpy as np
 import pytest
-from matplotlib import image
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
-from driftfleet.workers.map_layers import vehicle_colour
+from driftfleet.workers.outputs.map_layers import vehicle_colour
+from matplotlib import image
+
 from tests.clients.servers import LiveServer
 from tests.conftest import small_scenario
 
 BROWSER_TIMEOUT_S = 60
-FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--no-first-run",
-         "--disable-default-apps", "--disable-extensions", "--hide-scrollbars",
-         "--window-size=1400,1000",
-         # Nothing but loopback resolves: the browser's own background traffic stays offline.
-         "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1")
+FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--disable-default-apps",
+    "--disable-extensions",
+    "--hide-scrollbars",
+    "--window-size=1400,1000",
+    # Nothing but loopback resolves: the browser's own background traffic stays offline.
+    "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
+)
 PAGE_SITE = "http://127.0.0.1"
 MIN_COLOURS = 500
 """A blank or unscripted page (white, or a bare legend) has a few dozen colours at most."""
@@ -55,7 +64,9 @@ def map_url() -> Iterator[str]:
             job = http.post("/v1/jobs", json={"scenario": small_scenario()}).json()
             deadline = time.monotonic() + 60
             while (status := http.get(f"/v1/jobs/{job['id']}").json())["status"] not in (
-                    "succeeded", "failed") and time.monotonic() < deadline:
+                "succeeded",
+                "failed",
+            ) and time.monotonic() < deadline:
                 time.sleep(0.05)
             assert status["status"] == "succeeded", status
         yield server.url + status["links"]["map"]
@@ -67,9 +78,19 @@ def browse(url: str, tmp_path: Path, *action: str) -> subprocess.CompletedProces
     """One run of a fresh headless Chromium (its own profile) with its network log."""
     profile = tmp_path / "profile"
     return subprocess.run(
-        [chromium(), *FLAGS, f"--user-data-dir={profile}",
-         f"--log-net-log={tmp_path / 'net.json'}", "--virtual-time-budget=5000", *action, url],
-        capture_output=True, text=True, timeout=BROWSER_TIMEOUT_S, check=True,
+        [
+            chromium(),
+            *FLAGS,
+            f"--user-data-dir={profile}",
+            f"--log-net-log={tmp_path / 'net.json'}",
+            "--virtual-time-budget=5000",
+            *action,
+            url,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=BROWSER_TIMEOUT_S,
+        check=True,
         cwd=tmp_path,
     )
 
@@ -90,8 +111,10 @@ def page_requests(net_log: Path) -> list[str]:
         params = event.get("params", {})
         if event["type"] != start or "url" not in params:
             continue
-        if PAGE_SITE in (params.get("initiator", ""), *params.get(
-                "network_isolation_key", "").split()):
+        if PAGE_SITE in (
+            params.get("initiator", ""),
+            *params.get("network_isolation_key", "").split(),
+        ):
             urls.append(params["url"])
     return urls
 
@@ -104,7 +127,7 @@ def test_map_page_draws_in_chromium(map_url: str, tmp_path: Path) -> None:
     flat = pixels.reshape(-1, 3)
     assert len(np.unique(flat, axis=0)) > MIN_COLOURS
     for k in range(3):  # each vehicle's colour is on screen (its route and start square)
-        colour = np.array([int(vehicle_colour(k)[i:i + 2], 16) for i in (1, 3, 5)])
+        colour = np.array([int(vehicle_colour(k)[i : i + 2], 16) for i in (1, 3, 5)])
         assert (np.abs(flat - colour).max(axis=1) <= 8).sum() > 50, vehicle_colour(k)
     urls = page_requests(tmp_path / "net.json")
     assert any(u == map_url for u in urls), urls  # the log saw the page load itself
@@ -140,7 +163,8 @@ def test_geographic_map_draws_on_lon_lat_axes(tmp_path: Path) -> None:
     # A geographic job cannot be submitted before the planner knows frames; its page is the
     # same function of its layers, so render those from a file.
     from driftfleet.service.routes.maps import map_page
-    from driftfleet.workers.map_layers import map_layers
+    from driftfleet.workers.outputs.map_layers import map_layers
+
     from tests.map_cases import geographic_case
 
     page = tmp_path / "geo.html"

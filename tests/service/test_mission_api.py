@@ -6,11 +6,11 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from fastapi.testclient import TestClient
-
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
 from driftfleet_client import DriftFleetClient
+from fastapi.testclient import TestClient
+
 from tests.conftest import small_scenario, wait_status
 from tests.geojson_check import assert_valid_result
 
@@ -53,8 +53,9 @@ def test_ga_refuses_with_422_naming_algorithm_and_constraint(
         for i, fields in items.items():
             scenario[kind][i].update(fields)
     objective = "total_time" if edit else "makespan"
-    r = client.post("/v1/jobs", json={"scenario": scenario, "algorithm": "ga",
-                                      "objective": objective})
+    r = client.post(
+        "/v1/jobs", json={"scenario": scenario, "algorithm": "ga", "objective": objective}
+    )
     assert r.status_code == 422
     detail = r.json()["detail"]
     assert [d["loc"] for d in detail] == [loc]
@@ -99,7 +100,8 @@ def test_infeasible_job_fails_with_code_infeasible(client: TestClient) -> None:
 
 def test_sdk_sends_the_objective(client: TestClient) -> None:
     with DriftFleetClient("http://testserver", http_client=client) as sdk:
-        fc = sdk.solve(small_scenario(), algorithm="greedy", objective="makespan",
-                       progress=False, timeout=60)
+        fc = sdk.solve(
+            small_scenario(), algorithm="greedy", objective="makespan", progress=False, timeout=60
+        )
     assert fc.summary.objective_kind == "makespan"
     assert fc.summary.objective == fc.summary.makespan

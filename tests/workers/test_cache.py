@@ -1,11 +1,11 @@
 from __future__ import annotations
 
 import numpy as np
-
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import convert, planning
-from driftfleet.workers.pipeline import planning_inputs
+from driftfleet.workers import planning
+from driftfleet.workers.pipeline import convert, planning_inputs
 from driftfleet.workers.runtime import cache
+
 from tests.helpers.scenarios import small_scenario
 
 
@@ -14,14 +14,16 @@ def test_graph_round_trip_gives_identical_fields() -> None:
     spec = convert.planning_spec(scenario)
     graph = planning.build_graph(spec, 1.0)
     again = planning.graph_from_arrays(
-        cache.decode_arrays(cache.encode_arrays(planning.graph_arrays(graph))), spec, 1.0)
+        cache.decode_arrays(cache.encode_arrays(planning.graph_arrays(graph))), spec, 1.0
+    )
     points = convert.target_points(scenario)
     a, b = planning.target_fields(graph, points), planning.target_fields(again, points)
     np.testing.assert_array_equal(a.times, b.times)
     np.testing.assert_array_equal(a.next_hop, b.next_hop)
     sources = convert.vehicle_points(scenario)
-    np.testing.assert_array_equal(planning.times_from(graph, a, sources),
-                                  planning.times_from(again, b, sources))
+    np.testing.assert_array_equal(
+        planning.times_from(graph, a, sources), planning.times_from(again, b, sources)
+    )
 
 
 def test_keys_depend_on_exactly_what_determines_a_field() -> None:
@@ -33,10 +35,12 @@ def test_keys_depend_on_exactly_what_determines_a_field() -> None:
     for same in (moved_vehicle, renamed):
         assert cache.graph_key(planning_inputs(Scenario.model_validate(same)), 1.0) == key
     assert cache.graph_key(planning_inputs(base), 1.5) != key
-    for change in ({"grid": {"cell_size": 20, "stencil": 16}},
-                   {"grid": {"cell_size": 25, "stencil": 8}},
-                   {"obstacles": []},
-                   {"field": {"kind": "uniform", "velocity": [0.1, 0]}}):
+    for change in (
+        {"grid": {"cell_size": 20, "stencil": 16}},
+        {"grid": {"cell_size": 25, "stencil": 8}},
+        {"obstacles": []},
+        {"field": {"kind": "uniform", "velocity": [0.1, 0]}},
+    ):
         other = Scenario.model_validate(small_scenario(**change))
         assert cache.graph_key(planning_inputs(other), 1.0) != key
     assert cache.field_key(key, (1.0, 2.0)) != cache.field_key(key, (1.0, 2.000001))
@@ -66,6 +70,7 @@ def test_a_cache_redis_that_is_down_only_misses() -> None:
     from driftfleet.workers.pipeline import Context
     from driftfleet.workers.runtime.jobs import cache_store, execute
     from driftfleet.workers.runtime.settings import WorkerSettings
+
     from tests.helpers.scenarios import small_scenario
 
     # The store a worker builds for DRIFTFLEET_CACHE_REDIS_URL, pointed at a closed port.
@@ -85,7 +90,8 @@ def test_column_and_leg_keys_depend_on_sources_and_ends() -> None:
     moved = sources.copy()
     moved[1, 0] += 1e-9
     assert cache.column_key(field, cache.sources_digest(sources)) != cache.column_key(
-        field, cache.sources_digest(moved))
+        field, cache.sources_digest(moved)
+    )
     assert cache.leg_key("g", (0.0, 0.0), (1.0, 1.0)) != cache.leg_key("g", (0.0, 0.0), (1.0, 2.0))
     assert cache.leg_key("g", (0.0, 0.0), (1.0, 1.0)) != cache.leg_key("h", (0.0, 0.0), (1.0, 1.0))
 

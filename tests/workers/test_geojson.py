@@ -3,11 +3,13 @@ LineString whose consecutive positions differ."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import shapely.geometry
+from driftfleet.workers.outputs.geojson import distinct_waypoints
 
 import driftfleet
-from driftfleet.workers.geojson import distinct_waypoints
 from tests.conftest import small_scenario
 from tests.geojson_check import assert_valid_result
 
@@ -32,15 +34,17 @@ def test_a_target_at_the_vehicles_own_position_is_a_point() -> None:
 
 def test_two_targets_at_one_spot_give_no_zero_length_segment() -> None:
     scenario = small_scenario()
-    scenario["targets"] = [{"id": "T1", "position": [100, 100], "demands": ["A"]},
-                           {"id": "T2", "position": [600, 700], "demands": ["A"]},
-                           {"id": "T3", "position": [600, 700], "demands": ["A"]}]
+    scenario["targets"] = [
+        {"id": "T1", "position": [100, 100], "demands": ["A"]},
+        {"id": "T2", "position": [600, 700], "demands": ["A"]},
+        {"id": "T3", "position": [600, 700], "demands": ["A"]},
+    ]
     scenario["vehicles"] = [scenario["vehicles"][0]]
     fc = driftfleet.solve(scenario)
     route = _route(fc, "V1")
     line = route["geometry"]["coordinates"]
     assert route["geometry"]["type"] == "LineString" and len(line) >= 2
-    assert all(a != b for a, b in zip(line, line[1:], strict=False))
+    assert all(a != b for a, b in itertools.pairwise(line))
     assert shapely.geometry.shape(route["geometry"]).is_valid
     assert len(route["properties"]["eta"]) == len(line)
     assert_valid_result(fc.model_dump(mode="json"), scenario)

@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from driftfleet.workers.outputs.map_layers import PALETTE, map_layers, tangent_plane
 
-from driftfleet.workers.map_layers import PALETTE, map_layers, tangent_plane
 from tests.conftest import matrix_scenario
 from tests.map_cases import LAT0, LON0, geographic_case, local_case, to_lonlat
 
@@ -99,8 +99,7 @@ def test_local_scenario_with_origin_is_moved_onto_its_geographic_result() -> Non
     assert layers["crs"] == "EPSG:4326"
     # The obstacle [400, 420] x [350, 500] m lands where the result's frame puts it.
     ring = np.asarray(layers["obstacles"][0][0])
-    expected = np.asarray([to_lonlat(p) for p in ([400, 350], [420, 350], [420, 500],
-                                                  [400, 500])])
+    expected = np.asarray([to_lonlat(p) for p in ([400, 350], [420, 350], [420, 500], [400, 500])])
     assert np.abs(ring - expected).max() < 3e-5  # degrees: within 3 m
     field = layers["field"]
     assert field is not None and 10.0 < field["points"][0][0] < 10.2

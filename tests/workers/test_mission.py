@@ -82,8 +82,11 @@ def test_planned_routes_end_at_end_with_service_in_the_etas(objective: str) -> N
         for f in data["features"]:
             p = f["properties"]
             if p["role"] == "route":
-                service = sum(t.get("service_time", 0.0)
-                              for t in scenario["targets"] if t["id"] in p["targets"])
+                service = sum(
+                    t.get("service_time", 0.0)
+                    for t in scenario["targets"]
+                    if t["id"] in p["targets"]
+                )
                 assert p["travel_time"] == pytest.approx(sum(p["leg_times"]) + service)
 
 

@@ -8,6 +8,7 @@ import sys
 from driftfleet.workers.pipeline import Context
 from driftfleet.workers.runtime import cache
 from driftfleet.workers.runtime.jobs import execute
+
 from tests.helpers.processes import ROOT
 from tests.helpers.scenarios import small_scenario
 
@@ -25,11 +26,15 @@ def zero_bound_request() -> dict:
     # are 0 while any solution costs 5 s, so q is undefined.
     return {
         "scenario": {
-            "targets": [{"id": "T1", "position": [0, 0], "demands": ["A"]},
-                        {"id": "T2", "position": [0, 0], "demands": ["A"]}],
+            "targets": [
+                {"id": "T1", "position": [0, 0], "demands": ["A"]},
+                {"id": "T2", "position": [0, 0], "demands": ["A"]},
+            ],
             "vehicles": [{"id": "V1", "position": [0, 0], "capability": "A"}],
-            "cost_matrix": {"nodes": ["T1", "T2", "V1"],
-                            "times": [[0, 5, 0], [5, 0, 0], [0, 0, 0]]},
+            "cost_matrix": {
+                "nodes": ["T1", "T2", "V1"],
+                "times": [[0, 5, 0], [5, 0, 0], [0, 0, 0]],
+            },
         },
         "algorithm": "exact",
     }
@@ -46,8 +51,13 @@ def test_undefined_q_is_null_not_infinity() -> None:
 def test_cli_json_stays_valid_json_when_q_is_undefined(tmp_path) -> None:
     path = tmp_path / "zero.json"
     path.write_text(json.dumps(zero_bound_request()))
-    r = subprocess.run([sys.executable, "-m", "driftfleet", "solve", str(path), "--json",
-                        "-a", "exact"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    r = subprocess.run(
+        [sys.executable, "-m", "driftfleet", "solve", str(path), "--json", "-a", "exact"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert r.returncode == 0, r.stderr
     assert "Infinity" not in r.stdout and json.loads(r.stdout)["paper_q"] is None
 
@@ -57,8 +67,11 @@ def test_a_job_past_its_deadline_stops_with_timeout() -> None:
 
     from driftfleet.paper.scenarios import paper_scenario
 
-    request = {"scenario": paper_scenario(50, 1, 0), "algorithm": "ga",
-               "options": {"generations": 100000}}
+    request = {
+        "scenario": paper_scenario(50, 1, 0),
+        "algorithm": "ga",
+        "options": {"generations": 100000},
+    }
     started = time.monotonic()
     out = execute(request, Context(deadline=time.monotonic() + 1.0, timeout_s=1.0))
     assert out["error"]["code"] == "timeout" and "1 s" in out["error"]["message"]
@@ -98,8 +111,8 @@ def test_a_target_in_the_reachable_cone_is_reached_and_one_outside_says_why() ->
     done = execute(_strong_current_request(inside), Context())
     assert "result" in done, done
     stencil = execute(_strong_current_request(inside, "stencil"), Context())["error"]
-    assert stencil["code"] == "unreachable" and "stencil's 16 move directions" in (
-        stencil["message"]
+    assert (
+        stencil["code"] == "unreachable" and "stencil's 16 move directions" in (stencil["message"])
     )
     # 40 degrees off: outside the cone, whatever the route.
     outside = [100 + 300 * np.cos(0.7), 500 + 300 * np.sin(0.7)]
@@ -127,8 +140,9 @@ def test_the_planner_is_part_of_the_cache_key() -> None:
 
     keys = {}
     for planner in ("anyangle", "stencil"):
-        scenario = Scenario.model_validate(small_scenario(grid={"cell_size": 25,
-                                                                "planner": planner}))
+        scenario = Scenario.model_validate(
+            small_scenario(grid={"cell_size": 25, "planner": planner})
+        )
         keys[planner] = cache.graph_key(planning_inputs(scenario), 1.0)
     assert keys["anyangle"] != keys["stencil"]
     assert Scenario.model_validate(small_scenario()).grid.planner == "anyangle"
@@ -155,10 +169,9 @@ def test_streaming_fields_gives_the_same_matrix_routes_and_etas() -> None:
 
 def test_pipeline_matrix_and_legs_equal_the_pure_planner() -> None:
     import numpy as np
-
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import convert, planning
-    from driftfleet.workers.pipeline import PlanStats, plan
+    from driftfleet.workers import planning
+    from driftfleet.workers.pipeline import PlanStats, convert, plan
 
     scenario = Scenario.model_validate(small_scenario())
     targets, vehicles = convert.target_points(scenario), convert.vehicle_points(scenario)
@@ -223,15 +236,15 @@ class _StoreFanout:
 
     def compute(self, inputs, speed, items, task, local, outputs) -> None:  # type: ignore[no-untyped-def]
         from driftfleet.schemas.scenario import PlanningInputs
-        from driftfleet.workers import convert
-        from driftfleet.workers.batches import plan_items
-        from driftfleet.workers.pipeline import build_graph_cached
+        from driftfleet.workers.pipeline import build_graph_cached, convert
+        from driftfleet.workers.pipeline.batches import plan_items
 
         spec = convert.planning_spec(PlanningInputs.model_validate(inputs), None)
         graph, _ = build_graph_cached(inputs, spec, speed, self.store)
         for start in range(0, len(items), 2):
-            plan_items(graph, cache.graph_key(inputs, speed), items[start : start + 2], task,
-                       self.store)
+            plan_items(
+                graph, cache.graph_key(inputs, speed), items[start : start + 2], task, self.store
+            )
 
 
 def test_remote_batches_with_twin_vehicles_and_targets_give_the_local_result() -> None:
@@ -246,8 +259,9 @@ def test_remote_batches_with_twin_vehicles_and_targets_give_the_local_result() -
     request = {"scenario": scenario, "algorithm": "greedy"}
     alone = execute(request, Context(fields_in_memory_bytes=0))["result"]
     store = cache.MemoryStore()
-    shared = execute(request, Context(store=store, fanout=_StoreFanout(store),
-                                      fields_in_memory_bytes=0))["result"]
+    shared = execute(
+        request, Context(store=store, fanout=_StoreFanout(store), fields_in_memory_bytes=0)
+    )["result"]
     assert shared["features"] == alone["features"]
     routes = shared["summary"]["routes"]
     assert routes[scenario["vehicles"][0]["id"]] and routes[scenario["vehicles"][1]["id"]]

@@ -27,10 +27,9 @@ capabilities, the total-time bound the sum.
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, split, sub_costs
+from scipy.optimize import linear_sum_assignment
 
 
 def prim_bound(costs: SubCosts) -> float:
@@ -158,12 +157,16 @@ def endurance_shortfall(costs: SubCosts) -> str | None:
         return None
     total = total_bound(costs)
     if total > costs.endurance.sum():
-        return (f"together they need at least {total:.6g} s (certified bound) but the "
-                f"endurances sum to {costs.endurance.sum():.6g} s")
+        return (
+            f"together they need at least {total:.6g} s (certified bound) but the "
+            f"endurances sum to {costs.endurance.sum():.6g} s"
+        )
     span = makespan_bound(costs)
     if span > costs.endurance.max():
-        return (f"some route must last at least {span:.6g} s (certified bound) but the "
-                f"largest endurance is {costs.endurance.max():.6g} s")
+        return (
+            f"some route must last at least {span:.6g} s (certified bound) but the "
+            f"largest endurance is {costs.endurance.max():.6g} s"
+        )
     return None
 
 

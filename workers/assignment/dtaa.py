@@ -39,14 +39,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components, shortest_path
-
 from driftfleet.workers.assignment.insertion import InsertionRoutes
 from driftfleet.workers.assignment.ordering import order_targets
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import connected_components, shortest_path
 
 
 @dataclass(frozen=True)
@@ -150,8 +149,11 @@ def distributed_auction(
     quiet = _quiescent_round(adjacency)
     per_round = int(adjacency.sum()) - m
     # own[v, r]: eq. (7) for the local vehicles; the other vehicles bid +inf and only relay.
-    own = (np.array(costs.start, dtype=np.float64, copy=True) if routes is None
-           else np.vstack([routes.bids(v) for v in range(costs.m)]))
+    own = (
+        np.array(costs.start, dtype=np.float64, copy=True)
+        if routes is None
+        else np.vstack([routes.bids(v) for v in range(costs.m)])
+    )
     # The consensus value of every target: the least (bid, fleet index) over the fleet. A
     # target nobody bids finitely on is held by fleet vehicle 0 (the lowest index among
     # equal +inf bids), so its round count is vehicle 0's.
@@ -275,7 +277,9 @@ def solve_dtaa(problem: Problem, subs: list[SubProblem]) -> tuple[list[list[int]
         messages += result.messages
         if result.unassigned:
             raise infeasible(
-                problem, sub, list(result.unassigned),
+                problem,
+                sub,
+                list(result.unassigned),
                 "dtaa's insertion auction found no vehicle whose endurance fits them (a "
                 "complete assignment may still exist: try exact or hgs)",
             )

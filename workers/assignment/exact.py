@@ -22,7 +22,6 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -194,7 +193,9 @@ def solve_exact(
     for sub, costs in work:
         if np.isfinite(costs.endurance).any() and not np.isfinite(optimal_makespan(costs)):
             raise infeasible(
-                problem, sub, list(range(costs.n)),
+                problem,
+                sub,
+                list(range(costs.n)),
                 "no assignment of them meets the vehicles' endurances (exact search)",
                 proven=True,
             )

@@ -16,7 +16,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -72,7 +71,7 @@ class GAParams:
 def fitness(pop: np.ndarray, costs: SubCosts) -> np.ndarray:
     """Total travel time of every chromosome in ``pop`` (``(P, L)`` ints), vectorised."""
     n = costs.n
-    size, length = pop.shape
+    size, _length = pop.shape
     marker = pop >= n
     # Markers end a route: genes after the k-th marker belong to local vehicle k.
     vehicle: np.ndarray = np.cumsum(marker, axis=1) - marker

@@ -19,7 +19,6 @@ rule runs unchanged.
 from __future__ import annotations
 
 import numpy as np
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -92,7 +91,9 @@ def solve_greedy(problem: Problem, subs: list[SubProblem]) -> list[list[int]]:
             local, left = constrained_greedy_routes(costs, problem.objective)
             if left:
                 raise infeasible(
-                    problem, sub, left,
+                    problem,
+                    sub,
+                    left,
                     "greedy found no vehicle whose endurance fits them (a complete "
                     "assignment may still exist: try exact or hgs)",
                 )

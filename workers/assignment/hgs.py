@@ -46,16 +46,15 @@ from typing import Any
 
 import numpy as np
 import pyvrp
-from pyvrp.exceptions import PenaltyBoundWarning
-from pyvrp.search import NeighbourhoodParams
-from pyvrp.stop import MaxIterations, MaxRuntime
-
 from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
+from pyvrp.exceptions import PenaltyBoundWarning
+from pyvrp.search import NeighbourhoodParams
+from pyvrp.stop import MaxIterations, MaxRuntime
 
 SCALE_TOP = 10_000_000
 PROHIBITIVE = 10**12  # beats any sum of finite scaled legs, far below int64 overflow
@@ -195,9 +194,7 @@ def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.Prob
     locations = [pyvrp.Location(0.0, 0.0) for _ in range(size)]
     depots = [pyvrp.Depot(location=k) for k in range(2 * mq)]
     service = np.ceil(costs.service * scale).astype(np.int64)
-    clients = [
-        pyvrp.Client(location=c0 + j, service_duration=int(service[j])) for j in range(n)
-    ]
+    clients = [pyvrp.Client(location=c0 + j, service_duration=int(service[j])) for j in range(n)]
     shift = np.minimum(costs.endurance, limit)
     vehicle_types = [
         pyvrp.VehicleType(
@@ -405,7 +402,9 @@ def solve_hgs(
             )
             if found is None:
                 raise infeasible(
-                    problem, sub, list(range(costs.n)),
+                    problem,
+                    sub,
+                    list(range(costs.n)),
                     "PyVRP found no assignment of them within the vehicles' endurances",
                 )
             local = found

@@ -16,7 +16,6 @@ the auction ends (no re-ordering, which could break the endurance).
 from __future__ import annotations
 
 import numpy as np
-
 from driftfleet.workers.assignment.split import SubCosts
 
 

@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-
 from driftfleet.workers.errors import AssignmentError
 
 Objective = Literal["total_time", "makespan"]
@@ -197,9 +196,7 @@ class Problem:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         service = np.zeros(n) if self.service is None else np.asarray(self.service, float)
         if service.shape != (n,) or not (np.isfinite(service) & (service >= 0)).all():
-            raise AssignmentError(
-                f"service must be {n} finite non-negative seconds", ("targets",)
-            )
+            raise AssignmentError(f"service must be {n} finite non-negative seconds", ("targets",))
         endurance = (
             np.full(m, np.inf) if self.endurance is None else np.asarray(self.endurance, float)
         )

@@ -7,7 +7,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.errors import AssignmentError
 
@@ -80,8 +79,10 @@ def route_duration(problem: Problem, k: int, route: Sequence[int]) -> float:
     if len(route) == 0:
         return 0.0
     r = np.asarray(route, dtype=np.int64)
-    return route_time(problem, k, route) + float(problem.service[r].sum()) + float(
-        problem.end_times[k, r[-1]]
+    return (
+        route_time(problem, k, route)
+        + float(problem.service[r].sum())
+        + float(problem.end_times[k, r[-1]])
     )
 
 

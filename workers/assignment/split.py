@@ -10,11 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
-
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import breadth_first_order
 
 
 @dataclass(frozen=True)
@@ -100,9 +99,7 @@ class SubCosts:
         if len(route) == 0:
             return 0.0
         r = np.asarray(route, dtype=np.int64)
-        return self.route_time(v, route) + float(self.service[r].sum()) + float(
-            self.end[v, r[-1]]
-        )
+        return self.route_time(v, route) + float(self.service[r].sum()) + float(self.end[v, r[-1]])
 
     def alone(self) -> np.ndarray:
         """``(mq, nq)`` duration of the route of vehicle ``v`` serving target ``j`` alone."""
@@ -152,7 +149,10 @@ def split(problem: Problem) -> list[SubProblem]:
 
 
 def infeasible(
-    problem: Problem, sub: SubProblem, local: list[int] | np.ndarray, why: str,
+    problem: Problem,
+    sub: SubProblem,
+    local: list[int] | np.ndarray,
+    why: str,
     proven: bool = False,
 ) -> InfeasibleError:
     """The error for targets ``local`` (local indices) of ``sub`` left unserved: names them,
@@ -179,7 +179,9 @@ def _check_endurance(problem: Problem, sub: SubProblem) -> None:
     lonely = np.flatnonzero(~fits.any(axis=0))
     if lonely.size:
         raise infeasible(
-            problem, sub, lonely,
+            problem,
+            sub,
+            lonely,
             "no vehicle's endurance covers even a route to that target alone (travel, "
             "service and the leg to its recovery point)",
             proven=True,

@@ -14,11 +14,16 @@ Examples
 75.0
 """
 
-from .anyangle import AnyAngleGrid, build_anyangle
-from .cost_matrix import CostMatrix, cost_matrix
-from .fields import Field, GridField, LinearField, UniformField
-from .graph import StencilGraph, build_graph, graph_arrays, graph_from_arrays
-from .grid import (
+from driftfleet.workers.planning.anyangle import AnyAngleGrid, build_anyangle
+from driftfleet.workers.planning.cost_matrix import CostMatrix, cost_matrix
+from driftfleet.workers.planning.fields import Field, GridField, LinearField, UniformField
+from driftfleet.workers.planning.graph import (
+    StencilGraph,
+    build_graph,
+    graph_arrays,
+    graph_from_arrays,
+)
+from driftfleet.workers.planning.grid import (
     MAX_CELLS,
     PLANNERS,
     CellGrid,
@@ -28,9 +33,9 @@ from .grid import (
     rasterise,
     same_water,
 )
-from .kinematics import heading, move_times, net_speed
-from .obstacles import CellMask, Obstacle, Polygon, Rectangle
-from .planner import (
+from driftfleet.workers.planning.kinematics import heading, move_times, net_speed
+from driftfleet.workers.planning.obstacles import CellMask, Obstacle, Polygon, Rectangle
+from driftfleet.workers.planning.planner import (
     Planner,
     build_planner,
     origin_fields,
@@ -38,9 +43,9 @@ from .planner import (
     times_from,
     times_to,
 )
-from .routes import Route, route, route_from, straight_route
-from .stencil import STENCILS, offsets
-from .time_to_go import TargetFields, concat_fields
+from driftfleet.workers.planning.routes import Route, route, route_from, straight_route
+from driftfleet.workers.planning.stencil import STENCILS, offsets
+from driftfleet.workers.planning.time_to_go import TargetFields, concat_fields
 
 __all__ = [
     "MAX_CELLS",
@@ -61,8 +66,6 @@ __all__ = [
     "Region",
     "Route",
     "StencilGraph",
-    "graph_arrays",
-    "graph_from_arrays",
     "TargetFields",
     "UniformField",
     "build_anyangle",
@@ -71,6 +74,8 @@ __all__ = [
     "check_positions",
     "concat_fields",
     "cost_matrix",
+    "graph_arrays",
+    "graph_from_arrays",
     "heading",
     "move_times",
     "net_speed",

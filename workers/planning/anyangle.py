@@ -45,12 +45,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.errors import PlanningError
-
-from .fields import GridField, LinearField, UniformField
-from .grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
-from .jit import njit
+from driftfleet.workers.planning.fields import GridField, LinearField, UniformField
+from driftfleet.workers.planning.grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
+from driftfleet.workers.planning.jit import njit
 
 #: Cell-size units within which a segment grazing a square counts as touching it (as the
 #: stencil planner's ``TOUCH_TOLERANCE``): through a shared corner it touches both side cells.
@@ -128,8 +126,9 @@ def build_anyangle(spec: PlanningSpec, speed: float, grid: CellGrid | None = Non
     grid = grid if grid is not None else rasterise(spec)
     r = spec.region
     # Every segment lies in the (convex) region, so a field covering its corners covers all.
-    spec.field.sample(np.array([[r.x_min, r.y_min], [r.x_max, r.y_max],
-                                [r.x_min, r.y_max], [r.x_max, r.y_min]]))
+    spec.field.sample(
+        np.array([[r.x_min, r.y_min], [r.x_max, r.y_max], [r.x_min, r.y_max], [r.x_max, r.y_min]])
+    )
     ny, nx = grid.shape
     csum = np.zeros((ny + 1, nx + 1), dtype=np.int32)
     csum[1:, 1:] = np.cumsum(np.cumsum(grid.blocked, axis=0, dtype=np.int32), axis=1)
@@ -334,8 +333,29 @@ _DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 
 
 @njit(cache=True)
-def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
-            speed, times, parent, heap, pos, closed, stack):
+def _search(
+    tx,
+    ty,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    speed,
+    times,
+    parent,
+    heap,
+    pos,
+    closed,
+    stack,
+):
     """One target's field into ``times`` / ``parent`` (``parent`` -1: straight onto it)."""
     ny, nx = index.shape
     n = times.shape[0]
@@ -396,14 +416,16 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
             # The grand-parent rule: straight on to u's parent when it is in sight. (In a
             # varying current bending at u could be faster: the leg refinement sees to that.)
             if _clear(px, py, gx, gy, blocked, csum, ox, oy, cell, stack):
-                best = tg + _segment_time(px, py, gx, gy, kind, prm, uu, vv, speed, cell,
-                                          SEARCH_NODES)
+                best = tg + _segment_time(
+                    px, py, gx, gy, kind, prm, uu, vv, speed, cell, SEARCH_NODES
+                )
                 via = g
             if best == np.inf:
                 if _DX[k] != 0 and _DY[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
                     continue  # a diagonal past a blocked corner
-                best = tu + _segment_time(px, py, ucx, ucy, kind, prm, uu, vv, speed, cell,
-                                          SEARCH_NODES)
+                best = tu + _segment_time(
+                    px, py, ucx, ucy, kind, prm, uu, vv, speed, cell, SEARCH_NODES
+                )
                 via = u
             if best < times[nb]:
                 times[nb] = best
@@ -417,21 +439,63 @@ def _search(tx, ty, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu,
 
 
 @njit(cache=True)
-def _fields(points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
-            speed, times, parent):
+def _fields(
+    points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, times, parent
+):
     n = times.shape[1]
     heap = np.empty(n, dtype=np.int32)
     pos = np.empty(n, dtype=np.int32)
     closed = np.empty(n, dtype=np.bool_)
     stack = np.empty((64, 2))
     for k in range(points.shape[0]):
-        _search(points[k, 0], points[k, 1], index, vix, viy, blocked, csum, ox, oy, cell,
-                kind, prm, uu, vv, speed, times[k], parent[k], heap, pos, closed, stack)
+        _search(
+            points[k, 0],
+            points[k, 1],
+            index,
+            vix,
+            viy,
+            blocked,
+            csum,
+            ox,
+            oy,
+            cell,
+            kind,
+            prm,
+            uu,
+            vv,
+            speed,
+            times[k],
+            parent[k],
+            heap,
+            pos,
+            closed,
+            stack,
+        )
 
 
 @njit(cache=True)
-def _start(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
-           kind, prm, uu, vv, speed, stack):
+def _start(
+    px,
+    py,
+    b,
+    targets,
+    times,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    speed,
+    stack,
+):
     """Best start of the leg from ``p`` to target ``b``: direct, or via a cell of p's 3 x 3
     block, or straight on to that cell's parent (the grand-parent rule at the start).
     Returns ``(time, first vertex or -1, time of the first segment, direct)``."""
@@ -494,8 +558,9 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     corners[k, 1] = qy
     lengths = np.empty(count - 1)
     for i in range(count - 1):
-        lengths[i] = math.hypot(corners[i + 1, 0] - corners[i, 0],
-                                corners[i + 1, 1] - corners[i, 1])
+        lengths[i] = math.hypot(
+            corners[i + 1, 0] - corners[i, 0], corners[i + 1, 1] - corners[i, 1]
+        )
     piece = max(REFINE_CELLS * cell, lengths.sum() / REFINE_PIECES)
     parts = np.empty(count - 1, dtype=np.int64)
     total = 1
@@ -516,13 +581,18 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
 
 
 @njit(cache=True)
-def _pair_time(ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv,
-               speed, stack):
-    if not (_clear(ax, ay, px, py, blocked, csum, ox, oy, cell, stack)
-            and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)):
+def _pair_time(
+    ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack
+):
+    if not (
+        _clear(ax, ay, px, py, blocked, csum, ox, oy, cell, stack)
+        and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)
+    ):
         return np.inf, np.inf
-    return (_segment_time(ax, ay, px, py, kind, prm, uu, vv, speed, cell),
-            _segment_time(px, py, bx, by, kind, prm, uu, vv, speed, cell))
+    return (
+        _segment_time(ax, ay, px, py, kind, prm, uu, vv, speed, cell),
+        _segment_time(px, py, bx, by, kind, prm, uu, vv, speed, cell),
+    )
 
 
 @njit(cache=True)
@@ -538,8 +608,9 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
     w = pts.shape[0]
     seg = np.empty(w - 1)
     for i in range(w - 1):
-        seg[i] = _segment_time(pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1],
-                               kind, prm, uu, vv, speed, cell)
+        seg[i] = _segment_time(
+            pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1], kind, prm, uu, vv, speed, cell
+        )
     if kind == _UNIFORM and w == 2:
         return seg  # one straight segment: the optimum in a uniform current
     h = 0.0
@@ -560,10 +631,44 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
             ny_ /= norm
             px, py = pts[i, 0], pts[i, 1]
             f0 = seg[i - 1] + seg[i]
-            s1, s2 = _pair_time(ax, ay, px + h * nx_, py + h * ny_, bx, by, blocked, csum,
-                                ox, oy, cell, kind, prm, uu, vv, speed, stack)
-            r1, r2 = _pair_time(ax, ay, px - h * nx_, py - h * ny_, bx, by, blocked, csum,
-                                ox, oy, cell, kind, prm, uu, vv, speed, stack)
+            s1, s2 = _pair_time(
+                ax,
+                ay,
+                px + h * nx_,
+                py + h * ny_,
+                bx,
+                by,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                speed,
+                stack,
+            )
+            r1, r2 = _pair_time(
+                ax,
+                ay,
+                px - h * nx_,
+                py - h * ny_,
+                bx,
+                by,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                speed,
+                stack,
+            )
             fp = s1 + s2
             fm = r1 + r2
             best = f0
@@ -578,8 +683,25 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
             if curv > 0.0 and np.isfinite(curv):
                 a = 0.5 * h * (fm - fp) / curv
                 a = min(max(a, -2.0 * h), 2.0 * h)
-                t1, t2 = _pair_time(ax, ay, px + a * nx_, py + a * ny_, bx, by, blocked, csum,
-                                    ox, oy, cell, kind, prm, uu, vv, speed, stack)
+                t1, t2 = _pair_time(
+                    ax,
+                    ay,
+                    px + a * nx_,
+                    py + a * ny_,
+                    bx,
+                    by,
+                    blocked,
+                    csum,
+                    ox,
+                    oy,
+                    cell,
+                    kind,
+                    prm,
+                    uu,
+                    vv,
+                    speed,
+                    stack,
+                )
                 if t1 + t2 < best:
                     best, step, b1, b2 = t1 + t2, a, t1, t2
             if step != 0.0:
@@ -595,8 +717,29 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
 
 
 @njit(cache=True)
-def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
-          kind, prm, uu, vv, speed, out_time, out_first, out_join, out_direct):
+def _legs(
+    src,
+    targets,
+    times,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    speed,
+    out_time,
+    out_first,
+    out_join,
+    out_direct,
+):
     """Every (source, target) leg: its start (``_start``) and refined time (``_refine``)."""
     stack = np.empty((64, 2))
     for a in range(src.shape[0]):
@@ -604,11 +747,31 @@ def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, c
         py = src[a, 1]
         for b in range(targets.shape[0]):
             best, first, join, direct = _start(
-                px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
-                cell, kind, prm, uu, vv, speed, stack)
+                px,
+                py,
+                b,
+                targets,
+                times,
+                parent,
+                index,
+                vix,
+                viy,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                speed,
+                stack,
+            )
             if best < np.inf and best > 0.0:
-                pts = _polyline(px, py, targets[b, 0], targets[b, 1], first, parent[b], vix,
-                                viy, ox, oy, cell)
+                pts = _polyline(
+                    px, py, targets[b, 0], targets[b, 1], first, parent[b], vix, viy, ox, oy, cell
+                )
                 seg = _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
                 best = 0.0
                 for t in seg:
@@ -620,20 +783,62 @@ def _legs(src, targets, times, parent, index, vix, viy, blocked, csum, ox, oy, c
 
 
 @njit(cache=True)
-def _chain(px, py, b, roots, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
-           sprm, suu, svv, prm, uu, vv, speed, reverse, stack):
+def _chain(
+    px,
+    py,
+    b,
+    roots,
+    times,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    sprm,
+    suu,
+    svv,
+    prm,
+    uu,
+    vv,
+    speed,
+    reverse,
+    stack,
+):
     """One refined leg between the point ``p`` and root ``b`` of ``roots``' fields, searched
     in the current ``sprm/suu/svv``: the start join (``_start``) and the parent chain
     (``_polyline``) from ``p`` to the root, turned round when ``reverse`` (a forward field:
     the leg runs from the root to ``p``), then refined (``_refine``) in the true current
     ``prm/uu/vv``. Waypoints and segment times; empty arrays when unreachable."""
-    best, first, join, direct = _start(
-        px, py, b, roots, times, parent, index, vix, viy, blocked, csum, ox, oy, cell, kind,
-        sprm, suu, svv, speed, stack)
+    best, first, _join, _direct = _start(
+        px,
+        py,
+        b,
+        roots,
+        times,
+        parent,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        sprm,
+        suu,
+        svv,
+        speed,
+        stack,
+    )
     if not best < np.inf:
         return np.empty((0, 2)), np.empty(0)
-    pts = _polyline(px, py, roots[b, 0], roots[b, 1], first, parent[b], vix, viy, ox, oy,
-                    cell)
+    pts = _polyline(px, py, roots[b, 0], roots[b, 1], first, parent[b], vix, viy, ox, oy, cell)
     if reverse:
         pts = pts[::-1].copy()
     if best == 0.0:
@@ -642,32 +847,165 @@ def _chain(px, py, b, roots, times, parent, index, vix, viy, blocked, csum, ox, 
 
 
 @njit(cache=True)
-def _leg_route(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
-               cell, kind, prm, uu, vv, speed):
+def _leg_route(
+    px,
+    py,
+    b,
+    targets,
+    times,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    speed,
+):
     """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
-    return _chain(px, py, b, targets, times, parent, index, vix, viy, blocked, csum, ox, oy,
-                  cell, kind, prm, uu, vv, prm, uu, vv, speed, False, np.empty((64, 2)))
+    return _chain(
+        px,
+        py,
+        b,
+        targets,
+        times,
+        parent,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        prm,
+        uu,
+        vv,
+        prm,
+        uu,
+        vv,
+        speed,
+        False,
+        np.empty((64, 2)),
+    )
 
 
 @njit(cache=True)
-def _out_leg(qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy, cell,
-             kind, nprm, nuu, nvv, prm, uu, vv, speed, stack):
+def _out_leg(
+    qx,
+    qy,
+    a,
+    origins,
+    times,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    nprm,
+    nuu,
+    nvv,
+    prm,
+    uu,
+    vv,
+    speed,
+    stack,
+):
     """The leg from origin ``a`` to the point ``q`` on the origin's forward field (searched
     in the reversed current ``nprm/nuu/nvv``, so its parents lead back to the origin)."""
-    return _chain(qx, qy, a, origins, times, parent, index, vix, viy, blocked, csum, ox, oy,
-                  cell, kind, nprm, nuu, nvv, prm, uu, vv, speed, True, stack)
+    return _chain(
+        qx,
+        qy,
+        a,
+        origins,
+        times,
+        parent,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        nprm,
+        nuu,
+        nvv,
+        prm,
+        uu,
+        vv,
+        speed,
+        True,
+        stack,
+    )
 
 
 @njit(cache=True)
-def _out_legs(origins, times, parent, targets, index, vix, viy, blocked, csum, ox, oy, cell,
-              kind, nprm, nuu, nvv, prm, uu, vv, speed, out_time):
+def _out_legs(
+    origins,
+    times,
+    parent,
+    targets,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    nprm,
+    nuu,
+    nvv,
+    prm,
+    uu,
+    vv,
+    speed,
+    out_time,
+):
     """Every (origin, target) leg's refined time on the origins' forward fields."""
     stack = np.empty((64, 2))
     for a in range(origins.shape[0]):
         for b in range(targets.shape[0]):
-            pts, seg = _out_leg(targets[b, 0], targets[b, 1], a, origins, times, parent, index,
-                                vix, viy, blocked, csum, ox, oy, cell, kind, nprm, nuu, nvv,
-                                prm, uu, vv, speed, stack)
+            pts, seg = _out_leg(
+                targets[b, 0],
+                targets[b, 1],
+                a,
+                origins,
+                times,
+                parent,
+                index,
+                vix,
+                viy,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                nprm,
+                nuu,
+                nvv,
+                prm,
+                uu,
+                vv,
+                speed,
+                stack,
+            )
             if pts.shape[0] == 0:
                 out_time[a, b] = np.inf
             else:
@@ -697,10 +1035,19 @@ def _args(grid: AnyAngleGrid, reverse: bool = False) -> tuple:
         else:
             prm = -prm  # uniform: the velocity; linear: gradient and offset
     return (
-        _frozen(g.index), _frozen(g.ix, np.int64), _frozen(g.iy, np.int64),
-        _frozen(g.blocked, np.uint8), _frozen(grid.blocked_sum), float(g.origin[0]),
-        float(g.origin[1]), float(g.cell), kind, _frozen(prm), _frozen(u, np.float64),
-        _frozen(v, np.float64), grid.speed,
+        _frozen(g.index),
+        _frozen(g.ix, np.int64),
+        _frozen(g.iy, np.int64),
+        _frozen(g.blocked, np.uint8),
+        _frozen(grid.blocked_sum),
+        float(g.origin[0]),
+        float(g.origin[1]),
+        float(g.cell),
+        kind,
+        _frozen(prm),
+        _frozen(u, np.float64),
+        _frozen(v, np.float64),
+        grid.speed,
     )
 
 
@@ -715,35 +1062,54 @@ def field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np
     return times, parent
 
 
-def leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray, targets: np.ndarray,
-               sources: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def leg_arrays(
+    grid: AnyAngleGrid,
+    times: np.ndarray,
+    parent: np.ndarray,
+    targets: np.ndarray,
+    sources: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(time, first_vertex, first_join, direct)``, each ``(s, k)``, of every leg from the
     ``sources`` to the targets whose fields are ``times`` / ``parent``."""
     src = _frozen(np.reshape(sources, (-1, 2)), np.float64)
     tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     s, k = src.shape[0], tgt.shape[0]
-    out = (np.empty((s, k)), np.empty((s, k), dtype=np.int32), np.empty((s, k)),
-           np.empty((s, k), dtype=np.bool_))
+    out = (
+        np.empty((s, k)),
+        np.empty((s, k), dtype=np.int32),
+        np.empty((s, k)),
+        np.empty((s, k), dtype=np.bool_),
+    )
     if s and k:
         a = _args(grid)
         _legs(src, tgt, _frozen(times, np.float64), _frozen(parent, np.int32), *a, *out)  # type: ignore[call-arg]
     return out
 
 
-def leg_route(grid: AnyAngleGrid, fields_times: np.ndarray, fields_parent: np.ndarray,
-              targets: np.ndarray, target_index: int,
-              start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def leg_route(
+    grid: AnyAngleGrid,
+    fields_times: np.ndarray,
+    fields_parent: np.ndarray,
+    targets: np.ndarray,
+    target_index: int,
+    start: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Waypoints ``(w, 2)`` and segment times ``(w - 1,)`` of the leg from ``start`` to
     target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
     tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     p = np.asarray(start, dtype=float).reshape(2)
-    return _leg_route(float(p[0]), float(p[1]), int(target_index), tgt,
-                      _frozen(fields_times, np.float64), _frozen(fields_parent, np.int32),
-                      *_args(grid))
+    return _leg_route(
+        float(p[0]),
+        float(p[1]),
+        int(target_index),
+        tgt,
+        _frozen(fields_times, np.float64),
+        _frozen(fields_parent, np.int32),
+        *_args(grid),
+    )
 
 
-def origin_field_arrays(grid: AnyAngleGrid,
-                        points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def origin_field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(times, parent)`` of shape ``(k, n_free)``: the time *from* each of the ``(k, 2)``
     ``points`` to every cell (one forward search each, run as the time-to-go search in the
     reversed current), and the cell to step back to on the way from the origin (-1: the
@@ -762,27 +1128,45 @@ def _out_args(grid: AnyAngleGrid) -> tuple:
     return (*true[:9], *back[9:12], *true[9:12], grid.speed)
 
 
-def out_leg_arrays(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray,
-                   origins: np.ndarray, targets: np.ndarray) -> np.ndarray:
+def out_leg_arrays(
+    grid: AnyAngleGrid,
+    times: np.ndarray,
+    parent: np.ndarray,
+    origins: np.ndarray,
+    targets: np.ndarray,
+) -> np.ndarray:
     """``(s, k)`` refined times of every leg from the ``s`` origins whose forward fields are
     ``times`` / ``parent`` to the ``(k, 2)`` ``targets``; ``inf`` where unreachable."""
     org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
     tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     out = np.empty((org.shape[0], tgt.shape[0]))
     if out.size:
-        _out_legs(org, _frozen(times, np.float64), _frozen(parent, np.int32), tgt,
-                  *_out_args(grid), out)  # type: ignore[call-arg]
+        _out_legs(
+            org, _frozen(times, np.float64), _frozen(parent, np.int32), tgt, *_out_args(grid), out
+        )  # type: ignore[call-arg]
     return out
 
 
-def out_leg_route(grid: AnyAngleGrid, times: np.ndarray, parent: np.ndarray,
-                  origins: np.ndarray, origin_index: int,
-                  end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def out_leg_route(
+    grid: AnyAngleGrid,
+    times: np.ndarray,
+    parent: np.ndarray,
+    origins: np.ndarray,
+    origin_index: int,
+    end: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
     """Waypoints and segment times of the leg from origin ``origin_index`` to ``end``, the
     same computation as ``out_leg_arrays``; empty if unreachable."""
     org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
     q = np.asarray(end, dtype=float).reshape(2)
     a = _out_args(grid)
-    return _out_leg(float(q[0]), float(q[1]), int(origin_index), org,
-                    _frozen(times, np.float64), _frozen(parent, np.int32), *a,
-                    np.empty((64, 2)))  # type: ignore[call-arg]
+    return _out_leg(
+        float(q[0]),
+        float(q[1]),
+        int(origin_index),
+        org,
+        _frozen(times, np.float64),
+        _frozen(parent, np.int32),
+        *a,
+        np.empty((64, 2)),
+    )  # type: ignore[call-arg]

@@ -6,14 +6,19 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-
 from driftfleet.workers.errors import PlanningError
-
-from .anyangle import AnyAngleGrid
-from .grid import PlanningSpec, check_positions
-from .planner import Planner, build_planner, origin_fields, target_fields, times_from, times_to
-from .routes import Route, route, route_from
-from .time_to_go import TargetFields
+from driftfleet.workers.planning.anyangle import AnyAngleGrid
+from driftfleet.workers.planning.grid import PlanningSpec, check_positions
+from driftfleet.workers.planning.planner import (
+    Planner,
+    build_planner,
+    origin_fields,
+    target_fields,
+    times_from,
+    times_to,
+)
+from driftfleet.workers.planning.routes import Route, route, route_from
+from driftfleet.workers.planning.time_to_go import TargetFields
 
 
 @dataclass(frozen=True, eq=False)
@@ -148,6 +153,4 @@ def cost_matrix(
     times.setflags(write=False)
     if progress is not None:
         progress(1.0)
-    return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields), tuple(origins),
-                      nodes)
-
+    return CostMatrix(speeds, profiles, times, tuple(graphs), tuple(fields), tuple(origins), nodes)

@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.errors import PlanningError
 
 #: Slack (in grid spacings) allowed when a sample lies on the edge of a ``GridField``; points

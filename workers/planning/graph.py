@@ -16,13 +16,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import sparse
-
 from driftfleet.workers.errors import PlanningError
-
-from .grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
-from .kinematics import net_speed
-from .stencil import offsets, swept_cells
+from driftfleet.workers.planning.grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
+from driftfleet.workers.planning.kinematics import net_speed
+from driftfleet.workers.planning.stencil import offsets, swept_cells
+from scipy import sparse
 
 
 @dataclass(frozen=True, eq=False)

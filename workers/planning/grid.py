@@ -11,13 +11,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from driftfleet.workers.errors import PlanningError, point
+from driftfleet.workers.planning.fields import Field
+from driftfleet.workers.planning.obstacles import Obstacle, blocked_cells, inside_any
+from driftfleet.workers.planning.stencil import STENCILS
 
 from driftfleet.limits import MAX_CELLS, grid_shape
-from driftfleet.workers.errors import PlanningError, point
-
-from .fields import Field
-from .obstacles import Obstacle, blocked_cells, inside_any
-from .stencil import STENCILS
 
 #: ``PlanningSpec.planner`` values; the first is the default (see ``planner``).
 PLANNERS = ("anyangle", "stencil")
@@ -176,9 +175,9 @@ def rasterise(spec: PlanningSpec) -> CellGrid:
     xs = origin[0] + (np.arange(nx) + 0.5) * spec.cell_size
     ys = origin[1] + (np.arange(ny) + 0.5) * spec.cell_size
     r = spec.region
-    in_region = ((ys >= r.y_min) & (ys <= r.y_max))[:, None] & (
-        (xs >= r.x_min) & (xs <= r.x_max)
-    )[None, :]
+    in_region = ((ys >= r.y_min) & (ys <= r.y_max))[:, None] & ((xs >= r.x_min) & (xs <= r.x_max))[
+        None, :
+    ]
     blocked = ~in_region | blocked_cells(spec.obstacles, xs, ys)
     index = np.full((ny, nx), -1, dtype=np.int32)
     free_iy, free_ix = np.nonzero(~blocked)

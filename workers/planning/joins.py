@@ -21,10 +21,9 @@ matrix entry.
 from __future__ import annotations
 
 import numpy as np
-
-from .graph import StencilGraph
-from .kinematics import move_times
-from .stencil import offsets, segment_hits
+from driftfleet.workers.planning.graph import StencilGraph
+from driftfleet.workers.planning.kinematics import move_times
+from driftfleet.workers.planning.stencil import offsets, segment_hits
 
 
 def segments_clear(graph: StencilGraph, start: np.ndarray, end: np.ndarray) -> np.ndarray:

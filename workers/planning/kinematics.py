@@ -11,8 +11,7 @@ both roots can be positive and the larger one is the faster way to make that cou
 from __future__ import annotations
 
 import numpy as np
-
-from .fields import Field
+from driftfleet.workers.planning.fields import Field
 
 
 def net_speed(current: np.ndarray, direction: np.ndarray, speed: float) -> np.ndarray:

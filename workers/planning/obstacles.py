@@ -16,7 +16,6 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.errors import PlanningError
 
 # (point, edge) pairs evaluated at once by `Polygon.contains` (and (row, edge) pairs by
@@ -38,6 +37,7 @@ def _search(grid: np.ndarray, values: np.ndarray, side: str) -> np.ndarray:
     if not step > 0:
         return np.searchsorted(grid, values, side)  # type: ignore[call-overload]
     guess = np.clip(np.ceil((values - grid[0]) / step), 0, n).astype(np.intp)
+
     # "left": the first index whose value is >= v; "right": the first one > v.
     def before(k: np.ndarray, v: np.ndarray) -> np.ndarray:  # grid[k] comes before v?
         return grid[k] < v if side == "left" else grid[k] <= v
@@ -272,8 +272,9 @@ class CellMask:
     def __post_init__(self) -> None:
         mask = np.array(self.blocked, dtype=bool)
         if mask.ndim != 2 or not np.isfinite(self.cell_size) or self.cell_size <= 0:
-            raise PlanningError("a cell mask needs a 2-D raster and a positive cell size",
-                                ("obstacles",))
+            raise PlanningError(
+                "a cell mask needs a 2-D raster and a positive cell size", ("obstacles",)
+            )
         mask.setflags(write=False)
         object.__setattr__(self, "blocked", mask)
         object.__setattr__(self, "origin", (float(self.origin[0]), float(self.origin[1])))
@@ -299,8 +300,9 @@ class CellMask:
             j = np.floor((np.asarray(ys, dtype=float) - self.origin[1]) / self.cell_size)
         ok_i, ok_j = (i >= 0) & (i < nx), (j >= 0) & (j < ny)
         out = np.zeros((np.size(ys), np.size(xs)), dtype=bool)
-        out[np.ix_(ok_j, ok_i)] = self.blocked[np.ix_(j[ok_j].astype(np.intp),
-                                                      i[ok_i].astype(np.intp))]
+        out[np.ix_(ok_j, ok_i)] = self.blocked[
+            np.ix_(j[ok_j].astype(np.intp), i[ok_i].astype(np.intp))
+        ]
         return out
 
 

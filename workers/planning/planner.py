@@ -11,9 +11,8 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-
-from . import time_to_go
-from .anyangle import (
+from driftfleet.workers.planning import time_to_go
+from driftfleet.workers.planning.anyangle import (
     AnyAngleGrid,
     build_anyangle,
     field_arrays,
@@ -21,9 +20,9 @@ from .anyangle import (
     origin_field_arrays,
     out_leg_arrays,
 )
-from .graph import StencilGraph, build_graph
-from .grid import CellGrid, PlanningSpec
-from .time_to_go import LegChoices, TargetFields
+from driftfleet.workers.planning.graph import StencilGraph, build_graph
+from driftfleet.workers.planning.grid import CellGrid, PlanningSpec
+from driftfleet.workers.planning.time_to_go import LegChoices, TargetFields
 
 Planner = StencilGraph | AnyAngleGrid
 
@@ -49,9 +48,12 @@ def target_fields(planner: Planner, target_points: np.ndarray) -> TargetFields:
     return _anyangle_fields(planner, target_points, "targets", field_arrays)
 
 
-def _anyangle_fields(planner: AnyAngleGrid, points_in: np.ndarray, kind: str,
-                     search: Callable[[AnyAngleGrid, np.ndarray],
-                                      tuple[np.ndarray, np.ndarray]]) -> TargetFields:
+def _anyangle_fields(
+    planner: AnyAngleGrid,
+    points_in: np.ndarray,
+    kind: str,
+    search: Callable[[AnyAngleGrid, np.ndarray], tuple[np.ndarray, np.ndarray]],
+) -> TargetFields:
     points = np.array(points_in, dtype=float).reshape(-1, 2)
     time_to_go.check_in_free_cells(planner, points, kind)
     times, parent = search(planner, points)
@@ -120,12 +122,13 @@ def warm_up() -> None:
     """Load (or, with an empty cache, compile) the any-angle planner's numba kernels now, on a
     tiny raster, so that processes forked afterwards (RQ work-horses) inherit them instead of
     each paying about a second at its first field."""
-    from .fields import LinearField
-    from .grid import Region
-    from .routes import route, route_from
+    from driftfleet.workers.planning.fields import LinearField
+    from driftfleet.workers.planning.grid import Region
+    from driftfleet.workers.planning.routes import route, route_from
 
-    spec = PlanningSpec(Region(0.0, 0.0, 60.0, 60.0), 10.0, 16,
-                        LinearField(((1e-3, 0.0), (0.0, 1e-3)), (0.1, 0.0)))
+    spec = PlanningSpec(
+        Region(0.0, 0.0, 60.0, 60.0), 10.0, 16, LinearField(((1e-3, 0.0), (0.0, 1e-3)), (0.1, 0.0))
+    )
     planner = build_planner(spec, 1.0)
     fields = target_fields(planner, np.array([[5.0, 5.0]]))
     times_from(planner, fields, np.array([[55.0, 55.0]]))

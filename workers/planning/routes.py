@@ -5,14 +5,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-
 from driftfleet.workers.errors import PlanningError, point
-
-from .anyangle import AnyAngleGrid, leg_route, out_leg_route
-from .kinematics import heading as heading_of
-from .kinematics import move_headings
-from .planner import Planner, leg_choices
-from .time_to_go import TargetFields
+from driftfleet.workers.planning.anyangle import AnyAngleGrid, leg_route, out_leg_route
+from driftfleet.workers.planning.kinematics import heading as heading_of
+from driftfleet.workers.planning.kinematics import move_headings
+from driftfleet.workers.planning.planner import Planner, leg_choices
+from driftfleet.workers.planning.time_to_go import TargetFields
 
 #: Relative tolerance below which consecutive moves count as collinear (same direction).
 COLLINEAR_TOLERANCE = 1e-9
@@ -137,16 +135,22 @@ def _anyangle_route(
     grid: AnyAngleGrid, fields: TargetFields, target_index: int, start: np.ndarray
 ) -> Route:
     """The any-angle leg: the refined waypoints ``times_from`` timed, ETAs summed along."""
-    points, seg = leg_route(grid, fields.times[target_index : target_index + 1],
-                            fields.next_hop[target_index : target_index + 1],
-                            fields.points[target_index : target_index + 1], 0, start)
+    points, seg = leg_route(
+        grid,
+        fields.times[target_index : target_index + 1],
+        fields.next_hop[target_index : target_index + 1],
+        fields.points[target_index : target_index + 1],
+        0,
+        start,
+    )
     if points.shape[0] == 0:
         raise _unreachable(target_index, fields.points[target_index], start)
     return _timed_route(grid, points, seg)
 
 
-def route_from(grid: AnyAngleGrid, fields: TargetFields, origin_index: int,
-               end_point: np.ndarray) -> Route:
+def route_from(
+    grid: AnyAngleGrid, fields: TargetFields, origin_index: int, end_point: np.ndarray
+) -> Route:
     """The leg from origin ``origin_index`` of the forward ``fields`` (``origin_fields``) to
     ``end_point``: exactly the computation ``times_to`` timed, so ``travel_time`` equals that
     matrix entry.
@@ -158,9 +162,14 @@ def route_from(grid: AnyAngleGrid, fields: TargetFields, origin_index: int,
         knows which target it is).
     """
     end = np.asarray(end_point, dtype=float).reshape(2)
-    points, seg = out_leg_route(grid, fields.times[origin_index : origin_index + 1],
-                                fields.next_hop[origin_index : origin_index + 1],
-                                fields.points[origin_index : origin_index + 1], 0, end)
+    points, seg = out_leg_route(
+        grid,
+        fields.times[origin_index : origin_index + 1],
+        fields.next_hop[origin_index : origin_index + 1],
+        fields.points[origin_index : origin_index + 1],
+        0,
+        end,
+    )
     if points.shape[0] == 0:
         raise _unreachable(origin_index, end, fields.points[origin_index])
     return _timed_route(grid, points, seg)

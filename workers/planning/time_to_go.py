@@ -26,13 +26,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from driftfleet.workers.errors import PlanningError, point
+from driftfleet.workers.planning.graph import StencilGraph
+from driftfleet.workers.planning.joins import direct_times, end_joins, start_joins
 from scipy import sparse
 from scipy.sparse.csgraph import dijkstra
-
-from driftfleet.workers.errors import PlanningError, point
-
-from .graph import StencilGraph
-from .joins import direct_times, end_joins, start_joins
 
 
 @dataclass(frozen=True, eq=False)

@@ -148,18 +148,22 @@ def column_key(field: str, sources: str) -> str:
     return _digest({"field": field, "sources": sources})
 
 
-def leg_key(graph: str, start: Sequence[float] | np.ndarray,
-            end: Sequence[float] | np.ndarray) -> str:
+def leg_key(
+    graph: str, start: Sequence[float] | np.ndarray, end: Sequence[float] | np.ndarray
+) -> str:
     """Key of one route leg on the graph with key ``graph``."""
-    return _digest({"graph": graph, "leg": [float(start[0]), float(start[1]),
-                                            float(end[0]), float(end[1])]})
+    return _digest(
+        {"graph": graph, "leg": [float(start[0]), float(start[1]), float(end[0]), float(end[1])]}
+    )
 
 
-def out_leg_key(graph: str, start: Sequence[float] | np.ndarray,
-                end: Sequence[float] | np.ndarray) -> str:
+def out_leg_key(
+    graph: str, start: Sequence[float] | np.ndarray, end: Sequence[float] | np.ndarray
+) -> str:
     """Key of one leg out of a vehicle's start, planned on the start's forward field."""
-    return _digest({"graph": graph, "out": [float(start[0]), float(start[1]),
-                                            float(end[0]), float(end[1])]})
+    return _digest(
+        {"graph": graph, "out": [float(start[0]), float(start[1]), float(end[0]), float(end[1])]}
+    )
 
 
 def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
@@ -176,8 +180,14 @@ def decode_arrays(data: bytes) -> dict[str, np.ndarray]:
 
 def encode_route(leg: Any) -> bytes:
     """A `planning.Route` as arrays."""
-    return encode_arrays({"points": leg.points, "eta": leg.eta, "heading": leg.heading,
-                          "travel_time": np.asarray([leg.travel_time], dtype=float)})
+    return encode_arrays(
+        {
+            "points": leg.points,
+            "eta": leg.eta,
+            "heading": leg.heading,
+            "travel_time": np.asarray([leg.travel_time], dtype=float),
+        }
+    )
 
 
 def decode_route(data: bytes) -> Any:

@@ -48,8 +48,9 @@ def _batches(items: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]
 
 
 def free_cells_upper_bound(inputs: dict[str, Any]) -> int:
-    from driftfleet import limits
     from driftfleet.schemas.scenario import Region, metric_bounds
+
+    from driftfleet import limits
 
     # A geographic region is in degrees: count cells over its projected box in metres.
     x0, y0, x1, y1 = metric_bounds(inputs.get("crs", "local"), Region(**inputs["region"]))
@@ -117,8 +118,13 @@ class RQFanout:
             pipe.rpush(todo, *range(len(batches)))
             pipe.expire(todo, CHUNK_TTL_S)
             pipe.execute()
-        payload = {"planning": planning_inputs, "speed": speed, "task": task,
-                   "batches": batches, "todo": todo}
+        payload = {
+            "planning": planning_inputs,
+            "speed": speed,
+            "task": task,
+            "batches": batches,
+            "todo": todo,
+        }
         jobs = [
             queue.enqueue_call(
                 "driftfleet.workers.runtime.jobs.plan_batches",
@@ -149,15 +155,15 @@ class RQFanout:
         # Stop waiting for others a little before our own RQ timeout would kill us.
         started = self.job.started_at.timestamp() if self.job.started_at else time.time()
         deadline = started + self.settings.job_timeout_s * DEADLINE_SHARE
-        theirs = [key for b, batch in enumerate(batches) if b not in mine
-                  for key in outputs(batch)]
+        theirs = [key for b, batch in enumerate(batches) if b not in mine for key in outputs(batch)]
         pending, poll = list(jobs), POLL_INTERVAL_S
         while pending and time.time() < deadline:
             if self.store.contains_all(theirs):
                 break  # every batch the others took is in: no need to wait for them to return
             statuses = self._statuses(pending)
             pending = [
-                job for job, status in zip(pending, statuses, strict=True)
+                job
+                for job, status in zip(pending, statuses, strict=True)
                 if status in (JobStatus.STARTED, JobStatus.SCHEDULED)
                 or (status == JobStatus.QUEUED and not queue.remove(job.id))
             ]
@@ -220,14 +226,16 @@ def drop_queued_helpers(helper_job: Any, todo: str) -> int:
     from rq.job import Job
 
     parent, count = helper_job.meta["parent"], int(helper_job.meta.get("helpers", 0))
-    queue = Queue(helper_job.origin, connection=helper_job.connection,
-                  serializer=helper_job.serializer)
+    queue = Queue(
+        helper_job.origin, connection=helper_job.connection, serializer=helper_job.serializer
+    )
     dropped = 0
     for h in range(count):
         sibling = helper_id(parent, todo, h)
         if sibling != helper_job.id and queue.remove(sibling):
             dropped += 1
             with contextlib.suppress(NoSuchJobError):  # expired meanwhile
-                Job.fetch(sibling, connection=helper_job.connection,
-                          serializer=helper_job.serializer).delete(remove_from_queue=False)
+                Job.fetch(
+                    sibling, connection=helper_job.connection, serializer=helper_job.serializer
+                ).delete(remove_from_queue=False)
     return dropped

@@ -16,21 +16,20 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from pydantic import ValidationError
-
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.scenario import PlanningInputs
-from driftfleet.workers import convert
-from driftfleet.workers.batches import plan_items
-from driftfleet.workers.datasets import RedisDatasets
 from driftfleet.workers.errors import MissionError
+from driftfleet.workers.geo.datasets import RedisDatasets
 from driftfleet.workers.pipeline import (
     Context,
     build_graph_cached,
+    convert,
     has_graph,
     solve_request,
 )
+from driftfleet.workers.pipeline.batches import plan_items
 from driftfleet.workers.runtime import cache
+from pydantic import ValidationError
 
 PROGRESS_MIN_INTERVAL_S = 0.25
 """Least time between two progress writes to Redis, so a fast loop does not flood it."""
@@ -123,10 +122,9 @@ def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
     payload: ``{"planning": <region/grid/field/obstacles wire dicts>, "speed": s,
     "task": {...}, "batches": [[item, ...], ...], "todo": <Redis list of batch indices>}``.
     """
-    from rq import get_current_job
-
     from driftfleet.workers.runtime.fanout import drop_queued_helpers, parent_ended, pop_batches
     from driftfleet.workers.runtime.settings import get_worker_settings
+    from rq import get_current_job
 
     job = get_current_job()
     assert job is not None
@@ -153,15 +151,18 @@ def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
         ended = parent_ended(job)
         if ended is not None:  # the parent died meanwhile: nobody needs the rest
             job.connection.delete(todo)
-            return {"batches": done, "stopped": f"parent job is {ended}",
-                    "graph_inherited": inherited}
+            return {
+                "batches": done,
+                "stopped": f"parent job is {ended}",
+                "graph_inherited": inherited,
+            }
     return {"batches": done, "graph_inherited": inherited}
 
 
-def _planner_of(job: Any, inputs: dict[str, Any], speed: float,
-                store: cache.Store) -> Any:
-    spec = convert.planning_spec(PlanningInputs.model_validate(inputs),
-                                 RedisDatasets(job.connection))
+def _planner_of(job: Any, inputs: dict[str, Any], speed: float, store: cache.Store) -> Any:
+    spec = convert.planning_spec(
+        PlanningInputs.model_validate(inputs), RedisDatasets(job.connection)
+    )
     graph, _ = build_graph_cached(inputs, spec, speed, store)
     return graph
 
@@ -183,5 +184,5 @@ def preload_planner(job: Any) -> bool:
             return False
         _planner_of(job, inputs, speed, cache_store(job, get_worker_settings()))
         return True
-    except Exception:  # noqa: BLE001 - the work-horse reports it properly
+    except Exception:
         return False

@@ -21,9 +21,8 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any
 
 import redis.exceptions
-from rq import SimpleWorker, Worker
-
 from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
+from rq import SimpleWorker, Worker
 
 if TYPE_CHECKING:
     _Mixin = Worker  # the mixins below only ever sit in front of an rq worker class
@@ -85,12 +84,21 @@ class _Resilient(_Mixin):
         except _REDIS_DOWN as exc:
             self.log.warning("Worker %s: heartbeat failed, Redis unreachable: %s", self.name, exc)
 
-    def handle_job_failure(self, job: Any, queue: Any, started_job_registry: Any = None,
-                           exc_string: str = "", execution: Any = None) -> None:
+    def handle_job_failure(
+        self,
+        job: Any,
+        queue: Any,
+        started_job_registry: Any = None,
+        exc_string: str = "",
+        execution: Any = None,
+    ) -> None:
         if RQ_TIMEOUT_MARKER in (exc_string or ""):
             job.retries_left = 0  # a retry would time out the same way, only later
         super().handle_job_failure(
-            job, queue=queue, started_job_registry=started_job_registry, exc_string=exc_string,
+            job,
+            queue=queue,
+            started_job_registry=started_job_registry,
+            exc_string=exc_string,
             execution=execution,
         )
 
@@ -137,8 +145,9 @@ class PromptWorker(_Resilient, _PromptPubSub, Worker):
         try:
             super().execute_job(job, queue)
         except _REDIS_DOWN as exc:
-            self.log.warning("Worker %s: lost Redis while running job %s: %s", self.name,
-                             job.id, exc)
+            self.log.warning(
+                "Worker %s: lost Redis while running job %s: %s", self.name, job.id, exc
+            )
 
     def _reap_abandoned(self) -> None:
         from rq.registry import StartedJobRegistry

@@ -57,7 +57,8 @@ class WorkerSettings(BaseSettings):
     )
     fanout_chunk_targets: int = Field(8, gt=0, description="Targets per fan-out batch")
     fields_in_memory_bytes: int = Field(
-        256 * 1024 * 1024, ge=0,
+        256 * 1024 * 1024,
+        ge=0,
         description="Largest cells x targets x speeds x 12 bytes a job keeps as fields; "
         "above it the job streams (matrix columns only, its legs' fields planned again)",
     )

@@ -9,7 +9,6 @@ from collections.abc import Sequence
 from typing import Any, Literal
 
 import numpy as np
-
 from driftfleet.workers import planning
 from driftfleet.workers.runtime import cache
 
@@ -27,8 +26,9 @@ Item = dict[str, Any]
 matrix lines, with ``"legs"``: their store keys."""
 
 
-def plan_fields(graph: planning.Planner, points: np.ndarray,
-                direction: Direction = "to") -> planning.TargetFields:
+def plan_fields(
+    graph: planning.Planner, points: np.ndarray, direction: Direction = "to"
+) -> planning.TargetFields:
     """Time-to-go fields of ``points`` (``"to"``) or forward fields from them (``"from"``)."""
     if direction == "to":
         return planning.target_fields(graph, points)
@@ -36,8 +36,12 @@ def plan_fields(graph: planning.Planner, points: np.ndarray,
     return planning.origin_fields(graph, points)
 
 
-def lines_of(graph: planning.Planner, fields: planning.TargetFields, others: np.ndarray,
-             direction: Direction = "to") -> np.ndarray:
+def lines_of(
+    graph: planning.Planner,
+    fields: planning.TargetFields,
+    others: np.ndarray,
+    direction: Direction = "to",
+) -> np.ndarray:
     """``(k, d)``: per field, its times from the ``d`` points ``others`` (a column, ``"to"``)
     or to them (a row, ``"from"``)."""
     if direction == "to":
@@ -46,29 +50,39 @@ def lines_of(graph: planning.Planner, fields: planning.TargetFields, others: np.
     return planning.times_to(graph, fields, others)
 
 
-def plan_lines(graph: planning.Planner, points: np.ndarray, keys: Sequence[str],
-               others: np.ndarray, keep_fields: bool, store: cache.Store,
-               direction: Direction = "to") -> tuple[planning.TargetFields, np.ndarray, int]:
+def plan_lines(
+    graph: planning.Planner,
+    points: np.ndarray,
+    keys: Sequence[str],
+    others: np.ndarray,
+    keep_fields: bool,
+    store: cache.Store,
+    direction: Direction = "to",
+) -> tuple[planning.TargetFields, np.ndarray, int]:
     """Plan the fields of ``points`` and their matrix lines at ``others`` (see `lines_of`);
     offer the lines (and the fields when ``keep_fields``) to the store. Returns the fields,
     the ``(k, len(others))`` lines and the bytes offered (the store may evict or refuse)."""
     fields = plan_fields(graph, points, direction)
     lines = lines_of(graph, fields, others, direction)
     digest = cache.sources_digest(others)
-    items = {cache.column_key(key, digest): cache.encode_arrays({"times": lines[i]})
-             for i, key in enumerate(keys)}
+    items = {
+        cache.column_key(key, digest): cache.encode_arrays({"times": lines[i]})
+        for i, key in enumerate(keys)
+    }
     if keep_fields:
-        items.update({
-            key: cache.encode_arrays({"times": fields.times[i], "next_hop": fields.next_hop[i]})
-            for i, key in enumerate(keys)
-        })
+        items.update(
+            {
+                key: cache.encode_arrays({"times": fields.times[i], "next_hop": fields.next_hop[i]})
+                for i, key in enumerate(keys)
+            }
+        )
     store.set_many(items)
     return fields, lines, sum(len(v) for v in items.values())
 
 
-def plan_items(graph: planning.Planner, gkey: str, items: list[Item], task: dict[str, Any],
-               store: cache.Store) -> tuple[planning.TargetFields, list[np.ndarray] | None,
-                                            dict[str, planning.Route], int]:
+def plan_items(
+    graph: planning.Planner, gkey: str, items: list[Item], task: dict[str, Any], store: cache.Store
+) -> tuple[planning.TargetFields, list[np.ndarray] | None, dict[str, planning.Route], int]:
     """Plan the fields of a batch and leave in the store what ``task`` asks for: with
     ``task["sources"]`` / ``task["targets"]`` the matrix lines of the "to" / "from" items at
     those points (and the fields when ``task["keep_fields"]``), otherwise every item's legs
@@ -91,8 +105,9 @@ def plan_items(graph: planning.Planner, gkey: str, items: list[Item], task: dict
         others = task.get("sources" if direction == "to" else "targets")
         if others is not None:
             at = np.asarray(others, dtype=float).reshape(-1, 2)
-            fields, got, part = plan_lines(graph, points[idx], keys, at,
-                                           bool(task["keep_fields"]), store, direction)
+            fields, got, part = plan_lines(
+                graph, points[idx], keys, at, bool(task["keep_fields"]), store, direction
+            )
             assert lines is not None
             for r, i in enumerate(idx):
                 lines[i] = got[r]
@@ -113,19 +128,26 @@ def plan_items(graph: planning.Planner, gkey: str, items: list[Item], task: dict
     return planning.TargetFields(times, hops, points), lines, legs, size
 
 
-def _item_legs(graph: planning.Planner, gkey: str, items: list[Item],
-               fields: planning.TargetFields, direction: Direction) -> dict[str, planning.Route]:
+def _item_legs(
+    graph: planning.Planner,
+    gkey: str,
+    items: list[Item],
+    fields: planning.TargetFields,
+    direction: Direction,
+) -> dict[str, planning.Route]:
     if direction == "to":
         return {
-            cache.leg_key(gkey, start, fields.points[i]): planning.route(graph, fields, i,
-                                                                         np.asarray(start))
+            cache.leg_key(gkey, start, fields.points[i]): planning.route(
+                graph, fields, i, np.asarray(start)
+            )
             for i, item in enumerate(items)
             for start in item["starts"]
         }
     assert isinstance(graph, planning.AnyAngleGrid)
     return {
-        cache.out_leg_key(gkey, fields.points[i], end): planning.route_from(graph, fields, i,
-                                                                            np.asarray(end))
+        cache.out_leg_key(gkey, fields.points[i], end): planning.route_from(
+            graph, fields, i, np.asarray(end)
+        )
         for i, item in enumerate(items)
         for end in item["ends"]
     }

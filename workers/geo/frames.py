@@ -18,7 +18,6 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-
 from driftfleet.schemas.frames import Frame
 from driftfleet.schemas.scenario import (
     DatasetField,
@@ -29,9 +28,10 @@ from driftfleet.schemas.scenario import (
     Scenario,
     metric_bounds,
 )
-from driftfleet.workers import currents, planning
-from driftfleet.workers.datasets import DatasetStore, current_slice
+from driftfleet.workers import planning
 from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.geo import currents
+from driftfleet.workers.geo.datasets import DatasetStore, current_slice
 
 COVERAGE_TOLERANCE_DEG = 1e-5
 """Slack of the coverage check: metadata shows float32 bounds as their shortest decimal."""
@@ -43,8 +43,11 @@ ROTATION_NODES = 64
 
 def needs_mask(inputs: Scenario | PlanningInputs) -> bool:
     """Whether the planning cells need a mask (anything beyond local rectangles/polygons)."""
-    return (inputs.crs == "EPSG:4326" or isinstance(inputs.field, DatasetField)
-            or any(isinstance(o, GeoJSONObstacle) for o in inputs.obstacles))
+    return (
+        inputs.crs == "EPSG:4326"
+        or isinstance(inputs.field, DatasetField)
+        or any(isinstance(o, GeoJSONObstacle) for o in inputs.obstacles)
+    )
 
 
 def to_local(inputs: Scenario | PlanningInputs, points: np.ndarray) -> np.ndarray:
@@ -105,19 +108,22 @@ def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray, shape: tuple[int, 
     return uv[:, :1] * east + uv[:, 1:] * north
 
 
-def _corner_and_centre_points(region: planning.Region, cell: float,
-                              shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+def _corner_and_centre_points(
+    region: planning.Region, cell: float, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
     ny, nx = shape
     gy, gx = np.mgrid[0 : ny + 1, 0 : nx + 1]
     corners = np.column_stack([region.x_min + gx.ravel() * cell, region.y_min + gy.ravel() * cell])
     cy, cx = np.mgrid[0:ny, 0:nx]
-    centres = np.column_stack([region.x_min + (cx.ravel() + 0.5) * cell,
-                               region.y_min + (cy.ravel() + 0.5) * cell])
+    centres = np.column_stack(
+        [region.x_min + (cx.ravel() + 0.5) * cell, region.y_min + (cy.ravel() + 0.5) * cell]
+    )
     return corners, centres
 
 
-def dataset_slice(inputs: Scenario | PlanningInputs,
-                  datasets: DatasetStore | None) -> currents.CurrentSlice | None:
+def dataset_slice(
+    inputs: Scenario | PlanningInputs, datasets: DatasetStore | None
+) -> currents.CurrentSlice | None:
     """The scenario's dataset slice, or None when its field is not a dataset."""
     f = inputs.field
     if not isinstance(f, DatasetField):
@@ -125,8 +131,9 @@ def dataset_slice(inputs: Scenario | PlanningInputs,
     return current_slice(datasets, f.id, f.u, f.v, f.time, f.depth)
 
 
-def _check_coverage(data: currents.CurrentSlice, inputs: Scenario | PlanningInputs,
-                    lonlat: np.ndarray) -> None:
+def _check_coverage(
+    data: currents.CurrentSlice, inputs: Scenario | PlanningInputs, lonlat: np.ndarray
+) -> None:
     lon0, lat0, lon1, lat1 = data.bounds
     if inputs.crs == "EPSG:4326":
         r = inputs.region
@@ -142,9 +149,12 @@ def _check_coverage(data: currents.CurrentSlice, inputs: Scenario | PlanningInpu
         )
 
 
-def planning_spec(inputs: Scenario | PlanningInputs, stencil_field: Any,
-                  kept: tuple[planning.Obstacle, ...],
-                  datasets: DatasetStore | None) -> planning.PlanningSpec:
+def planning_spec(
+    inputs: Scenario | PlanningInputs,
+    stencil_field: Any,
+    kept: tuple[planning.Obstacle, ...],
+    datasets: DatasetStore | None,
+) -> planning.PlanningSpec:
     """The planner's view of a scenario that needs projecting, a dataset or a mask.
 
     ``stencil_field`` is the planning field of a non-dataset field and ``kept`` the obstacles
@@ -154,8 +164,9 @@ def planning_spec(inputs: Scenario | PlanningInputs, stencil_field: Any,
     geographic = inputs.crs == "EPSG:4326"
     region = planning.Region(*metric_bounds(inputs.crs, inputs.region))
     cell = inputs.grid.cell_size
-    shape = planning.PlanningSpec(region, cell, inputs.grid.stencil,
-                                  planning.UniformField((0.0, 0.0))).shape
+    shape = planning.PlanningSpec(
+        region, cell, inputs.grid.stencil, planning.UniformField((0.0, 0.0))
+    ).shape
     corners, centres = _corner_and_centre_points(region, cell, shape)
     blocked = np.zeros(centres.shape[0], dtype=bool)
     data = dataset_slice(inputs, datasets)
@@ -184,21 +195,31 @@ def planning_spec(inputs: Scenario | PlanningInputs, stencil_field: Any,
         uv = np.nan_to_num(data.sample(corners_ll, land_still=f.land == "still"))
         ny, nx = shape
         uv = _rotate(frame, corners_ll, uv, (ny + 1, nx + 1))
-        field = planning.GridField(origin=(region.x_min, region.y_min), spacing=cell,
-                                   u=uv[:, 0].reshape(ny + 1, nx + 1),
-                                   v=uv[:, 1].reshape(ny + 1, nx + 1))
+        field = planning.GridField(
+            origin=(region.x_min, region.y_min),
+            spacing=cell,
+            u=uv[:, 0].reshape(ny + 1, nx + 1),
+            v=uv[:, 1].reshape(ny + 1, nx + 1),
+        )
         if f.land == "obstacle":
             blocked |= land_cells(data, corners_ll, centres_ll, shape)
     obstacles = kept
     if blocked.any():
-        obstacles = (*kept, planning.CellMask((region.x_min, region.y_min), cell,
-                                              blocked.reshape(shape)))
-    return planning.PlanningSpec(region=region, cell_size=cell, stencil=inputs.grid.stencil,
-                                 field=field, obstacles=obstacles)
+        obstacles = (
+            *kept,
+            planning.CellMask((region.x_min, region.y_min), cell, blocked.reshape(shape)),
+        )
+    return planning.PlanningSpec(
+        region=region, cell_size=cell, stencil=inputs.grid.stencil, field=field, obstacles=obstacles
+    )
 
 
-def land_cells(data: currents.CurrentSlice, corners_ll: np.ndarray, centres_ll: np.ndarray,
-               shape: tuple[int, int]) -> np.ndarray:
+def land_cells(
+    data: currents.CurrentSlice,
+    corners_ll: np.ndarray,
+    centres_ll: np.ndarray,
+    shape: tuple[int, int],
+) -> np.ndarray:
     """Planning cells touching land: the centre or a corner has no data nearby. Routes run
     between free cells' centres, so blocking every cell land reaches keeps them off it."""
     ny, nx = shape
@@ -209,8 +230,12 @@ def land_cells(data: currents.CurrentSlice, corners_ll: np.ndarray, centres_ll: 
 
 def _region_contains(inputs: Scenario | PlanningInputs, lonlat: np.ndarray) -> np.ndarray:
     r = inputs.region
-    return ((lonlat[:, 0] >= r.x_min) & (lonlat[:, 0] <= r.x_max)
-            & (lonlat[:, 1] >= r.y_min) & (lonlat[:, 1] <= r.y_max))
+    return (
+        (lonlat[:, 0] >= r.x_min)
+        & (lonlat[:, 0] <= r.x_max)
+        & (lonlat[:, 1] >= r.y_min)
+        & (lonlat[:, 1] <= r.y_max)
+    )
 
 
 def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
@@ -228,35 +253,45 @@ def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
     union = shapely.union_all(shapes) if shapes else None
     data = dataset_slice(scenario, datasets)
     frame = scenario.frame
-    land_ok = data is None or not isinstance(scenario.field, DatasetField) or (
-        scenario.field.land == "still")
-    groups: tuple[tuple[str, list[Any]], ...] = (("targets", list(scenario.targets)),
-                                                 ("vehicles", list(scenario.vehicles)))
+    land_ok = (
+        data is None
+        or not isinstance(scenario.field, DatasetField)
+        or (scenario.field.land == "still")
+    )
+    groups: tuple[tuple[str, list[Any]], ...] = (
+        ("targets", list(scenario.targets)),
+        ("vehicles", list(scenario.vehicles)),
+    )
     for kind, items in groups:
         noun = kind[:-1]
         p = np.array([item.position for item in items], dtype=float).reshape(-1, 2)
         if union is not None:
             hit = shapely.intersects_xy(union, p[:, 0], p[:, 1])
             for i in np.flatnonzero(hit)[:1]:
-                raise PlanningError(f"{noun} {items[i].id!r} at {p[i].tolist()} is inside an "
-                                    "obstacle", (kind, int(i), "position"))
+                raise PlanningError(
+                    f"{noun} {items[i].id!r} at {p[i].tolist()} is inside an obstacle",
+                    (kind, int(i), "position"),
+                )
         if data is not None and not land_ok and frame is not None:
             lonlat = p if geographic else frame.to_lonlat(p)
             for i in np.flatnonzero(data.is_land(lonlat))[:1]:
                 raise PlanningError(
                     f"{noun} {items[i].id!r} at {p[i].tolist()} is on land: the dataset has no "
-                    "current there", (kind, int(i), "position"))
+                    "current there",
+                    (kind, int(i), "position"),
+                )
 
 
-def _true_headings(frame: Frame, lonlat: np.ndarray, heading: list[float | None]) -> list[
-        float | None]:
+def _true_headings(
+    frame: Frame, lonlat: np.ndarray, heading: list[float | None]
+) -> list[float | None]:
     """Headings (rad from east, counter-clockwise) measured in the projection's axes, re-measured
     from true east: the projection turns (and, away from its centre, shears) directions by up to
     a few degrees at the edge of the largest region."""
     here = frame.to_local(lonlat)
     d = ROTATION_STEP_DEG
-    east = frame.to_local(lonlat + [d, 0.0]) - here
-    north = frame.to_local(lonlat + [0.0, d]) - here
+    east = frame.to_local(lonlat + [d, 0.0]) - here  # noqa: RUF005 (numpy addition)
+    north = frame.to_local(lonlat + [0.0, d]) - here  # noqa: RUF005 (numpy addition)
     out: list[float | None] = []
     for k, h in enumerate(heading):
         if h is None:
@@ -268,8 +303,9 @@ def _true_headings(frame: Frame, lonlat: np.ndarray, heading: list[float | None]
     return out
 
 
-def to_wgs84(collection: dict[str, Any], frame: Frame, positions_geographic: bool) -> dict[str,
-                                                                                          Any]:
+def to_wgs84(
+    collection: dict[str, Any], frame: Frame, positions_geographic: bool
+) -> dict[str, Any]:
     """The route FeatureCollection with every coordinate in WGS 84 [lon, lat] (RFC 7946) and
     every heading measured from true east.
 

@@ -33,8 +33,11 @@ def _require_geographic(collection: dict[str, Any], what: str) -> None:
 
 
 def _routes(collection: dict[str, Any]) -> list[dict[str, Any]]:
-    return [f for f in collection["features"]
-            if f["properties"].get("role") == "route" and f["geometry"]["type"] == "LineString"]
+    return [
+        f
+        for f in collection["features"]
+        if f["properties"].get("role") == "route" and f["geometry"]["type"] == "LineString"
+    ]
 
 
 def routed_vehicles(collection: dict[str, Any]) -> list[str]:
@@ -48,8 +51,9 @@ def target_vertices(properties: dict[str, Any]) -> dict[int, str]:
     eta = np.array([np.inf if t is None else t for t in properties["eta"]], dtype=float)
     out: dict[int, str] = {}
     start = 1
-    for target, arrival in zip(properties["targets"], np.cumsum(properties["leg_times"]),
-                               strict=True):
+    for target, arrival in zip(
+        properties["targets"], np.cumsum(properties["leg_times"]), strict=True
+    ):
         index = start + int(np.argmin(np.abs(eta[start:] - arrival)))
         out[index] = target
         start = min(index + 1, eta.size - 1)
@@ -75,10 +79,14 @@ def gpx(collection: dict[str, Any]) -> str:
         names = target_vertices(p)
         for i, (lon, lat) in enumerate(feature["geometry"]["coordinates"]):
             eta = p["eta"][i]
-            route.points.append(gpxpy.gpx.GPXRoutePoint(
-                latitude=lat, longitude=lon, name=names.get(i, f"{p['vehicle']}-{i}"),
-                comment=None if eta is None else f"ETA {eta:.0f} s",
-            ))
+            route.points.append(
+                gpxpy.gpx.GPXRoutePoint(
+                    latitude=lat,
+                    longitude=lon,
+                    name=names.get(i, f"{p['vehicle']}-{i}"),
+                    comment=None if eta is None else f"ETA {eta:.0f} s",
+                )
+            )
         doc.routes.append(route)
     return str(doc.to_xml(version="1.1"))
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
 from driftfleet.workers.errors import InvalidInputError
 
 STANDARD_NAMES = (
@@ -35,10 +34,21 @@ STANDARD_NAMES = (
 VARIABLE_NAMES = (("uo", "vo"), ("water_u", "water_v"), ("u", "v"))
 """Then these variable names, in order (CMEMS, HYCOM, generic)."""
 UNIT_SCALES = {
-    "m s-1": 1.0, "m/s": 1.0, "m s**-1": 1.0, "m.s-1": 1.0, "meter/second": 1.0,
-    "meters/second": 1.0, "metre/second": 1.0, "metres/second": 1.0, "m sec-1": 1.0,
-    "cm s-1": 0.01, "cm/s": 0.01, "cm s**-1": 0.01, "cm.s-1": 0.01,
-    "centimeter/second": 0.01, "centimeters/second": 0.01,
+    "m s-1": 1.0,
+    "m/s": 1.0,
+    "m s**-1": 1.0,
+    "m.s-1": 1.0,
+    "meter/second": 1.0,
+    "meters/second": 1.0,
+    "metre/second": 1.0,
+    "metres/second": 1.0,
+    "m sec-1": 1.0,
+    "cm s-1": 0.01,
+    "cm/s": 0.01,
+    "cm s**-1": 0.01,
+    "cm.s-1": 0.01,
+    "centimeter/second": 0.01,
+    "centimeters/second": 0.01,
 }
 """Velocity units understood (lower case), and their factor to m/s; no units means m/s."""
 MAX_SLICE_NODES = 16_000_000
@@ -86,8 +96,12 @@ class CurrentSlice:
         node has a value or outside the grid. With ``land_still`` nodes without data count as
         still water (0) instead of dropping out."""
         i, j, tx, ty, inside = self._cells(lonlat)
-        weights = (((1 - tx) * (1 - ty), j, i), (tx * (1 - ty), j, i + 1),
-                   ((1 - tx) * ty, j + 1, i), (tx * ty, j + 1, i + 1))
+        weights = (
+            ((1 - tx) * (1 - ty), j, i),
+            (tx * (1 - ty), j, i + 1),
+            ((1 - tx) * ty, j + 1, i),
+            (tx * ty, j + 1, i + 1),
+        )
         total = np.zeros((i.size, 2))
         norm = np.zeros(i.size)
         for w, jj, ii in weights:
@@ -126,8 +140,9 @@ def opened(data: bytes) -> Iterator[Any]:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
         try:
-            ds = xr.open_dataset(path, engine="netcdf4", mask_and_scale=True, decode_times=True,
-                                 cache=False)
+            ds = xr.open_dataset(
+                path, engine="netcdf4", mask_and_scale=True, decode_times=True, cache=False
+            )
         except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
             reason = str(exc).replace(repr(path), "the file").replace(path, "the file")
             raise DatasetError(
@@ -174,11 +189,19 @@ def _role(ds: Any, dim: str) -> str | None:
     units = str(attrs.get("units", "")).lower()
     axis = str(attrs.get("axis", "")).upper()
     name = dim.lower()
-    if standard == "longitude" or units in ("degrees_east", "degree_east", "degrees_e") or (
-        axis == "X" and "degree" in units) or name in LON_NAMES:
+    if (
+        standard == "longitude"
+        or units in ("degrees_east", "degree_east", "degrees_e")
+        or (axis == "X" and "degree" in units)
+        or name in LON_NAMES
+    ):
         return "lon"
-    if standard == "latitude" or units in ("degrees_north", "degree_north", "degrees_n") or (
-        axis == "Y" and "degree" in units) or name in LAT_NAMES:
+    if (
+        standard == "latitude"
+        or units in ("degrees_north", "degree_north", "degrees_n")
+        or (axis == "Y" and "degree" in units)
+        or name in LAT_NAMES
+    ):
         return "lat"
     if standard == "time" or axis == "T" or name in TIME_NAMES:
         return "time"
@@ -275,8 +298,13 @@ def _nearest(values: np.ndarray, wanted: Any) -> int:
     return int(np.argmin(diff))
 
 
-def select(ds: Any, u: str | None = None, v: str | None = None, time: str | None = None,
-           depth: float | None = None) -> CurrentSlice:
+def select(
+    ds: Any,
+    u: str | None = None,
+    v: str | None = None,
+    time: str | None = None,
+    depth: float | None = None,
+) -> CurrentSlice:
     """The current at one time (nearest to ``time``, default the first) and depth (nearest
     to ``depth``, default the shallowest), as a ``CurrentSlice`` in m/s."""
     east, north = velocity_names(ds, u, v)
@@ -290,8 +318,9 @@ def select(ds: Any, u: str | None = None, v: str | None = None, time: str | None
             pick[axes["time"]] = 0
         else:
             wanted = np.datetime64(_utc_naive(time), "s")
-            pick[axes["time"]] = _nearest(times.astype("datetime64[s]").astype(np.int64),
-                                          wanted.astype(np.int64))
+            pick[axes["time"]] = _nearest(
+                times.astype("datetime64[s]").astype(np.int64), wanted.astype(np.int64)
+            )
     if "depth" in axes:
         depths = np.asarray(ds[axes["depth"]].values, dtype=float)
         pick[axes["depth"]] = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
@@ -307,10 +336,13 @@ def select(ds: Any, u: str | None = None, v: str | None = None, time: str | None
     if lon.size * lat.size > MAX_SLICE_NODES:
         raise DatasetError(
             f"the grid has {lat.size} x {lon.size} nodes, more than {MAX_SLICE_NODES:,}: crop "
-            "it to the region (e.g. with copernicusmarine subset or ncks -d)", ("field",))
+            "it to the region (e.g. with copernicusmarine subset or ncks -d)",
+            ("field",),
+        )
     if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
-        raise DatasetError("longitude and latitude must each hold at least 2 distinct values",
-                           ("field",))
+        raise DatasetError(
+            "longitude and latitude must each hold at least 2 distinct values", ("field",)
+        )
     return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1])
 
 
@@ -323,8 +355,13 @@ def _utc_naive(text: str) -> str:
     return instant.isoformat()
 
 
-def read(data: bytes, u: str | None = None, v: str | None = None, time: str | None = None,
-         depth: float | None = None) -> CurrentSlice:
+def read(
+    data: bytes,
+    u: str | None = None,
+    v: str | None = None,
+    time: str | None = None,
+    depth: float | None = None,
+) -> CurrentSlice:
     """`select` on the NetCDF ``data``."""
     with opened(data) as ds:
         return select(ds, u, v, time, depth)
@@ -339,4 +376,3 @@ def info(data: bytes, dataset_id: str) -> dict[str, Any]:
         meta = describe(ds)
         select(ds)
     return {"id": dataset_id, **meta, "bytes": len(data)}
-

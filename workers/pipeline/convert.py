@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-
 from driftfleet.schemas.scenario import (
     DatasetField,
     GeoJSONObstacle,
@@ -22,23 +21,26 @@ from driftfleet.schemas.scenario import (
     UniformField,
     end_node,
 )
-from driftfleet.workers import geo, planning
-from driftfleet.workers.datasets import DatasetStore
+from driftfleet.workers import planning
+from driftfleet.workers.geo import frames
+from driftfleet.workers.geo.datasets import DatasetStore
 
 
-def planning_spec(scenario: Scenario | PlanningInputs,
-                  datasets: DatasetStore | None = None) -> planning.PlanningSpec:
+def planning_spec(
+    scenario: Scenario | PlanningInputs, datasets: DatasetStore | None = None
+) -> planning.PlanningSpec:
     """The planner's view of a scenario that has a field (no caller-given cost matrix), in
     planning metres; ``datasets`` holds the current datasets a ``dataset`` field may name."""
     assert scenario.field is not None, "schemas guarantee a field without a cost matrix"
     geographic = scenario.crs == "EPSG:4326"
     kept = tuple(
-        _obstacle(o) for o in scenario.obstacles
+        _obstacle(o)
+        for o in scenario.obstacles
         if not geographic and not isinstance(o, GeoJSONObstacle)
     )
     field = None if isinstance(scenario.field, DatasetField) else _field(scenario.field)
-    if geo.needs_mask(scenario):
-        return geo.planning_spec(scenario, field, kept, datasets)
+    if frames.needs_mask(scenario):
+        return frames.planning_spec(scenario, field, kept, datasets)
     assert field is not None
     r = scenario.region
     return planning.PlanningSpec(
@@ -72,12 +74,12 @@ def _obstacle(obstacle: RectangleObstacle | PolygonObstacle) -> planning.Obstacl
 
 def target_points(scenario: Scenario) -> np.ndarray:
     """Target positions in planning metres."""
-    return geo.to_local(scenario, np.array([t.position for t in scenario.targets], dtype=float))
+    return frames.to_local(scenario, np.array([t.position for t in scenario.targets], dtype=float))
 
 
 def vehicle_points(scenario: Scenario) -> np.ndarray:
     """Vehicle positions in planning metres."""
-    return geo.to_local(scenario, np.array([v.position for v in scenario.vehicles], dtype=float))
+    return frames.to_local(scenario, np.array([v.position for v in scenario.vehicles], dtype=float))
 
 
 def speed_profiles(scenario: Scenario) -> tuple[tuple[float, ...], np.ndarray]:

@@ -14,13 +14,22 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.result import GEO_UNITS, UNITS
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import assignment, convert, geo, planning
+from driftfleet.workers import assignment, planning
 from driftfleet.workers.assignment.problem import Objective
-from driftfleet.workers.batches import (
+from driftfleet.workers.errors import (
+    DeadlineExceededError,
+    PlanningError,
+    UnreachableError,
+    timeout_message,
+)
+from driftfleet.workers.geo import frames
+from driftfleet.workers.geo.datasets import DatasetStore
+from driftfleet.workers.outputs.geojson import feature_collection
+from driftfleet.workers.pipeline import convert
+from driftfleet.workers.pipeline.batches import (
     Direction,
     Item,
     lines_of,
@@ -28,14 +37,6 @@ from driftfleet.workers.batches import (
     plan_items,
     plan_lines,
 )
-from driftfleet.workers.datasets import DatasetStore
-from driftfleet.workers.errors import (
-    DeadlineExceededError,
-    PlanningError,
-    UnreachableError,
-    timeout_message,
-)
-from driftfleet.workers.geojson import feature_collection
 from driftfleet.workers.runtime import cache
 
 COST_MATRIX_SHARE = 0.5
@@ -111,8 +112,9 @@ def planning_inputs(scenario: Scenario) -> dict[str, Any]:
     return inputs
 
 
-def build_graph_cached(inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float,
-                       store: cache.Store) -> tuple[planning.Planner, bool]:
+def build_graph_cached(
+    inputs: dict[str, Any], spec: planning.PlanningSpec, speed: float, store: cache.Store
+) -> tuple[planning.Planner, bool]:
     """The planner's graph for (spec, speed) and whether it had to be built.
 
     Looked up in this process first, then (stencil graphs) in the store, so other workers and
@@ -248,12 +250,23 @@ REPLAN_CHUNK = 8
 """Fields planned at once when a streaming job plans its legs' fields again (memory bound)."""
 
 
-def check_positions(scenario: Scenario, spec: planning.PlanningSpec,
-                    grid: planning.CellGrid) -> None:
-    planning.check_positions(spec, convert.target_points(scenario),
-                             [t.id for t in scenario.targets], "targets", grid=grid)
-    planning.check_positions(spec, convert.vehicle_points(scenario),
-                             [v.id for v in scenario.vehicles], "vehicles", grid=grid)
+def check_positions(
+    scenario: Scenario, spec: planning.PlanningSpec, grid: planning.CellGrid
+) -> None:
+    planning.check_positions(
+        spec,
+        convert.target_points(scenario),
+        [t.id for t in scenario.targets],
+        "targets",
+        grid=grid,
+    )
+    planning.check_positions(
+        spec,
+        convert.vehicle_points(scenario),
+        [v.id for v in scenario.vehicles],
+        "vehicles",
+        grid=grid,
+    )
 
 
 def speed_layer(plan_: SpeedPlan, ctx: Context, progress: Callable[[float], None]) -> np.ndarray:
@@ -316,14 +329,12 @@ class _Lines:
                 self.plan.stats.cache_bytes += len(value)
 
     def item(self, j: int) -> Item:
-        return {"point": self.points[j].tolist(), "key": self.keys[j],
-                "direction": self.direction}
+        return {"point": self.points[j].tolist(), "key": self.keys[j], "direction": self.direction}
 
     def output(self, item: Item) -> str:
         return cache.column_key(item["key"], self.digest)
 
-    def absorb(self, item: Item, fields: planning.TargetFields, i: int,
-               line: np.ndarray) -> None:
+    def absorb(self, item: Item, fields: planning.TargetFields, i: int, line: np.ndarray) -> None:
         j = self.index[item["key"]]
         self.lines[j] = line
         self.have[j] = True
@@ -347,15 +358,15 @@ class _Lines:
         assert not np.isnan(self.lines).any(), "a matrix line was never filled"
 
 
-def _plan_lines(plan_: SpeedPlan, parts: list[_Lines], ctx: Context,
-                progress: Callable[[float], None]) -> None:
+def _plan_lines(
+    plan_: SpeedPlan, parts: list[_Lines], ctx: Context, progress: Callable[[float], None]
+) -> None:
     """Plan the missing fields of ``parts`` (both directions in one round, so the workers
     share one batch list) into their lines."""
     stats, store = plan_.stats, plan_.store
     by = {part.direction: part for part in parts}
     items = [part.item(j) for part in parts for j in part.missing]
-    task: dict[str, Any] = {"keep_fields": plan_.keep_fields,
-                            "sources": plan_.sources.tolist()}
+    task: dict[str, Any] = {"keep_fields": plan_.keep_fields, "sources": plan_.sources.tolist()}
     if "from" in by:
         task["targets"] = plan_.points.tolist()
     done = [0]  # fields planned so far, for the progress bar
@@ -371,8 +382,14 @@ def _plan_lines(plan_: SpeedPlan, parts: list[_Lines], ctx: Context,
         progress(min(1.0, done[0] / max(1, len(items))))
 
     if items and ctx.fanout is not None:
-        ctx.fanout.compute(plan_.inputs, plan_.speed, items, task, local,
-                           lambda batch: [by[i["direction"]].output(i) for i in batch])
+        ctx.fanout.compute(
+            plan_.inputs,
+            plan_.speed,
+            items,
+            task,
+            local,
+            lambda batch: [by[i["direction"]].output(i) for i in batch],
+        )
     elif items:
         chunk = max(1, math.ceil(len(items) / 10))  # ten progress steps
         if not plan_.keep_fields:
@@ -386,10 +403,10 @@ def _plan_lines(plan_: SpeedPlan, parts: list[_Lines], ctx: Context,
 def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray, list[Any]]:
     """The (P, n+m, n) cost tensor and, per speed profile, its `SpeedPlan` for the geometry."""
     started = time.perf_counter()
-    speeds, profiles = convert.speed_profiles(scenario)
+    speeds, _profiles = convert.speed_profiles(scenario)
     if scenario.cost_matrix is not None:
         return convert.given_times(scenario), []
-    geo.check_positions(scenario, ctx.datasets)
+    frames.check_positions(scenario, ctx.datasets)
     spec = convert.planning_spec(scenario, ctx.datasets)
     ny, nx = spec.shape
     cells = ny * nx
@@ -399,6 +416,7 @@ def plan(scenario: Scenario, ctx: Context, stats: PlanStats) -> tuple[np.ndarray
     keep = cells * (len(scenario.targets) * len(speeds) + forward) * 12 <= budget
     layers, planned = [], []
     for p, speed in enumerate(speeds):
+
         def part(fraction: float, p: int = p) -> None:
             ctx.report(COST_MATRIX_SHARE * (p + fraction) / len(speeds))
 
@@ -419,8 +437,9 @@ class EndLegs:
     points: dict[int, tuple[np.ndarray, list[str]]]
 
 
-def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats,
-              planned: list[SpeedPlan]) -> EndLegs:
+def plan_ends(
+    scenario: Scenario, ctx: Context, stats: PlanStats, planned: list[SpeedPlan]
+) -> EndLegs:
     """The legs into the recovery points: per distinct point and speed one time-to-go field,
     whose column from the targets is cached like theirs (and the field with it, for the final
     leg's geometry), or the ``<vehicle id>:end`` columns of a given matrix.
@@ -442,12 +461,15 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats,
     spec = planned[0].spec
     owners = [int(np.flatnonzero(index == e)[0]) for e in range(len(points))]
     try:
-        planning.check_positions(spec, points, [scenario.vehicles[k].id for k in owners],
-                                 "vehicles")
+        planning.check_positions(
+            spec, points, [scenario.vehicles[k].id for k in owners], "vehicles"
+        )
     except PlanningError as exc:
         e = int(exc.path[1]) if len(exc.path) > 1 else 0
-        raise PlanningError(exc.message.replace("vehicle", "end point of vehicle", 1),
-                            ("vehicles", owners[e], "end")) from None
+        raise PlanningError(
+            exc.message.replace("vehicle", "end point of vehicle", 1),
+            ("vehicles", owners[e], "end"),
+        ) from None
     _, profiles = convert.speed_profiles(scenario)
     targets = convert.target_points(scenario)
     digest = cache.sources_digest(targets)
@@ -463,8 +485,7 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats,
             stats.fields_reused += len(keys)
             stats.cache_bytes += sum(len(v) for v in cached if v)
         else:
-            _, lines, size = plan_lines(plan_.graph(), points[used], keys, targets, True,
-                                        ctx.store)
+            _, lines, size = plan_lines(plan_.graph(), points[used], keys, targets, True, ctx.store)
             into = lines.T
             stats.fields_computed += len(keys)
             stats.cache_bytes += size
@@ -474,24 +495,28 @@ def plan_ends(scenario: Scenario, ctx: Context, stats: PlanStats,
     return EndLegs(times, local, by_profile)
 
 
-def end_leg(plan_: SpeedPlan, ends: EndLegs, p: int, e: int,
-            start: np.ndarray) -> planning.Route:
+def end_leg(plan_: SpeedPlan, ends: EndLegs, p: int, e: int, start: np.ndarray) -> planning.Route:
     """The final leg from ``start`` into recovery point ``e`` of profile ``p``: on its field
     from the store, or planned again."""
     points, keys = ends.points[p]
     (value,) = plan_.store.get_many([keys[e]])
     if value is not None:
         a = cache.decode_arrays(value)
-        fields = planning.TargetFields(times=a["times"][None], next_hop=a["next_hop"][None],
-                                       points=points[[e]])
+        fields = planning.TargetFields(
+            times=a["times"][None], next_hop=a["next_hop"][None], points=points[[e]]
+        )
     else:
         fields = planning.target_fields(plan_.graph(), points[[e]])
         plan_.stats.fields_replanned += 1
     return planning.route(plan_.graph(), fields, 0, start)
 
 
-def problem_of(scenario: Scenario, times: np.ndarray, end_times: np.ndarray | None = None,
-               objective: Objective = "total_time") -> assignment.Problem:
+def problem_of(
+    scenario: Scenario,
+    times: np.ndarray,
+    end_times: np.ndarray | None = None,
+    objective: Objective = "total_time",
+) -> assignment.Problem:
     """The pure assignment problem of ``scenario`` with its travel times (and the legs to
     the recovery points, when any)."""
     _, profiles = convert.speed_profiles(scenario)
@@ -506,15 +531,22 @@ def problem_of(scenario: Scenario, times: np.ndarray, end_times: np.ndarray | No
         communication_range=scenario.communication_range,
         service=convert.service_times(scenario),
         endurance=convert.endurances(scenario),
-        end_times=np.zeros((len(profiles), len(scenario.targets))) if end_times is None
+        end_times=np.zeros((len(profiles), len(scenario.targets)))
+        if end_times is None
         else end_times,
         objective=objective,
     )
 
 
-def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
-               planned: list[Any], stats: PlanStats, ctx: Context | None = None,
-               ends: EndLegs | None = None) -> list[list[planning.Route]]:
+def route_legs(
+    scenario: Scenario,
+    solution: assignment.Solution,
+    times: np.ndarray,
+    planned: list[Any],
+    stats: PlanStats,
+    ctx: Context | None = None,
+    ends: EndLegs | None = None,
+) -> list[list[planning.Route]]:
     """Each vehicle's legs as planned polylines (straight segments for a given cost matrix),
     the final leg to its recovery point included when it has one and a route.
 
@@ -536,14 +568,22 @@ def route_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndar
         else:
             home = scenario.vehicles[k].end
             assert home is not None
-            legs[k].append(planning.straight_route(here, np.asarray(home, dtype=float),
-                                                   ends.times[k, route[-1]]))
+            legs[k].append(
+                planning.straight_route(
+                    here, np.asarray(home, dtype=float), ends.times[k, route[-1]]
+                )
+            )
     return legs
 
 
-def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.ndarray,
-                 planned: list[Any], stats: PlanStats,
-                 ctx: Context | None) -> list[list[planning.Route]]:
+def _target_legs(
+    scenario: Scenario,
+    solution: assignment.Solution,
+    times: np.ndarray,
+    planned: list[Any],
+    stats: PlanStats,
+    ctx: Context | None,
+) -> list[list[planning.Route]]:
     """The legs into the targets of every route (see `route_legs`): a route's first leg on
     its vehicle's forward field (any-angle), the others on their target's field."""
     _, profiles = convert.speed_profiles(scenario)
@@ -556,9 +596,12 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
         wanted.append([(int(profiles[k]), here[i], j) for i, j in enumerate(route)])
     if not planned:
         return [
-            [planning.straight_route(start, targets[j],
-                                     times[p, n + k if i == 0 else solution.routes[k][i - 1], j])
-             for i, (p, start, j) in enumerate(legs)]
+            [
+                planning.straight_route(
+                    start, targets[j], times[p, n + k if i == 0 else solution.routes[k][i - 1], j]
+                )
+                for i, (p, start, j) in enumerate(legs)
+            ]
             for k, legs in enumerate(wanted)
         ]
     # (profile, direction, field index, start, j): "from" legs leave vehicle k's start, field
@@ -570,9 +613,12 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
                 flat.append((p, "from", int(np.searchsorted(planned[p].vehicles, k)), start, j))
             else:
                 flat.append((p, "to", j, start, j))
-    keys = [cache.out_leg_key(planned[p].gkey, start, targets[j]) if d == "from"
-            else cache.leg_key(planned[p].gkey, start, targets[j])
-            for p, d, _, start, j in flat]
+    keys = [
+        cache.out_leg_key(planned[p].gkey, start, targets[j])
+        if d == "from"
+        else cache.leg_key(planned[p].gkey, start, targets[j])
+        for p, d, _, start, j in flat
+    ]
     got: dict[str, planning.Route] = {}
     store = planned[0].store
     unique = list(dict.fromkeys(keys))
@@ -589,8 +635,7 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
     # Last speed first: its graph is the one the process still holds.
     for p, plan_ in reversed(list(enumerate(planned))):
         directions: tuple[Direction, ...] = ("to", "from")
-        wanted_fields = {d: sorted(f for q, e, f in todo if q == p and e == d)
-                         for d in directions}
+        wanted_fields = {d: sorted(f for q, e, f in todo if q == p and e == d) for d in directions}
         if not any(wanted_fields.values()):
             continue
         if ctx is not None and ctx.fanout is not None and not plan_.keep_fields:
@@ -619,9 +664,13 @@ def _target_legs(scenario: Scenario, solution: assignment.Solution, times: np.nd
     return out
 
 
-def _fan_out_legs(plan_: SpeedPlan, wanted: dict[Direction, list[int]],
-                  todo: dict[tuple[int, Direction, int], list[tuple[str, np.ndarray]]],
-                  got: dict[str, planning.Route], fanout: Fanout) -> None:
+def _fan_out_legs(
+    plan_: SpeedPlan,
+    wanted: dict[Direction, list[int]],
+    todo: dict[tuple[int, Direction, int], list[tuple[str, np.ndarray]]],
+    got: dict[str, planning.Route],
+    fanout: Fanout,
+) -> None:
     """Plan the legs on the fields ``wanted`` (per direction, speed ``plan_.profile``)
     through the fan-out, in one round, into ``got``."""
     stats, store, p = plan_.stats, plan_.store, plan_.profile
@@ -639,12 +688,24 @@ def _fan_out_legs(plan_: SpeedPlan, wanted: dict[Direction, list[int]],
         ends = "starts" if d == "to" else "ends"
         for f in fs:
             # "legs": the item's output keys (twins at one point share a field key, not legs)
-            items.append({"point": points[f].tolist(), "key": keys[f], "direction": d,
-                          ends: [other.tolist() for _, other in todo[(p, d, f)]],
-                          "legs": [key for key, _ in todo[(p, d, f)]]})
+            items.append(
+                {
+                    "point": points[f].tolist(),
+                    "key": keys[f],
+                    "direction": d,
+                    ends: [other.tolist() for _, other in todo[(p, d, f)]],
+                    "legs": [key for key, _ in todo[(p, d, f)]],
+                }
+            )
 
-    fanout.compute(plan_.inputs, plan_.speed, items, task, local,
-                   lambda batch: [key for i in batch for key in i["legs"]])
+    fanout.compute(
+        plan_.inputs,
+        plan_.speed,
+        items,
+        task,
+        local,
+        lambda batch: [key for i in batch for key in i["legs"]],
+    )
     for item in items:
         missing = [key for key in item["legs"] if key not in got]
         found = {k: v for k, v in zip(missing, store.get_many(missing), strict=True) if v}
@@ -656,8 +717,9 @@ def _fan_out_legs(plan_: SpeedPlan, wanted: dict[Direction, list[int]],
             local([item])
 
 
-def explain_unreachable(scenario: Scenario, exc: UnreachableError,
-                        datasets: DatasetStore | None = None) -> UnreachableError:
+def explain_unreachable(
+    scenario: Scenario, exc: UnreachableError, datasets: DatasetStore | None = None
+) -> UnreachableError:
     """Say why a planned target is unreachable: walled off by obstacles from every vehicle of
     the capability, or (in the same open water) against a current faster than the vehicle."""
     path = exc.path
@@ -671,12 +733,16 @@ def explain_unreachable(scenario: Scenario, exc: UnreachableError,
     if not planning.same_water(grid, convert.target_points(scenario)[j], starts):
         why = "obstacles wall it off from every such vehicle"
     elif scenario.grid.planner == "stencil":
-        why = (f"open water connects them, but against the current none of the stencil's "
-               f"{scenario.grid.stencil} move directions makes way there (the default "
-               f"'anyangle' planner steers any course)")
+        why = (
+            f"open water connects them, but against the current none of the stencil's "
+            f"{scenario.grid.stencil} move directions makes way there (the default "
+            f"'anyangle' planner steers any course)"
+        )
     else:
-        why = ("the current is faster than the vehicle on every way there: open water "
-               "connects them, but no course through it can make way against the current")
+        why = (
+            "the current is faster than the vehicle on every way there: open water "
+            "connects them, but no course through it can make way against the current"
+        )
     return UnreachableError(f"{exc.message}: {why}", path)
 
 
@@ -693,8 +759,13 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
 
     try:
-        solution = assignment.solve(problem, request.algorithm, seed=request.seed,
-                                    options=dict(request.options), progress=assignment_progress)
+        solution = assignment.solve(
+            problem,
+            request.algorithm,
+            seed=request.seed,
+            options=dict(request.options),
+            progress=assignment_progress,
+        )
     except UnreachableError as exc:
         raise explain_unreachable(scenario, exc, ctx.datasets) from None
     legs = route_legs(scenario, solution, times, planned, stats, ctx, ends)
@@ -713,7 +784,8 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
         "runtime_s": {
             "cost_matrix": stats.seconds,
             "assignment": solution.runtime_s,
-            "cache_hit": bool(planned) and stats.graphs_built == 0
+            "cache_hit": bool(planned)
+            and stats.graphs_built == 0
             and stats.fields_computed == stats.fields_replanned == 0,
             "fields_computed": stats.fields_computed,
             "fields_reused": stats.fields_reused,
@@ -728,8 +800,9 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     }
     ctx.progress(1.0)
     dump = scenario.model_dump(mode="json")
-    collection = feature_collection(dump["vehicles"], dump["targets"], legs, solution.routes,
-                                    summary)
+    collection = feature_collection(
+        dump["vehicles"], dump["targets"], legs, solution.routes, summary
+    )
     if scenario.frame is not None:
-        geo.to_wgs84(collection, scenario.frame, scenario.crs == "EPSG:4326")
+        frames.to_wgs84(collection, scenario.frame, scenario.crs == "EPSG:4326")
     return collection

@@ -16,8 +16,8 @@ import threading
 from collections import OrderedDict
 from typing import Any, Protocol
 
-from driftfleet.workers import currents
 from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.geo import currents
 
 KEY_PREFIX = "driftfleet:dataset:"
 DEFAULT_TTL_S = 30 * 24 * 3600
@@ -32,8 +32,9 @@ def dataset_id(data: bytes) -> str:
 
 
 class DatasetStore(Protocol):
-    def put(self, dataset_id: str, data: bytes, meta: dict[str, Any], owner: str | None) -> None:
-        ...
+    def put(
+        self, dataset_id: str, data: bytes, meta: dict[str, Any], owner: str | None
+    ) -> None: ...
 
     def meta(self, dataset_id: str, owner: str | None) -> dict[str, Any] | None: ...
 
@@ -93,8 +94,9 @@ class RedisDatasets:
         return bytes(value) if value is not None else None
 
 
-def with_currents(scenario: dict[str, Any], data: bytes, time: str | None = None,
-                  depth: float | None = None) -> tuple[dict[str, Any], MemoryDatasets]:
+def with_currents(
+    scenario: dict[str, Any], data: bytes, time: str | None = None, depth: float | None = None
+) -> tuple[dict[str, Any], MemoryDatasets]:
     """``scenario`` (a wire dict) with its field replaced by the NetCDF ``data`` (keeping a
     dataset field's other choices), and a memory store holding it: what the CLI's
     ``--currents`` and ``driftfleet.solve(currents=...)`` do.
@@ -108,8 +110,11 @@ def with_currents(scenario: dict[str, Any], data: bytes, time: str | None = None
     found = dataset_id(data)
     store.put(found, data, currents.info(data, found), None)
     old = scenario.get("field") or {}
-    field = {k: old[k] for k in ("u", "v", "time", "depth", "land")
-             if old.get("kind") == "dataset" and k in old}
+    field = {
+        k: old[k]
+        for k in ("u", "v", "time", "depth", "land")
+        if old.get("kind") == "dataset" and k in old
+    }
     field.update(kind="dataset", id=found)
     if time is not None:
         field["time"] = time
@@ -122,8 +127,14 @@ _SLICES: OrderedDict[tuple[Any, ...], currents.CurrentSlice] = OrderedDict()
 _SLICES_LOCK = threading.Lock()
 
 
-def current_slice(store: DatasetStore | None, dataset_id: str, u: str | None, v: str | None,
-                  time: str | None, depth: float | None) -> currents.CurrentSlice:
+def current_slice(
+    store: DatasetStore | None,
+    dataset_id: str,
+    u: str | None,
+    v: str | None,
+    time: str | None,
+    depth: float | None,
+) -> currents.CurrentSlice:
     """The selected slice of a stored dataset (decoded once per process and selection).
 
     Raises

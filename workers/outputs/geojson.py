@@ -12,7 +12,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-
 from driftfleet.workers.planning import Route
 
 
@@ -42,8 +41,9 @@ def join_legs(
     return np.concatenate(points), np.concatenate(etas), np.concatenate(headings)
 
 
-def distinct_waypoints(points: np.ndarray, eta: np.ndarray, heading: np.ndarray
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def distinct_waypoints(
+    points: np.ndarray, eta: np.ndarray, heading: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Waypoints without repeats: a zero-length leg (a target at the vehicle's own position, or
     two targets at one spot) would give a LineString with a zero-length segment, or of one
     repeated position, which is no valid geometry. Of a run of repeats the last stays: its ETA
@@ -85,15 +85,20 @@ def feature_collection(
             waits = service + [0.0] * (len(legs[k]) - len(service))
             points, eta, heading = join_legs(legs[k], waits)
             properties["travel_time"] = float(eta[-1]) + waits[-1]
-            arrival = np.cumsum([0.0] + [leg.travel_time + w for leg, w in
-                                         zip(legs[k], waits, strict=True)])[1:] - waits
+            arrival = (
+                np.cumsum(
+                    [0.0] + [leg.travel_time + w for leg, w in zip(legs[k], waits, strict=True)]
+                )[1:]
+                - waits
+            )
             properties["arrival"] = [float(a) for a in arrival[: len(service)]]
-            properties["departure"] = [float(a + w) for a, w in zip(arrival, service,
-                                                                     strict=False)]
+            properties["departure"] = [float(a + w) for a, w in zip(arrival, service, strict=False)]
             points, eta, heading = distinct_waypoints(points.round(6), eta, heading)
             geometry = (
-                {"type": "LineString", "coordinates": points.tolist()} if len(points) > 1
-                else {"type": "Point", "coordinates": points[0].tolist()})
+                {"type": "LineString", "coordinates": points.tolist()}
+                if len(points) > 1
+                else {"type": "Point", "coordinates": points[0].tolist()}
+            )
             properties["eta"] = _finite_or_none(eta)
             properties["heading"] = _finite_or_none(heading)
             properties["leg_times"] = [float(leg.travel_time) for leg in legs[k]]

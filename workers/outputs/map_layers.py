@@ -19,10 +19,9 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
-
 from driftfleet.schemas.scenario import PlanningInputs
-from driftfleet.workers import convert
+from driftfleet.workers.pipeline import convert
+from pydantic import ValidationError
 
 GEOGRAPHIC = "EPSG:4326"
 WGS84_A, WGS84_E2 = 6_378_137.0, 6.69437999014e-3
@@ -30,10 +29,26 @@ WGS84_A, WGS84_E2 = 6_378_137.0, 6.69437999014e-3
 FIELD_LATTICE = 21
 """Arrows along the longer side of the region: coarse enough to read each arrow."""
 PALETTE = (
-    "#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e",
-    "#17becf", "#e377c2", "#8c564b", "#bcbd22", "#393b79",
-    "#ad494a", "#637939", "#7b4173", "#3182bd", "#e6550d",
-    "#31a354", "#756bb1", "#636363", "#843c39", "#8c6d31",
+    "#1f77b4",
+    "#d62728",
+    "#2ca02c",
+    "#9467bd",
+    "#ff7f0e",
+    "#17becf",
+    "#e377c2",
+    "#8c564b",
+    "#bcbd22",
+    "#393b79",
+    "#ad494a",
+    "#637939",
+    "#7b4173",
+    "#3182bd",
+    "#e6550d",
+    "#31a354",
+    "#756bb1",
+    "#636363",
+    "#843c39",
+    "#8c6d31",
 )
 """Route colours, one per vehicle in scenario order (matplotlib's tab10 then darker tones);
 chosen apart from the field's viridis scale and the grey of the obstacles."""
@@ -56,8 +71,9 @@ def _rings(obstacle: dict[str, Any]) -> list[list[list[float]]]:
         return [[list(map(float, p)) for p in obstacle["vertices"]]]
     if kind == "geojson":  # a GeoJSON Polygon or MultiPolygon, holes allowed
         geometry = obstacle["geometry"]
-        polygons = ([geometry["coordinates"]] if geometry["type"] == "Polygon"
-                    else geometry["coordinates"])
+        polygons = (
+            [geometry["coordinates"]] if geometry["type"] == "Polygon" else geometry["coordinates"]
+        )
         return [[list(map(float, p[:2])) for p in ring] for poly in polygons for ring in poly]
     return []
 
@@ -68,8 +84,9 @@ def _oriented(rings: list[list[list[float]]]) -> list[list[list[float]]]:
     out = []
     for k, ring in enumerate(rings):
         xy = np.asarray(ring, dtype=float)
-        area = 0.5 * float(np.sum(xy[:, 0] * np.roll(xy[:, 1], -1)
-                                  - np.roll(xy[:, 0], -1) * xy[:, 1]))
+        area = 0.5 * float(
+            np.sum(xy[:, 0] * np.roll(xy[:, 1], -1) - np.roll(xy[:, 0], -1) * xy[:, 1])
+        )
         out.append(ring if (area > 0) == (k == 0) else ring[::-1])
     return out
 
@@ -109,8 +126,11 @@ def _frame(scenario: dict[str, Any], geographic: bool) -> Frame | None:
 
 
 def _obstacles(scenario: dict[str, Any], frame: Frame) -> list[list[list[list[float]]]]:
-    return [_oriented([frame(np.asarray(ring)).tolist() for ring in rings])
-            for o in scenario.get("obstacles") or [] if (rings := _rings(o))]
+    return [
+        _oriented([frame(np.asarray(ring)).tolist() for ring in rings])
+        for o in scenario.get("obstacles") or []
+        if (rings := _rings(o))
+    ]
 
 
 def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | None:
@@ -127,7 +147,8 @@ def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | N
     r = scenario["region"]
     try:
         inputs = PlanningInputs.model_validate(
-            {"region": r, "grid": scenario.get("grid", {}), "field": data})
+            {"region": r, "grid": scenario.get("grid", {}), "field": data}
+        )
     except ValidationError:  # a kind this module does not know (e.g. a newer dataset field)
         return None
     field = convert.planning_spec(inputs).field
@@ -158,18 +179,20 @@ def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | N
 def _stops(properties: dict[str, Any]) -> list[dict[str, Any]]:
     """Each visited target with its ETA: leg k ends at the k-th target of the route."""
     etas = np.cumsum(properties.get("leg_times") or [])
-    return [{"target": t, "eta": float(eta)} for t, eta in zip(properties["targets"], etas,
-                                                               strict=False)]
+    return [
+        {"target": t, "eta": float(eta)}
+        for t, eta in zip(properties["targets"], etas, strict=False)
+    ]
 
 
-def _extent(points: list[list[float]], scenario: dict[str, Any], frame: Frame | None,
-            geographic: bool) -> list[float]:
+def _extent(
+    points: list[list[float]], scenario: dict[str, Any], frame: Frame | None, geographic: bool
+) -> list[float]:
     """[x_min, y_min, x_max, y_max] of the region (when planned) and everything drawn."""
     xy = np.asarray(points, dtype=float).reshape(-1, 2)
     if scenario.get("cost_matrix") is None and "region" in scenario and frame is not None:
         r = scenario["region"]
-        xy = np.vstack([xy, frame(np.array([[r["x_min"], r["y_min"]],
-                                            [r["x_max"], r["y_max"]]]))])
+        xy = np.vstack([xy, frame(np.array([[r["x_min"], r["y_min"]], [r["x_max"], r["y_max"]]]))])
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     # A single point (or a straight line) still needs an area to draw in.
     floor = 1e-3 if geographic else 1.0
@@ -193,21 +216,28 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
             line = coords if geometry["type"] == "LineString" else [coords]
             line = [list(map(float, c[:2])) for c in line]
             drawn.extend(line)
-            routes.append({
-                "vehicle": p["vehicle"],
-                "capability": p["capability"],
-                "speed": p.get("speed"),
-                "colour": colours.get(p["vehicle"], vehicle_colour(len(colours))),
-                "coordinates": line,
-                "travel_time": float(p.get("travel_time", 0.0)),
-                "stops": _stops(p),
-            })
+            routes.append(
+                {
+                    "vehicle": p["vehicle"],
+                    "capability": p["capability"],
+                    "speed": p.get("speed"),
+                    "colour": colours.get(p["vehicle"], vehicle_colour(len(colours))),
+                    "coordinates": line,
+                    "travel_time": float(p.get("travel_time", 0.0)),
+                    "stops": _stops(p),
+                }
+            )
         elif p.get("role") == "target":
             position = list(map(float, coords[:2]))
             drawn.append(position)
-            targets.append({"id": p["target"], "position": position,
-                            "demands": list(p.get("demands", [])),
-                            "visited_by": dict(p.get("visited_by", {}))})
+            targets.append(
+                {
+                    "id": p["target"],
+                    "position": position,
+                    "demands": list(p.get("demands", [])),
+                    "visited_by": dict(p.get("visited_by", {})),
+                }
+            )
     frame = _frame(scenario, geographic)
     mid_lat = 0.0
     extent = _extent(drawn, scenario, frame, geographic)
@@ -216,8 +246,9 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
     return {
         "name": scenario.get("name"),
         "crs": crs,
-        "axes": (["longitude (°E)", "latitude (°N)"] if geographic
-                 else ["x east (m)", "y north (m)"]),
+        "axes": (
+            ["longitude (°E)", "latitude (°N)"] if geographic else ["x east (m)", "y north (m)"]
+        ),
         # Degrees of longitude shrink with latitude: the renderers stretch y by this factor so
         # that a metre is as long east as north (an equirectangular view, no tiles needed).
         "aspect": 1.0 / math.cos(math.radians(mid_lat)) if geographic else 1.0,
@@ -226,6 +257,16 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
         "obstacles": _obstacles(scenario, frame) if frame else [],
         "routes": routes,
         "targets": targets,
-        "legend": {k: summary.get(k) for k in ("algorithm", "seed", "objective", "lower_bound",
-                                               "q", "paper_lower_bound", "paper_q")},
+        "legend": {
+            k: summary.get(k)
+            for k in (
+                "algorithm",
+                "seed",
+                "objective",
+                "lower_bound",
+                "q",
+                "paper_lower_bound",
+                "paper_q",
+            )
+        },
     }
