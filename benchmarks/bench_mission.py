@@ -27,11 +27,12 @@ from typing import Any
 
 import numpy as np
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import pipeline, planning
+from driftfleet.workers import planning
 from driftfleet.workers.assignment import Problem, check_routes, solve
 from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.errors import InfeasibleError, MissionError
-from driftfleet.workers.pipeline import convert
+from driftfleet.workers.pipeline import mission_of
+from driftfleet.workers.pipeline.problem import problem_of
 
 from driftfleet.paper.scenarios import paper_scenario
 
@@ -47,13 +48,12 @@ OBJECTIVES: tuple[Objective, ...] = ("total_time", "makespan")
 def paper_problem(n: int, heterogeneity: int, index: int) -> Problem:
     """The paper's scenario ``(n, |A|, index)`` planned, as an unconstrained Problem."""
     scenario = Scenario.model_validate(paper_scenario(n, heterogeneity, index))
+    mission = mission_of(scenario)
+    assert mission.spec is not None
     matrix = planning.cost_matrix(
-        convert.planning_spec(scenario),
-        convert.target_points(scenario),
-        convert.vehicle_points(scenario),
-        [v.speed for v in scenario.vehicles],
+        mission.spec, mission.targets, mission.vehicles, [v.speed for v in scenario.vehicles]
     )
-    return pipeline.problem_of(scenario, matrix.times)
+    return problem_of(mission, matrix.times)
 
 
 def run_one(problem: Problem, algorithm: str, options: dict[str, Any]) -> dict[str, Any]:

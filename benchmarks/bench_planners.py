@@ -90,13 +90,14 @@ def paper_errors(
 def pipeline_seconds(planner: str, stencil: int, cell: float) -> float:
     from driftfleet.schemas.jobs import JobRequest
     from driftfleet.workers import pipeline
+    from driftfleet.workers.pipeline.graphs import clear_graphs
 
     from driftfleet.paper.scenarios import paper_scenario
 
     scenario = paper_scenario(50, 10, 0, 0, cell, stencil, None)
     scenario["grid"]["planner"] = planner
     request = JobRequest.model_validate({"scenario": scenario, "algorithm": "greedy"})
-    pipeline._GRAPHS.clear()  # a cold matrix: nothing planned in this process before
+    clear_graphs()  # a cold matrix: nothing planned in this process before
     result = pipeline.solve_request(request, pipeline.Context())
     return float(result["summary"]["runtime_s"]["cost_matrix"])
 

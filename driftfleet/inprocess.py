@@ -10,19 +10,8 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 
 from driftfleet.schemas import FeatureCollection, JobRequest
-from driftfleet.workers.errors import InvalidInputError, MissionError, issues_message
-from driftfleet.workers.pipeline import Context, solve_request
-
-
-def invalid_input(exc: ValidationError) -> InvalidInputError:
-    """A pydantic error as the domain's InvalidInputError: the first culprit's path, and a
-    message naming up to ten of them."""
-    errors: list[dict[str, object]] = [
-        {"loc": list(e["loc"]), "msg": e["msg"], "type": e["type"]}
-        for e in exc.errors(include_url=False)
-    ]
-    path = tuple(exc.errors()[0]["loc"]) if errors else ()
-    return InvalidInputError(issues_message(errors), path, errors)
+from driftfleet.workers.errors import MissionError
+from driftfleet.workers.pipeline import Context, invalid_input, solve_request
 
 
 def job_request(

@@ -179,7 +179,7 @@ class EmbeddedBackend:
     kind = "embedded"
 
     def __init__(self, settings: Settings) -> None:
-        from driftfleet.workers.runtime.cache import MemoryStore
+        from driftfleet.workers.pipeline.cache import MemoryStore
 
         self.settings = settings
         self.store = MemoryStore()

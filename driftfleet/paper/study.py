@@ -106,10 +106,11 @@ def run_scenario(key: tuple[int, int, int], settings: Settings) -> list[dict[str
     whose numbers are NaN and whose ``status`` carries the reason.
     """
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import pipeline, planning
+    from driftfleet.workers import planning
     from driftfleet.workers.assignment import solve
     from driftfleet.workers.errors import MissionError
-    from driftfleet.workers.pipeline import convert
+    from driftfleet.workers.pipeline import mission_of
+    from driftfleet.workers.pipeline.problem import problem_of
 
     n, a, index = key
     scenario = Scenario.model_validate(
@@ -124,14 +125,13 @@ def run_scenario(key: tuple[int, int, int], settings: Settings) -> list[dict[str
         )
     )
     started = time.perf_counter()
+    mission = mission_of(scenario)
+    assert mission.spec is not None
     matrix = planning.cost_matrix(
-        convert.planning_spec(scenario),
-        convert.target_points(scenario),
-        convert.vehicle_points(scenario),
-        [v.speed for v in scenario.vehicles],
+        mission.spec, mission.targets, mission.vehicles, [v.speed for v in scenario.vehicles]
     )
     cost_matrix_s = time.perf_counter() - started
-    problem = pipeline.problem_of(scenario, matrix.times)
+    problem = problem_of(mission, matrix.times)
     seed = algorithm_seed(settings.seed, n, a, index)
     rows = []
     for algorithm in settings.algorithms:

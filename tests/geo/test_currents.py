@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import planning
-from driftfleet.workers.geo import currents
-from driftfleet.workers.pipeline import convert
+from driftfleet.workers.geo import currents, world
 
 from tests.geo.helpers import (
     cmems_bytes,
@@ -44,7 +43,7 @@ def test_cmems_and_hycom_layouts_give_the_same_planning_field() -> None:
     assert float(hycom["lon"][0]) < 1e-3 and float(hycom["lon"][-1]) > 359
     store, (cmems_id, hycom_id) = store_with(to_bytes(ds), to_bytes(hycom))
     specs = [
-        convert.planning_spec(Scenario.model_validate(shifted_scenario(i)), store)
+        world.planning_spec(Scenario.model_validate(shifted_scenario(i)), store)
         for i in (cmems_id, hycom_id)
     ]
     a, b = (s.field for s in specs)
@@ -80,7 +79,7 @@ def test_time_and_depth_are_nearest_and_default_first_and_shallowest() -> None:
 
 def test_land_is_nan_and_blocks_cells_and_still_does_not() -> None:
     store, (dataset_id,) = store_with(cmems_bytes())
-    spec = convert.planning_spec(Scenario.model_validate(scenario_with(dataset_id)), store)
+    spec = world.planning_spec(Scenario.model_validate(scenario_with(dataset_id)), store)
     mask = next(o for o in spec.obstacles if isinstance(o, planning.CellMask))
     grid = planning.rasterise(spec)
     data = currents.read(cmems_bytes())
@@ -91,7 +90,7 @@ def test_land_is_nan_and_blocks_cells_and_still_does_not() -> None:
     # The coast (north) and the island are blocked cells.
     island = frame.to_local(np.array([[4.30, 43.10]]))
     assert mask.contains(island)[0]
-    still = convert.planning_spec(
+    still = world.planning_spec(
         Scenario.model_validate(scenario_with(dataset_id, land="still")), store
     )
     assert not any(

@@ -55,8 +55,9 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     leaves the matrix columns (and fields) of its batches in the cache."""
     from driftfleet.schemas.scenario import Scenario
     from driftfleet.workers.geo.datasets import RedisDatasets
-    from driftfleet.workers.pipeline import convert, planning_inputs
-    from driftfleet.workers.runtime import cache
+    from driftfleet.workers.pipeline import cache, mission_of
+    from driftfleet.workers.pipeline.convert import planning_inputs
+    from driftfleet.workers.pipeline.graphs import clear_graphs
     from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
     from rq import Queue
     from rq.serializers import JSONSerializer
@@ -66,8 +67,9 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     RedisDatasets(redis_conn).put(dataset_id, data, {"id": dataset_id}, None)
     scenario = Scenario.model_validate(scenario_with(dataset_id))
     inputs = planning_inputs(scenario)
-    points = convert.target_points(scenario)[:2]
-    sources = convert.vehicle_points(scenario)
+    mission = mission_of(scenario, _store)
+    points = mission.targets[:2]
+    sources = mission.vehicles
     keys = [cache.field_key(cache.graph_key(inputs, 1.5), p) for p in points]
     todo = "driftfleet:fanout:test:batches"
     redis_conn.rpush(todo, 0, 1)
@@ -86,9 +88,7 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
             },
         ),
     )
-    from driftfleet.workers import pipeline
-
-    pipeline._GRAPHS.clear()  # this test process may hold the graph from an earlier test
+    clear_graphs()  # this test process may hold the graph from an earlier test
     PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(burst=True)
     job.refresh()
     # A simple (non-forking) worker runs the job in its own process: no preload, it builds.

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 from driftfleet.schemas.scenario import Scenario
-from driftfleet.workers import pipeline
-from driftfleet.workers.pipeline import convert, has_graph, planning_inputs
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.pipeline import cache, mission_of
+from driftfleet.workers.pipeline.convert import planning_inputs
+from driftfleet.workers.pipeline.graphs import clear_graphs, has_graph
 from driftfleet.workers.runtime.jobs import preload_planner
 from rq import Queue
 from rq.serializers import JSONSerializer
@@ -27,7 +27,7 @@ def _helper_payload(redis_conn: Any, planner: str, h: int) -> tuple[dict[str, An
     scenario = Scenario.model_validate(
         small_scenario(grid={"cell_size": 20, "stencil": 16, "planner": planner})
     )
-    points = convert.target_points(scenario)
+    points = mission_of(scenario).targets
     todo = f"driftfleet:fanout:preload-test-{planner}-{h}"
     redis_conn.rpush(todo, 0)
     key = f"preload-test-{planner}-{h}"
@@ -74,7 +74,7 @@ def test_preload_loads_a_helpers_planner_once_and_ignores_other_jobs(
     payload, _ = _helper_payload(redis_conn, "anyangle", 0)
     helper = queue.enqueue_call(HELPER, args=(payload,))
     key = cache.graph_key(payload["planning"], 1.0)
-    pipeline._GRAPHS.clear()  # this test process may hold it from an earlier test
+    clear_graphs()  # this test process may hold it from an earlier test
     assert preload_planner(helper) is True and has_graph(key)
     assert preload_planner(helper) is False and has_graph(key)  # already held
     solve = queue.enqueue_call("driftfleet.workers.runtime.jobs.solve", args=("{}",))

@@ -3,24 +3,25 @@ from __future__ import annotations
 import numpy as np
 from driftfleet.schemas.scenario import Scenario
 from driftfleet.workers import planning
-from driftfleet.workers.pipeline import convert, planning_inputs
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.geo import world
+from driftfleet.workers.pipeline import cache, mission_of
+from driftfleet.workers.pipeline.convert import planning_inputs
 
 from tests.helpers.scenarios import small_scenario
 
 
 def test_graph_round_trip_gives_identical_fields() -> None:
     scenario = Scenario.model_validate(small_scenario())
-    spec = convert.planning_spec(scenario)
+    spec = world.planning_spec(scenario)
     graph = planning.build_graph(spec, 1.0)
     again = planning.graph_from_arrays(
         cache.decode_arrays(cache.encode_arrays(planning.graph_arrays(graph))), spec, 1.0
     )
-    points = convert.target_points(scenario)
+    points = mission_of(scenario).targets
     a, b = planning.target_fields(graph, points), planning.target_fields(again, points)
     np.testing.assert_array_equal(a.times, b.times)
     np.testing.assert_array_equal(a.next_hop, b.next_hop)
-    sources = convert.vehicle_points(scenario)
+    sources = mission_of(scenario).vehicles
     np.testing.assert_array_equal(
         planning.times_from(graph, a, sources), planning.times_from(again, b, sources)
     )
@@ -98,10 +99,10 @@ def test_column_and_leg_keys_depend_on_sources_and_ends() -> None:
 
 def test_route_round_trip() -> None:
     scenario = Scenario.model_validate(small_scenario())
-    spec = convert.planning_spec(scenario)
+    spec = world.planning_spec(scenario)
     graph = planning.build_graph(spec, 1.0)
-    fields = planning.target_fields(graph, convert.target_points(scenario))
-    leg = planning.route(graph, fields, 0, convert.vehicle_points(scenario)[0])
+    fields = planning.target_fields(graph, mission_of(scenario).targets)
+    leg = planning.route(graph, fields, 0, mission_of(scenario).vehicles[0])
     again = cache.decode_route(cache.encode_route(leg))
     for name in ("points", "eta", "heading"):
         np.testing.assert_array_equal(getattr(again, name), getattr(leg, name))

@@ -5,8 +5,8 @@ import math
 import subprocess
 import sys
 
-from driftfleet.workers.pipeline import Context
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.geo import world
+from driftfleet.workers.pipeline import Context, cache
 from driftfleet.workers.runtime.jobs import execute
 
 from tests.helpers.processes import ROOT
@@ -136,7 +136,7 @@ def test_a_walled_off_target_blames_the_obstacles() -> None:
 
 def test_the_planner_is_part_of_the_cache_key() -> None:
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers.pipeline import planning_inputs
+    from driftfleet.workers.pipeline.convert import planning_inputs
 
     keys = {}
     for planner in ("anyangle", "stencil"):
@@ -171,15 +171,17 @@ def test_pipeline_matrix_and_legs_equal_the_pure_planner() -> None:
     import numpy as np
     from driftfleet.schemas.scenario import Scenario
     from driftfleet.workers import planning
-    from driftfleet.workers.pipeline import PlanStats, convert, plan
+    from driftfleet.workers.pipeline import PlanStats, mission_of
+    from driftfleet.workers.pipeline.matrix import plan
 
     scenario = Scenario.model_validate(small_scenario())
-    targets, vehicles = convert.target_points(scenario), convert.vehicle_points(scenario)
+    mission = mission_of(scenario)
+    targets, vehicles = mission.targets, mission.vehicles
     speeds = [v.speed for v in scenario.vehicles]
-    pure = planning.cost_matrix(convert.planning_spec(scenario), targets, vehicles, speeds)
+    pure = planning.cost_matrix(world.planning_spec(scenario), targets, vehicles, speeds)
     for keep in (True, False):
         ctx = Context(fields_in_memory_bytes=None if keep else 0)
-        times, planned = plan(scenario, ctx, PlanStats())
+        times, planned = plan(mission, ctx, PlanStats())
         n = len(targets)
         off = ~np.eye(n + len(vehicles), n, dtype=bool)
         np.testing.assert_array_equal(times[:, off], pure.times[:, off])
@@ -236,10 +238,10 @@ class _StoreFanout:
 
     def compute(self, inputs, speed, items, task, local, outputs) -> None:  # type: ignore[no-untyped-def]
         from driftfleet.schemas.scenario import PlanningInputs
-        from driftfleet.workers.pipeline import build_graph_cached, convert
         from driftfleet.workers.pipeline.batches import plan_items
+        from driftfleet.workers.pipeline.graphs import build_graph_cached
 
-        spec = convert.planning_spec(PlanningInputs.model_validate(inputs), None)
+        spec = world.planning_spec(PlanningInputs.model_validate(inputs), None)
         graph, _ = build_graph_cached(inputs, spec, speed, self.store)
         for start in range(0, len(items), 2):
             plan_items(

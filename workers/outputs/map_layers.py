@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 from driftfleet.schemas.scenario import PlanningInputs
-from driftfleet.workers.pipeline import convert
+from driftfleet.workers.geo import world
 from pydantic import ValidationError
 
 GEOGRAPHIC = "EPSG:4326"
@@ -151,7 +151,7 @@ def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | N
         )
     except ValidationError:  # a kind this module does not know (e.g. a newer dataset field)
         return None
-    field = convert.planning_spec(inputs).field
+    field = world.planning_spec(inputs).field
     width, height = r["x_max"] - r["x_min"], r["y_max"] - r["y_min"]
     step = max(width, height) / FIELD_LATTICE
     nx, ny = max(2, round(width / step)), max(2, round(height / step))

@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 import numpy as np
 from driftfleet.workers import planning
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.pipeline import cache
 
 Direction = Literal["to", "from"]
 """``"to"``: a target's time-to-go field and its matrix *column* (the times from the sources

@@ -1,92 +1,98 @@
-"""Map wire models (schemas) to the pure packages' inputs, and results back to wire dicts.
+"""The one conversion: a validated scenario becomes a frozen `Mission`.
 
 This is the one place where pydantic models meet numpy arrays and frozen dataclasses, so the
-pure packages never see pydantic and the schemas never see numpy.
+pure packages never see pydantic and the schemas never see numpy. Every position (targets,
+vehicles, recovery points) goes through the scenario's frame here, once.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from driftfleet.schemas.scenario import (
-    DatasetField,
-    GeoJSONObstacle,
-    GridField,
-    LinearField,
     PlanningInputs,
-    PolygonObstacle,
-    RectangleObstacle,
     Scenario,
-    UniformField,
     end_node,
 )
-from driftfleet.workers import planning
-from driftfleet.workers.geo import frames
+from driftfleet.workers.geo import frames, world
 from driftfleet.workers.geo.datasets import DatasetStore
+from driftfleet.workers.mission import Mission
 
 
-def planning_spec(
-    scenario: Scenario | PlanningInputs, datasets: DatasetStore | None = None
-) -> planning.PlanningSpec:
-    """The planner's view of a scenario that has a field (no caller-given cost matrix), in
-    planning metres; ``datasets`` holds the current datasets a ``dataset`` field may name."""
-    assert scenario.field is not None, "schemas guarantee a field without a cost matrix"
-    geographic = scenario.crs == "EPSG:4326"
-    kept = tuple(
-        _obstacle(o)
-        for o in scenario.obstacles
-        if not geographic and not isinstance(o, GeoJSONObstacle)
-    )
-    field = None if isinstance(scenario.field, DatasetField) else _field(scenario.field)
-    if frames.needs_mask(scenario):
-        return frames.planning_spec(scenario, field, kept, datasets)
-    assert field is not None
-    r = scenario.region
-    return planning.PlanningSpec(
-        region=planning.Region(r.x_min, r.y_min, r.x_max, r.y_max),
-        cell_size=scenario.grid.cell_size,
-        stencil=scenario.grid.stencil,
-        field=field,
-        obstacles=kept,
-        planner=scenario.grid.planner,
-    )
+def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Mission:
+    """The mission of a validated scenario: positions in planning metres, speed profiles,
+    service times, endurances, recovery points and the planner's spec (or the caller's
+    travel times); ``datasets`` holds the current datasets a ``dataset`` field may name.
 
-
-def _field(field: UniformField | LinearField | GridField) -> planning.Field:
-    if isinstance(field, UniformField):
-        return planning.UniformField(velocity=field.velocity)
-    if isinstance(field, LinearField):
-        return planning.LinearField(gradient=field.gradient, offset=field.offset)
-    return planning.GridField(
-        origin=field.origin,
-        spacing=field.spacing,
-        u=np.asarray(field.u, dtype=float),
-        v=np.asarray(field.v, dtype=float),
-    )
-
-
-def _obstacle(obstacle: RectangleObstacle | PolygonObstacle) -> planning.Obstacle:
-    if isinstance(obstacle, RectangleObstacle):
-        return planning.Rectangle(x=obstacle.x, y=obstacle.y)
-    return planning.Polygon(vertices=tuple(obstacle.vertices))
-
-
-def target_points(scenario: Scenario) -> np.ndarray:
-    """Target positions in planning metres."""
-    return frames.to_local(scenario, np.array([t.position for t in scenario.targets], dtype=float))
-
-
-def vehicle_points(scenario: Scenario) -> np.ndarray:
-    """Vehicle positions in planning metres."""
-    return frames.to_local(scenario, np.array([v.position for v in scenario.vehicles], dtype=float))
-
-
-def speed_profiles(scenario: Scenario) -> tuple[tuple[float, ...], np.ndarray]:
-    """Distinct vehicle speeds (sorted) and each vehicle's index into them."""
+    Raises
+    ------
+    PlanningError
+        A target or vehicle inside a GeoJSON obstacle or on a dataset's land.
+    """
     speeds = tuple(sorted({v.speed for v in scenario.vehicles}))
-    profiles = np.array([speeds.index(v.speed) for v in scenario.vehicles], dtype=np.int64)
-    return speeds, profiles
+    ends, end_index = _end_points(scenario)
+    given = scenario.cost_matrix is not None
+    if not given:
+        frames.check_positions(scenario, datasets)
+    dump = scenario.model_dump(mode="json", include={"targets", "vehicles"})
+    return Mission(
+        target_ids=tuple(t.id for t in scenario.targets),
+        vehicle_ids=tuple(v.id for v in scenario.vehicles),
+        demands=tuple(tuple(t.demands) for t in scenario.targets),
+        capabilities=tuple(v.capability for v in scenario.vehicles),
+        targets=_points(scenario, [t.position for t in scenario.targets]),
+        vehicles=_points(scenario, [v.position for v in scenario.vehicles]),
+        speeds=speeds,
+        profiles=np.array([speeds.index(v.speed) for v in scenario.vehicles], dtype=np.int64),
+        service=np.array([t.service_time for t in scenario.targets], dtype=float).reshape(-1),
+        endurance=np.array(
+            [math.inf if v.endurance is None else v.endurance for v in scenario.vehicles],
+            dtype=float,
+        ).reshape(-1),
+        ends=ends,
+        end_index=end_index,
+        communication_range=scenario.communication_range,
+        spec=None if given else world.planning_spec(scenario, datasets),
+        planning_inputs=None if given else planning_inputs(scenario),
+        given_times=given_times(scenario) if given else None,
+        given_end_times=given_end_times(scenario) if given else None,
+        frame=scenario.frame,
+        geographic_input=scenario.crs == "EPSG:4326",
+        target_records=tuple(dump["targets"]),
+        vehicle_records=tuple(dump["vehicles"]),
+    )
+
+
+def planning_inputs(scenario: Scenario | PlanningInputs) -> dict[str, Any]:
+    """Exactly what determines the planner's graph, as canonical wire dicts (the cache key).
+
+    The frame joins only when it is not the default, so local scenarios keep their keys."""
+    inputs = scenario.model_dump(mode="json", include={"region", "grid", "field", "obstacles"})
+    if scenario.crs != "local" or scenario.origin is not None:
+        inputs.update(crs=scenario.crs, origin=scenario.model_dump(mode="json")["origin"])
+    return inputs
+
+
+def _points(scenario: Scenario, positions: list[Any]) -> np.ndarray:
+    """Positions in the scenario's frame as ``(k, 2)`` planning metres."""
+    return frames.to_local(scenario, np.array(positions, dtype=float).reshape(-1, 2))
+
+
+def _end_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    """Distinct recovery points ``(E, 2)`` in planning metres and each vehicle's index into
+    them (-1: open route)."""
+    points: list[tuple[float, float]] = []
+    index = []
+    for v in scenario.vehicles:
+        if v.end is None:
+            index.append(-1)
+            continue
+        if v.end not in points:
+            points.append(v.end)
+        index.append(points.index(v.end))
+    return _points(scenario, points), np.array(index, dtype=np.int64)
 
 
 def given_times(scenario: Scenario) -> np.ndarray:
@@ -103,32 +109,6 @@ def given_times(scenario: Scenario) -> np.ndarray:
     )
     n = len(scenario.targets)
     return full[np.ix_(order, order[:n])][None, :, :]
-
-
-def service_times(scenario: Scenario) -> np.ndarray:
-    """(n,) each target's service time, s."""
-    return np.array([t.service_time for t in scenario.targets], dtype=float).reshape(-1)
-
-
-def endurances(scenario: Scenario) -> np.ndarray:
-    """(m,) each vehicle's endurance, s; inf where none is set."""
-    return np.array(
-        [math.inf if v.endurance is None else v.endurance for v in scenario.vehicles], dtype=float
-    ).reshape(-1)
-
-
-def end_points(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    """Distinct recovery points (E, 2) and each vehicle's index into them (-1: open route)."""
-    points: list[tuple[float, float]] = []
-    index = []
-    for v in scenario.vehicles:
-        if v.end is None:
-            index.append(-1)
-            continue
-        if v.end not in points:
-            points.append(v.end)
-        index.append(points.index(v.end))
-    return np.array(points, dtype=float).reshape(-1, 2), np.array(index, dtype=np.int64)
 
 
 def given_end_times(scenario: Scenario) -> np.ndarray:

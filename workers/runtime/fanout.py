@@ -31,7 +31,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.pipeline import cache
 
 POLL_INTERVAL_S = 0.02
 MAX_POLL_INTERVAL_S = 0.1

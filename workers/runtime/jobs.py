@@ -19,16 +19,11 @@ from typing import Any
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.schemas.scenario import PlanningInputs
 from driftfleet.workers.errors import MissionError
+from driftfleet.workers.geo import world
 from driftfleet.workers.geo.datasets import RedisDatasets
-from driftfleet.workers.pipeline import (
-    Context,
-    build_graph_cached,
-    convert,
-    has_graph,
-    solve_request,
-)
+from driftfleet.workers.pipeline import Context, cache, invalid_input, solve_request
 from driftfleet.workers.pipeline.batches import plan_items
-from driftfleet.workers.runtime import cache
+from driftfleet.workers.pipeline.graphs import build_graph_cached, has_graph
 from pydantic import ValidationError
 
 PROGRESS_MIN_INTERVAL_S = 0.25
@@ -39,8 +34,6 @@ def execute(payload: dict[str, Any] | str, ctx: Context) -> dict[str, Any]:
     """Validate, solve and map errors to the outcome convention above. The payload is a
     JobRequest's wire dict or its JSON text (the API enqueues the text it validated, so that
     nothing large is parsed or serialised on its event loop)."""
-    from driftfleet.inprocess import invalid_input
-
     try:
         if isinstance(payload, str):
             request = JobRequest.model_validate_json(payload)
@@ -160,9 +153,7 @@ def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:
 
 
 def _planner_of(job: Any, inputs: dict[str, Any], speed: float, store: cache.Store) -> Any:
-    spec = convert.planning_spec(
-        PlanningInputs.model_validate(inputs), RedisDatasets(job.connection)
-    )
+    spec = world.planning_spec(PlanningInputs.model_validate(inputs), RedisDatasets(job.connection))
     graph, _ = build_graph_cached(inputs, spec, speed, store)
     return graph
 

@@ -1,0 +1,114 @@
+"""The mission: a validated scenario converted once into what every later stage works with.
+
+`pipeline.convert.mission_of` builds it in one place from the wire model; path planning, the
+assignment problem, the route legs, the result, the exports and the map layers read it and
+never the scenario again. Every position is already in planning metres (a geographic
+scenario's lon/lat projected into its local frame), so no stage can forget the projection.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from driftfleet.schemas.frames import Frame
+    from driftfleet.workers.planning import PlanningSpec
+
+
+ARRAYS = ("targets", "vehicles", "profiles", "service", "endurance", "ends", "end_index")
+"""The array attributes, read-only once built."""
+
+
+@dataclass(frozen=True, eq=False)
+class Mission:
+    """One scenario, converted: ids, demands, positions in planning metres, speeds, times.
+
+    Attributes
+    ----------
+    target_ids, vehicle_ids : tuple of str
+        In the scenario's order; index ``j`` (targets) and ``k`` (vehicles) everywhere below.
+    demands : tuple of tuple of str
+        The capabilities each target demands.
+    capabilities : tuple of str
+        Each vehicle's capability.
+    targets, vehicles : ndarray, shape (n, 2) and (m, 2)
+        Positions in planning metres.
+    speeds : tuple of float
+        The distinct vehicle speeds, sorted: one cost-matrix layer (profile) each.
+    profiles : ndarray of int, shape (m,)
+        Each vehicle's index into ``speeds``.
+    service : ndarray, shape (n,)
+        Each target's service time, s.
+    endurance : ndarray, shape (m,)
+        Each vehicle's endurance, s (inf: none).
+    ends : ndarray, shape (E, 2)
+        The distinct recovery points, planning metres.
+    end_index : ndarray of int, shape (m,)
+        Each vehicle's recovery point in ``ends``; -1 for an open route.
+    communication_range : float
+        Range of the vehicles' network (DTAA), m.
+    spec : PlanningSpec or None
+        The planner's view of the world; None when the caller gave the travel times.
+    planning_inputs : dict or None
+        Exactly what determines the planner's graph, as canonical wire dicts (the cache key).
+    given_times : ndarray or None, shape (1, n + m, n)
+        The caller's travel times (rows targets then vehicles, columns targets; inf: none).
+    given_end_times : ndarray or None, shape (m, n)
+        The caller's times from each target to each vehicle's recovery point (0: open route).
+    frame : Frame or None
+        The local metric projection of a geographic scenario; None for local metres.
+    geographic_input : bool
+        Whether the scenario's own coordinates are lon/lat (``"crs": "EPSG:4326"``).
+    target_records, vehicle_records : tuple of dict
+        The targets and vehicles as wire dicts in the scenario's frame, for the result's
+        feature properties.
+    """
+
+    target_ids: tuple[str, ...]
+    vehicle_ids: tuple[str, ...]
+    demands: tuple[tuple[str, ...], ...]
+    capabilities: tuple[str, ...]
+    targets: np.ndarray
+    vehicles: np.ndarray
+    speeds: tuple[float, ...]
+    profiles: np.ndarray
+    service: np.ndarray
+    endurance: np.ndarray
+    ends: np.ndarray
+    end_index: np.ndarray
+    communication_range: float
+    spec: PlanningSpec | None
+    planning_inputs: dict[str, Any] | None
+    given_times: np.ndarray | None
+    given_end_times: np.ndarray | None
+    frame: Frame | None
+    geographic_input: bool
+    target_records: tuple[dict[str, Any], ...]
+    vehicle_records: tuple[dict[str, Any], ...]
+
+    def __post_init__(self) -> None:
+        for name in ARRAYS:
+            getattr(self, name).setflags(write=False)
+
+    @property
+    def n(self) -> int:
+        """Number of targets."""
+        return len(self.target_ids)
+
+    @property
+    def m(self) -> int:
+        """Number of vehicles."""
+        return len(self.vehicle_ids)
+
+    @property
+    def planned(self) -> bool:
+        """Whether travel times come from path planning (not from the caller)."""
+        return self.spec is not None
+
+    def end_of(self, k: int) -> np.ndarray | None:
+        """Vehicle ``k``'s recovery point in planning metres, or None (an open route)."""
+        e = int(self.end_index[k])
+        return None if e < 0 else self.ends[e]
