@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from driftfleet.schemas.scenario import ErrorItem, Model, Scenario, raise_at
+from driftfleet.schemas.scenario import ErrorItem, Scenario, raise_at
 from driftfleet_client.models import (
     ALGORITHMS,
     FINISHED_STATES,
@@ -18,6 +18,7 @@ from driftfleet_client.models import (
     JobList,
     JobState,
     JobStatus,
+    Model,
     Objective,
     ResultFormat,
     ValidationIssue,

@@ -18,7 +18,7 @@ STAGE=$(mktemp -d)
 trap 'rm -rf "$STAGE"' EXIT
 "$PY" -m pip install --quiet --no-deps --no-compile --no-build-isolation --target "$STAGE/site" \
   ./clients . 2>&1 | { grep -v "^WARNING: Location\|^$" || true; }
-cp -r benchmarks "$STAGE/site/benchmarks"
+cp -r benchmarks tests "$STAGE/site/"
 to_checkout() {
   sed -e "s#$STAGE/site/##g" \
       -e 's#^driftfleet/schemas/#schemas/#' -e 's#^driftfleet/workers/#workers/#' \

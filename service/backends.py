@@ -550,7 +550,7 @@ class RQBackend:
                 send_stop_job_command(self.connection, job_id, serializer=self.serializer)
                 asked = time.monotonic()
             time.sleep(0.02)
-        job.refresh()
+        job.refresh()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return self._view(job)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
@@ -570,7 +570,7 @@ class RQBackend:
         try:
             registry.cleanup()
         finally:
-            self.queue.release_maintenance_lock()
+            self.queue.release_maintenance_lock()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return True
 
     @staticmethod

@@ -48,8 +48,8 @@ class Mission:
         The distinct recovery points, planning metres.
     end_index : ndarray of int, shape (m,)
         Each vehicle's recovery point in ``ends``; -1 for an open route.
-    communication_range : float
-        Range of the vehicles' network (DTAA), m.
+    communication_range : float or None
+        Range of the vehicles' network (DTAA), m; None: unlimited.
     spec : PlanningSpec or None
         The planner's view of the world; None when the caller gave the travel times.
     planning_inputs : dict or None
@@ -79,7 +79,7 @@ class Mission:
     endurance: np.ndarray
     ends: np.ndarray
     end_index: np.ndarray
-    communication_range: float
+    communication_range: float | None
     spec: PlanningSpec | None
     planning_inputs: dict[str, Any] | None
     given_times: np.ndarray | None
