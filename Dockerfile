@@ -10,15 +10,15 @@ FROM python:3.11-slim AS build
 WORKDIR /src
 RUN python -m venv /opt/venv
 ENV PATH=/opt/venv/bin:$PATH PIP_NO_CACHE_DIR=1 PIP_DISABLE_PIP_VERSION_CHECK=1
-COPY pyproject.toml README.md ./
-# driftfleet/ and driftfleet_client hold links to the folders below (one import namespace)
+COPY pyproject.toml README.md LICENSE ./
+# schemas/, workers/ and service/ install as driftfleet.schemas, ... (package-dir); the SDK in
+# clients/ is its own distribution, a dependency of the server: both from this checkout.
 COPY driftfleet driftfleet
-COPY driftfleet_client driftfleet_client
 COPY schemas schemas
 COPY workers workers
 COPY service service
 COPY clients clients
-RUN pip install .
+RUN pip install ./clients .
 
 FROM python:3.11-slim AS runtime
 RUN useradd --system --uid 10001 --home-dir /app --create-home driftfleet
