@@ -37,9 +37,10 @@ class Mission:
     targets, vehicles : ndarray, shape (n, 2) and (m, 2)
         Positions in planning metres.
     speeds : tuple of float
-        The distinct vehicle speeds, sorted: one cost-matrix layer (profile) each.
+        The distinct vehicle speeds, sorted: one cost-matrix layer (profile) each; empty
+        when the caller gave the travel times (one layer, every vehicle's profile 0).
     profiles : ndarray of int, shape (m,)
-        Each vehicle's index into ``speeds``.
+        Each vehicle's cost-matrix layer (its index into ``speeds``).
     service : ndarray, shape (n,)
         Each target's service time, s.
     endurance : ndarray, shape (m,)

@@ -31,9 +31,10 @@ def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Miss
     PlanningError
         A target or vehicle inside a GeoJSON obstacle or on a dataset's land.
     """
-    speeds = tuple(sorted({v.speed for v in scenario.vehicles}))
-    ends, end_index = _end_points(scenario)
     given = scenario.cost_matrix is not None
+    # Given times are the vehicles' own: one layer whatever their speeds.
+    speeds = () if given else tuple(sorted({v.speed for v in scenario.vehicles}))
+    ends, end_index = _end_points(scenario)
     if not given:
         frames.check_positions(scenario, datasets)
     dump = scenario.model_dump(mode="json", include={"targets", "vehicles"})
@@ -45,7 +46,9 @@ def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Miss
         targets=_points(scenario, [t.position for t in scenario.targets]),
         vehicles=_points(scenario, [v.position for v in scenario.vehicles]),
         speeds=speeds,
-        profiles=np.array([speeds.index(v.speed) for v in scenario.vehicles], dtype=np.int64),
+        profiles=np.array(
+            [speeds.index(v.speed) if speeds else 0 for v in scenario.vehicles], dtype=np.int64
+        ),
         service=np.array([t.service_time for t in scenario.targets], dtype=float).reshape(-1),
         endurance=np.array(
             [math.inf if v.endurance is None else v.endurance for v in scenario.vehicles],
