@@ -228,7 +228,7 @@ def cmd_worker(args: argparse.Namespace) -> int:
     # ~0.5 s of imports and ~1 s of kernel loading.
     import driftfleet.workers.pipeline
     import driftfleet.workers.runtime.jobs  # noqa: F401
-    from driftfleet.workers.planning.planner import warm_up
+    from driftfleet.workers.planning.warm_up import warm_up
 
     warm_up()
 

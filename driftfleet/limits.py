@@ -8,7 +8,8 @@ speeds (see README, "Scale"). This module imports nothing, so the pure planning 
 schemas share it (one formula for the number of cells).
 """
 
-from math import ceil
+import sys
+from math import ceil, isfinite
 
 MAX_CELLS = 1_000_000
 """Grid cells over the region: ``grid_shape(...)``'s ny * nx. Each target and distinct speed
@@ -49,8 +50,12 @@ def cells_along(extent: float, cell_size: float) -> int:
     """Cells needed to cover ``extent`` metres: ceil(extent / cell_size), at least 1.
 
     A relative slack of 1e-9 keeps exact multiples exact despite floating-point division
-    (700 m of 0.7 m cells is 1000 columns, not 1001)."""
-    return max(1, ceil(extent / cell_size - 1e-9))
+    (700 m of 0.7 m cells is 1000 columns, not 1001). A ratio too large for a float (a
+    subnormal cell size) counts as more cells than any limit allows."""
+    ratio = extent / cell_size
+    if not isfinite(ratio):
+        return sys.maxsize
+    return max(1, ceil(ratio - 1e-9))
 
 
 def grid_shape(width: float, height: float, cell_size: float) -> tuple[int, int]:

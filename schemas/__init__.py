@@ -13,9 +13,11 @@ from driftfleet.schemas.jobs import (
 )
 from driftfleet.schemas.result import Feature, FeatureCollection, Runtime, Summary
 from driftfleet.schemas.scenario import CostMatrix, Scenario, Target, Vehicle
+from driftfleet_client.models import ErrorCode
 
 __all__ = [
     "CostMatrix",
+    "ErrorCode",
     "ErrorInfo",
     "ErrorResponse",
     "Feature",

@@ -82,15 +82,3 @@ def local_bounds(
     xy = frame.to_local(region_outline(x_min, y_min, x_max, y_max))
     lo, hi = xy.min(axis=0), xy.max(axis=0)
     return float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1])
-
-
-def densify(ring: np.ndarray, step_deg: float = 0.05) -> np.ndarray:
-    """A lon/lat ring (closing edge implied) with points inserted every ``step_deg`` at most, so
-    its edges, straight in lon/lat, stay close to that shape once projected."""
-    v = np.asarray(ring, dtype=float).reshape(-1, 2)
-    out = []
-    for a, b in zip(v, np.roll(v, -1, axis=0), strict=True):
-        n = max(1, int(np.ceil(np.max(np.abs(b - a)) / step_deg)))
-        t = np.arange(n)[:, None] / n
-        out.append(a + t * (b - a))
-    return np.vstack(out)

@@ -15,7 +15,7 @@ PY=.venv/bin/python
 .venv/bin/ruff format --check .
 
 STAGE=$(mktemp -d)
-trap 'rm -rf "$STAGE"' EXIT
+trap 'rm -rf "$STAGE" build clients/build' EXIT  # pip builds in the source tree
 "$PY" -m pip install --quiet --no-deps --no-compile --no-build-isolation --target "$STAGE/site" \
   ./clients . 2>&1 | { grep -v "^WARNING: Location\|^$" || true; }
 cp -r benchmarks tests "$STAGE/site/"

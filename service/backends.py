@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import threading
 import time
 import uuid
@@ -39,6 +40,8 @@ EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
 CANCEL_WAIT_S = 2.0
 """How long a DELETE waits for a worker to confirm that it stopped a running job."""
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -151,7 +154,6 @@ class JobCanceledError(Exception):
 @dataclass
 class _Record:
     owner: str | None
-    submitted: float
     created: float
     status: str = QUEUED
     progress: float = 0.0
@@ -208,7 +210,6 @@ class EmbeddedBackend:
                 self.idempotent[idempotency[0]] = job_id
             self.jobs[job_id] = _Record(
                 owner=owner,
-                submitted=time.monotonic(),
                 request=as_text(payload),
                 created=time.time(),
                 idempotency=idempotency,
@@ -248,6 +249,7 @@ class EmbeddedBackend:
         try:
             returned = execute(payload, ctx)
         except Exception as exc:
+            logger.exception("embedded job %s crashed", job_id)
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
         with self.lock:
             if record.status != RUNNING:  # timed out or canceled meanwhile: keep that

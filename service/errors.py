@@ -8,12 +8,14 @@ ASGI layers (the body-size limit) that answer before any route runs.
 from __future__ import annotations
 
 import json
+import logging
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 from driftfleet.schemas.jobs import ErrorResponse
 from driftfleet.workers.errors import issues_message
+from driftfleet_client.models import ErrorCode
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
@@ -21,6 +23,8 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+
+logger = logging.getLogger(__name__)
 
 CODE_BY_STATUS = {
     400: "bad_request",
@@ -173,18 +177,11 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
         return _answer(422, error_body("invalid_input", message, path, detail=issues))
 
     @app.exception_handler(ArithmeticError)
-    async def out_of_range(request: Request, exc: ArithmeticError) -> JSONResponse:
-        # Only input can drive our validators into overflow (e.g. a subnormal cell_size makes
-        # the cell count infinite); it is the caller's error, not a server fault.
-        message = f"a number is out of range: {exc}"
-        return _answer(
-            422,
-            error_body(
-                "invalid_input",
-                message,
-                detail=[{"loc": ["body"], "msg": message, "type": "out_of_range"}],
-            ),
-        )
+    async def arithmetic(request: Request, exc: ArithmeticError) -> JSONResponse:
+        # Validation turns every out-of-range input into a 422 first: an ArithmeticError that
+        # reaches here is the server's fault, logged with its traceback.
+        logger.error("%s %s failed", request.method, request.url.path, exc_info=exc)
+        return _answer(500, error_body(ErrorCode.internal_error, "internal server error"))
 
     async def unavailable(request: Request, exc: Exception) -> JSONResponse:
         return _answer(

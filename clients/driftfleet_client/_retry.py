@@ -120,10 +120,6 @@ class RetryPolicy:
         """A fresh random source for the jitter, seeded with ``seed``."""
         return random.Random(self.seed)
 
-    def should_retry_response(self, response: httpx.Response) -> bool:
-        """Whether this answer's status means "try again later"."""
-        return response.status_code in self.retry_statuses
-
     @staticmethod
     def should_retry_exception(
         exc: httpx.TransportError, method: str, *, keyed: bool = False

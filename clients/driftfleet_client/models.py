@@ -39,6 +39,43 @@ class JobState(StrEnum):
     canceled = "canceled"
 
 
+class ErrorCode(StrEnum):
+    """The stable, machine-readable ``code`` of every error: a job's (``JobStatus.error``) and
+    an answer's (`ErrorResponse`). New codes may be added; existing ones keep their meaning."""
+
+    # A job's own failure (also the code of a 409 for its result).
+    invalid_input = "invalid_input"
+    planning_error = "planning_error"
+    unreachable = "unreachable"
+    assignment_error = "assignment_error"
+    infeasible = "infeasible"
+    invalid_dataset = "invalid_dataset"
+    timeout = "timeout"
+    canceled = "canceled"
+    internal_error = "internal_error"
+    # The API's answers.
+    bad_request = "bad_request"
+    invalid_gzip = "invalid_gzip"
+    unsupported_encoding = "unsupported_encoding"
+    unauthorized = "unauthorized"
+    missing_api_key = "missing_api_key"
+    invalid_api_key = "invalid_api_key"
+    not_found = "not_found"
+    job_not_found = "job_not_found"
+    dataset_not_found = "dataset_not_found"
+    method_not_allowed = "method_not_allowed"
+    body_timeout = "body_timeout"
+    conflict = "conflict"
+    not_ready = "not_ready"
+    already_finished = "already_finished"
+    idempotency_key_reused = "idempotency_key_reused"
+    export_unavailable = "export_unavailable"
+    payload_too_large = "payload_too_large"
+    rate_limited = "rate_limited"
+    validation_busy = "validation_busy"
+    queue_unavailable = "queue_unavailable"
+
+
 class ResultFormat(StrEnum):
     """What ``GET /v1/jobs/{id}/result`` answers."""
 

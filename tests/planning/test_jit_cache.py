@@ -36,7 +36,7 @@ def test_the_active_cache_dir_is_writable():
 def test_warm_up_loads_the_kernels_a_forked_worker_inherits() -> None:
     import time
 
-    from driftfleet.workers.planning.planner import warm_up
+    from driftfleet.workers.planning.warm_up import warm_up
 
     warm_up()
     started = time.perf_counter()

@@ -6,7 +6,7 @@ fields themselves for jobs that keep them, or route legs."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any, Literal
+from typing import Any, Literal, Required, TypedDict
 
 import numpy as np
 from driftfleet.workers import planning
@@ -19,11 +19,17 @@ to it); ``"from"`` (any-angle planner): a vehicle start's forward field and its 
 columns measured from the vehicles would need every target's field again."""
 
 
-Item = dict[str, Any]
-"""One field of a batch, JSON-able: ``{"point": [x, y], "key": field key, "direction": "to" |
-"from"}`` (the task's direction when absent), plus ``"starts": [[x, y], ...]`` ("to") or
-``"ends"`` ("from") when the legs from those starts (to those ends) are wanted instead of
-matrix lines, with ``"legs"``: their store keys."""
+class Item(TypedDict, total=False):
+    """One field of a batch, JSON-able: its point and field key, its direction (the task's
+    when absent), and, when the legs from those starts (to those ends) are wanted instead of
+    matrix lines, ``starts`` ("to") or ``ends`` ("from") with ``legs``, their store keys."""
+
+    point: Required[list[float]]
+    key: Required[str]
+    direction: Direction
+    starts: list[list[float]]
+    ends: list[list[float]]
+    legs: list[str]
 
 
 def plan_fields(

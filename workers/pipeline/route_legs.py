@@ -157,18 +157,20 @@ def _fan_out_legs(
     items: list[Item] = []
     for d, fs in wanted.items():
         points, keys, _ = plan_.of(d)
-        ends = "starts" if d == "to" else "ends"
         for f in fs:
             # "legs": the item's output keys (twins at one point share a field key, not legs)
-            items.append(
-                {
-                    "point": points[f].tolist(),
-                    "key": keys[f],
-                    "direction": d,
-                    ends: [other.tolist() for _, other in todo[(p, d, f)]],
-                    "legs": [key for key, _ in todo[(p, d, f)]],
-                }
-            )
+            item: Item = {
+                "point": points[f].tolist(),
+                "key": keys[f],
+                "direction": d,
+                "legs": [key for key, _ in todo[(p, d, f)]],
+            }
+            others = [other.tolist() for _, other in todo[(p, d, f)]]
+            if d == "to":
+                item["starts"] = others
+            else:
+                item["ends"] = others
+            items.append(item)
 
     fanout.compute(
         plan_.inputs,

@@ -116,24 +116,3 @@ def times_to(planner: AnyAngleGrid, fields: TargetFields, target_points: np.ndar
     tgt = np.asarray(target_points, dtype=float).reshape(-1, 2)
     time_to_go.check_in_free_cells(planner, tgt, "targets")
     return out_leg_arrays(planner, fields.times, fields.next_hop, fields.points, tgt)
-
-
-def warm_up() -> None:
-    """Load (or, with an empty cache, compile) the any-angle planner's numba kernels now, on a
-    tiny raster, so that processes forked afterwards (RQ work-horses) inherit them instead of
-    each paying about a second at its first field."""
-    from driftfleet.workers.planning.fields import LinearField
-    from driftfleet.workers.planning.grid import Region
-    from driftfleet.workers.planning.routes import route, route_from
-
-    spec = PlanningSpec(
-        Region(0.0, 0.0, 60.0, 60.0), 10.0, 16, LinearField(((1e-3, 0.0), (0.0, 1e-3)), (0.1, 0.0))
-    )
-    planner = build_planner(spec, 1.0)
-    fields = target_fields(planner, np.array([[5.0, 5.0]]))
-    times_from(planner, fields, np.array([[55.0, 55.0]]))
-    route(planner, fields, 0, np.array([55.0, 55.0]))
-    assert isinstance(planner, AnyAngleGrid)
-    out = origin_fields(planner, np.array([[55.0, 55.0]]))
-    times_to(planner, out, np.array([[5.0, 5.0]]))
-    route_from(planner, out, 0, np.array([5.0, 5.0]))

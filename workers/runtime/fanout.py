@@ -32,6 +32,7 @@ from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 from driftfleet.workers.pipeline import cache
+from driftfleet.workers.pipeline.batches import Item
 
 POLL_INTERVAL_S = 0.02
 MAX_POLL_INTERVAL_S = 0.1
@@ -43,7 +44,7 @@ BATCHES_PREFIX = "driftfleet:fanout:"
 BATCHES_PER_WORKER = 32
 
 
-def _batches(items: list[dict[str, Any]], size: int) -> list[list[dict[str, Any]]]:
+def _batches(items: list[Item], size: int) -> list[list[Item]]:
     return [items[i : i + size] for i in range(0, len(items), size)]
 
 
@@ -85,10 +86,10 @@ class RQFanout:
         self,
         planning_inputs: dict[str, Any],
         speed: float,
-        items: list[dict[str, Any]],
+        items: list[Item],
         task: dict[str, Any],
-        local: Callable[[list[dict[str, Any]]], None],
-        outputs: Callable[[list[dict[str, Any]]], list[str]],
+        local: Callable[[list[Item]], None],
+        outputs: Callable[[list[Item]], list[str]],
     ) -> None:
         from rq import Queue, Retry
         from rq.job import JobStatus
