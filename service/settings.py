@@ -27,15 +27,25 @@ __all__ = [
 
 class Settings(WorkerSettings):
     api_keys: str = Field("", description="Comma-separated API keys; empty = open")
-    max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
+    max_body_bytes: int = Field(
+        limits.DEFAULT_MAX_BODY_BYTES,
+        gt=0,
+        description="Largest request body, decompressed for gzip; more: 413 before parsing",
+    )
     max_dataset_bytes: int = Field(
         limits.DEFAULT_MAX_DATASET_BYTES,
         gt=0,
         description="Largest NetCDF upload to POST /v1/datasets",
     )
     dataset_ttl_s: int = Field(30 * 24 * 3600, gt=0, description="How long Redis keeps a dataset")
-    retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
-    embedded_workers: int = Field(1, gt=0, le=32)
+    retry_after_s: int = Field(
+        DEFAULT_RETRY_AFTER_S,
+        gt=0,
+        description="Retry-After of a 503 (Redis unreachable, validation busy)",
+    )
+    embedded_workers: int = Field(
+        1, gt=0, le=32, description="Job threads of the embedded executor (no REDIS_URL)"
+    )
     redis_read_timeout_s: float = Field(
         DEFAULT_REDIS_READ_TIMEOUT_S,
         gt=0,

@@ -38,17 +38,57 @@ class WorkerSettings(BaseSettings):
         validation_alias=AliasChoices("REDIS_URL", "DRIFTFLEET_REDIS_URL"),
         description="RQ queue Redis; unset = embedded in-process executor",
     )
-    queue_name: str = DEFAULT_QUEUE
-    job_timeout_s: int = Field(DEFAULT_JOB_TIMEOUT_S, gt=0)
-    result_ttl_s: int = Field(DEFAULT_RESULT_TTL_S, gt=0)
-    failure_ttl_s: int = Field(DEFAULT_FAILURE_TTL_S, gt=0)
-    retry_max: int = Field(DEFAULT_RETRY_MAX, ge=0)
-    retry_interval_s: int = Field(DEFAULT_RETRY_INTERVAL_S, ge=0)
-    redis_timeout_s: float = Field(DEFAULT_REDIS_TIMEOUT_S, gt=0)
-    worker_monitor_interval_s: int = Field(DEFAULT_WORKER_MONITOR_INTERVAL_S, gt=0, le=600)
-    heartbeat_grace_s: int = Field(DEFAULT_HEARTBEAT_GRACE_S, gt=0, le=3600)
-    maintenance_interval_s: int = Field(DEFAULT_MAINTENANCE_INTERVAL_S, gt=0, le=3600)
-    cache_ttl_s: int = Field(7 * 24 * 3600, gt=0)
+    queue_name: str = Field(
+        DEFAULT_QUEUE, description="RQ queue the API enqueues to and the workers listen on"
+    )
+    job_timeout_s: int = Field(
+        DEFAULT_JOB_TIMEOUT_S,
+        gt=0,
+        description="Run time of one attempt; then failed, code timeout, not retried",
+    )
+    result_ttl_s: int = Field(
+        DEFAULT_RESULT_TTL_S, gt=0, description="How long a succeeded job and its result are kept"
+    )
+    failure_ttl_s: int = Field(
+        DEFAULT_FAILURE_TTL_S, gt=0, description="How long a failed job is kept"
+    )
+    retry_max: int = Field(
+        DEFAULT_RETRY_MAX, ge=0, description="More attempts after a crash or a dead worker"
+    )
+    retry_interval_s: int = Field(
+        DEFAULT_RETRY_INTERVAL_S,
+        ge=0,
+        description="Wait before a retry; 0 re-enqueues at once (else RQ's scheduler, whose "
+        "lock a dead worker holds up to 61 s)",
+    )
+    redis_timeout_s: float = Field(
+        DEFAULT_REDIS_TIMEOUT_S,
+        gt=0,
+        description="Redis connect timeout (API and workers) and the workers' read timeout",
+    )
+    worker_monitor_interval_s: int = Field(
+        DEFAULT_WORKER_MONITOR_INTERVAL_S,
+        gt=0,
+        le=600,
+        description="How often a worker heartbeats the job it runs",
+    )
+    heartbeat_grace_s: int = Field(
+        DEFAULT_HEARTBEAT_GRACE_S,
+        gt=0,
+        le=3600,
+        description="Time past a missed heartbeat after which a running job is abandoned",
+    )
+    maintenance_interval_s: int = Field(
+        DEFAULT_MAINTENANCE_INTERVAL_S,
+        gt=0,
+        le=3600,
+        description="How often every worker, idle or busy, looks for abandoned jobs",
+    )
+    cache_ttl_s: int = Field(
+        7 * 24 * 3600,
+        gt=0,
+        description="How long cache entries (matrix lines, legs, fields, graphs) live",
+    )
     cache_redis_url: str | None = Field(
         None, description="Redis for the field cache (e.g. allkeys-lru); unset = the queue's"
     )
