@@ -4,7 +4,7 @@
 #   docker run -e REDIS_URL=redis://redis:6379/0 driftfleet api
 #   docker run -e REDIS_URL=redis://redis:6379/0 driftfleet worker
 # "api" is `driftfleet serve`: deadlines for slow clients and the connection cap come from
-# DRIFTFLEET_HEADERS_TIMEOUT_S, _BODY_TIMEOUT_S, _KEEP_ALIVE_S, _MAX_CONNECTIONS (README, Operating).
+# DRIFTFLEET_HEADERS_TIMEOUT_S, _BODY_TIMEOUT_S, _KEEP_ALIVE_S, _MAX_CONNECTIONS (docs/operating.md).
 
 FROM python:3.11-slim AS build
 WORKDIR /src

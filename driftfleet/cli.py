@@ -197,7 +197,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     settings = get_settings()
     # Slow or idle clients cannot hold connections: deadlines for headers, bodies and
-    # keep-alive, and a cap on open connections (README, Operating).
+    # keep-alive, and a cap on open connections (docs/operating.md).
     uvicorn.run(
         create_app(settings),
         host=args.host,

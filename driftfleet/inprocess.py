@@ -71,14 +71,14 @@ def solve(
     Parameters
     ----------
     scenario : dict or Scenario
-        The scenario of the contract (README "Scenario").
+        The scenario of the contract (docs/scenario.md).
     algorithm : {"dtaa", "ga", "greedy", "exact", "hgs"}
     seed : int
         Seed of the randomised algorithms; the same input and seed give the same result.
     options : dict, optional
-        Algorithm options (README "Algorithm options").
+        Algorithm options (docs/api.md, "Algorithm options").
     objective : {"total_time", "makespan"}
-        What to minimise (README "Mission constraints").
+        What to minimise (docs/scenario.md, "Mission constraints").
     progress : callable, optional
         Called with the fraction done, from 0 to 1.
     currents : path or bytes, optional

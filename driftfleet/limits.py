@@ -4,8 +4,8 @@ They are enforced by the pydantic models (so the OpenAPI document shows them) an
 body size, by the service before any parsing. The size limits bound a job's *time*, not its
 memory: a job keeps only the matrix entries and plans the fields of the few legs it uses
 again, so its memory grows with the cells of one chunk of fields, not with cells x targets x
-speeds (see README, "Scale"). This module imports nothing, so the pure planning package and the
-schemas share it (one formula for the number of cells).
+speeds (see docs/architecture.md, "Scale"). This module imports nothing, so the pure planning
+package and the schemas share it (one formula for the number of cells).
 """
 
 from math import ceil

@@ -1,4 +1,4 @@
-"""Wire models: the contract (README "Scenario", "Result summary", "HTTP API"). Imports only
+"""Wire models: the contract (docs/scenario.md, docs/api.md). Imports only
 driftfleet.limits and the SDK's response models (driftfleet_client.models), which it re-exports."""
 
 from driftfleet.schemas.jobs import (

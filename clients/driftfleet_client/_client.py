@@ -1,4 +1,4 @@
-"""Sync and async clients of the driftfleet HTTP API (README "HTTP API") over one base.
+"""Sync and async clients of the driftfleet HTTP API (docs/api.md) over one base.
 
 Everything that does not touch the network (configuration, URLs, request bodies, parsing,
 error mapping, retry decisions, progress) lives in `_BaseClient`; the two subclasses only

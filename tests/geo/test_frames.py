@@ -10,7 +10,7 @@ from pyproj import Geod
 
 GEOD = Geod(ellps="WGS84")
 STATED_DISTORTION = 0.0042
-"""README: aeqd's scale error is at most 0.42 % within MAX_GEO_RADIUS_M of the centre."""
+"""docs/scenario.md: aeqd's scale error is at most 0.42 % within MAX_GEO_RADIUS_M of the centre."""
 
 
 @pytest.mark.parametrize("lat0", [0.0, 43.2, 60.0, -70.0])

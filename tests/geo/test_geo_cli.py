@@ -1,4 +1,4 @@
-"""`driftfleet solve --currents ... --format ...` as a newcomer runs the README's command."""
+"""`driftfleet solve --currents ... --format ...` as a newcomer runs docs/scenario.md's command."""
 
 from __future__ import annotations
 

@@ -41,7 +41,7 @@ def routes(fc: dict[str, Any]) -> list[dict[str, Any]]:
 
 class IndependentCurrents:
     """The dataset's first slice interpolated bilinearly in lon/lat by scipy, land (NaN)
-    nodes dropping out with renormalised weights (the README's rule)."""
+    nodes dropping out with renormalised weights (the rule of docs/scenario.md)."""
 
     def __init__(self) -> None:
         ds = example().cmems_dataset()

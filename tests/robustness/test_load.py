@@ -1,6 +1,6 @@
 """A short run of benchmarks/bench_load.py (real uvicorn, two real workers, concurrent httpx
 clients on loopback): every accepted job succeeds and nothing answers 5xx. No timing asserts;
-the full 60 s numbers are in the README."""
+the full 60 s numbers are in docs/benchmarks.md."""
 
 from __future__ import annotations
 

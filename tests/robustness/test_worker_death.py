@@ -1,7 +1,7 @@
 """Worker death with real processes: the job is retried on another worker, or ends failed with
 a reason, within WORKER_DEATH_BOUND_S; it is never left running.
 
-The bound (README "Faults"): a worker heartbeats its job every worker_monitor_interval_s
+The bound (docs/operating.md, "Faults"): a worker heartbeats its job every worker_monitor_interval_s
 (10 s); the job counts as abandoned heartbeat_grace_s (10 s) after the last heartbeat; a live
 worker (idle or busy) cleans the registry every maintenance_interval_s (5 s), and the API does
 it when it is asked about a running job whose heartbeat expired. So 10 + 10 + 5 = 25 s, plus
@@ -26,7 +26,7 @@ from tests.helpers.scenarios import small_scenario
 from tests.robustness.conftest import children, kill_session, spawn_worker, stop_session
 
 WORKER_DEATH_BOUND_S = 30.0
-"""What README "Faults" promises: from SIGKILL to the job requeued (or failed)."""
+"""What docs/operating.md "Faults" promises: from SIGKILL to the job requeued (or failed)."""
 SLOW = {"scenario": small_scenario(), "algorithm": "hgs", "options": {"time_limit": 12}}
 """Long enough that a second worker (numpy, SciPy and PyVRP imports) registers while it runs,
 even on a loaded 2-core machine."""

@@ -9,7 +9,7 @@ A job whose worker is SIGKILLed (or whose machine dies) stays ``started`` until 
 entry in the StartedJobRegistry expires and some worker cleans the registry. RQ lets that take
 ``job_monitoring_interval + 60`` s plus a ``maintenance_interval`` of 10 minutes, and an idle
 worker only cleans between two 405 s dequeues while a busy one never does. `PromptWorker`
-bounds it (see README "Faults"): heartbeat every ``worker_monitor_interval_s``, expiry
+bounds it (see docs/operating.md, "Faults"): heartbeat every ``worker_monitor_interval_s``, expiry
 ``heartbeat_grace_s`` after a missed heartbeat, registry cleaning every
 ``maintenance_interval_s`` whether the worker is idle (short dequeue polls) or busy (from the
 heartbeat loop). It also survives a Redis outage instead of quitting, and does not retry a job
