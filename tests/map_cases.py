@@ -9,10 +9,19 @@ a degree of longitude is 0.58 of a degree of latitude, so a wrong aspect would s
 from __future__ import annotations
 
 import copy
+import json
 import math
+from functools import lru_cache
+from pathlib import Path
 from typing import Any
 
 from tests.conftest import small_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+GULF = ROOT / "examples" / "gulf.json"
+GULF_CURRENTS = ROOT / "examples" / "gulf_currents.nc"
+DATASET_CELL_M = 1500
+"""A coarser grid than the example's 500 m: the same mission planned in ~3 s."""
 
 LON0, LAT0 = 10.1, 54.3
 M_PER_DEG_LAT = 111_320.0
@@ -62,3 +71,33 @@ def geographic_case() -> tuple[dict[str, Any], dict[str, Any]]:
         )
     moved["summary"]["crs"] = "EPSG:4326"
     return geo, moved
+
+
+def dataset_scenario() -> dict[str, Any]:
+    """The geographic example (examples/gulf.json: lon/lat, a GeoJSON island obstacle) on a
+    coarser grid; its field names the example's dataset, examples/gulf_currents.nc."""
+    from driftfleet.workers.geo import datasets
+
+    scenario = json.loads(GULF.read_text())
+    scenario["grid"]["cell_size"] = DATASET_CELL_M
+    scenario, _ = datasets.with_currents(scenario, GULF_CURRENTS.read_bytes())
+    return scenario
+
+
+@lru_cache(maxsize=1)
+def _dataset_solved() -> tuple[str, str]:
+    import driftfleet
+
+    scenario = dataset_scenario()
+    result = driftfleet.solve(scenario, currents=GULF_CURRENTS).model_dump(mode="json")
+    return json.dumps(scenario), json.dumps(result)
+
+
+def dataset_case() -> tuple[dict[str, Any], dict[str, Any], Any]:
+    """(scenario, result, dataset store) of a dataset mission with land, solved in-process
+    once per test session."""
+    from driftfleet.workers.geo import datasets
+
+    scenario, result = (json.loads(x) for x in _dataset_solved())
+    _, store = datasets.with_currents(scenario, GULF_CURRENTS.read_bytes())
+    return scenario, result, store

@@ -67,10 +67,63 @@ def test_geographic_layers_are_lon_lat_with_the_latitude_aspect() -> None:
     assert len(layers["obstacles"]) == 1 and len(layers["obstacles"][0]) == 2
 
 
-def test_geographic_non_uniform_field_is_left_out() -> None:
+def test_geographic_linear_field_is_sampled_in_the_planners_metres() -> None:
+    # A linear field of a lon/lat scenario is defined in the planner's projected metres: the
+    # map samples it there and turns each vector back to true east/north.
+    from driftfleet.schemas.scenario import Region, frame_of
+
     scenario, result = geographic_case()
     scenario["field"] = {"kind": "linear", "gradient": [[3e-4, 0], [0, 3e-4]]}
-    assert map_layers(scenario, result)["field"] is None
+    field = map_layers(scenario, result)["field"]
+    assert field is not None
+    frame = frame_of("EPSG:4326", None, Region(**scenario["region"]))
+    assert frame is not None
+    xy = frame.to_local(np.asarray(field["points"]))
+    uv = np.column_stack([field["u"], field["v"]])
+    # A radial field: |v| = 3e-4 |x|, and outward (the rotation is under a degree here).
+    assert np.hypot(uv[:, 0], uv[:, 1]) == pytest.approx(
+        3e-4 * np.hypot(xy[:, 0], xy[:, 1]), rel=2e-3
+    )
+    cosine = (uv * xy).sum(axis=1) / np.hypot(*uv.T) / np.hypot(*xy.T)
+    assert cosine.min() > math.cos(math.radians(1))
+
+
+def test_dataset_mission_has_its_currents_land_and_etas() -> None:
+    from tests.map_cases import dataset_case
+
+    scenario, result, store = dataset_case()
+    layers = map_layers(scenario, result, store)
+    field = layers["field"]
+    assert field is not None and len(field["points"]) > 100
+    # The example's coastal jet reaches 0.7 m/s westward: the lattice sees it.
+    assert 0.5 < field["speed_max"] < 0.75 and min(field["u"]) < -0.5
+    # Land: the coast north of ~43.3 N and the island at 4.30 E 43.10 N, from the dataset.
+    assert layers["land_is"] == "obstacle" and len(layers["land"]) >= 2
+    import shapely
+
+    land = shapely.union_all([shapely.Polygon(p[0], p[1:]) for p in layers["land"]])
+    assert land.contains(shapely.Point(4.30, 43.10)) and land.contains(shapely.Point(4.3, 43.36))
+    assert not land.contains(shapely.Point(4.3, 43.2))
+    # No arrow sits on land.
+    assert not any(land.contains(shapely.Point(p)) for p in field["points"])
+    routed = [r for r in layers["routes"] if r["stops"]]
+    assert routed and all(len(r["etas"]) == len(r["coordinates"]) for r in routed)
+    # A dataset no longer stored (expired): the map leaves the field and land out.
+    scenario["field"]["id"] = "f" * 64
+    bare = map_layers(scenario, result, store)
+    assert bare["field"] is None and bare["land"] == [] and bare["routes"] == layers["routes"]
+
+
+def test_skipped_targets_are_marked_from_the_summary() -> None:
+    scenario, result = local_case()
+    result["summary"]["skipped"] = ["T2"]
+    result["features"] = [f for f in result["features"] if f["properties"].get("target") != "T2"]
+    layers = map_layers(scenario, result)
+    marked = {t["id"]: t["skipped"] for t in layers["targets"]}
+    assert marked["T2"] is True and not any(v for k, v in marked.items() if k != "T2")
+    t2 = next(t for t in scenario["targets"] if t["id"] == "T2")
+    assert next(t for t in layers["targets"] if t["id"] == "T2")["position"] == t2["position"]
+    assert layers["skipped"] == ["T2"]
 
 
 def test_cost_matrix_scenario_has_no_field_and_fits_its_points() -> None:

@@ -1,10 +1,12 @@
 """What a map of a job shows, as plain JSON-able layers: one source for both pictures.
 
-The HTML map (`service/routes/maps.py` + `service/static/map.js`) and the matplotlib plot
-(`driftfleet/plot.py`) draw exactly these layers, so the two cannot show different things:
-the current field sampled on a coarse lattice, obstacles as polygon rings, every route with
-its colour and the ETA at each target it visits, the targets with their demands, and the
-legend's figures (objective, bound, q).
+The HTML map (`service/routes/maps.py` + `service/static/map.js`, on Leaflet) and the
+matplotlib plot (`driftfleet/plot.py`) draw exactly these layers, so the two cannot show
+different things: the current field sampled on a coarse lattice (a dataset field through the
+job's dataset store, as the planner read it), obstacles and dataset land as polygon rings,
+every route with its colour, its per-waypoint ETAs and the ETA at each target it visits, the
+targets with their demands (skipped optional targets marked), and the legend's figures
+(objective, bound, q).
 
 The frame is the result's: ``summary.crs`` ``"EPSG:4326"`` means longitude/latitude degrees,
 absent or ``"local"`` means the scenario's local metres. Routes and targets are read from the
@@ -19,7 +21,10 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
-from driftfleet.schemas.scenario import PlanningInputs
+from driftfleet.schemas.scenario import DatasetField, PlanningInputs
+from driftfleet.workers.errors import MissionError
+from driftfleet.workers.geo import frames
+from driftfleet.workers.geo.datasets import DatasetStore
 from driftfleet.workers.pipeline import convert
 from pydantic import ValidationError
 
@@ -133,56 +138,189 @@ def _obstacles(scenario: dict[str, Any], frame: Frame) -> list[list[list[list[fl
     ]
 
 
-def _field_lattice(scenario: dict[str, Any], frame: Frame) -> dict[str, Any] | None:
-    """The current at the nodes of a coarse lattice over the region, or None if not drawable.
-
-    In a lon/lat scenario only a uniform current is unambiguous here; fields defined in the
-    planner's projected metres (or read from a dataset) are left out rather than misdrawn.
-    """
-    data = scenario.get("field")
-    if not data or scenario.get("cost_matrix") is not None:
-        return None
-    if scenario.get("crs") == GEOGRAPHIC and data.get("kind") != "uniform":
-        return None
-    r = scenario["region"]
-    try:
-        inputs = PlanningInputs.model_validate(
-            {"region": r, "grid": scenario.get("grid", {}), "field": data}
-        )
-    except ValidationError:  # a kind this module does not know (e.g. a newer dataset field)
-        return None
-    field = convert.planning_spec(inputs).field
+def _lattice(region: dict[str, Any]) -> tuple[np.ndarray, int, int]:
+    """Cell centres of a coarse nx x ny lattice over ``region`` (arrows never sit on the
+    frame), in the scenario's frame, and nx, ny."""
+    r = region
     width, height = r["x_max"] - r["x_min"], r["y_max"] - r["y_min"]
     step = max(width, height) / FIELD_LATTICE
     nx, ny = max(2, round(width / step)), max(2, round(height / step))
-    # Cell centres of an nx x ny lattice: arrows never sit on the frame.
     xs = r["x_min"] + (np.arange(nx) + 0.5) * width / nx
     ys = r["y_min"] + (np.arange(ny) + 0.5) * height / ny
-    grid = np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2)
-    current = field.sample(grid)
+    return np.stack(np.meshgrid(xs, ys), axis=-1).reshape(-1, 2), nx, ny
+
+
+def _planning_inputs(scenario: dict[str, Any]) -> PlanningInputs | None:
+    """What determines the field (None for a kind this module does not know)."""
+    try:
+        return PlanningInputs.model_validate(
+            {
+                k: scenario[k]
+                for k in ("crs", "origin", "region", "grid", "field", "obstacles")
+                if scenario.get(k) is not None
+            }
+        )
+    except ValidationError:
+        return None
+
+
+def _east_north(planning_frame: Any, lonlat: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """Vectors in the planner's projected x/y axes at [lon, lat] points, as true east/north
+    components (the projection turns directions by up to a few degrees at a region's edge)."""
+    d = frames.ROTATION_STEP_DEG
+    here = planning_frame.to_local(lonlat)
+    east = planning_frame.to_local(lonlat + [d, 0.0]) - here  # noqa: RUF005 (numpy addition)
+    north = planning_frame.to_local(lonlat + [0.0, d]) - here  # noqa: RUF005 (numpy addition)
+    east /= np.linalg.norm(east, axis=1, keepdims=True)
+    north /= np.linalg.norm(north, axis=1, keepdims=True)
+    # uv = a * east + b * north, solved point by point.
+    basis = np.stack([east, north], axis=-1)
+    return np.linalg.solve(basis, uv[:, :, None])[:, :, 0]
+
+
+def _sample_field(
+    scenario: dict[str, Any],
+    inputs: PlanningInputs,
+    grid: np.ndarray,
+    frame: Frame,
+    datasets: DatasetStore | None,
+) -> np.ndarray | None:
+    """The current (east, north m/s; NaN on land) at ``grid`` points of the scenario's frame."""
+    geographic = inputs.crs == GEOGRAPHIC
+    data = inputs.field
+    if isinstance(data, DatasetField):
+        if inputs.frame is None:  # the schemas refuse this; nothing to place the file on
+            return None
+        try:
+            found = frames.dataset_slice(inputs, datasets)
+        except MissionError:  # the dataset expired since the job ran: draw the rest
+            return None
+        assert found is not None
+        # Datasets are east/north on lon/lat nodes: sample them where the map puts each point,
+        # and leave out the points the planner calls land (nearest node without a value).
+        lonlat = frame(grid)
+        current = found.sample(lonlat, land_still=False)
+        current[found.is_land(lonlat)] = np.nan
+        return current
+    if geographic and data.kind != "uniform":
+        # Linear and grid fields of a lon/lat scenario live in the planner's projected metres.
+        planning_frame = inputs.frame
+        assert planning_frame is not None
+        field = convert.planning_spec(inputs).field
+        return _east_north(planning_frame, grid, field.sample(planning_frame.to_local(grid)))
+    return np.asarray(convert.planning_spec(inputs, datasets).field.sample(grid), dtype=float)
+
+
+def _field_lattice(
+    scenario: dict[str, Any], frame: Frame, datasets: DatasetStore | None = None
+) -> dict[str, Any] | None:
+    """The current at the nodes of a coarse lattice over the region, or None if not drawable
+    (caller-given travel times, or a dataset no longer stored)."""
+    if not scenario.get("field") or scenario.get("cost_matrix") is not None:
+        return None
+    inputs = _planning_inputs(scenario)
+    if inputs is None:
+        return None
+    grid, nx, _ = _lattice(scenario["region"])
+    current = _sample_field(scenario, inputs, grid, frame, datasets)
+    if current is None:
+        return None
     grid = frame(grid)
-    speed = np.hypot(current[:, 0], current[:, 1])
+    water = np.isfinite(current).all(axis=1)
+    if not water.any():
+        return None
+    speed = np.hypot(current[water, 0], current[water, 1])
     top = float(speed.max())
     # One speed everywhere (a uniform current): scale the colours from calm water up to it.
     bottom = float(speed.min()) if top - float(speed.min()) > 1e-9 * max(top, 1.0) else 0.0
+    # Affine frames keep the lattice regular: its steps in the map's units.
+    spacing = [float(grid[1, 0] - grid[0, 0]), float(grid[nx, 1] - grid[0, 1])]
+    grid, current = grid[water], current[water]
     return {
         "points": grid.round(6).tolist(),
         "u": current[:, 0].round(6).tolist(),
         "v": current[:, 1].round(6).tolist(),
         "speed_min": bottom,
         "speed_max": top,
-        # Affine frames keep the lattice regular: its steps in the map's units.
-        "spacing": [float(grid[1, 0] - grid[0, 0]), float(grid[nx, 1] - grid[0, 1])],
+        "spacing": spacing,
     }
 
 
+def _land(
+    scenario: dict[str, Any], extent: list[float], datasets: DatasetStore | None, geographic: bool
+) -> tuple[list[list[list[list[float]]]], str | None]:
+    """A dataset's land (its nodes without a value, each owning the cell halfway to its
+    neighbours, as `currents.CurrentSlice.is_land` decides) inside ``extent``, as polygons of
+    rings in lon/lat; and how the planner treated it ("obstacle" or "still"), None without."""
+    field = scenario.get("field") or {}
+    if field.get("kind") != "dataset" or not geographic or scenario.get("cost_matrix"):
+        return [], None
+    inputs = _planning_inputs(scenario)
+    if inputs is None:
+        return [], None
+    try:
+        found = frames.dataset_slice(inputs, datasets)
+    except MissionError:
+        return [], None
+    assert found is not None and isinstance(inputs.field, DatasetField)
+    import shapely
+
+    lon, lat = found.lon, found.lat
+    # Cell edges: halfway between nodes, the grid's own bounds at its ends.
+    lon_edges = np.concatenate([[lon[0]], 0.5 * (lon[1:] + lon[:-1]), [lon[-1]]])
+    lat_edges = np.concatenate([[lat[0]], 0.5 * (lat[1:] + lat[:-1]), [lat[-1]]])
+    x0, y0, x1, y1 = extent
+    cols = np.flatnonzero((lon_edges[1:] >= x0) & (lon_edges[:-1] <= x1))
+    rows = np.flatnonzero((lat_edges[1:] >= y0) & (lat_edges[:-1] <= y1))
+    land = ~(np.isfinite(found.u) & np.isfinite(found.v))
+    boxes = []
+    for j in rows:
+        # Runs of land along the row become one box each: far fewer shapes to merge.
+        line = np.concatenate([[False], land[j, cols], [False]]).astype(np.int8)
+        starts = np.flatnonzero(np.diff(line) == 1)
+        stops = np.flatnonzero(np.diff(line) == -1)
+        for a, b in zip(starts, stops, strict=True):
+            boxes.append(
+                shapely.box(
+                    lon_edges[cols[a]], lat_edges[j], lon_edges[cols[b - 1] + 1], lat_edges[j + 1]
+                )
+            )
+    # The dataset's outside counts as land too (is_land says so), up to the extent's edge.
+    outside = shapely.box(x0, y0, x1, y1).difference(
+        shapely.box(lon_edges[0], lat_edges[0], lon_edges[-1], lat_edges[-1])
+    )
+    shapes = [*boxes, outside]
+    merged = shapely.union_all(shapes).intersection(shapely.box(x0, y0, x1, y1))
+    polygons = []
+    for poly in getattr(merged, "geoms", [merged]):
+        if poly.geom_type != "Polygon" or poly.is_empty:
+            continue
+        rings = [np.asarray(poly.exterior.coords)[:-1].round(6).tolist()]
+        rings += [np.asarray(h.coords)[:-1].round(6).tolist() for h in poly.interiors]
+        polygons.append(_oriented(rings))
+    return polygons, inputs.field.land
+
+
 def _stops(properties: dict[str, Any]) -> list[dict[str, Any]]:
-    """Each visited target with its ETA: leg k ends at the k-th target of the route."""
-    etas = np.cumsum(properties.get("leg_times") or [])
+    """Each visited target with its ETA: the route's ``arrival`` times when it has them (they
+    include waits and service), else leg k ending at the k-th target after the legs before."""
+    arrival = properties.get("arrival")
+    if arrival and len(arrival) == len(properties["targets"]):
+        etas = [float(a) for a in arrival]
+    else:
+        etas = np.cumsum(properties.get("leg_times") or []).tolist()
     return [
         {"target": t, "eta": float(eta)}
         for t, eta in zip(properties["targets"], etas, strict=False)
     ]
+
+
+def _waypoint_etas(properties: dict[str, Any], points: int) -> list[float | None] | None:
+    """The time at each coordinate of a route (s after the start), for a time slider."""
+    eta = properties.get("eta")
+    if not eta or len(eta) != points:
+        return None
+    return [None if e is None else round(float(e), 3) for e in eta]
 
 
 def _extent(
@@ -200,9 +338,50 @@ def _extent(
     return [*(lo - pad).tolist(), *(hi + pad).tolist()]
 
 
-def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, Any]:
-    """The layers of a job's map from its scenario (wire dict) and result FeatureCollection."""
+LEGEND_FIGURES = (
+    "algorithm",
+    "seed",
+    "objective",
+    "objective_kind",
+    "total_time",
+    "makespan",
+    "lower_bound",
+    "q",
+    "bound_method",
+    "gap",
+    "optimal",
+    "paper_lower_bound",
+    "paper_q",
+    "prizes_lost",
+    "start_time",
+)
+"""Summary members the legend shows (those a result lacks are null)."""
+
+
+def map_layers(
+    scenario: dict[str, Any], result: dict[str, Any], datasets: DatasetStore | None = None
+) -> dict[str, Any]:
+    """The layers of a job's map from its scenario (wire dict) and result FeatureCollection.
+
+    Parameters
+    ----------
+    scenario : dict
+        The scenario as the job received it (wire JSON).
+    result : dict
+        Its result FeatureCollection (with ``summary``).
+    datasets : DatasetStore, optional
+        Where a ``dataset`` field's file is (the job's store): its currents and land are drawn
+        from the same slice the planner used. Without it (or once the dataset expired) the map
+        leaves the field and land out rather than guessing.
+
+    Returns
+    -------
+    dict
+        JSON-able layers: ``extent``, ``field``, ``obstacles``, ``land``, ``routes``,
+        ``targets``, ``legend`` and the frame's ``crs``, ``axes`` and ``aspect``.
+    """
     summary = result.get("summary", {})
+    skipped = set(summary.get("skipped") or [])
     crs = summary.get("crs") or "local"
     geographic = crs == GEOGRAPHIC
     colours = {v["id"]: vehicle_colour(k) for k, v in enumerate(scenario.get("vehicles", []))}
@@ -225,6 +404,7 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
                     "coordinates": line,
                     "travel_time": float(p.get("travel_time", 0.0)),
                     "stops": _stops(p),
+                    "etas": _waypoint_etas(p, len(line)),
                 }
             )
         elif p.get("role") == "target":
@@ -236,6 +416,7 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
                     "position": position,
                     "demands": list(p.get("demands", [])),
                     "visited_by": dict(p.get("visited_by", {})),
+                    "skipped": p["target"] in skipped or bool(p.get("skipped")),
                 }
             )
     frame = _frame(scenario, geographic)
@@ -243,6 +424,20 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
     extent = _extent(drawn, scenario, frame, geographic)
     if geographic:
         mid_lat = 0.5 * (extent[1] + extent[3])
+    land, land_is = _land(scenario, extent, datasets, geographic)
+    listed = {t["id"] for t in targets}
+    for t in scenario.get("targets", []):
+        # A skipped target the result leaves out is still drawn (where the scenario put it).
+        if t.get("id") in skipped and t["id"] not in listed and frame is not None:
+            targets.append(
+                {
+                    "id": t["id"],
+                    "position": frame(np.asarray(t["position"]))[0].tolist(),
+                    "demands": list(t.get("demands", [])),
+                    "visited_by": {},
+                    "skipped": True,
+                }
+            )
     return {
         "name": scenario.get("name"),
         "crs": crs,
@@ -253,20 +448,12 @@ def map_layers(scenario: dict[str, Any], result: dict[str, Any]) -> dict[str, An
         # that a metre is as long east as north (an equirectangular view, no tiles needed).
         "aspect": 1.0 / math.cos(math.radians(mid_lat)) if geographic else 1.0,
         "extent": extent,
-        "field": _field_lattice(scenario, frame) if frame else None,
+        "field": _field_lattice(scenario, frame, datasets) if frame else None,
         "obstacles": _obstacles(scenario, frame) if frame else [],
+        "land": land,
+        "land_is": land_is,
         "routes": routes,
         "targets": targets,
-        "legend": {
-            k: summary.get(k)
-            for k in (
-                "algorithm",
-                "seed",
-                "objective",
-                "lower_bound",
-                "q",
-                "paper_lower_bound",
-                "paper_q",
-            )
-        },
+        "legend": {k: summary.get(k) for k in LEGEND_FIGURES},
+        "skipped": sorted(skipped),
     }
