@@ -57,6 +57,19 @@ class Settings(WorkerSettings):
     max_connections: int = Field(
         200, gt=0, description="Open connections beyond which new ones are closed at once"
     )
+    map_tile_url: str | None = Field(
+        None,
+        pattern=r"^https?://[^/\s]+/\S*$",
+        description="Basemap tiles of the job map (a Leaflet URL template, e.g. "
+        "https://tile.openstreetmap.org/{z}/{x}/{y}.png); default none: the map then requests "
+        "nothing from any host",
+    )
+    map_tile_attribution: str = Field(
+        "",
+        max_length=500,
+        description="Attribution shown under the tiles (plain text), e.g. "
+        "'© OpenStreetMap contributors'; tile providers require one",
+    )
 
     @property
     def keys(self) -> tuple[str, ...]:

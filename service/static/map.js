@@ -1,21 +1,18 @@
-/* The job map: draws the layers of workers/map_layers.py (embedded in the page as JSON) as
- * SVG. Hand-written and served inline by the app: no library, no tiles, nothing from another
- * host (ships are often offline). Text from the request goes in through textContent only. */
+/* The job map: draws the layers of workers/outputs/map_layers.py (embedded in the page as
+ * JSON) on Leaflet, vendored and inlined by service/routes/maps.py: nothing is fetched from
+ * another host unless the operator set a basemap (DRIFTFLEET_MAP_TILE_URL). Geographic
+ * results are lon/lat on Leaflet's Web Mercator; local-metre results on L.CRS.Simple, where a
+ * map unit is a metre (so the scale bar reads metres there too). Text from the request goes in
+ * through textContent only. */
 (function () {
   "use strict";
   var data = JSON.parse(document.getElementById("map-data").textContent);
-  var NS = "http://www.w3.org/2000/svg";
+  var geo = data.crs === "EPSG:4326";
+  var colours = data.colours;
   var VIRIDIS = ["#440154", "#472d7b", "#3b528b", "#2c728e", "#21918c", "#28ae80",
                  "#5ec962", "#addc30", "#fde725"];
-  var M = { left: 78, right: 16, top: 14, bottom: 52 };
-  var LONG_SIDE = 900;
+  var ARROWS_PER_DIAGONAL = 14;  // route arrowheads: one every 1/14 of the extent's diagonal
 
-  function el(name, attrs, parent) {
-    var node = document.createElementNS(NS, name);
-    for (var k in attrs) { node.setAttribute(k, attrs[k]); }
-    if (parent) { parent.appendChild(node); }
-    return node;
-  }
   function html(name, text, parent, cls) {
     var node = document.createElement(name);
     if (text !== undefined && text !== null) { node.textContent = text; }
@@ -31,186 +28,204 @@
     var a = hex(VIRIDIS[i]), b = hex(VIRIDIS[i + 1]);
     return "rgb(" + a.map(function (x, k) { return Math.round(x + f * (b[k] - x)); }).join(",") + ")";
   }
-  function duration(s) {
-    if (s === null || s === undefined || !isFinite(s)) { return "-"; }
-    var h = Math.floor(s / 3600), m = Math.floor((s % 3600) / 60), r = Math.round(s % 60);
-    if (r === 60) { m += 1; r = 0; }
-    return (h ? h + " h " : "") + (h || m ? m + " min " : "") + r + " s";
-  }
   function clock(s) {
+    if (s === null || s === undefined || !isFinite(s)) { return "-"; }
     var t = Math.round(s), h = Math.floor(t / 3600), m = Math.floor((t % 3600) / 60);
     var pad = function (n) { return (n < 10 ? "0" : "") + n; };
     return h + ":" + pad(m) + ":" + pad(t % 60);
   }
   function fixed(x, d) { return x === null || x === undefined ? "-" : Number(x).toFixed(d); }
-  function niceTicks(lo, hi, count) {
-    var raw = (hi - lo) / count, mag = Math.pow(10, Math.floor(Math.log10(raw)));
-    // 1, 2 and 5 steps only: their labels need no more digits than the step's magnitude.
-    var step = [1, 2, 5, 10].map(function (f) { return f * mag; })
-      .filter(function (s) { return s >= raw; })[0];
-    var ticks = [];
-    for (var t = Math.ceil(lo / step) * step; t <= hi + 1e-9 * step; t += step) { ticks.push(t); }
-    return { ticks: ticks, digits: Math.max(0, -Math.floor(Math.log10(step) + 1e-9)) };
+  function utc(s) {
+    // The instant s seconds after the mission's start_time (RFC 3339), when it has one.
+    var t0 = Date.parse(data.legend.start_time || "");
+    return isFinite(t0) ? new Date(t0 + 1000 * s).toISOString().replace(".000Z", "Z") : null;
   }
+  function when(s) { var u = utc(s); return clock(s) + (u ? " (" + u + ")" : ""); }
+  // Leaflet puts string content in with innerHTML: every text from the request goes in as a
+  // node instead.
+  function text(t) { var node = document.createElement("span"); node.textContent = t; return node; }
+  function ll(p) { return L.latLng(p[1], p[0]); }  // [x, y] / [lon, lat] -> Leaflet's [y, x]
 
-  // Data -> screen: y grows north, and geographic frames stretch y by `aspect`.
-  var e = data.extent, aspect = data.aspect;
-  var dw = e[2] - e[0], dh = (e[3] - e[1]) * aspect;
-  var pw = dw >= dh ? LONG_SIDE : LONG_SIDE * dw / dh;
-  var ph = dw >= dh ? LONG_SIDE * dh / dw : LONG_SIDE;
-  function sx(x) { return M.left + (x - e[0]) / dw * pw; }
-  function sy(y) { return M.top + ph - (y - e[1]) * aspect / dh * ph; }
+  // Metres per map unit east and north near the middle of the extent (1 in a local frame).
+  var e = data.extent, midLat = 0.5 * (e[1] + e[3]);
+  var perUnit = geo ? [111320 * Math.cos(midLat * Math.PI / 180), 110574] : [1, 1];
 
-  var svg = document.getElementById("map");
-  svg.setAttribute("viewBox", "0 0 " + (M.left + pw + M.right) + " " + (M.top + ph + M.bottom));
-  el("rect", { x: M.left, y: M.top, width: pw, height: ph, fill: "#f7fbff", stroke: "#555" }, svg);
+  var options = { zoomSnap: 0.25, zoomDelta: 0.5, wheelPxPerZoomLevel: 90,
+                  renderer: L.svg({ padding: 0.5 }) };
+  if (!geo) { options.crs = L.CRS.Simple; options.minZoom = -18; options.maxZoom = 18; }
+  else { options.maxZoom = 20; }
+  var map = L.map("map", options);
+  map.attributionControl.setPrefix(
+    '<a href="https://leafletjs.com" title="A JavaScript library for interactive maps">Leaflet</a>');
+  var bounds = L.latLngBounds(ll([e[0], e[1]]), ll([e[2], e[3]]));
+  map.fitBounds(bounds);
+  if (data.basemap) {
+    L.tileLayer(data.basemap.url, { attribution: "", maxZoom: 20 }).addTo(map);
+    // Attribution as plain text (the setting is not HTML).
+    var credit = document.createElement("span");
+    credit.textContent = data.basemap.attribution;
+    map.attributionControl.addAttribution(credit.outerHTML);
+  }
+  L.control.scale({ imperial: false, maxWidth: 160 }).addTo(map);
 
-  // Axes, with a light grid under everything.
-  var grid = el("g", { "class": "grid" }, svg), axis = el("g", { "class": "axis" }, svg);
-  var xt = niceTicks(e[0], e[2], 8), yt = niceTicks(e[1], e[3], 8);
-  xt.ticks.forEach(function (t) {
-    el("line", { x1: sx(t), x2: sx(t), y1: M.top, y2: M.top + ph }, grid);
-    el("line", { x1: sx(t), x2: sx(t), y1: M.top + ph, y2: M.top + ph + 5 }, axis);
-    el("text", { x: sx(t), y: M.top + ph + 19, "text-anchor": "middle" }, axis)
-      .textContent = t.toFixed(xt.digits);
+  // Where the pointer is, in the map's frame.
+  var Position = L.Control.extend({
+    onAdd: function () {
+      var div = L.DomUtil.create("div", "map-position");
+      div.textContent = data.axes.join(", ");
+      map.on("mousemove", function (ev) {
+        var p = ev.latlng;
+        div.textContent = geo ? p.lng.toFixed(5) + " °E, " + p.lat.toFixed(5) + " °N"
+                              : "x " + p.lng.toFixed(1) + " m, y " + p.lat.toFixed(1) + " m";
+      });
+      return div;
+    }
   });
-  yt.ticks.forEach(function (t) {
-    el("line", { y1: sy(t), y2: sy(t), x1: M.left, x2: M.left + pw }, grid);
-    el("line", { y1: sy(t), y2: sy(t), x1: M.left - 5, x2: M.left }, axis);
-    el("text", { x: M.left - 8, y: sy(t) + 4, "text-anchor": "end" }, axis)
-      .textContent = t.toFixed(yt.digits);
+  new Position({ position: "bottomright" }).addTo(map);
+
+  // Panes, bottom to top: the current, land, obstacles, routes, markers (Leaflet's own).
+  [["field", 300], ["land", 350], ["obstacles", 360], ["routes", 420]].forEach(function (p) {
+    map.createPane(p[0]).style.zIndex = p[1];
   });
-  el("text", { x: M.left + pw / 2, y: M.top + ph + 44, "text-anchor": "middle" }, axis)
-    .textContent = data.axes[0];
-  el("text", { x: 16, y: M.top + ph / 2, "text-anchor": "middle",
-               transform: "rotate(-90 16 " + (M.top + ph / 2) + ")" }, axis)
-    .textContent = data.axes[1];
 
-  var clip = el("clipPath", { id: "plot-area" }, el("defs", {}, svg));
-  el("rect", { x: M.left, y: M.top, width: pw, height: ph }, clip);
-  var plot = el("g", { "clip-path": "url(#plot-area)" }, svg);
-
-  // The current: an arrow per lattice node, length and colour by speed.
+  // The current: an arrow per lattice node, length (in metres on the ground) and colour by
+  // speed, so arrows keep their meaning when zoomed.
   var f = data.field;
   if (f) {
-    var g = el("g", { "class": "field" }, plot);
-    var cell = Math.min(f.spacing[0] / dw * pw, f.spacing[1] * aspect / dh * ph);
+    var fg = L.layerGroup().addTo(map);
+    var cell = Math.min(Math.abs(f.spacing[0]) * perUnit[0], Math.abs(f.spacing[1]) * perUnit[1]);
     var span = f.speed_max - f.speed_min;
     f.points.forEach(function (p, i) {
       var u = f.u[i], v = f.v[i], s = Math.hypot(u, v);
-      if (s === 0) { return; }
+      if (!(s > 0)) { return; }
       var len = 0.85 * cell * (f.speed_max > 0 ? s / f.speed_max : 0);
-      var ux = u / s, uy = -v / s;  // screen y points down
-      var x0 = sx(p[0]) - ux * len / 2, y0 = sy(p[1]) - uy * len / 2;
-      var x1 = x0 + ux * len, y1 = y0 + uy * len, h = Math.min(6, 0.4 * len + 2);
-      var colour = viridis(span > 0 ? (s - f.speed_min) / span : 0.5);
-      el("line", { x1: x0, y1: y0, x2: x1, y2: y1, stroke: colour, "stroke-width": 1.6 }, g);
-      el("path", { d: "M" + x1 + "," + y1 + "L" + (x1 - h * ux + 0.5 * h * uy) + "," +
-        (y1 - h * uy - 0.5 * h * ux) + "L" + (x1 - h * ux - 0.5 * h * uy) + "," +
-        (y1 - h * uy + 0.5 * h * ux) + "Z", fill: colour }, g);
+      var ux = u / s, uy = v / s, h = 0.35 * len;
+      function at(along, side) {  // metres along the arrow and to its left -> map point
+        return ll([p[0] + (ux * along - uy * side) / perUnit[0],
+                   p[1] + (uy * along + ux * side) / perUnit[1]]);
+      }
+      var tip = at(len / 2, 0);
+      L.polyline([[at(-len / 2, 0), tip], [at(len / 2 - h, 0.5 * h), tip,
+                   at(len / 2 - h, -0.5 * h)]],
+                  { pane: "field", color: viridis(span > 0 ? (s - f.speed_min) / span : 0.5),
+                    weight: 1.6, opacity: 1, interactive: false, className: "current-arrow" })
+        .addTo(fg);
     });
   }
 
-  // Obstacles and land: each polygon's rings in one path, so holes stay open (evenodd).
-  var og = el("g", { "class": "obstacles" }, plot);
+  // Dataset land and obstacles: each polygon's rings together, so holes stay open.
+  data.land.forEach(function (rings) {
+    L.polygon(rings.map(function (r) { return r.map(ll); }),
+              { pane: "land", color: "#a89a6e", weight: 0.8, fillColor: colours.land,
+                fillOpacity: 1, interactive: false, className: "land" }).addTo(map);
+  });
   data.obstacles.forEach(function (rings) {
-    var d = rings.map(function (ring) {
-      return "M" + ring.map(function (p) { return sx(p[0]) + "," + sy(p[1]); }).join("L") + "Z";
-    }).join("");
-    el("path", { d: d, fill: "#8c8c8c", "fill-opacity": 0.85, stroke: "#4d4d4d",
-                 "fill-rule": "evenodd" }, og);
+    L.polygon(rings.map(function (r) { return r.map(ll); }),
+              { pane: "obstacles", color: "#4d4d4d", weight: 1, fillColor: colours.obstacle,
+                fillOpacity: 0.85, interactive: false, className: "obstacle" }).addTo(map);
   });
 
-  // Routes: the planned path, an arrowhead every ~80 px along it, the start as a square.
-  var rg = el("g", { "class": "routes" }, plot);
-  var groups = {};
-  function arrowheads(points, colour, parent) {
-    var next = 40;
-    for (var i = 1, walked = 0; i < points.length; i++) {
-      var a = points[i - 1], b = points[i], len = Math.hypot(b[0] - a[0], b[1] - a[1]);
+  // Routes: the planned path, arrowheads along it (screen-sized, pointing along the path),
+  // the start as a square with the vehicle's id.
+  var groups = {}, lines = {}, rows = {};
+  var diagonal = Math.hypot((e[2] - e[0]) * perUnit[0], (e[3] - e[1]) * perUnit[1]);
+  function arrowheads(coords, colour, group) {
+    var step = diagonal / ARROWS_PER_DIAGONAL, next = step / 2, walked = 0;
+    for (var i = 1; i < coords.length; i++) {
+      var a = coords[i - 1], b = coords[i];
+      var dx = (b[0] - a[0]) * perUnit[0], dy = (b[1] - a[1]) * perUnit[1];
+      var len = Math.hypot(dx, dy);
       while (len > 0 && walked + len >= next) {
-        var t = (next - walked) / len, ux = (b[0] - a[0]) / len, uy = (b[1] - a[1]) / len;
-        var x = a[0] + t * (b[0] - a[0]), y = a[1] + t * (b[1] - a[1]);
-        el("path", { d: "M" + (x + 6 * ux) + "," + (y + 6 * uy) + "L" + (x - 5 * ux + 4.5 * uy) +
-          "," + (y - 5 * uy - 4.5 * ux) + "L" + (x - 5 * ux - 4.5 * uy) + "," +
-          (y - 5 * uy + 4.5 * ux) + "Z", fill: colour }, parent);
-        next += 80;
+        var t = (next - walked) / len;
+        var head = document.createElement("div");
+        head.className = "arrowhead";
+        head.style.borderLeftColor = colour;
+        // Web Mercator is conformal: the angle on the ground is the angle on screen.
+        head.style.transform = "rotate(" + (-Math.atan2(dy, dx) * 180 / Math.PI) + "deg)";
+        L.marker(ll([a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])]),
+                 { icon: L.divIcon({ html: head, className: "arrowhead-icon",
+                                     iconSize: [12, 12] }),
+                   interactive: false, keyboard: false }).addTo(group);
+        next += step;
       }
       walked += len;
     }
   }
   function etaText(r) {
     return r.vehicle + " (" + r.capability + "): " + (r.stops.length ? r.stops.map(function (s) {
-      return s.target + " at " + duration(s.eta);
+      return s.target + " at " + clock(s.eta);
     }).join(", ") : "idle");
   }
   data.routes.forEach(function (r) {
-    var group = el("g", { "class": "route-group" }, rg);
+    var group = L.featureGroup().addTo(map);
     groups[r.vehicle] = group;
-    var pts = r.coordinates.map(function (p) { return [sx(p[0]), sy(p[1])]; });
-    var start = pts[0];
-    if (pts.length > 1) {
-      var d = "M" + pts.map(function (p) { return p[0] + "," + p[1]; }).join("L");
-      el("path", { d: d, "class": "route", stroke: r.colour }, group);
-      arrowheads(pts, r.colour, group);
-      var hit = el("path", { d: d, "class": "route-hit" }, group);
-      el("title", {}, hit).textContent = etaText(r);
+    if (r.coordinates.length > 1) {
+      lines[r.vehicle] = L.polyline(r.coordinates.map(ll),
+        { pane: "routes", color: r.colour, weight: 2.6, opacity: 1, lineJoin: "round",
+          className: "route" }).addTo(group);
+      arrowheads(r.coordinates, r.colour, group);
     }
-    var square = el("rect", { x: start[0] - 5, y: start[1] - 5, width: 10, height: 10,
-                              fill: r.colour, stroke: "#000", "stroke-width": 1 }, group);
-    el("title", {}, square).textContent = etaText(r);
-    el("text", { x: start[0] + 8, y: start[1] + 14, "class": "vehicle-label", fill: r.colour },
-       group).textContent = r.vehicle;
-    group.addEventListener("mouseenter", function () { select(r.vehicle); });
-    group.addEventListener("click", function () { select(r.vehicle, true); });
+    var square = document.createElement("div");
+    square.className = "vehicle-start";
+    square.style.background = r.colour;
+    var label = document.createElement("span");
+    label.className = "vehicle-label";
+    label.textContent = r.vehicle;
+    label.style.color = r.colour;
+    square.appendChild(label);
+    L.marker(ll(r.coordinates[0]), { icon: L.divIcon({ html: square, className: "vehicle-icon",
+                                                       iconSize: [11, 11] }),
+                                     title: etaText(r), keyboard: false }).addTo(group);
+    group.bindTooltip(text(etaText(r)), { sticky: true, className: "eta-tip" });
+    group.on("mouseover", function () { select(r.vehicle); });
+    group.on("click", function () { select(r.vehicle, true); });
   });
 
-  // Targets: a ring and "id demands", placed where it overlaps the fewest other labels.
-  var tg = el("g", { "class": "targets" }, plot);
-  var placed = [];
-  var OFFSETS = [[7, -5, "start"], [-7, -5, "end"], [0, -9, "middle"], [0, 16, "middle"]];
+  // Targets: a ring and "id demands"; skipped optional targets hollow, dashed and greyed.
   data.targets.forEach(function (t) {
-    var x = sx(t.position[0]), y = sy(t.position[1]);
-    var circle = el("circle", { cx: x, cy: y, r: 4.5, fill: "#fff", stroke: "#000",
-                                "stroke-width": 1.5 }, tg);
     var by = Object.keys(t.visited_by).map(function (c) { return c + ": " + t.visited_by[c]; });
-    el("title", {}, circle).textContent = t.id + " demands " + t.demands.join(", ") +
-      (by.length ? "; visited by " + by.join(", ") : "");
-    var text = t.id + " " + t.demands.join("·"), w = 5.6 * text.length, best = null;
-    OFFSETS.forEach(function (o) {
-      var x0 = o[2] === "start" ? x + o[0] : o[2] === "end" ? x + o[0] - w : x - w / 2;
-      var box = [x0, y + o[1] - 9, x0 + w, y + o[1] + 2];
-      var hits = placed.filter(function (b) {
-        return b[0] < box[2] && box[0] < b[2] && b[1] < box[3] && box[1] < b[3];
-      }).length;
-      // Never cut a label at the frame: leaving the plot counts as many overlaps.
-      if (box[0] < M.left || box[2] > M.left + pw || box[1] < M.top || box[3] > M.top + ph) {
-        hits += 100;
-      }
-      if (best === null || hits < best.hits) { best = { hits: hits, box: box, o: o }; }
-    });
-    placed.push(best.box);
-    el("text", { x: x + best.o[0], y: y + best.o[1], "text-anchor": best.o[2],
-                 "class": "target-label" }, tg).textContent = text;
+    L.circleMarker(ll(t.position), t.skipped
+      ? { radius: 5, color: "#777", weight: 1.5, dashArray: "2 2", fillColor: "#fff",
+          fillOpacity: 0.6, className: "target skipped" }
+      : { radius: 5, color: "#000", weight: 1.5, fillColor: "#fff", fillOpacity: 1,
+          className: "target" })
+      .bindTooltip(text(t.id + " " + t.demands.join("·") + (t.skipped ? " (skipped)" : "")),
+                   { permanent: true, direction: "right", offset: [6, 0],
+                     className: "target-label" + (t.skipped ? " skipped" : "") })
+      .addTo(map)
+      .on("click", function () {
+        L.popup().setLatLng(ll(t.position)).setContent(
+          html("div", t.id + " demands " + t.demands.join(", ") +
+               (by.length ? "; visited by " + by.join(", ") : "") +
+               (t.skipped ? "; skipped (its prize is lost)" : ""))).openOn(map);
+      });
   });
-
-  // The legend: figures, vehicles (click or hover for ETAs), the field's colour scale.
-  var legend = document.getElementById("legend"), L = data.legend;
+  // The legend: figures, vehicles (click or hover for ETAs), time, the current's scale, key.
+  var legend = document.getElementById("legend"), Lg = data.legend;
   html("h1", data.name || "driftfleet job", legend);
   var figures = html("table", null, legend, "figures");
-  [["algorithm", L.algorithm + " (seed " + L.seed + ")"],
-   ["objective", fixed(L.objective, 1) + " s (" + duration(L.objective) + ")"],
-   ["lower bound", fixed(L.lower_bound, 1) + " s (certified)"],
-   ["q", fixed(L.q, 3)],
-   ["paper bound", fixed(L.paper_lower_bound, 1) + " s"],
-   ["paper q", fixed(L.paper_q, 3)],
-   ["frame", data.crs === "local" ? "local metres" : data.crs]].forEach(function (row) {
+  var objective = Lg.objective_kind === "makespan" ? "makespan" : "total time";
+  [["algorithm", Lg.algorithm + " (seed " + Lg.seed + ")"],
+   ["objective", fixed(Lg.objective, 1) + " s (" + clock(Lg.objective) + ", " + objective + ")"],
+   ["bound", fixed(Lg.lower_bound, 1) + " s (certified" +
+             (Lg.bound_method ? ", " + Lg.bound_method : "") + ")"],
+   ["q", fixed(Lg.q, 3) + (Lg.gap !== null && Lg.gap !== undefined
+                           ? " (gap " + (100 * Lg.gap).toFixed(1) + " %" +
+                             (Lg.optimal ? ", optimal" : "") + ")" : "")],
+   ["makespan", Lg.makespan === null || Lg.makespan === undefined ? null : clock(Lg.makespan)],
+   ["paper bound", fixed(Lg.paper_lower_bound, 1) + " s"],
+   ["paper q", fixed(Lg.paper_q, 3)],
+   ["skipped", data.skipped.length ? data.skipped.join(", ") +
+               (Lg.prizes_lost ? " (prizes " + fixed(Lg.prizes_lost, 0) + " s)" : "") : null],
+   ["start", Lg.start_time || null],
+   ["frame", geo ? "EPSG:4326 (lon/lat)" : "local metres"]].forEach(function (row) {
+    if (row[1] === null) { return; }
     var tr = html("tr", null, figures);
     html("td", row[0], tr); html("td", row[1], tr);
   });
   html("h2", "Vehicles", legend);
   html("div", "Hover over or click a route or a row for its ETAs.", legend, "hint");
-  var vt = html("table", null, legend), rows = {};
+  var vt = html("table", null, legend);
   var head = html("tr", null, vt);
   ["", "vehicle", "cap.", "targets", "h:mm:ss"].forEach(function (h, i) {
     html("th", h, head, i > 2 ? "num" : "");
@@ -230,14 +245,20 @@
   etas.id = "etas";
   html("div", "(no route selected)", etas, "hint");
   var pinned = null;
+  function highlight(vehicle) {
+    Object.keys(groups).forEach(function (v) {
+      var on = vehicle === null || v === vehicle;
+      if (lines[v]) { lines[v].setStyle({ opacity: on ? 1 : 0.15, weight: v === vehicle ? 4 : 2.6 }); }
+      groups[v].eachLayer(function (layer) {
+        if (layer.setOpacity) { layer.setOpacity(on ? 1 : 0.25); }
+      });
+      rows[v].className = "vehicle" + (v === vehicle ? " selected" : "");
+    });
+  }
   function select(vehicle, pin) {
     if (pinned && !pin) { return; }
     pinned = pin ? (pinned === vehicle ? null : vehicle) : pinned;
-    rg.setAttribute("class", "routes dim");
-    Object.keys(groups).forEach(function (v) {
-      groups[v].setAttribute("class", "route-group" + (v === vehicle ? " selected" : ""));
-      rows[v].className = "vehicle" + (v === vehicle ? " selected" : "");
-    });
+    highlight(vehicle);
     var r = data.routes.filter(function (x) { return x.vehicle === vehicle; })[0];
     etas.textContent = "";
     html("div", r.vehicle + " (" + r.capability + ", " + r.speed + " m/s)" +
@@ -245,51 +266,91 @@
     var table = html("table", null, etas);
     r.stops.forEach(function (s) {
       var tr = html("tr", null, table);
-      html("td", s.target, tr); html("td", duration(s.eta), tr, "num");
+      html("td", s.target, tr); html("td", clock(s.eta), tr, "num");
       html("td", fixed(s.eta, 0) + " s", tr, "num");
     });
     if (!r.stops.length) { html("div", "idle", etas, "hint"); }
+    var u = r.stops.length ? utc(r.stops[r.stops.length - 1].eta) : null;
+    if (u) { html("div", "last arrival " + u, etas, "hint"); }
   }
-  svg.addEventListener("mouseleave", function () {
-    if (pinned) { return; }
-    rg.setAttribute("class", "routes");
-    Object.keys(groups).forEach(function (v) {
-      groups[v].setAttribute("class", "route-group");
-      rows[v].className = "vehicle";
-    });
+  map.getContainer().addEventListener("mouseleave", function () {
+    if (!pinned) { highlight(null); }
   });
+
+  // Time: where every vehicle is t seconds after the start, from its per-waypoint ETAs.
+  var timed = data.routes.filter(function (r) { return r.etas && r.coordinates.length > 1; });
+  if (timed.length) {
+    html("h2", "Time", legend);
+    var end = Math.max.apply(null, timed.map(function (r) {
+      return r.etas.filter(function (x) { return x !== null; }).slice(-1)[0] || 0;
+    }));
+    var slider = html("input", null, legend);
+    slider.type = "range"; slider.id = "time"; slider.min = 0; slider.max = Math.ceil(end);
+    slider.step = Math.max(1, Math.round(end / 1000)); slider.value = 0;
+    var now = html("div", null, legend, "hint");
+    now.id = "time-now";
+    var dots = {};
+    timed.forEach(function (r) {
+      dots[r.vehicle] = L.circleMarker(ll(r.coordinates[0]),
+        { radius: 6, color: "#000", weight: 1.5, fillColor: r.colour, fillOpacity: 1,
+          className: "vehicle-now", interactive: false });
+    });
+    var place = function (t) {
+      now.textContent = "t = " + when(t);
+      timed.forEach(function (r) {
+        var c = r.coordinates, k = 1, eta = r.etas;
+        while (k < c.length - 1 && (eta[k] === null || eta[k] < t)) { k++; }
+        var a = eta[k - 1] || 0, b = eta[k] === null ? a : eta[k];
+        var w = b > a ? Math.min(1, Math.max(0, (t - a) / (b - a))) : 1;
+        dots[r.vehicle].setLatLng(ll([c[k - 1][0] + w * (c[k][0] - c[k - 1][0]),
+                                      c[k - 1][1] + w * (c[k][1] - c[k - 1][1])]));
+        if (!map.hasLayer(dots[r.vehicle])) { dots[r.vehicle].addTo(map); }
+      });
+    };
+    slider.addEventListener("input", function () { place(Number(slider.value)); });
+    place(0);
+  }
 
   html("h2", "Current", legend);
   if (f) {
-    var bar = document.createElementNS(NS, "svg");
-    bar.setAttribute("viewBox", "0 0 280 44");
-    legend.appendChild(bar);
-    var grad = el("linearGradient", { id: "speed-scale" }, el("defs", {}, bar));
-    for (var i = 0; i <= 10; i++) {
-      el("stop", { offset: (10 * i) + "%", "stop-color": viridis(i / 10) }, grad);
-    }
-    el("rect", { x: 10, y: 4, width: 260, height: 14, fill: "url(#speed-scale)" }, bar);
-    el("text", { x: 10, y: 36, "font-size": 12 }, bar).textContent = fixed(f.speed_min, 3);
-    el("text", { x: 270, y: 36, "font-size": 12, "text-anchor": "end" }, bar)
-      .textContent = fixed(f.speed_max, 3);
-    el("text", { x: 140, y: 36, "font-size": 12, "text-anchor": "middle" }, bar)
-      .textContent = "speed (m/s)";
+    var bar = html("div", null, legend, "speed-bar");
+    bar.style.background = "linear-gradient(to right, " +
+      [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10].map(function (i) { return viridis(i / 10); }).join(", ") + ")";
+    var ticks = html("div", null, legend, "speed-ticks");
+    html("span", fixed(f.speed_min, 3), ticks); html("span", "speed (m/s)", ticks);
+    html("span", fixed(f.speed_max, 3), ticks);
   } else {
-    html("div", "not drawn (caller-given travel times, or a field this map cannot sample)",
-         legend, "hint");
+    html("div", data.field_note || "none", legend, "hint");
   }
   html("h2", "Key", legend);
-  var key = document.createElementNS(NS, "svg");
-  key.setAttribute("viewBox", "0 0 280 66");
-  legend.appendChild(key);
-  el("circle", { cx: 14, cy: 11, r: 4.5, fill: "#fff", stroke: "#000", "stroke-width": 1.5 }, key);
-  el("text", { x: 28, y: 15, "font-size": 12 }, key).textContent = "target: id and demands";
-  el("rect", { x: 9, y: 27, width: 10, height: 10, fill: "#888", stroke: "#000" }, key);
-  el("text", { x: 28, y: 36, "font-size": 12 }, key).textContent = "vehicle start";
-  el("rect", { x: 6, y: 47, width: 16, height: 12, fill: "#8c8c8c", stroke: "#4d4d4d" }, key);
-  el("text", { x: 28, y: 58, "font-size": 12 }, key).textContent = "obstacle or land";
-  // A link can open the map with one vehicle's ETAs shown: .../map#vehicle=V3
-  var wanted = decodeURIComponent(location.hash.replace(/^#vehicle=/, ""));
-  if (groups[wanted]) { select(wanted, true); }
+  var key = html("div", null, legend, "key");
+  [["key-target", "target: id and demands"], ["key-skipped", "skipped target"],
+   ["key-vehicle", "vehicle start"], ["key-obstacle", "obstacle"],
+   ["key-land", "land (dataset)" + (data.land_is === "still" ? ", crossed as still water" : "")]]
+    .forEach(function (k) {
+      if (k[0] === "key-land" && !data.land.length) { return; }
+      if (k[0] === "key-skipped" && !data.skipped.length) { return; }
+      var row = html("div", null, key);
+      var sw = html("span", null, row, "key-swatch " + k[0]);
+      if (k[0] === "key-land") { sw.style.background = colours.land; }
+      if (k[0] === "key-obstacle") { sw.style.background = colours.obstacle; }
+      html("span", k[1], row);
+    });
+
+  // A link can open the map with one vehicle's ETAs shown: .../map#vehicle=V3. A malformed
+  // hash (bad %-escape, unknown vehicle) just selects nothing.
+  function fromHash() {
+    var match = /^#vehicle=(.*)$/.exec(location.hash);
+    if (!match) { return; }
+    var wanted;
+    try { wanted = decodeURIComponent(match[1]); } catch (err) { return; }
+    if (Object.prototype.hasOwnProperty.call(groups, wanted)) {
+      pinned = null;
+      select(wanted, true);
+    }
+  }
+  fromHash();
+  window.addEventListener("hashchange", fromHash);
+  window.driftfleetMap = map;  // for tests and for the console
   document.body.setAttribute("data-rendered", "true");
 })();

@@ -41,15 +41,19 @@ def test_map_of_a_finished_job_is_a_self_contained_page(client: TestClient) -> N
     r = client.get(status["links"]["map"])
     assert r.status_code == 200 and r.headers["content-type"].startswith("text/html")
     page = r.text
-    # Nothing to fetch: no src/href to any URL, and a policy that forbids every request.
-    assert not re.search(r"\b(src|href)\s*=", page)
+    # Nothing to fetch: no tag loads a URL (Leaflet and our script and style are inlined), and
+    # a policy that forbids every request.
+    tags = re.findall(r"<(?:script|link|img|iframe)\b[^>]*>", page)
+    assert tags and not [t for t in tags if re.search(r"\b(src|href)\s*=", t)], tags
+    assert "L.CRS.Simple" in page and "leaflet-container" in page  # Leaflet, vendored
     policy = r.headers["content-security-policy"]
     assert "default-src 'none'" in policy and "script-src 'sha256-" in policy
+    assert "img-src data:;" in policy  # no basemap unless DRIFTFLEET_MAP_TILE_URL sets one
     data = embedded_data(page)
     result = client.get(f"/v1/jobs/{job['id']}/result").json()
     assert data["legend"]["q"] == result["summary"]["q"]
     assert data["name"] == scenario["name"]  # decoded intact, yet could not close the tag
-    assert page.count("</script>") == 2
+    assert page.count("</script>") == 3  # the data, Leaflet, map.js
     assert {r["vehicle"] for r in data["routes"]} == {"V1", "V2", "V3"}
     assert data["field"] is not None and data["obstacles"]
 
@@ -108,3 +112,25 @@ def test_sdk_map_url_points_at_the_page(client: TestClient) -> None:
     assert (
         DriftFleetClient("http://ship:8000/").map_url("a/b") == "http://ship:8000/v1/jobs/a%2Fb/map"
     )
+
+
+def test_a_basemap_is_admitted_by_the_policy_for_geographic_maps_only() -> None:
+    from driftfleet.service.routes.maps import basemap, map_page, tile_origin
+    from driftfleet.workers.outputs.map_layers import map_layers
+
+    from tests.map_cases import geographic_case, local_case
+
+    url = "https://{s}.tile.openstreetmap.org/{z}/{x}/{y}.png"
+    assert tile_origin(url) == "https://*.tile.openstreetmap.org"
+    assert tile_origin("http://127.0.0.1:8080/t/{z}/{x}/{y}.png") == "http://127.0.0.1:8080"
+    tiles = basemap(Settings(map_tile_url=url, map_tile_attribution="© OpenStreetMap"))
+    assert tiles == {"url": url, "attribution": "© OpenStreetMap"}
+    assert basemap(Settings()) is None  # the default: no tiles, no host
+    page, policy = map_page(map_layers(*geographic_case()), tiles)
+    assert "img-src data: https://*.tile.openstreetmap.org;" in policy
+    assert embedded_data(page)["basemap"] == tiles
+    # Local metres have no place on the Earth: never a basemap under them.
+    page, policy = map_page(map_layers(*local_case()), tiles)
+    assert "img-src data:;" in policy and embedded_data(page)["basemap"] is None
+    with pytest.raises(ValueError, match="map_tile_url"):
+        Settings(map_tile_url="javascript:alert(1)")

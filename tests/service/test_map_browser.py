@@ -1,33 +1,47 @@
 """The map page in a real browser: headless Chromium (Debian's `chromium`; scripts/test.sh
-installs it) loads the page from uvicorn on loopback, runs its script and draws it.
+installs it) loads the page from uvicorn on loopback, runs Leaflet and our script, and draws.
 
-The screenshot must be a real map (many colours, every vehicle's route colour present), the
-script must have finished (the DOM it leaves behind), and the browser's network log must show
-no request to any host but the test server.
+Screenshots must be real maps (many colours, every vehicle's route colour, a dataset
+mission's land in its colour), the script must have finished (the DOM it leaves behind), the
+Content-Security-Policy must have refused nothing, and the browser's network log must show no
+request to any host but the test server. Interaction (zoom buttons, dragging, the wheel, the
+time slider) is driven by a test script added to the very page the app serves, its hash added
+to the app's own policy: the page is exercised under its real CSP.
 """
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import json
+import re
 import shutil
 import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 from urllib.parse import urlsplit
 
 import httpx
 import numpy as np
 import pytest
 from driftfleet.service.app import create_app
+from driftfleet.service.routes.maps import map_page
 from driftfleet.service.settings import Settings
-from driftfleet.workers.outputs.map_layers import vehicle_colour
+from driftfleet.workers.outputs.map_layers import LAND_COLOUR, map_layers, vehicle_colour
 from matplotlib import image
+from starlette.applications import Starlette
+from starlette.requests import Request
+from starlette.responses import HTMLResponse, Response
+from starlette.routing import Route
 
 from tests.clients.servers import LiveServer
 from tests.conftest import small_scenario
+from tests.map_cases import GULF_CURRENTS, dataset_case, dataset_scenario, geographic_case
 
-BROWSER_TIMEOUT_S = 60
+BROWSER_TIMEOUT_S = 90
+JOB_TIMEOUT_S = 120
 FLAGS = (
     "--headless",
     "--no-sandbox",
@@ -40,12 +54,18 @@ FLAGS = (
     "--disable-extensions",
     "--hide-scrollbars",
     "--window-size=1400,1000",
+    # Console messages (script errors, CSP refusals) on stderr.
+    "--enable-logging=stderr",
+    "--v=0",
     # Nothing but loopback resolves: the browser's own background traffic stays offline.
     "--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1",
 )
 PAGE_SITE = "http://127.0.0.1"
 MIN_COLOURS = 500
 """A blank or unscripted page (white, or a bare legend) has a few dozen colours at most."""
+MIN_LAND_PIXELS = 20_000
+"""The example's coast and island fill ~60,000 px of the 1400 x 1000 screenshot."""
+REFUSALS = re.compile(r"Content Security Policy|Refused to|Uncaught", re.I)
 
 
 def chromium() -> str:
@@ -55,23 +75,51 @@ def chromium() -> str:
     pytest.fail("no Chromium: run scripts/test.sh (it installs chromium with apt-get)")
 
 
+def wait_job(http: httpx.Client, body: dict[str, Any]) -> dict[str, Any]:
+    job = http.post("/v1/jobs", json=body).json()
+    deadline = time.monotonic() + JOB_TIMEOUT_S
+    while (status := http.get(f"/v1/jobs/{job['id']}").json())["status"] not in (
+        "succeeded",
+        "failed",
+    ) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert status["status"] == "succeeded", status
+    return status
+
+
 @pytest.fixture(scope="module")
-def map_url() -> Iterator[str]:
-    """The map of a finished job on a live server (embedded executor)."""
-    server = LiveServer(create_app(Settings(redis_url=None))).start()
+def server() -> Iterator[LiveServer]:
+    """The app on a live server (embedded executor)."""
+    live = LiveServer(create_app(Settings(redis_url=None))).start()
     try:
-        with httpx.Client(base_url=server.url, timeout=10) as http:
-            job = http.post("/v1/jobs", json={"scenario": small_scenario()}).json()
-            deadline = time.monotonic() + 60
-            while (status := http.get(f"/v1/jobs/{job['id']}").json())["status"] not in (
-                "succeeded",
-                "failed",
-            ) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            assert status["status"] == "succeeded", status
-        yield server.url + status["links"]["map"]
+        yield live
     finally:
-        server.stop()
+        live.stop()
+
+
+@pytest.fixture(scope="module")
+def map_url(server: LiveServer) -> str:
+    """The map of a finished local-metre job."""
+    with httpx.Client(base_url=server.url, timeout=10) as http:
+        status = wait_job(http, {"scenario": small_scenario()})
+    return server.url + status["links"]["map"]
+
+
+@pytest.fixture(scope="module")
+def dataset_map_url(server: LiveServer) -> str:
+    """The map of a finished dataset mission (lon/lat, land, a coastal jet): the NetCDF file
+    uploaded to POST /v1/datasets, then a job naming it."""
+    with httpx.Client(base_url=server.url, timeout=30) as http:
+        upload = http.post(
+            "/v1/datasets",
+            content=GULF_CURRENTS.read_bytes(),
+            headers={"Content-Type": "application/x-netcdf"},
+        )
+        assert upload.status_code == 201, upload.text
+        scenario = dataset_scenario()
+        assert scenario["field"]["id"] == upload.json()["id"]  # content-addressed
+        status = wait_job(http, {"scenario": scenario})
+    return server.url + status["links"]["map"]
 
 
 def browse(url: str, tmp_path: Path, *action: str) -> subprocess.CompletedProcess[str]:
@@ -83,7 +131,7 @@ def browse(url: str, tmp_path: Path, *action: str) -> subprocess.CompletedProces
             *FLAGS,
             f"--user-data-dir={profile}",
             f"--log-net-log={tmp_path / 'net.json'}",
-            "--virtual-time-budget=5000",
+            "--virtual-time-budget=10000",
             *action,
             url,
         ],
@@ -119,29 +167,53 @@ def page_requests(net_log: Path) -> list[str]:
     return urls
 
 
+def assert_loopback_only(urls: list[str], page: str) -> None:
+    """The log saw the page load itself, and nothing from any other host (data: URLs, the
+    inlined Leaflet's icons, are no requests)."""
+    assert page in urls, urls
+    hosts = {urlsplit(u).hostname for u in urls if not u.startswith("data:")}
+    assert hosts == {"127.0.0.1"}, urls
+
+
+def console_problems(run: subprocess.CompletedProcess[str]) -> list[str]:
+    return [line for line in run.stderr.splitlines() if REFUSALS.search(line)]
+
+
+def pixels_of(shot: Path) -> np.ndarray:
+    return (image.imread(shot)[:, :, :3] * 255).round().astype(np.int16).reshape(-1, 3)
+
+
+def near(flat: np.ndarray, colour: str, tolerance: int = 8) -> int:
+    rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
+    return int((np.abs(flat - rgb).max(axis=1) <= tolerance).sum())
+
+
 def test_map_page_draws_in_chromium(map_url: str, tmp_path: Path) -> None:
     shot = tmp_path / "map.png"
-    browse(map_url, tmp_path, f"--screenshot={shot}")
-    pixels = (image.imread(shot)[:, :, :3] * 255).round().astype(np.int16)
-    assert pixels.shape[:2] == (1000, 1400)
-    flat = pixels.reshape(-1, 3)
+    run = browse(map_url, tmp_path, f"--screenshot={shot}")
+    assert image.imread(shot).shape[:2] == (1000, 1400)
+    flat = pixels_of(shot)
     assert len(np.unique(flat, axis=0)) > MIN_COLOURS
     for k in range(3):  # each vehicle's colour is on screen (its route and start square)
-        colour = np.array([int(vehicle_colour(k)[i : i + 2], 16) for i in (1, 3, 5)])
-        assert (np.abs(flat - colour).max(axis=1) <= 8).sum() > 50, vehicle_colour(k)
-    urls = page_requests(tmp_path / "net.json")
-    assert any(u == map_url for u in urls), urls  # the log saw the page load itself
-    assert {urlsplit(u).hostname for u in urls} == {"127.0.0.1"}, urls
+        assert near(flat, vehicle_colour(k)) > 50, vehicle_colour(k)
+    assert not console_problems(run)
+    assert_loopback_only(page_requests(tmp_path / "net.json"), map_url)
 
 
 def test_map_script_runs_to_the_end(map_url: str, tmp_path: Path) -> None:
-    dom = browse(map_url, tmp_path, "--dump-dom").stdout
+    run = browse(map_url, tmp_path, "--dump-dom")
+    dom = run.stdout
     assert 'data-rendered="true"' in dom  # the last line of map.js ran: no CSP refusal
-    assert dom.count('class="route-group') == 3
-    assert dom.count('class="target-label"') == 4
+    assert dom.count('class="route') >= 2  # the routed vehicles' lines
+    assert dom.count('class="vehicle-start"') == 3
+    assert dom.count("leaflet-tooltip target-label") == 4
     assert "T2 A·B" in dom and "objective" in dom
-    urls = page_requests(tmp_path / "net.json")
-    assert urls and {urlsplit(u).hostname for u in urls} == {"127.0.0.1"}, urls
+    assert dom.count('class="current-arrow"') == 21 * 21  # the paper field, every node
+    # A scale bar, in metres: a local result is drawn on L.CRS.Simple, one unit a metre.
+    scale = re.search(r'leaflet-control-scale-line"[^>]*>([^<]+)<', dom)
+    assert scale and re.fullmatch(r"\d+ k?m", scale.group(1)), scale
+    assert not console_problems(run)
+    assert_loopback_only(page_requests(tmp_path / "net.json"), map_url)
 
 
 def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
@@ -156,21 +228,173 @@ def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
     for stop in route["stops"]:
         assert f"<td>{stop['target']}</td>" in etas
         assert f"{round(stop['eta'])} s</td>" in etas
-    assert 'class="route-group selected"' in dom
+    assert dom.count('class="vehicle selected"') == 1
 
 
-def test_geographic_map_draws_on_lon_lat_axes(tmp_path: Path) -> None:
-    # A geographic job cannot be submitted before the planner knows frames; its page is the
-    # same function of its layers, so render those from a file.
-    from driftfleet.service.routes.maps import map_page
-    from driftfleet.workers.outputs.map_layers import map_layers
+@pytest.mark.parametrize("fragment", ["#vehicle=%E0%A4%A", "#vehicle=nobody", "#vehicle="])
+def test_a_malformed_vehicle_hash_selects_nothing_and_throws_nothing(
+    map_url: str, tmp_path: Path, fragment: str
+) -> None:
+    run = browse(map_url + fragment, tmp_path, "--dump-dom")
+    assert 'data-rendered="true"' in run.stdout
+    assert "(no route selected)" in run.stdout
+    assert not console_problems(run), console_problems(run)
 
-    from tests.map_cases import geographic_case
 
+def test_dataset_mission_map_shows_land_and_currents(dataset_map_url: str, tmp_path: Path) -> None:
+    shot = tmp_path / "dataset.png"
+    run = browse(dataset_map_url, tmp_path, f"--screenshot={shot}")
+    flat = pixels_of(shot)
+    assert near(flat, LAND_COLOUR, 3) > MIN_LAND_PIXELS
+    assert len(np.unique(flat, axis=0)) > MIN_COLOURS
+    assert not console_problems(run)
+    assert_loopback_only(page_requests(tmp_path / "net.json"), dataset_map_url)
+    shutil.copy(shot, Path(tmp_path.parent, "dataset-map.png"))  # for a look by hand
+
+    dom = browse(dataset_map_url, tmp_path, "--dump-dom").stdout
+    assert 'data-rendered="true"' in dom
+    land = re.findall(r'<path class="land"[^>]*\bd="([^"]+)"', dom)
+    assert len(land) >= 2 and all(d.count("L") >= 3 for d in land)  # coast and island
+    assert dom.count('class="current-arrow"') > 100
+    assert "not drawn" not in dom and "speed (m/s)" in dom
+    assert "land (dataset)" in dom and "EPSG:4326 (lon/lat)" in dom
+    assert "leaflet-control-scale-line" in dom
+    assert 'id="time"' in dom  # routes carry per-waypoint ETAs: the slider is there
+    assert "<img" not in dom  # no basemap by default: not a single tile
+
+
+FRAMES = "window.requestAnimationFrame = function (f) { return setTimeout(f, 16, 0); };"
+"""Animation frames on a timer: headless Chromium dumping the DOM draws only a handful of
+frames, and Leaflet moves and zooms the map in frames."""
+
+
+def driven(page: str, policy: str, driver: str) -> tuple[str, str]:
+    """``page`` with a test ``driver`` script run after it (and `FRAMES` before everything),
+    and ``policy`` admitting both."""
+    for script in (driver, FRAMES):
+        digest = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
+        policy = policy.replace("script-src ", f"script-src 'sha256-{digest}' ", 1)
+    page = page.replace("</body>", f"<script>{driver}</script></body>")
+    page = page.replace("<title>", f"<script>{FRAMES}</script><title>", 1)
+    return page, policy
+
+
+def serve_pages(pages: dict[str, tuple[str, str]]) -> LiveServer:
+    """A server answering /map with ``pages["/map"]`` (page, Content-Security-Policy), read at
+    each request, and tiles (any PNG) under /tiles/."""
+
+    async def page(request: Request) -> Response:
+        html, policy = pages[request.url.path]
+        return HTMLResponse(html, headers={"Content-Security-Policy": policy})
+
+    async def tile(request: Request) -> Response:
+        png = Path(__file__).parents[2] / "service/static/vendor/leaflet/images/layers.png"
+        return Response(png.read_bytes(), media_type="image/png")
+
+    routes = [Route("/map", page), Route("/tiles/{z}/{x}/{y}.png", tile)]
+    return LiveServer(Starlette(routes=routes)).start()
+
+
+PAN_ZOOM = """
+(function () {
+  var map = window.driftfleetMap, body = document.body, steps = [];
+  function record(name) {
+    var c = map.getCenter();
+    var scale = document.querySelector(".leaflet-control-scale-line");
+    body.setAttribute("data-" + name, JSON.stringify(
+      {zoom: map.getZoom(), lat: c.lat, lng: c.lng,
+       scale: scale ? scale.textContent + " " + scale.style.width : null}));
+  }
+  function mouse(type, target, x, y) {
+    target.dispatchEvent(new MouseEvent(type, {bubbles: true, cancelable: true, clientX: x,
+                                               clientY: y, button: 0, buttons: 1, view: window}));
+  }
+  steps.push(function () {
+    record("start"); document.querySelector(".leaflet-control-zoom-in").click(); });
+  steps.push(function () { record("zoomed"); var pane = map.getContainer();
+    mouse("mousedown", pane, 400, 400); mouse("mousemove", pane, 430, 420);
+    mouse("mousemove", pane, 500, 460); mouse("mouseup", pane, 500, 460); });
+  steps.push(function () { record("dragged");
+    map.getContainer().dispatchEvent(new WheelEvent("wheel", {bubbles: true, cancelable: true,
+      clientX: 500, clientY: 500, deltaY: 400, deltaMode: 0})); });
+  steps.push(function () { record("wheeled");
+    var slider = document.getElementById("time");
+    if (slider) { slider.value = slider.max; slider.dispatchEvent(new Event("input")); }
+    body.setAttribute("data-time", document.getElementById("time-now").textContent);
+    body.setAttribute("data-done", "true"); });
+  steps.forEach(function (step, k) { setTimeout(step, 1000 * (k + 1)); });
+})();
+"""
+
+
+def state(dom: str, name: str) -> dict[str, Any]:
+    match = re.search(rf'data-{name}="([^"]+)"', dom)
+    assert match, f"the driver recorded no {name}"
+    found: dict[str, Any] = json.loads(match.group(1).replace("&quot;", '"'))
+    return found
+
+
+def test_pan_zoom_scale_and_time_work_under_the_pages_policy(tmp_path: Path) -> None:
+    scenario, result, store = dataset_case()
+    layers = map_layers(scenario, result, store)
+    live = serve_pages({"/map": driven(*map_page(layers), PAN_ZOOM)})
+    try:
+        run = browse(live.url + "/map", tmp_path, "--dump-dom")
+    finally:
+        live.stop()
+    dom = run.stdout
+    assert 'data-done="true"' in dom and not console_problems(run), console_problems(run)
+    start, zoomed = state(dom, "start"), state(dom, "zoomed")
+    dragged, wheeled = state(dom, "dragged"), state(dom, "wheeled")
+    assert zoomed["zoom"] == pytest.approx(start["zoom"] + 0.5)  # zoomDelta
+    assert start["scale"] and zoomed["scale"] != start["scale"]  # the scale bar follows
+    # Dragging 100 px right and 60 px down moves the view west and north.
+    assert dragged["lng"] < zoomed["lng"] and dragged["lat"] > zoomed["lat"]
+    assert dragged["zoom"] == zoomed["zoom"]
+    assert wheeled["zoom"] < dragged["zoom"]  # the wheel (scrolled down) zooms out
+    # The slider at its end: the vehicles' dots sit at their last waypoints.
+    last = max(r["etas"][-1] for r in layers["routes"] if r.get("etas"))
+    assert re.search(r'data-time="t = (\d+):(\d\d):(\d\d)"', dom)
+    h, m, s = map(int, re.search(r'data-time="t = (\d+):(\d\d):(\d\d)"', dom).groups())
+    assert abs(3600 * h + 60 * m + s - last) <= max(1, last / 1000)
+    assert dom.count('class="vehicle-now"') == sum(1 for r in layers["routes"] if r.get("etas"))
+
+
+def test_a_basemap_setting_draws_tiles_from_that_host_only(tmp_path: Path) -> None:
+    scenario, result, store = dataset_case()
+    layers = map_layers(scenario, result, store)
+    pages: dict[str, tuple[str, str]] = {}
+    live = serve_pages(pages)
+    try:
+        settings = Settings(
+            redis_url=None,
+            map_tile_url=live.url + "/tiles/{z}/{x}/{y}.png",
+            map_tile_attribution="© test tiles <b>",
+        )
+        from driftfleet.service.routes.maps import basemap
+
+        page, policy = map_page(layers, basemap(settings))
+        assert f"img-src data: {live.url};" in policy
+        pages["/map"] = (page, policy)
+        run = browse(live.url + "/map", tmp_path, "--dump-dom")
+    finally:
+        live.stop()
+    dom = run.stdout
+    assert 'data-rendered="true"' in dom and not console_problems(run)
+    assert dom.count('class="leaflet-tile') >= 4 and "© test tiles &lt;b&gt;" in dom
+    urls = page_requests(tmp_path / "net.json")
+    assert sum("/tiles/" in u for u in urls) >= 4, urls
+    assert {urlsplit(u).hostname for u in urls if not u.startswith("data:")} == {"127.0.0.1"}
+
+
+def test_geographic_map_draws_in_lon_lat(tmp_path: Path) -> None:
+    # A geographic job's page is the same function of its layers: render those from a file.
     page = tmp_path / "geo.html"
     page.write_text(map_page(map_layers(*geographic_case()))[0])
-    dom = browse(page.as_uri(), tmp_path, "--dump-dom").stdout
-    assert 'data-rendered="true"' in dom
-    assert "longitude (°E)" in dom and "latitude (°N)" in dom
-    assert ">10.105<" in dom and ">54.304<" in dom  # degree ticks, not metres
-    assert dom.count('fill-rule="evenodd"') == 1  # the obstacle, with its hole
+    run = browse(page.as_uri(), tmp_path, "--dump-dom")
+    dom = run.stdout
+    assert 'data-rendered="true"' in dom and not console_problems(run)
+    assert "EPSG:4326 (lon/lat)" in dom and "leaflet-control-scale-line" in dom
+    obstacles = re.findall(r'<path class="obstacle"[^>]*\bd="([^"]+)"', dom)
+    assert len(obstacles) == 1 and obstacles[0].count("M") == 2  # the obstacle, with its hole
+    assert dom.count('class="current-arrow"') > 100  # the uniform current

@@ -57,6 +57,10 @@ PALETTE = (
 )
 """Route colours, one per vehicle in scenario order (matplotlib's tab10 then darker tones);
 chosen apart from the field's viridis scale and the grey of the obstacles."""
+LAND_COLOUR = "#d9c89b"
+"""Dataset land: a sand tone no route, arrow or obstacle uses (tests count its pixels)."""
+OBSTACLE_COLOUR = "#8c8c8c"
+SEA_COLOUR = "#f7fbff"
 PADDING = 0.03
 """Margin around the drawn extent, as a fraction of its size."""
 
@@ -338,6 +342,19 @@ def _extent(
     return [*(lo - pad).tolist(), *(hi + pad).tolist()]
 
 
+def _field_note(scenario: dict[str, Any], field: Any, frame: Frame | None) -> str | None:
+    """Why no current is drawn (None when one is)."""
+    if field is not None:
+        return None
+    if scenario.get("cost_matrix") is not None or not scenario.get("field"):
+        return "none: the travel times were given by the caller"
+    if frame is None:
+        return "none: a local frame without an origin cannot be placed on this map"
+    if (scenario.get("field") or {}).get("kind") == "dataset":
+        return "none: the dataset is no longer stored (datasets expire after their TTL)"
+    return "none: a field kind this map cannot sample"
+
+
 LEGEND_FIGURES = (
     "algorithm",
     "seed",
@@ -425,6 +442,7 @@ def map_layers(
     if geographic:
         mid_lat = 0.5 * (extent[1] + extent[3])
     land, land_is = _land(scenario, extent, datasets, geographic)
+    field = _field_lattice(scenario, frame, datasets) if frame else None
     listed = {t["id"] for t in targets}
     for t in scenario.get("targets", []):
         # A skipped target the result leaves out is still drawn (where the scenario put it).
@@ -448,10 +466,12 @@ def map_layers(
         # that a metre is as long east as north (an equirectangular view, no tiles needed).
         "aspect": 1.0 / math.cos(math.radians(mid_lat)) if geographic else 1.0,
         "extent": extent,
-        "field": _field_lattice(scenario, frame, datasets) if frame else None,
+        "field": field,
         "obstacles": _obstacles(scenario, frame) if frame else [],
         "land": land,
         "land_is": land_is,
+        "field_note": _field_note(scenario, field, frame),
+        "colours": {"land": LAND_COLOUR, "obstacle": OBSTACLE_COLOUR, "sea": SEA_COLOUR},
         "routes": routes,
         "targets": targets,
         "legend": {k: summary.get(k) for k in LEGEND_FIGURES},
