@@ -172,14 +172,27 @@ def cmd_plot(args: argparse.Namespace) -> int:
     from driftfleet.workers.outputs.map_layers import map_layers
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
+    store = None
+    if args.currents:
+        # The map draws the file's currents and land, as the planner read them.
+        from driftfleet.workers.errors import MissionError
+        from driftfleet.workers.geo import datasets
+
+        try:
+            request["scenario"], store = datasets.with_currents(
+                request["scenario"], Path(args.currents).read_bytes(), args.time, args.depth
+            )
+        except MissionError as exc:
+            print(f"error ({exc.code}) at --currents: {exc.message}", file=sys.stderr)
+            return EXIT_INVALID
     if args.result:
         fc = json.loads(Path(args.result).read_text())
     else:
-        fc = _solve_locally(request, args.quiet)
+        fc = _solve_locally(request, args.quiet, args.currents, args.time, args.depth)
         if fc is None:
             return EXIT_INVALID
     out = draw(
-        map_layers(request["scenario"], fc),
+        map_layers(request["scenario"], fc, store),
         args.out,
         size_px=(args.width, args.height),
         dpi=args.dpi,
@@ -353,17 +366,20 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the summary object")
         p.add_argument("--out", help="write the routes here (GeoJSON unless --format)")
 
+    def add_currents(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--currents",
+            metavar="FILE.nc",
+            help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field",
+        )
+        p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
+        p.add_argument(
+            "--depth", type=float, help="depth of the currents, m (nearest; default the shallowest)"
+        )
+
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
-    p.add_argument(
-        "--currents",
-        metavar="FILE.nc",
-        help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field",
-    )
-    p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
-    p.add_argument(
-        "--depth", type=float, help="depth of the currents, m (nearest; default the shallowest)"
-    )
+    add_currents(p)
     p.add_argument(
         "--format",
         choices=("geojson", "gpx", "qgc"),
@@ -378,6 +394,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--result", help="draw this result GeoJSON (from solve --out) instead of solving first"
     )
+    add_currents(p)
     p.add_argument("--out", required=True, help="the PNG to write")
     p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
     p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")

@@ -1,9 +1,10 @@
 """`driftfleet plot`: the job map as a PNG for a report, drawn with matplotlib (Agg).
 
-It draws the same layers as the HTML map (`workers.map_layers`): the current as arrows
-coloured by speed, obstacles, every route in its vehicle's colour with arrowheads along it,
-the vehicles' starts, targets labelled with their ids and demands, and a legend with the
-objective, the bound and q. Default size: 1600 x 1200 px at 200 dpi (8 x 6 in).
+It draws the same layers as the HTML map (`workers.outputs.map_layers`): the current as
+arrows coloured by speed (a dataset's too), the dataset's land, obstacles, every route in its
+vehicle's colour with arrowheads along it, the vehicles' starts, targets labelled with their
+ids and demands (skipped optional targets hollow and grey), and a legend with the objective,
+the bound and q. Default size: 1600 x 1200 px at 200 dpi (8 x 6 in).
 """
 
 from __future__ import annotations
@@ -98,6 +99,8 @@ def _label_targets(
     placed = [label.get_window_extent(renderer) for label in fixed]
     for target, (mx, my) in zip(targets, markers, strict=False):
         text = f"{target['id']} {'·'.join(target['demands'])}"
+        if target.get("skipped"):
+            text += " (skipped)"
         best: tuple[float, Any] | None = None
         for dx, dy, ha, va in _LABEL_OFFSETS:
             label = ax.annotate(
@@ -109,7 +112,8 @@ def _label_targets(
                 va=va,
                 fontsize=5.5,
                 zorder=6,
-                color="#111",
+                color="#777" if target.get("skipped") else "#111",
+                fontstyle="italic" if target.get("skipped") else "normal",
             )
             box = label.get_window_extent(renderer)
             cost = sum(box.overlaps(b) for b in placed)
@@ -195,16 +199,33 @@ def draw(
         bar.set_label("current speed (m/s)", fontsize=6)
         bar.ax.tick_params(labelsize=5.5)
 
-    for rings in layers["obstacles"]:
+    else:
+        fig.text(0.74, 0.80, f"current: {layers.get('field_note') or 'none'}", fontsize=5.5)
+
+    colours = layers.get("colours") or {}
+    land_colour = colours.get("land", "#d9c89b")
+    obstacle_colour = colours.get("obstacle", "#8c8c8c")
+
+    def polygon(rings: list[list[list[float]]]) -> Any:
         vertices: list[list[float]] = []
         codes: list[np.uint8] = []
         for ring in rings:
             vertices += [*ring, ring[0]]
             codes += [MplPath.MOVETO] + [MplPath.LINETO] * (len(ring) - 1) + [MplPath.CLOSEPOLY]
+        return MplPath(vertices, codes)
+
+    for rings in layers.get("land") or []:
+        # Above the sea, under the arrows (none sit on land: their tails may); opaque, as the page.
         ax.add_patch(
             PathPatch(
-                MplPath(vertices, codes),
-                facecolor="#8c8c8c",
+                polygon(rings), facecolor=land_colour, edgecolor="#a89a6e", lw=0.4, zorder=0.9
+            )
+        )
+    for rings in layers["obstacles"]:
+        ax.add_patch(
+            PathPatch(
+                polygon(rings),
+                facecolor=obstacle_colour,
                 alpha=0.85,
                 edgecolor="#4d4d4d",
                 lw=0.6,
@@ -260,7 +281,27 @@ def draw(
     targets = layers["targets"]
     if targets:
         xy = np.asarray([t["position"] for t in targets])
-        ax.scatter(xy[:, 0], xy[:, 1], s=14, facecolor="white", edgecolor="black", lw=0.8, zorder=5)
+        skipped = np.array([bool(t.get("skipped")) for t in targets])
+        ax.scatter(
+            xy[~skipped, 0],
+            xy[~skipped, 1],
+            s=14,
+            facecolor="white",
+            edgecolor="black",
+            lw=0.8,
+            zorder=5,
+        )
+        if skipped.any():
+            ax.scatter(
+                xy[skipped, 0],
+                xy[skipped, 1],
+                s=14,
+                facecolor="none",
+                edgecolor="#777",
+                lw=0.8,
+                linestyle=(0, (1.5, 1.5)),
+                zorder=5,
+            )
         _label_targets(
             ax, fig, targets, vehicle_labels, [r["coordinates"][0] for r in layers["routes"]]
         )
@@ -275,6 +316,12 @@ def draw(
         f"lower bound {_fmt(legend['lower_bound'], 1)} s (certified)\n"
         f"q = {_fmt(legend['q'], 3)}   paper q = {_fmt(legend['paper_q'], 3)}"
     )
+    if legend.get("makespan") is not None:
+        figures += f"\nmakespan {_clock(legend['makespan'])}"
+    if layers.get("skipped"):
+        figures += f"\nskipped {', '.join(layers['skipped'])}"
+        if legend.get("prizes_lost"):
+            figures += f" (prizes {_fmt(legend['prizes_lost'], 0)} s)"
     fig.text(0.74, 0.93, figures, fontsize=6.5, va="top", linespacing=1.5)
     handles += [
         Line2D(
@@ -297,8 +344,31 @@ def draw(
             markersize=4,
             label="vehicle start",
         ),
-        Patch(facecolor="#8c8c8c", edgecolor="#4d4d4d", label="obstacle or land"),
+        Patch(facecolor=obstacle_colour, edgecolor="#4d4d4d", label="obstacle"),
     ]
+    if layers.get("skipped"):
+        handles.insert(
+            len(handles) - 2,
+            Line2D(
+                [],
+                [],
+                marker="o",
+                ls="",
+                markerfacecolor="none",
+                markeredgecolor="#777",
+                markersize=4,
+                label="skipped target",
+            ),
+        )
+    if layers.get("land"):
+        still = layers.get("land_is") == "still"
+        handles.append(
+            Patch(
+                facecolor=land_colour,
+                edgecolor="#a89a6e",
+                label="land (dataset)" + (", crossed as still water" if still else ""),
+            )
+        )
     fig.legend(
         handles=handles,
         loc="upper left",

@@ -79,3 +79,38 @@ def test_plot_of_an_invalid_scenario_exits_2_naming_the_field(
     assert main(["plot", str(tmp_path / "s.json"), "--out", str(out), "-q"]) == 2
     assert "scenario.vehicles.0.speed" in capsys.readouterr().err
     assert not out.exists()
+
+
+def near(path: Path, colour: str, tolerance: int = 3) -> int:
+    """Pixels of ``path`` within ``tolerance`` of ``colour`` (#rrggbb) in every channel."""
+    pixels = (image.imread(path)[:, :, :3] * 255).round().astype(np.int16).reshape(-1, 3)
+    rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
+    return int((np.abs(pixels - rgb).max(axis=1) <= tolerance).sum())
+
+
+def test_plot_draws_a_dataset_missions_currents_and_land(tmp_path: Path) -> None:
+    from driftfleet.workers.outputs.map_layers import LAND_COLOUR
+
+    from tests.map_cases import GULF_CURRENTS, dataset_case
+
+    scenario, result, _ = dataset_case()
+    out = plot_result(tmp_path, scenario, result, "--currents", str(GULF_CURRENTS))
+    # The coast and the island: ~90,000 of the 1600 x 1200 px (none without --currents).
+    assert near(out, LAND_COLOUR) > 30_000
+    # The coastal jet's arrows, in the palest colours of the speed scale (0.6-0.7 m/s).
+    assert near(out, "#addc30", 40) > 200
+    # A dataset this process does not hold (not passed with --currents): no land to draw.
+    scenario["field"]["id"] = "e" * 64
+    bare = plot_result(tmp_path, scenario, result)
+    assert near(bare, LAND_COLOUR) < 1_000
+
+
+def test_plot_marks_skipped_targets(tmp_path: Path) -> None:
+    scenario, result = local_case()
+    (tmp_path / "plain").mkdir()
+    plain = plot_result(tmp_path / "plain", scenario, result)
+    result["summary"]["skipped"] = ["T2", "T3"]
+    (tmp_path / "skipped").mkdir()
+    marked = plot_result(tmp_path / "skipped", scenario, result)
+    # Hollow grey rings, grey italic labels and a legend entry: more of the skipped grey.
+    assert near(marked, "#777777", 20) > near(plain, "#777777", 20) + 20
