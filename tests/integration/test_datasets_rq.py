@@ -3,6 +3,7 @@ chunk jobs included, and plans exactly as in-process."""
 
 from __future__ import annotations
 
+import json
 import uuid
 from typing import Any
 
@@ -40,6 +41,12 @@ def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_con
             parent = Job.fetch(job["id"], connection=redis_conn, serializer=JSONSerializer)
             assert parent.meta["fanout"]["chunks"] >= 2, parent.meta
             assert client.get(f"/v1/datasets/{dataset_id}").status_code == 200
+            # The map reads the dataset back through the RQ backend's store (Redis): the
+            # currents and the land are drawn.
+            page = client.get(f"/v1/jobs/{job['id']}/map").text
+            layers = json.loads(page.split('id="map-data">', 1)[1].split("</script>", 1)[0])
+            assert layers["field"] is not None and len(layers["field"]["points"]) > 100
+            assert layers["land"] and layers["land_is"] == "obstacle"
     finally:
         for worker in workers:
             stop(worker)
