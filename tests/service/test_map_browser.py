@@ -398,3 +398,20 @@ def test_geographic_map_draws_in_lon_lat(tmp_path: Path) -> None:
     obstacles = re.findall(r'<path class="obstacle"[^>]*\bd="([^"]+)"', dom)
     assert len(obstacles) == 1 and obstacles[0].count("M") == 2  # the obstacle, with its hole
     assert dom.count('class="current-arrow"') > 100  # the uniform current
+
+
+def test_a_cost_matrix_map_renders_on_metres_and_says_why_no_current(tmp_path: Path) -> None:
+    # Caller-given travel times: no field, no region; positions span 10 m on L.CRS.Simple.
+    import driftfleet
+    from tests.conftest import matrix_scenario
+
+    scenario = matrix_scenario()
+    result = driftfleet.solve(scenario, algorithm="exact").model_dump(mode="json")
+    page = tmp_path / "matrix.html"
+    page.write_text(map_page(map_layers(scenario, result))[0])
+    run = browse(page.as_uri(), tmp_path, "--dump-dom")
+    dom = run.stdout
+    assert 'data-rendered="true"' in dom and not console_problems(run)
+    assert "travel times were given by the caller" in dom and 'class="current-arrow"' not in dom
+    scale = re.search(r'leaflet-control-scale-line"[^>]*>([^<]+)<', dom)
+    assert scale and re.fullmatch(r"\d+ m", scale.group(1)), scale  # metres, not kilometres
