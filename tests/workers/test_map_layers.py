@@ -161,3 +161,33 @@ def test_local_scenario_with_origin_is_moved_onto_its_geographic_result() -> Non
     del local["origin"]
     bare = map_layers(local, geo_result)
     assert bare["obstacles"] == [] and bare["field"] is None
+
+
+def test_local_scenario_with_origin_draws_its_dataset_on_the_earth() -> None:
+    # The same mission in a local frame placed by "origin": the lattice is in metres, the map
+    # in lon/lat, and the dataset is sampled where each lattice point lands on the Earth.
+    import shapely
+    from driftfleet.schemas.frames import Frame
+
+    from tests.map_cases import dataset_case
+
+    scenario, result, store = dataset_case()
+    origin = (4.3, 43.18)
+    frame = Frame(*origin)
+    r = scenario["region"]
+    (x0, y0), (x1, y1) = frame.to_local(
+        np.array([[r["x_min"], r["y_min"]], [r["x_max"], r["y_max"]]])
+    )
+    local = {
+        **scenario,
+        "crs": "local",
+        "origin": list(origin),
+        "region": {"x_min": x0, "y_min": y0, "x_max": x1, "y_max": y1},
+        "obstacles": [],
+    }
+    layers = map_layers(local, result, store)
+    assert layers["crs"] == "EPSG:4326"
+    field = layers["field"]
+    assert field is not None and 4.0 < field["points"][0][0] < 4.1 and min(field["u"]) < -0.5
+    land = shapely.union_all([shapely.Polygon(p[0], p[1:]) for p in layers["land"]])
+    assert land.contains(shapely.Point(4.30, 43.10)) and not land.contains(shapely.Point(4.3, 43.2))
