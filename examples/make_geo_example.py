@@ -3,7 +3,7 @@
     python examples/make_geo_example.py            # writes examples/gulf_currents.nc
                                                    # and examples/gulf.json
     driftfleet solve examples/gulf.json --currents examples/gulf_currents.nc --out gulf.geojson
-    python examples/make_geo_example.py --picture gulf.geojson gulf.png   # draw the result
+    driftfleet plot examples/gulf.json --currents examples/gulf_currents.nc --out gulf.png
 
 The currents are synthetic but laid out exactly as Copernicus Marine (CMEMS) writes its
 surface-current products: variables ``uo``/``vo`` (CF standard names eastward/northward_sea_
@@ -174,72 +174,6 @@ SCENARIO = {
 """The example scenario; ``field.id`` is a placeholder that ``--currents`` replaces."""
 
 
-def picture(routes: Path, out: Path) -> None:
-    """Draw currents, land, the exclusion zone, targets and the routes of a result."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fc = json.loads(routes.read_text())
-    u, v = currents(LON, LAT)
-    fig, ax = plt.subplots(figsize=(8, 5.6), dpi=100)
-    speed = np.hypot(u, v)
-    ax.pcolormesh(
-        LON,
-        LAT,
-        np.where(np.isnan(speed), np.nan, speed),
-        cmap="Blues",
-        shading="nearest",
-        vmin=0,
-        vmax=0.9,
-    )
-    ax.pcolormesh(
-        LON,
-        LAT,
-        np.where(np.isnan(speed), 1.0, np.nan),
-        cmap="Greys",
-        vmin=0,
-        vmax=1.6,
-        shading="nearest",
-    )
-    ax.quiver(LON[::2], LAT[::2], u[::2, ::2], v[::2, ::2], color="#355", scale=12, width=0.002)
-    for obstacle in SCENARIO["obstacles"]:
-        for ring in obstacle["geometry"]["coordinates"]:
-            xy = np.asarray(ring)
-            ax.plot(xy[:, 0], xy[:, 1], color="crimson", lw=1.2)
-    colours = iter(["tab:orange", "tab:green", "tab:purple", "tab:red"])
-    for feature in fc["features"]:
-        p, g = feature["properties"], feature["geometry"]
-        xy = np.asarray(g["coordinates"]).reshape(-1, 2)
-        if p["role"] == "route":
-            ax.plot(
-                xy[:, 0],
-                xy[:, 1],
-                lw=2,
-                color=next(colours),
-                label=f"{p['vehicle']} ({p['capability']}, {p['travel_time'] / 3600:.1f} h)",
-            )
-            ax.plot(*xy[0], "s", color="k", ms=6)
-        elif p["role"] == "target":
-            ax.plot(*xy[0], "o", color="gold", mec="k", ms=7)
-            ax.annotate(p["target"], xy[0], xytext=(4, 4), textcoords="offset points", fontsize=8)
-        else:
-            ax.plot(*xy[0], "s", color="grey", mec="k", ms=6, label=f"{p['vehicle']} (idle)")
-    r = SCENARIO["region"]
-    ax.set_xlim(r["x_min"] - 0.02, r["x_max"] + 0.02)
-    ax.set_ylim(r["y_min"] - 0.02, r["y_max"] + 0.02)
-    ax.set_aspect(1 / np.cos(np.radians(43.2)))
-    ax.set_xlabel("longitude (°E)")
-    ax.set_ylabel("latitude (°N)")
-    ax.set_title(
-        "driftfleet: routes through a coastal jet (land grey, exclusion zone red)", fontsize=10
-    )
-    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.12), ncol=3, fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out)
-
-
 def main(out: Path = HERE) -> int:
     nc = out / "gulf_currents.nc"
     cmems_dataset().to_netcdf(nc, engine="netcdf4", format="NETCDF4")
@@ -249,7 +183,4 @@ def main(out: Path = HERE) -> int:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "--picture":
-        picture(Path(sys.argv[2]), Path(sys.argv[3]))
-    else:
-        raise SystemExit(main(Path(sys.argv[1]) if len(sys.argv) > 1 else HERE))
+    raise SystemExit(main(Path(sys.argv[1]) if len(sys.argv) > 1 else HERE))
