@@ -351,7 +351,10 @@ def _field_note(scenario: dict[str, Any], field: Any, frame: Frame | None) -> st
     if frame is None:
         return "none: a local frame without an origin cannot be placed on this map"
     if (scenario.get("field") or {}).get("kind") == "dataset":
-        return "none: the dataset is no longer stored (datasets expire after their TTL)"
+        return (
+            "none: the dataset is not at hand (the API keeps one for its TTL; plot needs "
+            "--currents FILE.nc)"
+        )
     return "none: a field kind this map cannot sample"
 
 
