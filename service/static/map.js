@@ -83,10 +83,50 @@
   });
   new Position({ position: "bottomright" }).addTo(map);
 
-  // Panes, bottom to top: the current, land, obstacles, routes, markers (Leaflet's own).
-  [["field", 300], ["land", 350], ["obstacles", 360], ["routes", 420]].forEach(function (p) {
-    map.createPane(p[0]).style.zIndex = p[1];
-  });
+  // Panes, bottom to top: the grid, the current, land, obstacles, routes, markers (Leaflet's).
+  [["grid", 250], ["field", 300], ["land", 350], ["obstacles", 360], ["routes", 420]]
+    .forEach(function (p) { map.createPane(p[0]).style.zIndex = p[1]; });
+
+  // A light grid of round coordinates (degrees or metres) with labels at the map's left and
+  // bottom edges, redrawn as the view moves: the axes of the old picture, for reading
+  // positions off the map.
+  function niceStep(span, count) {
+    var raw = span / count, mag = Math.pow(10, Math.floor(Math.log10(raw)));
+    // 1, 2 and 5 steps only: their labels need no more digits than the step's magnitude.
+    var step = [1, 2, 5, 10].map(function (k) { return k * mag; })
+      .filter(function (x) { return x >= raw; })[0];
+    return { step: step, digits: Math.max(0, -Math.floor(Math.log10(step) + 1e-9)) };
+  }
+  var gridLayer = L.layerGroup().addTo(map);
+  var gridLabels = L.DomUtil.create("div", "grid-labels", map.getContainer());
+  function drawGrid() {
+    gridLayer.clearLayers();
+    gridLabels.textContent = "";
+    var b = map.getBounds(), size = map.getSize();
+    var w = b.getWest(), east = b.getEast(), s = b.getSouth(), n = b.getNorth();
+    var xs = niceStep(east - w, 7), ys = niceStep(n - s, 7);
+    function label(textValue, x, y, cls) {
+      // Keep clear of the zoom buttons (top left), the scale bar (bottom left) and the
+      // position and attribution (bottom right).
+      if (cls === "y" ? y < 80 || y > size.y - 40 : x < 130 || x > size.x - 260) { return; }
+      var node = html("span", textValue, gridLabels, "grid-label " + cls);
+      node.style.left = x + "px"; node.style.top = y + "px";
+    }
+    for (var x = Math.ceil(w / xs.step) * xs.step; x <= east; x += xs.step) {
+      L.polyline([[s, x], [n, x]], { pane: "grid", color: "#dfe5ec", weight: 1,
+                                     interactive: false, className: "graticule" }).addTo(gridLayer);
+      label(x.toFixed(xs.digits) + (geo ? "°" : ""), map.latLngToContainerPoint([s, x]).x,
+            size.y - 16, "x");
+    }
+    for (var y = Math.ceil(s / ys.step) * ys.step; y <= n; y += ys.step) {
+      L.polyline([[y, w], [y, east]], { pane: "grid", color: "#dfe5ec", weight: 1,
+                                        interactive: false, className: "graticule" }).addTo(gridLayer);
+      label(y.toFixed(ys.digits) + (geo ? "°" : ""), 2, map.latLngToContainerPoint([y, w]).y,
+            "y");
+    }
+  }
+  map.on("moveend zoomend resize", drawGrid);
+  drawGrid();
 
   // The current: an arrow per lattice node, length (in metres on the ground) and colour by
   // speed, so arrows keep their meaning when zoomed.

@@ -259,6 +259,8 @@ def test_dataset_mission_map_shows_land_and_currents(dataset_map_url: str, tmp_p
     assert "not drawn" not in dom and "speed (m/s)" in dom
     assert "land (dataset)" in dom and "EPSG:4326 (lon/lat)" in dom
     assert "leaflet-control-scale-line" in dom
+    assert dom.count('class="graticule"') >= 6  # round degrees, labelled at the edges
+    assert re.search(r'class="grid-label x"[^>]*>4\.\d+°<', dom)
     assert 'id="time"' in dom  # routes carry per-waypoint ETAs: the slider is there
     assert "<img" not in dom  # no basemap by default: not a single tile
 
