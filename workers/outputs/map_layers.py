@@ -23,9 +23,8 @@ from typing import Any
 import numpy as np
 from driftfleet.schemas.scenario import DatasetField, PlanningInputs
 from driftfleet.workers.errors import MissionError
-from driftfleet.workers.geo import frames
+from driftfleet.workers.geo import frames, world
 from driftfleet.workers.geo.datasets import DatasetStore
-from driftfleet.workers.pipeline import convert
 from pydantic import ValidationError
 
 GEOGRAPHIC = "EPSG:4326"
@@ -210,9 +209,9 @@ def _sample_field(
         # Linear and grid fields of a lon/lat scenario live in the planner's projected metres.
         planning_frame = inputs.frame
         assert planning_frame is not None
-        field = convert.planning_spec(inputs).field
+        field = world.planning_spec(inputs).field
         return _east_north(planning_frame, grid, field.sample(planning_frame.to_local(grid)))
-    return np.asarray(convert.planning_spec(inputs, datasets).field.sample(grid), dtype=float)
+    return np.asarray(world.planning_spec(inputs, datasets).field.sample(grid), dtype=float)
 
 
 def _field_lattice(
