@@ -19,7 +19,7 @@ from datetime import datetime
 from typing import Annotated, Any, Literal
 
 from driftfleet.schemas import frames
-from driftfleet_client.models import Model
+from driftfleet_client.models import Model, Platform
 from pydantic import Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
@@ -363,6 +363,11 @@ class Vehicle(Model):
         description="Recovery point [x, y] the route must finish at (the ship, a dock); null "
         "for an open route. With a cost_matrix, the node '<vehicle id>:end' gives the times "
         "to it",
+    )
+    platform: Platform = Field(
+        "surface",
+        description="What the vehicle is, for its exports: a QGroundControl plan's vehicleType "
+        "(surface boat, submarine, multirotor, fixed wing); planning ignores it",
     )
 
 

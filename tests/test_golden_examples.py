@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -16,6 +17,17 @@ GOLDEN = {
 }
 
 
+def known_members(got: Any, want: Any) -> Any:
+    """``got`` restricted to the members ``want`` has (recursively in objects and lists)."""
+    if isinstance(got, dict) and isinstance(want, dict):
+        return {
+            k: known_members(got[k], want[k]) if k in want else got[k] for k in got if k in want
+        }
+    if isinstance(got, list) and isinstance(want, list) and len(got) == len(want):
+        return [known_members(g, w) for g, w in zip(got, want, strict=True)]
+    return got
+
+
 @pytest.mark.parametrize(
     ("example", "objective", "algorithm"),
     [(e, o, a) for e, o, algorithms in CASES for a in algorithms],
@@ -23,6 +35,9 @@ GOLDEN = {
 def test_example_result_unchanged(example: str, objective: str, algorithm: str) -> None:
     got = case_result(example, objective, algorithm)["result"]
     want = GOLDEN[(example, objective, algorithm)]
+    # Later members are additions (the contract extends compatibly): compare what was there.
+    got = dict(got, features=[f for f in got["features"] if f["properties"]["role"] != "obstacle"])
+    got = known_members(got, want)
     assert got["summary"] == want["summary"]
     assert got["features"] == want["features"]
     assert got == want

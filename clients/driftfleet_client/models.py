@@ -20,6 +20,12 @@ OBJECTIVES = ("total_time", "makespan")
 """What the assignment minimises: the summed route durations (travel plus service, eq. 2) or
 the latest route finish."""
 Objective = Literal["total_time", "makespan"]
+PLATFORMS = ("surface", "underwater", "multirotor", "fixed_wing")
+"""What a vehicle is, for its QGroundControl plan (vehicleType)."""
+Platform = Literal["surface", "underwater", "multirotor", "fixed_wing"]
+FIRMWARES = ("ardupilot", "px4")
+"""Autopilot firmware a QGroundControl plan is written for (firmwareType)."""
+Firmware = Literal["ardupilot", "px4"]
 
 UNITS = "metres and seconds in a local east/north frame (x east, y north)"
 GEO_UNITS = "WGS 84 [lon, lat] degrees (RFC 7946); times in seconds, speeds in m/s"
@@ -207,7 +213,25 @@ class LineString(BaseModel):
     )
 
 
-Geometry = Annotated[Point | LineString, Field(discriminator="type")]
+Ring = Annotated[
+    list[Annotated[list[float], Field(min_length=2, max_length=3)]],
+    Field(min_length=4, description="Closed: the first position repeated last"),
+]
+
+
+class Polygon(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=False)
+    type: Literal["Polygon"]
+    coordinates: list[Ring] = Field(min_length=1, description="Exterior ring, then holes")
+
+
+class MultiPolygon(BaseModel):
+    model_config = ConfigDict(allow_inf_nan=False)
+    type: Literal["MultiPolygon"]
+    coordinates: list[list[Ring]] = Field(min_length=1)
+
+
+Geometry = Annotated[Point | LineString | Polygon | MultiPolygon, Field(discriminator="type")]
 
 
 class _Properties(BaseModel):
@@ -234,9 +258,15 @@ class RouteProperties(_Properties):
     eta: list[float | None] = Field(description="Per waypoint (each coordinate), s")
     heading: list[float | None] = Field(
         description="Per waypoint: heading to steer through the water on the segment that "
-        "starts there (rad, eq. 1); null at the end"
+        "starts there (rad, counter-clockwise from east, eq. 1); null at the end"
+    )
+    heading_deg: list[float | None] | None = Field(
+        None,
+        description="The same headings as compass degrees, clockwise from (true, in a "
+        "geographic result) north, in [0, 360); null at the end",
     )
     leg_times: list[float] = Field(description="Travel time of each leg, s")
+    platform: Platform = Field("surface", description="The vehicle's platform (QGC vehicleType)")
 
 
 class IdleVehicleProperties(_Properties):
@@ -257,8 +287,19 @@ class TargetProperties(_Properties):
     visited_by: dict[str, str] = Field(description="Capability -> the vehicle serving it")
 
 
+class ObstacleProperties(_Properties):
+    """Something the routes avoid: a scenario obstacle (``obstacle`` its index, ``kind`` its
+    kind) or a current dataset's land (``kind`` "land", ``source`` "dataset")."""
+
+    role: Literal["obstacle"]
+    kind: str = Field(description="rectangle, polygon, geojson (scenario) or land (dataset)")
+    source: Literal["scenario", "dataset"]
+    obstacle: int | None = Field(None, description="Index in scenario.obstacles")
+
+
 FeatureProperties = Annotated[
-    RouteProperties | IdleVehicleProperties | TargetProperties, Field(discriminator="role")
+    RouteProperties | IdleVehicleProperties | TargetProperties | ObstacleProperties,
+    Field(discriminator="role"),
 ]
 
 
@@ -278,3 +319,56 @@ class FeatureCollection(BaseModel):
     type: Literal["FeatureCollection"] = "FeatureCollection"
     features: list[Feature]
     summary: Summary
+
+
+class QGCMissionItem(BaseModel):
+    """A QGroundControl SimpleItem: MAV_CMD ``command`` in MAV_FRAME ``frame`` with its seven
+    ``params`` (for a waypoint: hold s, acceptance radius, pass radius, yaw, lat, lon, alt)."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    type: Literal["SimpleItem"]
+    autoContinue: bool  # noqa: N815 (QGroundControl's key)
+    command: int
+    doJumpId: int  # noqa: N815 (QGroundControl's key)
+    frame: int
+    params: list[float | None] = Field(min_length=7, max_length=7)
+
+
+class QGCMission(BaseModel):
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    version: Literal[2]
+    firmwareType: int = Field(description="MAV_AUTOPILOT: 3 ArduPilot, 12 PX4")  # noqa: N815 (QGroundControl's key)
+    vehicleType: int = Field(  # noqa: N815 (QGroundControl's key)
+        description="MAV_TYPE: 11 surface boat, 12 submarine, 2 quadrotor, 1 fixed wing"
+    )
+    cruiseSpeed: float  # noqa: N815 (QGroundControl's key)
+    hoverSpeed: float  # noqa: N815 (QGroundControl's key)
+    plannedHomePosition: list[float] = Field(  # noqa: N815 (QGroundControl's key)
+        min_length=3, max_length=3, description="[lat, lon, alt] of the start"
+    )
+    items: list[QGCMissionItem]
+
+
+class QGCFence(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    version: int
+    circles: list[Any]
+    polygons: list[Any]
+
+
+class QGCRallyPoints(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    version: int
+    points: list[Any]
+
+
+class QGCPlan(BaseModel):
+    """A QGroundControl ``.plan`` file (JSON) for one vehicle: ``?format=qgc&vehicle=ID``."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+    fileType: Literal["Plan"]  # noqa: N815 (QGroundControl's key)
+    version: Literal[1]
+    groundStation: str  # noqa: N815 (QGroundControl's key)
+    mission: QGCMission
+    geoFence: QGCFence  # noqa: N815 (QGroundControl's key)
+    rallyPoints: QGCRallyPoints  # noqa: N815 (QGroundControl's key)

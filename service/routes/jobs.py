@@ -13,7 +13,7 @@ from driftfleet.schemas.jobs import (
     JobStatus,
     ResultFormat,
 )
-from driftfleet.schemas.result import FeatureCollection, Summary
+from driftfleet.schemas.result import FeatureCollection, Firmware, QGCPlan, Summary
 from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
 from driftfleet.service.bodies import JOB_REQUEST_BODY, JobPayload
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
@@ -199,9 +199,18 @@ def cancel(request: Request, job_id: str, owner: Owner) -> JobStatus:
 @router.get(
     "/{job_id}/result",
     operation_id="get_job_result",
-    response_model=FeatureCollection | Summary,
+    response_model=FeatureCollection | Summary | QGCPlan,
     responses={
-        200: {"content": EXPORT_CONTENT},
+        200: {
+            "content": EXPORT_CONTENT,
+            "headers": {
+                "Content-Disposition": {
+                    "description": "attachment; filename=<job>.geojson, <job>-summary.json, "
+                    "<job>.gpx or <job>-<vehicle>.plan",
+                    "schema": {"type": "string"},
+                }
+            },
+        },
         **responses(
             401,
             404,
@@ -227,9 +236,13 @@ def result(
     vehicle: Annotated[
         str | None, Query(max_length=64, description="output=qgc: whose plan")
     ] = None,
+    firmware: Annotated[
+        Firmware,
+        Query(description="output=qgc: the autopilot the plan is for (its firmwareType)"),
+    ] = "ardupilot",
 ) -> Any:
     # The contract's name is format; output, its documented twin, spares generated clients a
     # parameter that shadows Python's format() (they would call it format_).
     chosen = format if format is not None and "output" not in request.query_params else output
     fc = require_succeeded(find(request, job_id, owner, with_result=True))
-    return result_response(fc, chosen.value, vehicle)
+    return result_response(fc, chosen.value, vehicle, job_id, firmware)

@@ -19,7 +19,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -75,6 +75,9 @@ class CurrentSlice:
     lat: np.ndarray
     u: np.ndarray
     v: np.ndarray
+    selected: dict[str, Any] = field(default_factory=dict)
+    """Which slice of the file this is: ``time`` (ISO 8601, or None without a time axis),
+    ``depth`` (m, or None without a depth axis) and ``u``/``v``, the variables read."""
 
     @property
     def bounds(self) -> tuple[float, float, float, float]:
@@ -312,18 +315,21 @@ def select(
     if _axes(ds, north) != axes:
         raise DatasetError(f"{east!r} and {north!r} have different dimensions", ("field",))
     pick: dict[str, int] = {}
+    selected: dict[str, Any] = {"u": east, "v": north, "time": None, "depth": None}
     if "time" in axes:
         times = ds[axes["time"]].values
         if time is None or not np.issubdtype(times.dtype, np.datetime64):
             pick[axes["time"]] = 0
         else:
-            wanted = np.datetime64(_utc_naive(time), "s")
-            pick[axes["time"]] = _nearest(
-                times.astype("datetime64[s]").astype(np.int64), wanted.astype(np.int64)
-            )
+            seconds = times.astype("datetime64[s]").astype(np.int64)
+            wanted = np.datetime64(_utc_naive(time), "s").astype(np.int64)
+            _check_time_range(seconds, int(wanted), time)
+            pick[axes["time"]] = _nearest(seconds, wanted)
+        selected["time"] = _iso(times)[pick[axes["time"]]]
     if "depth" in axes:
         depths = np.asarray(ds[axes["depth"]].values, dtype=float)
         pick[axes["depth"]] = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
+        selected["depth"] = _shortest(depths[pick[axes["depth"]]])
     lon, order = _lon_order(ds[axes["lon"]].values)
     lat = np.asarray(ds[axes["lat"]].values, dtype=float)
     lat_order = np.argsort(lat, kind="stable")
@@ -343,7 +349,24 @@ def select(
         raise DatasetError(
             "longitude and latitude must each hold at least 2 distinct values", ("field",)
         )
-    return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1])
+    return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1], selected=selected)
+
+
+def _check_time_range(seconds: np.ndarray, wanted: int, text: str) -> None:
+    """Refuse a ``time`` further outside the file's time axis than one step of it: the nearest
+    slice would silently stand for an instant the file does not cover. A file with a single
+    time has no step; its one slice is used whatever the time."""
+    if seconds.size < 2:
+        return
+    step = float(np.median(np.diff(np.sort(seconds))))
+    first, last = int(seconds.min()), int(seconds.max())
+    if wanted < first - step or wanted > last + step:
+        iso = _iso(np.array([first, last], dtype="datetime64[s]"))
+        raise DatasetError(
+            f"time {text!r} is outside the dataset's times {iso[0]} to {iso[1]} (steps of "
+            f"{step / 3600:g} h) by more than one step; choose a time the file covers",
+            ("field", "time"),
+        )
 
 
 def _utc_naive(text: str) -> str:

@@ -78,6 +78,7 @@ def feature_collection(
             "vehicle": vehicle["id"],
             "capability": vehicle["capability"],
             "speed": vehicle.get("speed", 1.0),
+            "platform": vehicle.get("platform", "surface"),
             "targets": [targets[j]["id"] for j in routes[k]],
         }
         if legs[k]:

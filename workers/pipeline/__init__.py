@@ -27,6 +27,7 @@ from driftfleet.workers.errors import (
 )
 from driftfleet.workers.geo import frames
 from driftfleet.workers.geo.datasets import DatasetStore
+from driftfleet.workers.outputs import scenario_layers
 from driftfleet.workers.outputs.geojson import feature_collection
 from driftfleet.workers.pipeline import convert
 from driftfleet.workers.pipeline.batches import (
@@ -805,4 +806,4 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     )
     if scenario.frame is not None:
         frames.to_wgs84(collection, scenario.frame, scenario.crs == "EPSG:4326")
-    return collection
+    return scenario_layers.complete(collection, scenario, ctx.datasets)
