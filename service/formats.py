@@ -23,15 +23,20 @@ def _ref(name: str) -> dict[str, str]:
     return {"$ref": f"#/components/schemas/{name}"}
 
 
+XML_MEDIA_TYPE = "text/xml"
+GPX_SCHEMA = {"type": "string", "description": "GPX 1.1 document"}
 EXPORT_CONTENT: dict[str, Any] = {
-    JSON_MEDIA_TYPE: {
-        "schema": {"anyOf": [_ref("FeatureCollection"), _ref("Summary"), _ref("QGCPlan")]}
-    },
     GEOJSON_MEDIA_TYPE: {"schema": _ref("FeatureCollection")},
-    GPX_MEDIA_TYPE: {"schema": {"type": "string", "description": "GPX 1.1 document"}},
+    GPX_MEDIA_TYPE: {"schema": GPX_SCHEMA},
 }
-"""Every form a 200 result takes: GeoJSON (application/json when in local metres,
-application/geo+json when in WGS 84), the summary and QGroundControl plans (JSON), GPX."""
+"""What else a 200 result may be beside the JSON forms of the response model (GeoJSON in local
+metres, the summary, a QGroundControl plan): GeoJSON in WGS 84, GPX."""
+GPX_CONTENT: dict[str, Any] = {
+    GPX_MEDIA_TYPE: {"schema": GPX_SCHEMA},
+    XML_MEDIA_TYPE: {"schema": GPX_SCHEMA},
+}
+"""The GPX download: application/gpx+xml, or text/xml when the request's Accept prefers it
+(generators that know no GPX type read XML as text)."""
 SAFE_NAME = re.compile(r"[^A-Za-z0-9_.-]")
 
 
@@ -47,6 +52,7 @@ def result_response(
     vehicle: str | None,
     job_id: str = "result",
     firmware: str = exports.DEFAULT_FIRMWARE,
+    gpx_media_type: str = GPX_MEDIA_TYPE,
 ) -> Response:
     """The response for a finished job's ``result`` (the stored FeatureCollection)."""
     # The job layer built (and the tests validate) this document; returning it as a response
@@ -63,7 +69,7 @@ def result_response(
     try:
         if format == "gpx":
             return Response(
-                exports.gpx(result), media_type=GPX_MEDIA_TYPE, headers=attachment(f"{job_id}.gpx")
+                exports.gpx(result), media_type=gpx_media_type, headers=attachment(f"{job_id}.gpx")
             )
         if vehicle is None:
             raise exports.ExportError(

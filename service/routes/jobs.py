@@ -17,7 +17,13 @@ from driftfleet.schemas.result import FeatureCollection, Firmware, QGCPlan, Summ
 from driftfleet.service.backends import FINISHED, Backend, IdempotencyConflictError, JobView
 from driftfleet.service.bodies import JOB_REQUEST_BODY, JobPayload
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
-from driftfleet.service.formats import EXPORT_CONTENT, result_response
+from driftfleet.service.formats import (
+    EXPORT_CONTENT,
+    GPX_CONTENT,
+    GPX_MEDIA_TYPE,
+    XML_MEDIA_TYPE,
+    result_response,
+)
 from driftfleet.service.security import Owner
 from fastapi import APIRouter, Depends, Header, Query, Request, Response
 
@@ -246,3 +252,43 @@ def result(
     chosen = format if format is not None and "output" not in request.query_params else output
     fc = require_succeeded(find(request, job_id, owner, with_result=True))
     return result_response(fc, chosen.value, vehicle, job_id, firmware)
+
+
+DOWNLOAD_HEADERS = {
+    "Content-Disposition": {
+        "description": "attachment; filename=<job>.gpx",
+        "schema": {"type": "string"},
+    }
+}
+
+
+@router.get(
+    "/{job_id}/result.gpx",
+    operation_id="get_job_gpx",
+    response_class=Response,
+    responses={
+        200: {"content": GPX_CONTENT, "headers": DOWNLOAD_HEADERS, "description": "GPX 1.1"},
+        **responses(
+            401,
+            404,
+            409,
+            422,
+            503,
+            descriptions={409: "Job not finished, failed or canceled, or a local result"},
+        ),
+    },
+    summary="The routes as GPX 1.1 (the same as result?format=gpx, as its own operation)",
+)
+def result_gpx(
+    request: Request,
+    job_id: str,
+    owner: Owner,
+    accept: Annotated[str | None, Header(include_in_schema=False)] = None,
+) -> Response:
+    # One operation per content family: a generated client parses a response by the first
+    # content type it knows, so JSON results and the GPX document cannot share one.
+    fc = require_succeeded(find(request, job_id, owner, with_result=True))
+    wants_xml = accept is not None and XML_MEDIA_TYPE in accept and GPX_MEDIA_TYPE not in accept
+    return result_response(
+        fc, "gpx", None, job_id, gpx_media_type=XML_MEDIA_TYPE if wants_xml else GPX_MEDIA_TYPE
+    )

@@ -118,7 +118,12 @@ def test_round_trip_with_typed_results(client: Any) -> None:
     fc = get_job_result.sync(job_id=job_id, client=client)
     assert isinstance(fc, models.FeatureCollection)
     kinds = {type(f.properties).__name__ for f in fc.features}
-    assert kinds <= {"RouteProperties", "IdleVehicleProperties", "TargetProperties"}
+    assert kinds <= {
+        "RouteProperties",
+        "IdleVehicleProperties",
+        "TargetProperties",
+        "ObstacleProperties",
+    }
     assert "TargetProperties" in kinds and "RouteProperties" in kinds
     route = next(f for f in fc.features if isinstance(f.properties, models.RouteProperties))
     assert isinstance(route.geometry, models.LineString)
@@ -130,6 +135,53 @@ def test_round_trip_with_typed_results(client: Any) -> None:
 
     page = list_jobs.sync(client=client, limit=5)
     assert isinstance(page, models.JobList) and job_id in [j.id for j in page.jobs]
+
+
+def test_downloads_geojson_summary_gpx_and_qgc_plans(client: Any) -> None:
+    from tests.export_checks import assert_valid_gpx, assert_valid_qgc_plan
+
+    models = _module("models")
+    submit = _module("api.jobs.submit_job")
+    get_job_result = _module("api.jobs.get_job_result")
+    get_job_gpx = _module("api.jobs.get_job_gpx")
+
+    scenario = small_scenario(origin=[4.3, 43.2])
+    scenario["vehicles"][0]["platform"] = "underwater"
+    job_id = submit.sync(client=client, body=_request(scenario)).id
+    assert _wait(client, job_id).status == models.JobState.SUCCEEDED
+
+    geojson = get_job_result.sync_detailed(job_id=job_id, client=client)
+    assert isinstance(geojson.parsed, models.FeatureCollection)
+    assert geojson.headers["content-type"] == "application/geo+json"
+    assert geojson.headers["content-disposition"] == f'attachment; filename="{job_id}.geojson"'
+    roles = {f.properties.role for f in geojson.parsed.features}
+    assert roles >= {"route", "target", "obstacle"}
+    obstacle = next(f for f in geojson.parsed.features if f.properties.role == "obstacle")
+    assert isinstance(obstacle.geometry, models.Polygon)
+
+    summary = get_job_result.sync_detailed(
+        job_id=job_id, client=client, output=models.ResultFormat.SUMMARY
+    )
+    assert isinstance(summary.parsed, models.Summary)
+    assert summary.headers["content-disposition"].endswith(f'filename="{job_id}-summary.json"')
+
+    gpx = get_job_gpx.sync_detailed(job_id=job_id, client=client)
+    assert gpx.status_code == 200 and isinstance(gpx.parsed, str)
+    assert gpx.headers["content-disposition"] == f'attachment; filename="{job_id}.gpx"'
+    assert_valid_gpx(gpx.parsed)
+
+    vehicle = next(v for v, targets in geojson.parsed.summary.routes.to_dict().items() if targets)
+    plan = get_job_result.sync_detailed(
+        job_id=job_id,
+        client=client,
+        output=models.ResultFormat.QGC,
+        vehicle=vehicle,
+        firmware=models.GetJobResultFirmware.PX4,
+    )
+    assert isinstance(plan.parsed, models.QGCPlan)
+    assert plan.headers["content-disposition"].endswith(f'filename="{job_id}-{vehicle}.plan"')
+    assert_valid_qgc_plan(json.loads(plan.content))
+    assert plan.parsed.mission.firmware_type == 12
 
 
 def test_error_bodies_parse_as_error_response(client: Any) -> None:
