@@ -473,6 +473,11 @@ def metric_bounds(crs: str, region: Region) -> tuple[float, float, float, float]
     return region.x_min, region.y_min, region.x_max, region.y_max
 
 
+REGION_MARGIN = 0.1
+"""Margin of the region a missing-region error suggests, as a fraction of the positions'
+extent (at least two cells, or REGION_MARGIN_MIN_DEG in lon/lat)."""
+REGION_MARGIN_MIN_DEG = 0.01
+
 OBSTACLES_DESCRIPTION = (
     f"At most {limits.MAX_OBSTACLES} obstacles; polygon edges may cross at most "
     f"{limits.MAX_POLYGON_ROW_CROSSINGS:,} cell rows in all (the sum over every polygon edge "
@@ -508,6 +513,8 @@ class Scenario(Model):
         errors: list[ErrorItem] = []
         self._check_ids(errors)
         self._check_capabilities(errors)
+        if self._check_region_given(errors):
+            raise_at(errors, "Scenario")
         if self._check_frame(errors):
             raise_at(errors, "Scenario")
         if self.cost_matrix is None:
@@ -516,6 +523,44 @@ class Scenario(Model):
             self._check_cost_matrix(errors)
         raise_at(errors, "Scenario")
         return self
+
+    def _check_region_given(self, errors: list[ErrorItem]) -> bool:
+        """A planned scenario without ``region`` is planned over the default 0-1000 m box;
+        refuse it (True) where that box cannot be meant: a lon/lat scenario, or positions
+        outside it. The message suggests a region around the positions."""
+        if self.cost_matrix is not None or "region" in self.model_fields_set:
+            return False
+        points = [t.position for t in self.targets] + [v.position for v in self.vehicles]
+        points += [v.end for v in self.vehicles if v.end is not None]
+        geographic = self.crs == "EPSG:4326"
+        if not geographic and all(self.region.contains(p) for p in points):
+            return False  # the default box holds everything, as it always has
+        xs, ys = [p[0] for p in points], [p[1] for p in points]
+        floor = REGION_MARGIN_MIN_DEG if geographic else 2 * self.grid.cell_size
+        dx = max((max(xs) - min(xs)) * REGION_MARGIN, floor)
+        dy = max((max(ys) - min(ys)) * REGION_MARGIN, floor)
+        digits = 4 if geographic else 0
+        box = {
+            "x_min": round(min(xs) - dx, digits),
+            "y_min": round(min(ys) - dy, digits),
+            "x_max": round(max(xs) + dx, digits),
+            "y_max": round(max(ys) + dy, digits),
+        }
+        why = (
+            'a lon/lat scenario ("crs": "EPSG:4326") has no default region'
+            if geographic
+            else "the default region (0 to 1000 m east and north) does not hold every position"
+        )
+        errors.append(
+            (
+                ("region",),
+                "missing",
+                f"region is required here: {why}; around the positions with a margin it "
+                "would be " + ", ".join(f"{k} {v:g}" for k, v in box.items()),
+                None,
+            )
+        )
+        return True
 
     def _check_ids(self, errors: list[ErrorItem]) -> None:
         seen: dict[str, str] = {}

@@ -53,6 +53,18 @@ JOB_REQUEST_BODY: dict[str, Any] = {
 """The OpenAPI request body of ``POST /v1/jobs`` (the route reads the body itself)."""
 
 
+SCENARIO_MARKERS = frozenset({"targets", "vehicles", "region", "field", "grid", "cost_matrix"})
+"""Members of a scenario that a job request never has at its top level."""
+
+
+def _bare_scenario(data: Any) -> bool:
+    """A scenario POSTed as the whole body: it has the scenario's members and no
+    ``scenario``; one clear error beats one "Extra inputs" error per member."""
+    return (
+        isinstance(data, dict) and "scenario" not in data and {"targets", "vehicles"} <= set(data)
+    )
+
+
 def validate_job_request(body: bytes) -> tuple[str, Any]:
     """``("ok", canonical JSON text)`` of a valid JobRequest body, else ``(kind, detail)``
     with kind ``"undecodable"``, ``"invalid"`` (a list of ``{loc, msg, type}``) or
@@ -67,6 +79,16 @@ def validate_job_request(body: bytes) -> tuple[str, Any]:
         ]
     except ValueError:  # not UTF-8/16/32 text
         return "undecodable", "There was an error parsing the body"
+    if _bare_scenario(data):
+        return "invalid", [
+            {
+                "loc": ["body", "scenario"],
+                "msg": "the body looks like a bare scenario (it has "
+                f"{', '.join(sorted(SCENARIO_MARKERS & set(data)))} at the top level): a job "
+                'request wraps it, {"scenario": {...}, "algorithm": "dtaa", "seed": 0}',
+                "type": "bare_scenario",
+            }
+        ]
     try:
         return "ok", JobRequest.model_validate(data).model_dump_json()
     except ValidationError as exc:

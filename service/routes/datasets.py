@@ -26,6 +26,41 @@ def _store(request: Request) -> datasets.DatasetStore:
     return backend.datasets
 
 
+HOW_TO_UPLOAD = (
+    "send the file's bytes as the body: curl --data-binary @FILE.nc -H 'Content-Type: "
+    "application/x-netcdf' .../v1/datasets, or driftfleet datasets upload FILE.nc"
+)
+
+
+def multipart_file(content_type: str, body: bytes) -> bytes:
+    """The file of a ``multipart/form-data`` upload (``curl -F file=@x.nc``): the part named
+    ``file``, else the only part that carries a file name; 422 saying how to send the bytes
+    when there is none or several."""
+    from email.parser import BytesParser
+    from email.policy import HTTP
+
+    message = BytesParser(policy=HTTP).parsebytes(
+        b"Content-Type: " + content_type.encode("latin-1") + b"\r\n\r\n" + body
+    )
+    parts = list(message.iter_parts()) if message.is_multipart() else []
+    named = [p for p in parts if p.get_param("name", header="content-disposition") == "file"]
+    files = named or [p for p in parts if p.get_filename()]
+    if len(files) != 1:
+        message_text = (
+            f"a multipart upload must hold one file part (named 'file'), found {len(files)}; "
+            + HOW_TO_UPLOAD
+        )
+        raise ServiceError(
+            422,
+            "invalid_upload",
+            message_text,
+            ["body"],
+            detail=[{"loc": ["body"], "msg": message_text, "type": "invalid_upload"}],
+        )
+    payload = files[0].get_payload(decode=True)
+    return payload if isinstance(payload, bytes) else b""
+
+
 @router.post(
     "",
     operation_id="upload_dataset",
@@ -59,7 +94,8 @@ def _store(request: Request) -> datasets.DatasetStore:
             # application/x-netcdf (the contract's) is accepted just the same; the document
             # names only octet-stream, the binary type client generators understand.
             "description": "The bytes of a NetCDF file (CMEMS, HYCOM, ...), sent as "
-            "application/x-netcdf or application/octet-stream",
+            "application/x-netcdf or application/octet-stream; a multipart/form-data upload "
+            "(curl -F file=@x.nc) of one file part is accepted too",
             "content": {
                 "application/octet-stream": {"schema": {"type": "string", "format": "binary"}}
             },
@@ -68,17 +104,23 @@ def _store(request: Request) -> datasets.DatasetStore:
 )
 async def upload(request: Request, response: Response, owner: Owner) -> Any:
     data = await request.body()
+    content_type = request.headers.get("content-type", "")
+    if content_type.lower().startswith("multipart/"):
+        data = multipart_file(content_type, data)
     dataset_id = datasets.dataset_id(data)
     try:
         # Decoding a NetCDF file takes a while: off the event loop.
         meta = await run_in_threadpool(currents.info, data, dataset_id)
     except currents.DatasetError as exc:
+        message = exc.message
+        if "not a readable NetCDF file" in message:
+            message += "; " + HOW_TO_UPLOAD
         raise ServiceError(
             422,
             exc.code,
-            exc.message,
+            message,
             ["body"],
-            detail=[{"loc": ["body"], "msg": exc.message, "type": exc.code}],
+            detail=[{"loc": ["body"], "msg": message, "type": exc.code}],
         ) from None
     await run_in_threadpool(_store(request).put, dataset_id, data, meta, owner)
     response.headers["Location"] = f"/v1/datasets/{dataset_id}"
