@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from driftfleet_client.models import ALGORITHMS, OBJECTIVES
+from driftfleet_client import API_KEY_ENV, BASE_URL_ENV, DEFAULT_BASE_URL
+from driftfleet_client.models import ALGORITHMS, FIRMWARES, OBJECTIVES
 
 EXIT_INVALID = 2
 EXIT_FAILED = 3
@@ -48,10 +49,21 @@ def _fmt(x: Any, digits: int = 1) -> str:
     return f"{x:.{digits}f}" if isinstance(x, float) else str(x)
 
 
+def hms(seconds: Any) -> str:
+    """Seconds as h:mm:ss (as the map shows times), "-" when there is no number."""
+    if seconds is None or (isinstance(seconds, float) and not math.isfinite(seconds)):
+        return "-"
+    whole = round(float(seconds))
+    sign = "-" if whole < 0 else ""
+    hours, rest = divmod(abs(whole), 3600)
+    minutes, secs = divmod(rest, 60)
+    return f"{sign}{hours}:{minutes:02d}:{secs:02d}"
+
+
 def _objective_label(summary: dict[str, Any]) -> str:
     if summary.get("objective_kind") == "makespan":
-        return f"makespan; total time {_fmt(summary.get('total_time'))} s"
-    return f"total time, eq. 2 with service; makespan {_fmt(summary.get('makespan'))} s"
+        return f"makespan; total time {hms(summary.get('total_time'))}"
+    return f"total time, eq. 2 with service; makespan {hms(summary.get('makespan'))}"
 
 
 def summary_table(fc: dict[str, Any]) -> str:
@@ -60,9 +72,11 @@ def summary_table(fc: dict[str, Any]) -> str:
     rt = s["runtime_s"]
     lines = [
         f"algorithm          {s['algorithm']} (seed {s['seed']})",
-        f"objective          {_fmt(s['objective'])} s  ({_objective_label(s)})",
-        f"lower bound        {_fmt(s['lower_bound'])} s  (certified)   q = {_fmt(s['q'], 3)}",
-        f"paper bound        {_fmt(s['paper_lower_bound'])} s  (extended Prim"
+        f"objective          {hms(s['objective'])}  ({_fmt(s['objective'])} s; "
+        f"{_objective_label(s)})",
+        f"lower bound        {hms(s['lower_bound'])}  ({_fmt(s['lower_bound'])} s, certified)"
+        f"   q = {_fmt(s['q'], 3)}",
+        f"paper bound        {hms(s['paper_lower_bound'])}  (extended Prim"
         f"{', of the total time' if s.get('objective_kind') == 'makespan' else ''})   "
         f"paper q = {_fmt(s['paper_q'], 3)}",
         f"cost matrix        {_fmt(rt['cost_matrix'], 3)} s  (cache hit: {rt.get('cache_hit')}, "
@@ -70,7 +84,7 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"planned again for legs {rt.get('fields_replanned', 0)})",
         f"assignment         {_fmt(rt['assignment'], 3)} s",
         "",
-        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time (s)':>10}  route",
+        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time':>10}  route",
     ]
     for feature in fc["features"]:
         p = feature["properties"]
@@ -78,8 +92,15 @@ def summary_table(fc: dict[str, Any]) -> str:
             route = " ".join(p["targets"]) or "(idle)"
             lines.append(
                 f"{p['vehicle']:<12} {p['capability']:<11} {len(p['targets']):>7} "
-                f"{_fmt(p['travel_time']):>10}  {route}"
+                f"{hms(p['travel_time']):>10}  {route}"
             )
+    dataset = s.get("dataset")
+    if dataset:
+        lines.insert(
+            2,
+            f"currents           dataset {str(dataset.get('id'))[:12]}, time "
+            f"{dataset.get('time') or '-'}, depth {_fmt(dataset.get('depth'), 2)} m",
+        )
     return "\n".join(lines)
 
 
@@ -123,23 +144,41 @@ def _solve_locally(
             return None
 
 
-def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
+LOCAL_GEOJSON_WARNING = (
+    "warning: {out} holds local metres (the scenario has no origin), but GIS tools (QGIS, "
+    "geopandas, web maps) read every .geojson as WGS 84 longitude/latitude and will place it "
+    'off the globe; give the scenario "origin": [lon, lat] to write WGS 84'
+)
+
+
+def write_geojson(fc: dict[str, Any], out: str) -> None:
+    """Write a result as GeoJSON, warning on stderr when a ``.geojson`` file would hold local
+    metres (RFC 7946 readers assume WGS 84)."""
+    Path(out).write_text(json.dumps(fc, allow_nan=False))
+    crs = fc.get("summary", {}).get("crs", "local")
+    if crs != "EPSG:4326" and out.lower().endswith((".geojson", ".geo.json")):
+        print(LOCAL_GEOJSON_WARNING.format(out=out), file=sys.stderr)
+
+
+def write_output(fc: dict[str, Any], out: str, fmt: str, firmware: str = "ardupilot") -> list[str]:
     """Write the result as GeoJSON, GPX (one file) or QGroundControl plans (one
-    ``OUT/<vehicle>.plan`` per routed vehicle); the paths written."""
+    ``OUT/<vehicle>.plan`` per routed vehicle, for ``firmware``); the paths written."""
     from driftfleet.workers.outputs import exports
 
     if fmt == "geojson":
-        Path(out).write_text(json.dumps(fc, allow_nan=False))
+        write_geojson(fc, out)
         return [out]
     if fmt == "gpx":
         Path(out).write_text(exports.gpx(fc))
         return [out]
     folder = Path(out)
+    # Check every plan before creating the folder: a local result writes nothing.
+    plans = {v: exports.qgc_plan(fc, v, firmware) for v in exports.routed_vehicles(fc)}
     folder.mkdir(parents=True, exist_ok=True)
     written = []
-    for vehicle in exports.routed_vehicles(fc):
+    for vehicle, plan in plans.items():
         path = folder / f"{vehicle}.plan"
-        path.write_text(json.dumps(exports.qgc_plan(fc, vehicle), indent=1))
+        path.write_text(json.dumps(plan, indent=1))
         written.append(str(path))
     return written
 
@@ -154,7 +193,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
         from driftfleet.workers.outputs.exports import ExportError
 
         try:
-            written = write_output(fc, args.out, args.format)
+            written = write_output(fc, args.out, args.format, args.firmware)
         except ExportError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_INVALID
@@ -175,7 +214,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
     if args.result:
         fc = json.loads(Path(args.result).read_text())
     else:
-        fc = _solve_locally(request, args.quiet)
+        fc = _solve_locally(request, args.quiet, args.currents, args.time, args.depth)
         if fc is None:
             return EXIT_INVALID
     out = draw(
@@ -248,6 +287,11 @@ def cmd_submit(args: argparse.Namespace) -> int:
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
     try:
         with DriftFleetClient(base_url=args.url, api_key=args.api_key) as client:
+            if args.currents:
+                uploaded = client.upload_dataset(args.currents)
+                request["scenario"] = with_dataset(
+                    request["scenario"], uploaded.id, args.time, args.depth
+                )
             fc = client.solve(
                 request["scenario"],
                 algorithm=args.algorithm,
@@ -265,10 +309,54 @@ def cmd_submit(args: argparse.Namespace) -> int:
         return EXIT_FAILED
     data = fc.model_dump(mode="json")
     if args.out:
-        Path(args.out).write_text(json.dumps(data, allow_nan=False))
+        write_geojson(data, args.out)
     summary = json.dumps(data["summary"], indent=2, allow_nan=False)
     print(summary if args.json else summary_table(data))
     return 0
+
+
+def with_dataset(
+    scenario: dict[str, Any], dataset_id: str, time: str | None, depth: float | None
+) -> dict[str, Any]:
+    """``scenario`` with its field replaced by the uploaded dataset ``dataset_id`` (keeping a
+    dataset field's other choices: variables, land), at ``time`` and ``depth`` if given."""
+    old = scenario.get("field") or {}
+    field = {
+        k: old[k]
+        for k in ("u", "v", "time", "depth", "land")
+        if old.get("kind") == "dataset" and k in old
+    }
+    field.update(kind="dataset", id=dataset_id)
+    if time is not None:
+        field["time"] = time
+    if depth is not None:
+        field["depth"] = depth
+    return {**scenario, "field": field}
+
+
+def cmd_datasets_upload(args: argparse.Namespace) -> int:
+    def upload(client: Any) -> None:
+        for path in args.files:
+            info = client.upload_dataset(path)
+            if args.json:
+                print(info.model_dump_json(indent=2))
+            else:
+                print(info.id)
+                print(
+                    f"  {path}: {info.u}/{info.v}, {info.shape[0]} x {info.shape[1]} nodes, lon "
+                    f"{info.bounds[0]:g}..{info.bounds[2]:g}, lat {info.bounds[1]:g}.."
+                    f"{info.bounds[3]:g}, {len(info.times)} times, {len(info.depths)} depths",
+                    file=sys.stderr,
+                )
+
+    return _service(args, upload)
+
+
+def cmd_datasets_show(args: argparse.Namespace) -> int:
+    def show(client: Any) -> None:
+        print(client.dataset(args.id).model_dump_json(indent=2))
+
+    return _service(args, show)
 
 
 def _service(args: argparse.Namespace, call: Any) -> int:
@@ -353,23 +441,38 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print the summary object")
         p.add_argument("--out", help="write the routes here (GeoJSON unless --format)")
 
+    def add_currents_args(p: argparse.ArgumentParser) -> None:
+        p.add_argument(
+            "--currents",
+            metavar="FILE.nc",
+            help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field",
+        )
+        p.add_argument(
+            "--time",
+            help="ISO 8601 instant of the currents (nearest; default the first; refused "
+            "beyond one time step outside the file)",
+        )
+        p.add_argument(
+            "--depth",
+            type=float,
+            help="depth of the currents, m (nearest; default the shallowest)",
+        )
+
     p = sub.add_parser("solve", help="solve a scenario in-process (no Redis needed)")
     add_request_args(p)
-    p.add_argument(
-        "--currents",
-        metavar="FILE.nc",
-        help="NetCDF currents (CMEMS, HYCOM, ...) replacing the scenario's field",
-    )
-    p.add_argument("--time", help="ISO 8601 instant of the currents (nearest; default first)")
-    p.add_argument(
-        "--depth", type=float, help="depth of the currents, m (nearest; default the shallowest)"
-    )
+    add_currents_args(p)
     p.add_argument(
         "--format",
         choices=("geojson", "gpx", "qgc"),
         default="geojson",
         help="--out as GeoJSON, GPX 1.1, or QGroundControl plans (--out is then a "
         "folder receiving <vehicle>.plan)",
+    )
+    p.add_argument(
+        "--firmware",
+        choices=FIRMWARES,
+        default="ardupilot",
+        help="--format qgc: the autopilot the plans are for (default ardupilot)",
     )
     p.set_defaults(func=cmd_solve)
 
@@ -382,6 +485,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
     p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")
     p.add_argument("--dpi", type=int, default=200, help="dots per inch (default 200)")
+    add_currents_args(p)
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("serve", help="run the HTTP API (RQ if REDIS_URL is set, else embedded)")
@@ -399,12 +503,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_worker)
 
     def add_service_args(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--url", default="http://127.0.0.1:8000")
-        p.add_argument("--api-key", default=None, help="default: $DRIFTFLEET_API_KEY")
+        p.add_argument(
+            "--url",
+            default=None,
+            help=f"the service (default: ${BASE_URL_ENV}, else {DEFAULT_BASE_URL})",
+        )
+        p.add_argument("--api-key", default=None, help=f"default: ${API_KEY_ENV}")
 
     p = sub.add_parser("submit", help="submit a scenario to a running service through the SDK")
     add_request_args(p)
     add_service_args(p)
+    add_currents_args(p)
     p.add_argument("--timeout", type=float, default=None, help="seconds to wait for the result")
     p.set_defaults(func=cmd_submit)
 
@@ -419,6 +528,18 @@ def build_parser() -> argparse.ArgumentParser:
     add_service_args(p)
     p.add_argument("ids", nargs="+", metavar="ID")
     p.set_defaults(func=cmd_cancel)
+
+    p = sub.add_parser("datasets", help="current datasets on a service")
+    datasets = p.add_subparsers(dest="datasets", required=True)
+    d = datasets.add_parser("upload", help="upload NetCDF currents; prints each dataset's id")
+    add_service_args(d)
+    d.add_argument("files", nargs="+", metavar="FILE.nc")
+    d.add_argument("--json", action="store_true", help="print the whole dataset object")
+    d.set_defaults(func=cmd_datasets_upload)
+    d = datasets.add_parser("show", help="what an uploaded dataset holds")
+    add_service_args(d)
+    d.add_argument("id")
+    d.set_defaults(func=cmd_datasets_show)
 
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True)

@@ -36,6 +36,7 @@ from driftfleet_client.models import (
     DatasetInfo,
     ErrorInfo,
     FeatureCollection,
+    Firmware,
     Health,
     JobAccepted,
     JobList,
@@ -190,11 +191,13 @@ class _BaseClient(Generic[_HttpT]):
         return f"/v1/datasets/{quote(dataset_id, safe='')}"
 
     def _export_request(
-        self, job_id: str, format: ExportFormat, vehicle: str | None
+        self, job_id: str, format: ExportFormat, vehicle: str | None, firmware: Firmware | None
     ) -> httpx.Request:
         if format not in ("gpx", "qgc"):
             raise ValueError(f"format must be 'gpx' or 'qgc', got {format!r}")
         params = {"format": format, **({"vehicle": vehicle} if vehicle is not None else {})}
+        if firmware is not None:
+            params["firmware"] = firmware
         return self._build("GET", self._job_path(job_id, "/result"), params=params)
 
     @staticmethod
@@ -586,9 +589,16 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         request = self._build("GET", self._dataset_path(dataset_id))
         return self._parse(DatasetInfo, self._send(request))
 
-    def export(self, job_id: str, format: ExportFormat, vehicle: str | None = None) -> str:
+    def export(
+        self,
+        job_id: str,
+        format: ExportFormat,
+        vehicle: str | None = None,
+        firmware: Firmware | None = None,
+    ) -> str:
         """A geographic result as a GPX 1.1 document or one vehicle's QGroundControl plan
-        (``format="qgc"``, ``vehicle`` required), as text ready to write to a file.
+        (``format="qgc"``, ``vehicle`` required; ``firmware`` "ardupilot", the default, or
+        "px4"), as text ready to write to a file.
 
         Raises
         ------
@@ -596,7 +606,8 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             The result is in local metres (no ``crs``/``origin``), the job has not finished,
             or the vehicle has no route.
         """
-        return self._export_text(self._send(self._export_request(job_id, format, vehicle)))
+        request = self._export_request(job_id, format, vehicle, firmware)
+        return self._export_text(self._send(request))
 
     def wait(
         self,
@@ -604,8 +615,11 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         timeout: float | None = None,
         poll_interval: float = DEFAULT_POLL_INTERVAL,
         on_status: Callable[[JobStatus], None] | None = None,
+        *,
+        progress: bool = True,
+        progress_file: IO[str] | None = None,
     ) -> JobStatus:
-        """Poll until the job succeeds.
+        """Poll until the job succeeds, drawing a progress bar as `solve` does.
 
         Parameters
         ----------
@@ -616,7 +630,11 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
         poll_interval : float
             Seconds between polls.
         on_status : callable, optional
-            Called with every status polled, e.g. to draw progress.
+            Called with every status polled, e.g. to draw progress of one's own.
+        progress : bool
+            Draw a tqdm bar fed by the job's progress.
+        progress_file : file, optional
+            Where the bar is drawn; tqdm's default (stderr) otherwise.
 
         Returns
         -------
@@ -631,19 +649,24 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             ``timeout`` passed first; the job keeps running on the service.
         """
         deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            status = self.status(job_id)
-            if on_status is not None:
-                on_status(status)
-            if self._finished(status):
-                return status
-            pause = poll_interval
-            if deadline is not None:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise JobTimeoutError(job_id, timeout or 0.0, status)
-                pause = min(pause, remaining)
-            time.sleep(pause)
+        bar = _Progress(job_id, progress, progress_file)
+        try:
+            while True:
+                status = self.status(job_id)
+                bar.update(status)
+                if on_status is not None:
+                    on_status(status)
+                if self._finished(status):
+                    return status
+                pause = poll_interval
+                if deadline is not None:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        raise JobTimeoutError(job_id, timeout or 0.0, status)
+                    pause = min(pause, remaining)
+                time.sleep(pause)
+        finally:
+            bar.close()
 
     def solve(
         self,
@@ -686,11 +709,13 @@ class DriftFleetClient(_BaseClient[httpx.Client]):
             As for `wait`.
         """
         accepted = self.submit(scenario, algorithm, seed, options, objective=objective)
-        bar = _Progress(accepted.id, progress, progress_file)
-        try:
-            self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)
-        finally:
-            bar.close()
+        self.wait(
+            accepted.id,
+            timeout,
+            poll_interval,
+            progress=progress,
+            progress_file=progress_file,
+        )
         return self.result(accepted.id, "geojson")
 
     def health(self) -> Health:
@@ -820,9 +845,15 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         request = self._build("GET", self._dataset_path(dataset_id))
         return self._parse(DatasetInfo, await self._send(request))
 
-    async def export(self, job_id: str, format: ExportFormat, vehicle: str | None = None) -> str:
+    async def export(
+        self,
+        job_id: str,
+        format: ExportFormat,
+        vehicle: str | None = None,
+        firmware: Firmware | None = None,
+    ) -> str:
         """GPX or a QGroundControl plan; see `DriftFleetClient.export`."""
-        request = self._export_request(job_id, format, vehicle)
+        request = self._export_request(job_id, format, vehicle, firmware)
         return self._export_text(await self._send(request))
 
     async def wait(
@@ -831,22 +862,30 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
         timeout: float | None = None,
         poll_interval: float = DEFAULT_POLL_INTERVAL,
         on_status: Callable[[JobStatus], None] | None = None,
+        *,
+        progress: bool = True,
+        progress_file: IO[str] | None = None,
     ) -> JobStatus:
-        """Poll until the job succeeds; see `DriftFleetClient.wait`."""
+        """Poll until the job succeeds, drawing progress; see `DriftFleetClient.wait`."""
         deadline = None if timeout is None else time.monotonic() + timeout
-        while True:
-            status = await self.status(job_id)
-            if on_status is not None:
-                on_status(status)
-            if self._finished(status):
-                return status
-            pause = poll_interval
-            if deadline is not None:
-                remaining = deadline - time.monotonic()
-                if remaining <= 0:
-                    raise JobTimeoutError(job_id, timeout or 0.0, status)
-                pause = min(pause, remaining)
-            await asyncio.sleep(pause)
+        bar = _Progress(job_id, progress, progress_file)
+        try:
+            while True:
+                status = await self.status(job_id)
+                bar.update(status)
+                if on_status is not None:
+                    on_status(status)
+                if self._finished(status):
+                    return status
+                pause = poll_interval
+                if deadline is not None:
+                    remaining = deadline - time.monotonic()
+                    if remaining <= 0:
+                        raise JobTimeoutError(job_id, timeout or 0.0, status)
+                    pause = min(pause, remaining)
+                await asyncio.sleep(pause)
+        finally:
+            bar.close()
 
     async def solve(
         self,
@@ -863,11 +902,9 @@ class AsyncDriftFleetClient(_BaseClient[httpx.AsyncClient]):
     ) -> FeatureCollection:
         """Submit, wait (drawing a progress bar) and fetch; see `DriftFleetClient.solve`."""
         accepted = await self.submit(scenario, algorithm, seed, options, objective=objective)
-        bar = _Progress(accepted.id, progress, progress_file)
-        try:
-            await self.wait(accepted.id, timeout, poll_interval, on_status=bar.update)
-        finally:
-            bar.close()
+        await self.wait(
+            accepted.id, timeout, poll_interval, progress=progress, progress_file=progress_file
+        )
         return await self.result(accepted.id, "geojson")
 
     async def health(self) -> Health:

@@ -73,6 +73,29 @@ def test_wait_reports_every_status(scripted: Scripted) -> None:
     assert seen == [0.0, 0.5, 1.0]
 
 
+def test_wait_draws_progress_like_solve(
+    scripted: Scripted, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scripted.on(*JOB, *PROGRESSING)
+    bar = io.StringIO()
+    with DriftFleetClient(scripted.url) as client:
+        client.wait("j1", poll_interval=0.01, progress_file=bar)
+        drawn = bar.getvalue()
+        assert "job j1" in drawn and "50/100" in drawn and "100/100" in drawn
+        scripted.hits.clear()
+        client.wait("j1", poll_interval=0.01, progress=False)
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.anyio
+async def test_async_wait_draws_progress(scripted: Scripted) -> None:
+    scripted.on(*JOB, *PROGRESSING)
+    bar = io.StringIO()
+    async with AsyncDriftFleetClient(scripted.url) as client:
+        await client.wait("j1", poll_interval=0.01, progress_file=bar)
+    assert "50/100" in bar.getvalue() and "succeeded" in bar.getvalue()
+
+
 def test_result_formats(scripted: Scripted) -> None:
     scripted.on(*RESULT, Reply(200, SUMMARY))
     with DriftFleetClient(scripted.url) as client:
