@@ -169,3 +169,36 @@ def test_serve_and_submit_through_the_sdk(tmp_path: Path) -> None:
         r = cli("cancel", done["id"], "--url", url)
         assert r.returncode == 3
         assert f"already_finished: job '{done['id']}' already succeeded" in r.stderr
+
+
+def test_times_print_as_h_mm_ss() -> None:
+    from driftfleet.cli import hms
+
+    assert [hms(x) for x in (0, 59.6, 3600, 4817.5, None, float("inf"))] == [
+        "0:00:00",
+        "0:01:00",
+        "1:00:00",
+        "1:20:18",
+        "-",
+        "-",
+    ]
+
+
+def test_a_local_geojson_warns_that_gis_tools_read_wgs84(tmp_path: Path) -> None:
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(small_scenario()))
+    r = cli("solve", str(path), "--out", str(tmp_path / "routes.geojson"), "-q")
+    assert r.returncode == 0, r.stderr
+    assert "WGS 84" in r.stderr and '"origin"' in r.stderr
+    placed = small_scenario(origin=[4.3, 43.2])
+    path.write_text(json.dumps(placed))
+    r = cli("solve", str(path), "--out", str(tmp_path / "placed.geojson"), "-q")
+    assert r.returncode == 0 and "WGS 84" not in r.stderr
+
+
+def test_server_commands_take_url_and_key_from_the_environment() -> None:
+    for command in (["submit", "x.json"], ["jobs"], ["cancel", "j"], ["datasets", "upload", "f"]):
+        r = cli(*command, "--help")
+        assert "DRIFTFLEET_BASE_URL" in r.stdout and "DRIFTFLEET_API_KEY" in r.stdout
+    for command in ("solve", "plot", "submit"):
+        assert "--currents" in cli(command, "--help").stdout

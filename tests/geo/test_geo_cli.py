@@ -7,6 +7,7 @@ from pathlib import Path
 
 import gpxpy
 
+from tests.export_checks import assert_valid_gpx, assert_valid_qgc_plan
 from tests.geo.helpers import ROOT, example
 from tests.test_cli import cli
 
@@ -43,6 +44,7 @@ def test_readme_command_geojson_gpx_and_qgc(tmp_path: Path) -> None:
     )
     assert r.returncode == 0, r.stderr
     assert gpxpy.parse(gpx.read_text()).routes
+    assert_valid_gpx(gpx.read_text())
     plans = tmp_path / "plans"
     r = cli(
         "solve",
@@ -51,6 +53,8 @@ def test_readme_command_geojson_gpx_and_qgc(tmp_path: Path) -> None:
         CURRENTS,
         "--format",
         "qgc",
+        "--firmware",
+        "px4",
         "--out",
         str(plans),
         "-q",
@@ -59,7 +63,9 @@ def test_readme_command_geojson_gpx_and_qgc(tmp_path: Path) -> None:
     assert r.returncode == 0, r.stderr
     routed = [v for v, targets in json.loads(r.stdout)["routes"].items() if targets]
     assert sorted(p.stem for p in plans.glob("*.plan")) == sorted(routed)
-    assert json.loads((plans / f"{routed[0]}.plan").read_text())["fileType"] == "Plan"
+    plan = json.loads((plans / f"{routed[0]}.plan").read_text())
+    assert_valid_qgc_plan(plan)
+    assert plan["mission"]["firmwareType"] == 12
 
 
 def test_without_currents_the_placeholder_dataset_is_named(tmp_path: Path) -> None:
