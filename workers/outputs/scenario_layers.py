@@ -100,7 +100,7 @@ def _converter(scenario: Scenario) -> Any:
 
 
 def _densified(ring: np.ndarray, step_m: float = 1000.0) -> np.ndarray:
-    out = []
+    out: list[np.ndarray] = []
     for a, b in zip(ring, np.roll(ring, -1, axis=0), strict=True):
         n = max(1, math.ceil(float(np.hypot(*(b - a))) / step_m))
         out.extend(a + (b - a) * t for t in np.arange(n) / n)
