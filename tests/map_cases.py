@@ -53,6 +53,8 @@ def geographic_case() -> tuple[dict[str, Any], dict[str, Any]]:
     for v in geo["vehicles"]:
         v["position"] = to_lonlat(v["position"])
     moved = copy.deepcopy(result)
+    # The local obstacle features stand for the local rectangle, not the polygon above.
+    moved["features"] = [f for f in moved["features"] if f["properties"]["role"] != "obstacle"]
     for feature in moved["features"]:
         g = feature["geometry"]
         g["coordinates"] = (
