@@ -23,9 +23,10 @@ from driftfleet.workers.geo import frames
 from driftfleet.workers.geo.currents import CurrentSlice
 from driftfleet.workers.geo.datasets import DatasetStore
 
-MAX_LAND_NODES = 250_000
-"""Dataset nodes inside the region beyond which land is not outlined (the union of that many
-cells would cost more than the job it decorates)."""
+MAX_LAND_NODES = 100_000
+"""Dataset nodes inside the region beyond which land is not outlined: the outline's cost grows
+with the nodes (one box per run of land along a row, then their union; measured 1.0 s at this
+limit, 316 x 316 nodes of a ragged coast with scattered one-node specks)."""
 COORDINATE_DIGITS = 8
 """Decimals of an outline's coordinates, as for routes (about a millimetre in degrees)."""
 
@@ -155,11 +156,12 @@ def land_feature(scenario: Scenario, data: CurrentSlice) -> dict[str, Any] | Non
     edges_y = np.concatenate(
         [[data.lat[j[0]]], 0.5 * (data.lat[j[:-1]] + data.lat[j[1:]]), [data.lat[j[-1]]]]
     )
-    jj, ii = np.nonzero(land)
-    cells = [
-        box(edges_x[a], edges_y[b], edges_x[a + 1], edges_y[b + 1])
-        for b, a in zip(jj, ii, strict=True)
-    ]
+    # One box per run of land along a row: far fewer shapes to union than cells.
+    cells = []
+    for b, row in enumerate(land):
+        flips = np.flatnonzero(np.diff(np.concatenate([[0], row.astype(np.int8), [0]])))
+        for start, stop in zip(flips[::2], flips[1::2], strict=True):
+            cells.append(box(edges_x[start], edges_y[b], edges_x[stop], edges_y[b + 1]))
     shape = shapely.union_all(cells).intersection(box(lon0, lat0, lon1, lat1))
     if shape.is_empty or shape.area == 0.0:
         return None
