@@ -7,6 +7,7 @@ from typing import Any
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.workers import assignment
 from driftfleet.workers.errors import InvalidInputError, UnreachableError, issues_message
+from driftfleet.workers.outputs import scenario_layers
 from driftfleet.workers.pipeline.context import COST_MATRIX_SHARE, Context, PlanStats
 from driftfleet.workers.pipeline.convert import mission_of
 from driftfleet.workers.pipeline.end_legs import plan_ends
@@ -42,7 +43,8 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     legs = route_legs(mission, solution, times, planned, stats, ctx, ends)
     summary_ = summary(mission, problem, solution, stats, bool(planned))
     ctx.progress(1.0)
-    return collection(mission, legs, solution.routes, summary_)
+    result = collection(mission, legs, solution.routes, summary_)
+    return scenario_layers.complete(result, request.scenario, ctx.datasets)
 
 
 def invalid_input(exc: ValidationError) -> InvalidInputError:
