@@ -499,7 +499,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
     p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")
     p.add_argument("--dpi", type=int, default=200, help="dots per inch (default 200)")
-    add_currents_args(p)
     p.set_defaults(func=cmd_plot)
 
     p = sub.add_parser("serve", help="run the HTTP API (RQ if REDIS_URL is set, else embedded)")
