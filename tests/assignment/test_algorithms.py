@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from driftfleet.workers.assignment import ALGORITHMS, Problem, check_routes, solve
@@ -33,7 +35,7 @@ def test_lower_bound_exact_and_heuristics_are_ordered(seed):
     for algorithm in HEURISTICS:
         sol = solve(problem, algorithm, seed=seed, options=FAST.get(algorithm))
         assert sol.objective >= exact.objective - 1e-6, algorithm
-        assert sol.lower_bound == exact.lower_bound
+        assert sol.lower_bound <= exact.lower_bound + 1e-9  # exact adds its proof
         assert sol.q == pytest.approx(sol.objective / sol.lower_bound)
         assert sol.paper_q == pytest.approx(sol.objective / sol.paper_lower_bound)
 
@@ -120,12 +122,16 @@ def test_hgs_time_limit_is_respected():
 def test_exact_refuses_large_subproblems():
     problem = random_problem(14, 2, seed=0)
     with pytest.raises(AssignmentError) as err:
-        solve(problem, "exact")
+        solve(problem, "exact", options={"max_targets": 12})
     assert err.value.path == ("algorithm",)
     assert "12" in err.value.message
     with pytest.raises(AssignmentError) as err:
-        solve(problem, "exact", options={"max_targets": 30})
+        solve(problem, "exact", options={"max_targets": 3000})
     assert err.value.path == ("options", "max_targets")
+    # The makespan needs the Held-Karp search, which stops at 14 targets: refused by name.
+    with pytest.raises(AssignmentError, match="objective makespan") as err:
+        solve(replace(random_problem(16, 2, seed=0), objective="makespan"), "exact")
+    assert err.value.path == ("algorithm",)
 
 
 @pytest.mark.parametrize(
@@ -157,7 +163,7 @@ def test_bad_options_and_algorithms_point_at_culprit(algorithm, options, path):
         ("hgs", {"time_limit": float("inf")}, "3600"),
         ("hgs", {"max_iterations": 10**9}, "10000000"),
         ("hgs", {"num_neighbours": 10**9}, "1000"),
-        ("exact", {"max_targets": 10**9}, "14"),
+        ("exact", {"max_targets": 10**9}, "1000"),
     ],
 )
 def test_huge_options_are_rejected_with_the_bound(algorithm, options, bound):

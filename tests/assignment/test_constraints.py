@@ -161,7 +161,23 @@ def test_refusing_algorithms_agree_with_the_schema() -> None:
 def test_unconstrained_results_are_bit_for_bit_unchanged() -> None:
     # Written by the code before mission constraints existed (tests/assignment/golden.py).
     golden = json.loads((Path(__file__).parent / "data" / "unconstrained_golden.json").read_text())
-    assert json.loads(json.dumps(results())) == golden
+    # Routes and objectives bit for bit; the certified bound may only have risen (issue 21:
+    # the LP bound with cuts), and the exact solver's bound is its proven optimum.
+    got = json.loads(json.dumps(results()))
+    assert len(got) == len(golden)
+    for new, old in zip(got, golden, strict=True):
+        assert (new["case"], new["algorithm"], new["routes"]) == (
+            old["case"],
+            old["algorithm"],
+            old["routes"],
+        )
+        value, bound, q, paper_bound, paper_q = new["figures"]
+        assert [value, paper_bound, paper_q] == [old["figures"][i] for i in (0, 3, 4)]
+        assert float(bound) >= float(old["figures"][1]) * (1 - 1e-9)
+        assert float(bound) <= float(value) * (1 + 1e-12)
+        assert float(q) == pytest.approx(float(value) / float(bound), rel=1e-12)
+        if new["algorithm"] == "exact":
+            assert bound == value
 
 
 def test_explicit_defaults_are_unconstrained() -> None:

@@ -27,6 +27,7 @@ capabilities, the total-time bound the sum.
 from __future__ import annotations
 
 import numpy as np
+from driftfleet.workers.assignment.lp_bound import lp_bound
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, split, sub_costs
 from scipy.optimize import linear_sum_assignment
@@ -171,7 +172,8 @@ def endurance_shortfall(costs: SubCosts) -> str | None:
 
 
 def lower_bound(problem: Problem) -> float:
-    """Certified lower bound on the optimum of ``problem.objective`` over all capabilities.
+    """Certified lower bound on the optimum of ``problem.objective`` over all capabilities:
+    the best of the LP bound with cuts and the combinatorial bounds (:func:`best_bound`).
 
     Raises
     ------
@@ -179,7 +181,7 @@ def lower_bound(problem: Problem) -> float:
         As :func:`workers.assignment.split.split`.
     """
     costs = [sub_costs(problem, s) for s in split(problem)]
-    return objective_bound(costs, problem.objective)
+    return best_bound(costs, problem.objective)[0]
 
 
 def objective_bound(costs: list[SubCosts], objective: str) -> float:
@@ -201,3 +203,59 @@ def paper_lower_bound(problem: Problem) -> float:
         As :func:`workers.assignment.split.split`.
     """
     return float(sum(prim_bound(sub_costs(problem, s)) for s in split(problem)))
+
+
+LP_TIME_LIMIT = 20.0
+"""Seconds of pricing and separation per sub-problem before the LP bound stops (it stays
+certified when stopped early, only less tight)."""
+
+
+def total_bound_method(costs: SubCosts, time_limit: float = LP_TIME_LIMIT) -> tuple[float, str]:
+    """The best certified bound on the total time of one sub-problem and its name:
+    ``"lp_cuts"`` (:func:`workers.assignment.lp_bound.lp_bound`), ``"arborescence"`` or
+    ``"assignment"`` (each plus :func:`mission_extra`), ``"none"`` without targets."""
+    if costs.n == 0:
+        return 0.0, "none"
+    extra = mission_extra(costs)
+    candidates = [
+        (arborescence_bound(costs) + extra, "arborescence"),
+        (assignment_bound(costs) + extra, "assignment"),
+    ]
+    lp = lp_bound(costs, time_limit=time_limit)
+    if lp is not None:
+        candidates.insert(0, (lp.value, "lp_cuts"))
+    # max() keeps the first of equal values: the LP, the strongest in theory.
+    return max(candidates, key=lambda c: c[0])
+
+
+def makespan_bound_method(
+    costs: SubCosts, total: tuple[float, str] | None = None
+) -> tuple[float, str]:
+    """Certified makespan bound of one sub-problem and its name: the longest single-target
+    route (``"single_route"``) or the best total-time bound shared over the ``|R_q|``
+    vehicles (its own name)."""
+    if costs.n == 0:
+        return 0.0, "none"
+    value, method = total if total is not None else total_bound_method(costs)
+    single = float(costs.alone().min(axis=0).max())
+    return (single, "single_route") if single > value / costs.m else (value / costs.m, method)
+
+
+def best_bound(costs: list[SubCosts], objective: str) -> tuple[float, str]:
+    """Certified bound on ``objective`` over all sub-problems and how it was obtained.
+
+    Total time: the sum of each sub-problem's best bound; the name is that of the
+    largest term, or the distinct names joined by ``+`` in decreasing order of their share
+    (e.g. ``"lp_cuts+assignment"``). Makespan: the largest sub-problem bound and its name.
+    """
+    if not costs:
+        return 0.0, "none"
+    if objective == "makespan":
+        return max((makespan_bound_method(c) for c in costs), key=lambda c: c[0])
+    parts = [total_bound_method(c) for c in costs]
+    share: dict[str, float] = {}
+    for value, method in parts:
+        if method != "none":
+            share[method] = share.get(method, 0.0) + value
+    names = sorted(share, key=lambda k: -share[k])
+    return float(sum(v for v, _ in parts)), "+".join(names) or "none"

@@ -6,7 +6,9 @@ For every vehicle ``v`` and subset ``S`` of ``T_q``, ``g_v(S)`` is the cheapest 
 all subsets of one size). The optimum is then ``F_mq(T_q)`` with
 ``F_v(S) = min_{U subset S} F_{v-1}(S \\ U) + g_v(U)``, which enumerates the 3^n pairs
 ``(S, U)`` once per vehicle. Both stages are exact, so this is ground truth for the tests.
-Memory and time grow as 3^n: sub-problems above ``max_targets`` targets are refused.
+Memory and time grow as 3^n: above ``DP_TARGETS`` targets a sub-problem goes to the
+branch-and-cut of :mod:`workers.assignment.branch_cut` where its model is exact (the
+Held-Karp search stays the fall-back up to ``HARD_DP_TARGETS``); beyond, it is refused.
 
 Mission constraints fit the same tables: service times are added to the legs into each
 target, ``g_v(S)`` adds the final leg to ``v``'s recovery point and is ``inf`` beyond ``v``'s
@@ -19,15 +21,23 @@ optimum, and every sub-problem is solved with that cap.
 
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from driftfleet.workers.assignment.branch_cut import branch_and_cut, modelable
+from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 
-DEFAULT_MAX_TARGETS = 12
-HARD_MAX_TARGETS = 14  # 3^14 = 4.8 M subset pairs: about a second and 100 MB
+DP_TARGETS = 12
+"""Sub-problems this small are solved by Held-Karp (exact, and today's answers kept)."""
+HARD_DP_TARGETS = 14  # 3^14 = 4.8 M subset pairs: about a second and 100 MB
+DEFAULT_MAX_TARGETS = 200
+HARD_MAX_TARGETS = 1000
+DEFAULT_TIME_LIMIT = 120.0
 
 
 def open_path_table(costs: SubCosts) -> tuple[np.ndarray, np.ndarray]:
@@ -163,16 +173,34 @@ def _path(dp: np.ndarray, mask: int, costs: SubCosts, v: int) -> list[int]:
     return path[::-1]
 
 
+@dataclass(frozen=True)
+class ExactResult:
+    """Routes per fleet vehicle (global target indices), whether every sub-problem was
+    solved to proven optimality, and the bound the search proved (``0`` if none)."""
+
+    routes: list[list[int]]
+    optimal: bool
+    bound: float
+
+
 def solve_exact(
-    problem: Problem, subs: list[SubProblem], max_targets: int = DEFAULT_MAX_TARGETS
-) -> list[list[int]]:
-    """Optimal routes per fleet vehicle (global target indices).
+    problem: Problem,
+    subs: list[SubProblem],
+    max_targets: int = DEFAULT_MAX_TARGETS,
+    time_limit: float = DEFAULT_TIME_LIMIT,
+    seed: int = 0,
+) -> ExactResult:
+    """Optimal routes per fleet vehicle: Held-Karp for sub-problems of at most
+    :data:`DP_TARGETS` targets (and for the makespan or a model the branch-and-cut cannot
+    express, up to :data:`HARD_DP_TARGETS`), branch-and-cut above.
 
     Raises
     ------
     AssignmentError
-        Path ``("algorithm",)`` if a sub-problem has more than ``max_targets`` targets, path
-        ``("options", "max_targets")`` if ``max_targets`` exceeds the hard limit.
+        Path ``("algorithm",)`` if a sub-problem has more than ``max_targets`` targets, or
+        needs the Held-Karp search (makespan, endurance, several speed profiles, different
+        recovery points: named) beyond its limit; path ``("options", "max_targets")`` /
+        ``("options", "time_limit")`` for a value out of range.
     InfeasibleError
         If no assignment of some capability's targets meets the endurances.
     """
@@ -181,16 +209,37 @@ def solve_exact(
             f"max_targets must be between 0 and {HARD_MAX_TARGETS}, got {max_targets}",
             ("options", "max_targets"),
         )
+    if not time_limit > 0:
+        raise AssignmentError(
+            f"time_limit must be a positive number of seconds, got {time_limit}",
+            ("options", "time_limit"),
+        )
+    t0 = time.perf_counter()
     for sub in subs:
         if len(sub.targets) > max_targets:
             raise AssignmentError(
-                f"the exact solver handles at most {max_targets} targets per capability; "
-                f"capability {sub.capability!r} has {len(sub.targets)} (use dtaa, ga, "
-                f"greedy or hgs instead)",
+                f"the exact solver was given max_targets {max_targets} per capability; "
+                f"capability {sub.capability!r} has {len(sub.targets)} (raise max_targets "
+                f"or use dtaa, ga, greedy or hgs instead)",
                 ("algorithm",),
             )
     work = [(sub, sub_costs(problem, sub)) for sub in subs if sub.targets]
+    held_karp: list[tuple[SubProblem, SubCosts]] = []
+    cutting: list[tuple[SubProblem, SubCosts]] = []
     for sub, costs in work:
+        why = "objective makespan" if problem.objective == "makespan" else modelable(costs)
+        if costs.n <= DP_TARGETS or (why is not None and costs.n <= HARD_DP_TARGETS):
+            held_karp.append((sub, costs))
+        elif why is not None:
+            raise AssignmentError(
+                f"the exact solver handles {why} only up to {HARD_DP_TARGETS} targets per "
+                f"capability (Held-Karp); capability {sub.capability!r} has {costs.n} (use "
+                f"hgs, dtaa or greedy instead)",
+                ("algorithm",),
+            )
+        else:
+            cutting.append((sub, costs))
+    for sub, costs in held_karp:
         if np.isfinite(costs.endurance).any() and not np.isfinite(optimal_makespan(costs)):
             raise infeasible(
                 problem,
@@ -201,10 +250,32 @@ def solve_exact(
             )
     cap = np.inf
     if problem.objective == "makespan":
-        cap = max((optimal_makespan(costs) for _, costs in work), default=0.0)
+        cap = max((optimal_makespan(costs) for _, costs in held_karp), default=0.0)
     routes: list[list[int]] = [[] for _ in range(problem.n_vehicles)]
-    for sub, costs in work:
-        local, _ = exact_routes(costs, cap)
+    bound = 0.0
+    for sub, costs in held_karp:
+        local, value = exact_routes(costs, cap)
+        bound = max(bound, cap) if problem.objective == "makespan" else bound + value
         for v, route in enumerate(local):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
-    return routes
+    optimal = True
+    total = sum(costs.n for _, costs in cutting)
+    for sub, costs in cutting:
+        # The time left is shared in proportion to the targets, as HGS shares its limit.
+        left = max(time_limit - (time.perf_counter() - t0), 0.01)
+        share = left * costs.n / max(total, 1)
+        total -= costs.n
+        incumbent = _incumbent(problem, sub, min(2.0, share / 10), seed)
+        result = branch_and_cut(costs, incumbent, time_limit=share)
+        optimal &= result.optimal
+        bound += result.bound
+        for v, route in enumerate(result.routes):
+            routes[sub.vehicles[v]] = [sub.targets[r] for r in route]
+    return ExactResult(routes, optimal, bound)
+
+
+def _incumbent(problem: Problem, sub: SubProblem, seconds: float, seed: int) -> list[list[int]]:
+    # HGS (PyVRP) for a good first plan: it bounds the search and fixes most arcs to 0.
+    routes, _ = solve_hgs(problem, [sub], HGSParams(time_limit=seconds), seed)
+    where = {t: j for j, t in enumerate(sub.targets)}
+    return [[where[t] for t in routes[k]] for k in sub.vehicles]

@@ -38,6 +38,15 @@ class Solution:
     objective_kind : {"total_time", "makespan"}
     total_time, makespan : float
         Both objectives of these routes, whichever was minimised.
+    bound_method : str
+        Which bound gave ``lower_bound``: ``"lp_cuts"``, ``"arborescence"``,
+        ``"assignment"``, ``"single_route"`` (makespan), ``"exact"`` (the exact solver's
+        proof), names joined by ``+`` when capabilities differ, ``"none"`` without demands.
+    gap : float
+        ``objective / lower_bound - 1`` (0 when both are 0).
+    optimal : bool
+        True only when proven: the exact solver finished its search, or the objective is
+        within :data:`OPTIMAL_TOL` of the certified bound.
     """
 
     algorithm: str
@@ -55,6 +64,9 @@ class Solution:
     objective_kind: str = "total_time"
     total_time: float = float("nan")
     makespan: float = float("nan")
+    bound_method: str = ""
+    gap: float = float("nan")
+    optimal: bool = False
 
     def routes_by_id(self, problem: Problem) -> dict[str, list[str]]:
         """Routes keyed by vehicle id with target ids, e.g. ``{"V1": ["T3", "T1"], "V2": []}``."""
@@ -108,6 +120,15 @@ def ratio(value: float, bound: float) -> float:
     if bound == 0:
         return 1.0 if value == 0 else float("inf")
     return value / bound
+
+
+OPTIMAL_TOL = 1e-6
+"""Relative tolerance within which an objective equal to its certified bound is optimal."""
+
+
+def proven_optimal(value: float, bound: float) -> bool:
+    """Whether ``value`` is within :data:`OPTIMAL_TOL` of the certified ``bound``."""
+    return bool(value <= bound * (1.0 + OPTIMAL_TOL) + 1e-9)
 
 
 def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:

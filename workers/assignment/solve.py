@@ -8,13 +8,17 @@ from numbers import Integral, Real
 from typing import Any
 
 from driftfleet.workers.assignment.bounds import (
+    best_bound,
     endurance_shortfall,
     mission_extra,
-    objective_bound,
     prim_bound,
 )
 from driftfleet.workers.assignment.dtaa import solve_dtaa
-from driftfleet.workers.assignment.exact import DEFAULT_MAX_TARGETS, solve_exact
+from driftfleet.workers.assignment.exact import (
+    DEFAULT_MAX_TARGETS,
+    DEFAULT_TIME_LIMIT,
+    solve_exact,
+)
 from driftfleet.workers.assignment.ga import GAParams, solve_ga
 from driftfleet.workers.assignment.greedy import solve_greedy
 from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
@@ -24,6 +28,7 @@ from driftfleet.workers.assignment.solution import (
     check_routes,
     makespan,
     objective,
+    proven_optimal,
     ratio,
     total_time,
 )
@@ -47,7 +52,7 @@ OPTIONS: dict[str, dict[str, type]] = {
         "tournament": Integral,
     },
     "greedy": {},
-    "exact": {"max_targets": Integral},
+    "exact": {"max_targets": Integral, "time_limit": Real},
     "hgs": {
         "time_limit": Real,
         "max_iterations": Integral,
@@ -76,7 +81,9 @@ def solve(
     options : mapping, optional
         Per-algorithm settings: ga ``population, generations, crossover, mutation,
         tournament``; hgs ``time_limit`` (s, total), ``max_iterations`` (per sub-problem,
-        replaces the time limit), ``warm_start``, ``num_neighbours``; exact ``max_targets``.
+        replaces the time limit), ``warm_start``, ``num_neighbours``; exact ``max_targets``
+        (per capability, default 200) and ``time_limit`` (s, default 120; past it the best
+        plan found is returned with ``optimal`` false).
     progress : callable, optional
         Called with a fraction in ``[0, 1]``; always called with 1.0 at the end.
 
@@ -115,12 +122,20 @@ def solve(
 
     t0 = time.perf_counter()
     iterations = rounds = messages = None
+    proof = None
     if algorithm == "dtaa":
         routes, rounds, messages = solve_dtaa(problem, subs)
     elif algorithm == "greedy":
         routes = solve_greedy(problem, subs)
     elif algorithm == "exact":
-        routes = solve_exact(problem, subs, opts.get("max_targets", DEFAULT_MAX_TARGETS))
+        proof = solve_exact(
+            problem,
+            subs,
+            opts.get("max_targets", DEFAULT_MAX_TARGETS),
+            opts.get("time_limit", DEFAULT_TIME_LIMIT),
+            seed,
+        )
+        routes = proof.routes
     elif algorithm == "ga":
         routes, iterations = solve_ga(problem, subs, GAParams(**opts), seed, progress)
     else:
@@ -134,7 +149,14 @@ def solve(
             f"{algorithm} found no solution with finite travel time", ("targets",)
         )
     costs = [sub_costs(problem, s) for s in subs]
-    lb = objective_bound(costs, problem.objective)
+    lb, method = best_bound(costs, problem.objective)
+    optimal = proven_optimal(value, lb)
+    if proof is not None and proof.optimal:
+        # The search proved these routes optimal (Held-Karp exactly, branch-and-cut to
+        # HiGHS' MIP gap): its bound replaces a weaker relaxation.
+        optimal = True
+        if proof.bound > lb:
+            lb, method = min(proof.bound, value), "exact"
     # The paper's f^a bounds travel only; with service and final legs its total-time
     # counterpart adds what every solution adds (nothing without constraints).
     plb = float(sum(prim_bound(c) + mission_extra(c) for c in costs))
@@ -157,6 +179,9 @@ def solve(
         objective_kind=problem.objective,
         total_time=total_time(problem, routes),
         makespan=makespan(problem, routes),
+        bound_method=method,
+        gap=ratio(value, lb) - 1.0,
+        optimal=optimal,
     )
 
 

@@ -1,0 +1,223 @@
+"""Branch-and-cut on the path-cover formulation of :mod:`workers.assignment.lp_bound`.
+
+The arcs become 0/1 variables and HiGHS' MIP solver branches; the cuts found for the LP bound
+are in from the start, and every integer solution with a subtour (targets on a cycle no
+vehicle reaches) gets the cut of each cycle, after which the MIP is solved again, until the
+integer optimum has none. Before that, reduced-cost fixing with the LP duals drops every arc
+``a`` with ``bound + rc_a > incumbent``: a plan using it costs at least that much (see
+``LPBound``), so the arcs left contain every plan better than the incumbent.
+
+The model is exact only where its arc costs are: one speed profile in the sub-problem, the
+same final leg for every vehicle (all routes open, or one common recovery point), and no
+endurance. Elsewhere :func:`modelable` says why not and the caller uses the Held-Karp search
+or refuses.
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+from dataclasses import dataclass
+
+import highspy
+import numpy as np
+from driftfleet.workers.assignment.lp_bound import ArcCosts, LPBound, _Model, lp_bound
+from driftfleet.workers.assignment.split import SubCosts
+
+MIP_REL_GAP = 1e-7
+"""HiGHS' relative MIP gap: a plan reported optimal is within this of the optimum."""
+
+
+@dataclass(frozen=True)
+class BCResult:
+    """Routes (local indices), their total time, whether proven optimal, and the best bound
+    the search established (certified LP bound, or the MIP's bound when it is higher)."""
+
+    routes: list[list[int]]
+    value: float
+    optimal: bool
+    bound: float
+    seconds: float
+    mip_runs: int
+    columns: int
+
+
+def modelable(costs: SubCosts) -> str | None:
+    """Why the branch-and-cut model is not exact for ``costs``, or ``None`` if it is."""
+    if costs.between.shape[0] > 1:
+        return "several speed profiles"
+    if np.isfinite(costs.endurance).any():
+        return "endurance"
+    if costs.m > 1 and not (costs.end == costs.end[0]).all():
+        return "different recovery points"
+    return None
+
+
+def _duration(costs: SubCosts, routes: list[list[int]]) -> float:
+    return float(sum(costs.route_duration(v, r) for v, r in enumerate(routes)))
+
+
+def _subtours(succ: np.ndarray, first: np.ndarray) -> list[np.ndarray]:
+    """Cycles of targets not reached from any vehicle (``succ[i]`` the next target or -1,
+    ``first[v]`` vehicle ``v``'s first target or -1)."""
+    n = succ.size
+    reached = np.zeros(n, dtype=bool)
+    for j in first[first >= 0]:
+        while j >= 0 and not reached[j]:
+            reached[j] = True
+            j = succ[j]
+    cycles = []
+    for s in np.flatnonzero(~reached):
+        if reached[s]:
+            continue
+        mask = np.zeros(n, dtype=bool)
+        j = s
+        while j >= 0 and not mask[j] and not reached[j]:
+            mask[j] = True
+            j = succ[j]
+        reached |= mask
+        cycles.append(mask)
+    return cycles
+
+
+def branch_and_cut(
+    costs: SubCosts,
+    incumbent: list[list[int]] | None = None,
+    time_limit: float = 120.0,
+    lp: LPBound | None = None,
+) -> BCResult:
+    """Optimal routes of one modelable sub-problem (see :func:`modelable`), or the best found
+    within ``time_limit`` seconds.
+
+    Parameters
+    ----------
+    costs : SubCosts
+    incumbent : list of list of int, optional
+        A feasible plan (local indices), e.g. from HGS: it bounds the search and is returned
+        if nothing better is found.
+    time_limit : float
+    lp : LPBound, optional
+        The LP bound of ``costs`` if already computed.
+    """
+    t0 = time.perf_counter()
+    n, m = costs.n, costs.m
+    if n == 0:
+        return BCResult([[] for _ in range(m)], 0.0, True, 0.0, 0.0, 0, 0)
+    arcs = ArcCosts.of(costs)
+    lp = lp if lp is not None else lp_bound(costs, time_limit=time_limit / 4)
+    best_routes = incumbent
+    upper = _duration(costs, incumbent) if incumbent is not None else np.inf
+    bound = lp.value if lp is not None else 0.0
+    if incumbent is not None and upper <= bound * (1 + MIP_REL_GAP):
+        return BCResult(incumbent, upper, True, bound, time.perf_counter() - t0, 0, 0)
+
+    # Reduced-cost fixing: keep the arcs a plan no worse than the incumbent may use.
+    slack = upper * (1 + 1e-9) + 1e-9
+    if lp is not None and np.isfinite(upper):
+        keep_s = np.isfinite(arcs.start) & (bound + np.maximum(lp.rc_start, 0) <= slack)
+        keep_b = np.isfinite(arcs.between) & (bound + np.maximum(lp.rc_between, 0) <= slack)
+        keep_e = np.isfinite(arcs.end) & (bound + np.maximum(lp.rc_end, 0) <= slack)
+    else:
+        keep_s, keep_b, keep_e = (np.isfinite(a) for a in (arcs.start, arcs.between, arcs.end))
+    if incumbent is not None:  # its arcs pass the test in exact arithmetic; rounding aside
+        for v, r in enumerate(incumbent):
+            if r:
+                keep_s[v, r[0]] = True
+                keep_b[r[:-1], r[1:]] = True
+                keep_e[r[-1]] = True
+    model = _Model(arcs, integer=True)
+    vs, vj = np.nonzero(keep_s)
+    bi, bj = np.nonzero(keep_b)
+    ei = np.flatnonzero(keep_e)
+    model.add_columns(
+        np.r_[np.zeros(vs.size), np.ones(bi.size), np.full(ei.size, 2)].astype(np.int8),
+        np.r_[vs, bi, ei].astype(np.int64),
+        np.r_[vj, bj, np.zeros(ei.size)].astype(np.int64),
+    )
+    if lp is not None and len(lp.cuts):
+        model.add_cuts(list(lp.cuts))
+    h = model.h
+    h.setOptionValue("mip_rel_gap", MIP_REL_GAP)
+    h.setOptionValue("mip_abs_gap", 1e-9)
+    col = {
+        (int(k), int(i), int(j)): c
+        for c, (k, i, j) in enumerate(zip(model.kind, model.tail, model.head, strict=True))
+    }
+
+    def start_values(routes: list[list[int]]) -> np.ndarray:
+        x = np.zeros(model.kind.size)
+        for v, r in enumerate(routes):
+            if r:
+                x[col[(0, v, r[0])]] = 1
+                for a, b in itertools.pairwise(r):
+                    x[col[(1, a, b)]] = 1
+                x[col[(2, r[-1], 0)]] = 1
+        return x
+
+    runs = 0
+    optimal = False
+    while True:
+        left = time_limit - (time.perf_counter() - t0)
+        if left <= 0:
+            break
+        h.setOptionValue("time_limit", float(left))
+        if best_routes is not None:
+            x0 = start_values(best_routes)
+            sol0 = highspy.HighsSolution()
+            sol0.col_value = x0.tolist()
+            sol0.value_valid = True
+            h.setSolution(sol0)
+        h.run()
+        runs += 1
+        status = h.getModelStatus()
+        info = h.getInfo()
+        if status == highspy.HighsModelStatus.kInfeasible:
+            # No plan within the kept arcs beats the incumbent: it is optimal (or none exists).
+            optimal = best_routes is not None
+            if optimal:
+                bound = max(bound, upper)
+            break
+        sol = h.getSolution()
+        if not sol.value_valid:
+            break
+        x = np.asarray(sol.col_value) > 0.5
+        succ = np.full(n, -1, dtype=np.int64)
+        first = np.full(m, -1, dtype=np.int64)
+        k, i, j = model.kind[x], model.tail[x], model.head[x]
+        succ[i[k == 1]] = j[k == 1]
+        first[i[k == 0]] = j[k == 0]
+        cycles = _subtours(succ, first)
+        finished = status == highspy.HighsModelStatus.kOptimal
+        if not cycles:
+            routes = []
+            for v in range(m):
+                r, t = [], int(first[v])
+                while t >= 0:
+                    r.append(t)
+                    t = int(succ[t])
+                routes.append(r)
+            value = _duration(costs, routes)
+            if value < upper:
+                best_routes, upper = routes, value
+            if finished:
+                optimal = True
+                bound = max(bound, min(upper, float(info.mip_dual_bound)))
+                break
+            bound = max(bound, min(upper, float(info.mip_dual_bound)))
+            break  # time limit reached with a feasible plan
+        if not finished and time_limit - (time.perf_counter() - t0) <= 0:
+            bound = max(bound, min(upper, float(info.mip_dual_bound)))
+            break
+        model.add_cuts(cycles)
+    if best_routes is None:
+        best_routes = [[] for _ in range(m)]
+        upper = np.inf
+    return BCResult(
+        routes=[list(map(int, r)) for r in best_routes],
+        value=float(upper),
+        optimal=optimal,
+        bound=float(bound),
+        seconds=time.perf_counter() - t0,
+        mip_runs=runs,
+        columns=int(model.kind.size),
+    )
