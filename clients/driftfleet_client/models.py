@@ -162,6 +162,20 @@ class Summary(Model):
         description="Certified bound of the chosen objective: never above the true optimum"
     )
     q: float | None = Field(description="objective / lower_bound; null when the bound is 0")
+    bound_method: str | None = Field(
+        None,
+        description='How lower_bound was obtained: "lp_cuts" (LP relaxation with cuts), '
+        '"arborescence", "assignment", "single_route" (makespan), "exact" (the exact '
+        'solver\'s proof); names joined by "+" when capabilities differ',
+    )
+    gap: float | None = Field(
+        None, description="objective / lower_bound - 1; null when the bound is 0"
+    )
+    optimal: bool | None = Field(
+        None,
+        description="True only when proven: exact finished its search, or the objective "
+        "equals the certified bound within a relative 1e-6",
+    )
     paper_lower_bound: float = Field(description="Extended Prim, Algorithm 1 of the paper")
     paper_q: float | None = Field(
         description="objective / paper_lower_bound, eq. (16); null when that bound is 0 or "
