@@ -36,10 +36,11 @@ RESULTS = Path(__file__).parent / "results" / "bounds.md"
 
 def paper_problem(n: int, a: int, index: int) -> Problem:
     """A paper study mission planned on the grid, as the study builds it."""
-    from driftfleet.paper.scenarios import paper_scenario
     from driftfleet.schemas.scenario import Scenario
     from driftfleet.workers import pipeline, planning
     from driftfleet.workers.pipeline import convert
+
+    from driftfleet.paper.scenarios import paper_scenario
 
     scenario = Scenario.model_validate(paper_scenario(n, a, index))
     matrix = planning.cost_matrix(
@@ -67,9 +68,7 @@ def drift_problem(n: int, m: int, seed: int) -> Problem:
 
 def bounds_of(problem: Problem) -> tuple[float, float, str, float]:
     costs = [sub_costs(problem, s) for s in split(problem)]
-    t0 = time.perf_counter()
     old = objective_bound(costs, problem.objective)
-    t_old = time.perf_counter() - t0
     t0 = time.perf_counter()
     new, method = best_bound(costs, problem.objective)
     return old, new, method, time.perf_counter() - t0
@@ -86,20 +85,20 @@ def part1(sizes: list[int], hets: list[int], scenarios: int, exact_limit: float)
                 dtaa = solve(problem, "dtaa")
                 ex = solve(problem, "exact", seed=1, options={"time_limit": exact_limit})
                 rows.append(
-                    dict(
-                        n=n,
-                        a=a,
-                        i=i,
-                        old=old,
-                        new=new,
-                        method=method,
-                        bound_s=seconds,
-                        hgs=hgs.objective,
-                        dtaa=dtaa.objective,
-                        exact=ex.objective,
-                        proven=ex.optimal,
-                        exact_s=ex.runtime_s,
-                    )
+                    {
+                        "n": n,
+                        "a": a,
+                        "i": i,
+                        "old": old,
+                        "new": new,
+                        "method": method,
+                        "bound_s": seconds,
+                        "hgs": hgs.objective,
+                        "dtaa": dtaa.objective,
+                        "exact": ex.objective,
+                        "proven": ex.optimal,
+                        "exact_s": ex.runtime_s,
+                    }
                 )
                 r = rows[-1]
                 print(

@@ -8,7 +8,10 @@ optimum.
 * :func:`paper_lower_bound` is Algorithm 1, the extended Prim algorithm. On asymmetric costs
   Prim's greedy tree is *not* a minimum arborescence, so this "bound" can exceed the optimum
   (``paper_q < 1`` is then possible); it is reported for comparison with the paper only.
-* :func:`lower_bound` is certified: per sub-problem the larger of (a) a minimum-cost
+* :func:`lower_bound` is certified: per sub-problem the largest of the LP relaxation of the
+  open path cover with cut constraints (:mod:`workers.assignment.lp_bound`, the tightest by
+  far; :func:`best_bound` names the winner) and the two combinatorial bounds kept as
+  fall-backs, (a) a minimum-cost
   arborescence (Chu-Liu/Edmonds) rooted at a super-root joined to every vehicle at zero cost,
   and (b) the assignment relaxation in which each target takes one predecessor (a target or a
   vehicle) and every node has at most one successor. Every feasible set of open routes is
