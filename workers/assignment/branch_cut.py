@@ -134,8 +134,15 @@ def branch_and_cut(
         np.r_[vs, bi, ei].astype(np.int64),
         np.r_[vj, bj, np.zeros(ei.size)].astype(np.int64),
     )
-    if lp is not None and len(lp.cuts):
-        model.add_cuts(list(lp.cuts))
+    cuts = list(lp.cuts) if lp is not None else []
+    # Two-target subtours are the integer solutions' most common ones: forbid all of them
+    # up front (y[i, j] + y[j, i] <= 1 as the cut "{i, j} is entered from outside").
+    i2, j2 = np.nonzero(np.triu(keep_b & keep_b.T, 1))
+    for a, b in zip(i2.tolist(), j2.tolist(), strict=True):
+        pair = np.zeros(n, dtype=bool)
+        pair[[a, b]] = True
+        cuts.append(pair)
+    model.add_cuts(cuts)
     h = model.h
     h.setOptionValue("mip_rel_gap", MIP_REL_GAP)
     h.setOptionValue("mip_abs_gap", 1e-9)
