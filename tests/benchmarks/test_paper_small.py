@@ -63,15 +63,17 @@ def test_runs_csv(small_study: Path) -> None:
     assert columns == list(summary.RUN_COLUMNS)
     assert len(rows) == 2 * 5  # two heterogeneities, five algorithms, one scenario
     for row in rows:
-        if row["algorithm"] == "exact":  # 50 targets: far above the exact solver's limit
-            assert row["status"].startswith("n/a") and row["q"] == "n/a"
-            continue
+        # exact included: the branch-and-cut proves these 50-target missions (issue 21).
         assert row["status"] == "ok"
         values = {c: float(row[c]) for c in summary.RUN_COLUMNS[4:11]}
         assert all(math.isfinite(v) for v in values.values()), row
         assert values["q"] >= 1 - 1e-9  # the certified bound never exceeds the optimum
         assert values["lower_bound"] <= values["objective"] + 1e-6
         assert values["time_s"] >= 0 and values["cost_matrix_s"] > 0
+    # The proven optimum is no worse than any algorithm's plan of the same mission.
+    for a in ("1", "3"):
+        mine = {r["algorithm"]: float(r["objective"]) for r in rows if r["heterogeneity"] == a}
+        assert all(mine["exact"] <= v * (1 + 1e-9) for v in mine.values()), mine
 
 
 def test_summary_files(small_study: Path) -> None:
@@ -85,11 +87,8 @@ def test_summary_files(small_study: Path) -> None:
     assert len(data["summary"]) == len(rows)
     for row in data["summary"]:
         assert set(row) == set(summary.SUMMARY_COLUMNS)
-        if row["algorithm"] == "exact":
-            assert row["mean_q"] is None and row["scenarios"] == 0
-        else:
-            assert row["scenarios"] == 1 and row["mean_q"] >= 1 - 1e-9
-            assert all(math.isfinite(row[c]) for c in summary.SUMMARY_COLUMNS[3:9])
+        assert row["scenarios"] == 1 and row["mean_q"] >= 1 - 1e-9
+        assert all(math.isfinite(row[c]) for c in summary.SUMMARY_COLUMNS[3:9])
     tables = (small_study / "paper_tables.md").read_text()
     assert "Table 1" in tables and "Table 2" in tables and "37.04" in tables
 
