@@ -13,7 +13,7 @@ from driftfleet.workers.assignment.branch_cut import branch_and_cut
 from driftfleet.workers.assignment.exact import exact_routes
 from driftfleet.workers.assignment.lp_bound import lp_bound
 from driftfleet.workers.assignment.split import split, sub_costs
-from driftfleet.workers.errors import AssignmentError
+from driftfleet.workers.errors import AssignmentError, MissionError
 from hypothesis import given, settings
 
 from tests.assignment.brute import brute_force_mission
@@ -179,3 +179,35 @@ def test_bound_never_exceeds_any_algorithm(problem: Problem) -> None:
         s = solve(problem, algorithm, seed=0, options=FAST.get(algorithm))
         assert bound <= s.objective * (1 + 1e-12) + 1e-9, algorithm
         assert s.lower_bound <= s.objective * (1 + 1e-12) + 1e-9, algorithm
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_bounds_on_given_matrices_without_triangle_inequality(seed: int) -> None:
+    # Random given times with missing legs and detours quicker than direct legs, two
+    # profiles, service, recovery points, both objectives: the bound stays below the brute
+    # force optimum (a single-target route is no bound here), and exact equals it.
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(1, 6)), int(rng.integers(1, 4))
+    times = rng.uniform(1, 100, (2, n + m, n))
+    times[rng.random(times.shape) < 0.3] = np.inf
+    for p in range(2):
+        np.fill_diagonal(times[p, :n, :n], 0)
+    try:
+        problem = Problem(
+            times,
+            tuple(f"T{i}" for i in range(n)),
+            tuple(f"V{k}" for k in range(m)),
+            (("a",),) * n,
+            ("a",) * m,
+            rng.integers(0, 2, m),
+            np.zeros((m, 2)),
+            service=rng.uniform(0, 30, n) if seed % 3 == 0 else None,
+            end_times=rng.uniform(0, 50, (m, n)) if seed % 2 else None,
+            objective="makespan" if seed % 4 < 2 else "total_time",
+        )
+        optimum = brute_force_mission(problem)
+    except MissionError:  # a target no vehicle reaches: refused before any bound
+        return
+    assert lower_bound(problem) <= optimum * (1 + 1e-12) + 1e-9
+    if np.isfinite(optimum):
+        assert solve(problem, "exact").objective == pytest.approx(optimum, rel=1e-12)

@@ -149,7 +149,7 @@ def makespan_bound(costs: SubCosts) -> float:
     """Certified bound on the longest route duration of one sub-problem (module docstring)."""
     if costs.n == 0:
         return 0.0
-    single = float(costs.alone().min(axis=0).max())
+    single = float(costs.visit_bound().min(axis=0).max())
     return max(single, total_bound(costs) / costs.m)
 
 
@@ -240,7 +240,7 @@ def makespan_bound_method(
     if costs.n == 0:
         return 0.0, "none"
     value, method = total if total is not None else total_bound_method(costs)
-    single = float(costs.alone().min(axis=0).max())
+    single = float(costs.visit_bound().min(axis=0).max())
     return (single, "single_route") if single > value / costs.m else (value / costs.m, method)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, csgraph_from_dense, shortest_path
 
 
 @dataclass(frozen=True)
@@ -105,6 +105,28 @@ class SubCosts:
         """``(mq, nq)`` duration of the route of vehicle ``v`` serving target ``j`` alone."""
         return self.start + self.service[None, :] + self.end
 
+    def visit_bound(self) -> np.ndarray:
+        """``(mq, nq)`` lower bound on the duration of any route of vehicle ``v`` that visits
+        target ``j``: the shortest chain of legs from ``v``'s start to ``j`` (through any
+        targets, ``v``'s profile), ``j``'s service, and the shortest chain from ``j`` to the
+        recovery point. Equal to :meth:`alone` when the times obey the triangle inequality;
+        below it on a given matrix that does not (a detour through another target can be
+        quicker than the direct leg), where :meth:`alone` would not be a bound."""
+        out = np.empty((self.m, self.n))
+        for p in range(self.between.shape[0]):
+            dense = np.array(self.between[p], dtype=np.float64, copy=True)
+            np.fill_diagonal(dense, np.inf)
+            # null_value=inf keeps legs of 0 s (co-located targets) as edges.
+            graph = csgraph_from_dense(dense, null_value=np.inf)
+            closure = np.minimum(shortest_path(graph, method="D", directed=True), dense)
+            for v in np.flatnonzero(self.profile == p):
+                to_j = (self.start[v][:, None] + closure).min(axis=0)
+                from_j = (closure + self.end[v][None, :]).min(axis=1)
+                out[v] = (
+                    np.minimum(to_j, self.start[v]) + self.service + np.minimum(from_j, self.end[v])
+                )
+        return out
+
     def min_between(self) -> np.ndarray:
         """Per edge the minimum over the profiles in ``R_q``: the graph ``G_q`` the bounds
         use, which stays a relaxation with heterogeneous speeds."""
@@ -175,7 +197,7 @@ def _check_endurance(problem: Problem, sub: SubProblem) -> None:
     if not sub.targets or not np.isfinite(problem.endurance[list(sub.vehicles)]).any():
         return
     costs = sub_costs(problem, sub)
-    fits = costs.alone() <= costs.endurance[:, None]
+    fits = costs.visit_bound() <= costs.endurance[:, None]
     lonely = np.flatnonzero(~fits.any(axis=0))
     if lonely.size:
         raise infeasible(
