@@ -53,12 +53,14 @@ def test_bound_and_exact_against_brute_force(kind: str, seed: int) -> None:
         assert s.gap == pytest.approx(s.objective / s.lower_bound - 1)
 
 
-@pytest.mark.parametrize("kind", ["plain", "service", "shared_end"])
+@pytest.mark.parametrize("kind", ["plain", "service", "shared_end", "recovery", "speeds"])
 @pytest.mark.parametrize("seed", range(5))
 def test_branch_and_cut_equals_held_karp(kind: str, seed: int) -> None:
-    # One profile, a common final leg: the path-cover model is exact, so the MIP must find
-    # the optimum of the Held-Karp search (itself checked against brute force elsewhere).
-    problem = variant(random_problem(9, 3, seed=seed), kind, seed)
+    # The path-cover model with one flow commodity per (profile, recovery point) is exact,
+    # so the MIP must find the optimum of the Held-Karp search (itself checked against brute
+    # force elsewhere), with heterogeneous speeds and per-vehicle recovery points too.
+    speeds = (1.0, 1.6) if kind == "speeds" else (1.0,)
+    problem = variant(random_problem(9, 3, seed=seed, speeds=speeds), kind, seed)
     costs = sub_costs(problem, split(problem)[0])
     _, optimum = exact_routes(costs)
     for incumbent in (None, [list(range(9)), [], []]):
@@ -158,17 +160,26 @@ def test_exact_past_its_time_limit_returns_its_best_unproven() -> None:
 
 
 def test_exact_refuses_what_only_held_karp_models_beyond_its_size() -> None:
-    problem = random_problem(16, 3, seed=0, speeds=(1.0, 1.5))
-    assert len(set(problem.profiles.tolist())) == 2
-    with pytest.raises(AssignmentError, match="several speed profiles") as err:
-        solve(problem, "exact")
+    base = random_problem(16, 3, seed=0)
+    with pytest.raises(AssignmentError, match="endurance") as err:
+        solve(replace(base, endurance=np.full(3, 1e6)), "exact")
     assert err.value.path == ("algorithm",)
-    ends = replace(random_problem(16, 3, seed=0), end_times=np.arange(48.0).reshape(3, 16))
-    with pytest.raises(AssignmentError, match="different recovery points"):
-        solve(ends, "exact")
+    with pytest.raises(AssignmentError, match="objective makespan"):
+        solve(replace(base, objective="makespan"), "exact")
     with pytest.raises(AssignmentError) as err:
-        solve(random_problem(16, 3, seed=0), "exact", options={"time_limit": -1})
+        solve(base, "exact", options={"time_limit": -1})
     assert err.value.path == ("options", "time_limit")
+
+
+def test_exact_proves_heterogeneous_speeds_and_recovery_points_beyond_held_karp() -> None:
+    problem = random_problem(24, 4, seed=5, speeds=(1.0, 1.5))
+    assert len(set(problem.profiles.tolist())) == 2
+    problem = replace(problem, end_times=np.random.default_rng(5).uniform(50, 400, (4, 24)))
+    exact = solve(problem, "exact", seed=1, options={"time_limit": 30})
+    hgs = solve(problem, "hgs", seed=1, options={"max_iterations": 1000})
+    assert exact.optimal and exact.bound_method == "exact"
+    assert exact.objective <= hgs.objective * (1 + 1e-12)
+    assert hgs.lower_bound <= exact.objective * (1 + 1e-12)
 
 
 @settings(max_examples=25, deadline=None)

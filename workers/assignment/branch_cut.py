@@ -7,10 +7,10 @@ integer optimum has none. Before that, reduced-cost fixing with the LP duals dro
 ``a`` with ``bound + rc_a > incumbent``: a plan using it costs at least that much (see
 ``LPBound``), so the arcs left contain every plan better than the incumbent.
 
-The model is exact only where its arc costs are: one speed profile in the sub-problem, the
-same final leg for every vehicle (all routes open, or one common recovery point), and no
-endurance. Elsewhere :func:`modelable` says why not and the caller uses the Held-Karp search
-or refuses.
+Vehicles are grouped by (speed profile, recovery point) and each group has its own copy of
+the target arcs and end arcs with flow conservation (see ``_PathMIP``), so the model is exact
+for heterogeneous fleets and per-vehicle recovery points; endurances are not modelled
+(:func:`modelable` says so, and the caller uses the Held-Karp search or refuses).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import highspy
 import numpy as np
-from driftfleet.workers.assignment.lp_bound import ArcCosts, LPBound, _Model, lp_bound
+from driftfleet.workers.assignment.lp_bound import ArcCosts, LPBound, lp_bound
 from driftfleet.workers.assignment.split import SubCosts
 
 MIP_REL_GAP = 1e-7
@@ -44,13 +44,143 @@ class BCResult:
 
 def modelable(costs: SubCosts) -> str | None:
     """Why the branch-and-cut model is not exact for ``costs``, or ``None`` if it is."""
-    if costs.between.shape[0] > 1:
-        return "several speed profiles"
     if np.isfinite(costs.endurance).any():
         return "endurance"
-    if costs.m > 1 and not (costs.end == costs.end[0]).all():
-        return "different recovery points"
     return None
+
+
+def groups_of(costs: SubCosts) -> np.ndarray:
+    """``(m,)`` group of each vehicle: vehicles sharing a speed profile and a recovery point
+    share a group (one flow commodity of the model)."""
+    keys = [(int(costs.profile[v]), costs.end[v].tobytes()) for v in range(costs.m)]
+    first: dict[tuple[int, bytes], int] = {}
+    return np.array([first.setdefault(k, len(first)) for k in keys], dtype=np.int64)
+
+
+class _PathMIP:
+    """The 0/1 path cover with one flow commodity per vehicle group (profile, recovery
+    point): ``x[v, j]``; per group ``g`` the arcs ``y_g[i, j]`` (that group's profile) and
+    ``t_g[i]`` (its final leg). Rows: in- and out-degree 1 per target; per group and target the flow
+    conservation ``x_g(., j) + y_g(., j) - y_g(j, .) - t_g[j] = 0`` (a route keeps its
+    vehicle's profile and ends at its recovery point); ``x(v, .) <= 1``; the cuts on the
+    arcs of all groups. With one group this is the LP bound's model with 0/1 arcs. The arcs
+    kept come from reduced-cost fixing on the LP bound, which prices every group's copy of
+    an arc no lower than the LP's (its costs are the minima over groups)."""
+
+    def __init__(
+        self, costs: SubCosts, keep_s: np.ndarray, keep_b: np.ndarray, keep_e: np.ndarray
+    ) -> None:
+        n, m = costs.n, costs.m
+        self.n, self.m = n, m
+        group = groups_of(costs)
+        self.group_of = group
+        count = int(group.max()) + 1
+        kinds, tails, heads, grps, cost = [], [], [], [], []
+        vs, vj = np.nonzero(keep_s)
+        kinds.append(np.zeros(vs.size, np.int8))
+        tails.append(vs)
+        heads.append(vj)
+        grps.append(group[vs])
+        cost.append(costs.start[vs, vj] + costs.service[vj])
+        bi, bj = np.nonzero(keep_b)
+        ei = np.flatnonzero(keep_e)
+        for g in range(count):
+            v = int(np.flatnonzero(group == g)[0])
+            legs = costs.between[costs.profile[v]][bi, bj]
+            ok = np.isfinite(legs)
+            kinds.append(np.ones(int(ok.sum()), np.int8))
+            tails.append(bi[ok])
+            heads.append(bj[ok])
+            grps.append(np.full(int(ok.sum()), g))
+            cost.append(legs[ok] + costs.service[bj[ok]])
+            ends = costs.end[v][ei]
+            kinds.append(np.full(ei.size, 2, np.int8))
+            tails.append(ei)
+            heads.append(np.zeros(ei.size, np.int64))
+            grps.append(np.full(ei.size, g))
+            cost.append(ends)
+        self.kind = np.concatenate(kinds)
+        self.tail = np.concatenate(tails).astype(np.int64)
+        self.head = np.concatenate(heads).astype(np.int64)
+        self.grp = np.concatenate(grps).astype(np.int64)
+        c = np.concatenate(cost)
+        cols = self.kind.size
+        # Row layout: in-degree (n), out-degree (n), with several groups their flow
+        # conservation (count * n), vehicles (m), then cuts. The out-degree rows are implied
+        # by the others but make HiGHS' presolve and cuts work as on the LP bound's model.
+        ncons = count * n if count > 1 else 0
+        cons = 2 * n + self.grp * n
+        rows, vals, owner = [], [], []
+        k, i, j = self.kind, self.tail, self.head
+        into = np.flatnonzero(k != 2)
+        out = np.flatnonzero(k != 0)
+        veh = np.flatnonzero(k == 0)
+        rows += [j[into], n + i[out], 2 * n + ncons + i[veh]]
+        vals += [np.ones(into.size), np.ones(out.size), np.ones(veh.size)]
+        owner += [into, out, veh]
+        if ncons:
+            rows += [cons[into] + j[into], cons[out] + i[out]]
+            vals += [np.ones(into.size), -np.ones(out.size)]
+            owner += [into, out]
+        row = np.concatenate(rows)
+        val = np.concatenate(vals)
+        col = np.concatenate(owner)
+        order = np.lexsort((row, col))
+        row, val, col = row[order], val[order], col[order]
+        starts = np.searchsorted(col, np.arange(cols)).astype(np.int32)
+        nrows = 2 * n + ncons + m
+        self.h = highspy.Highs()
+        self.h.setOptionValue("output_flag", False)
+        inf = highspy.kHighsInf
+        lower = np.r_[np.ones(2 * n), np.zeros(ncons), np.full(m, -inf)]
+        upper = np.r_[np.ones(2 * n), np.zeros(ncons), np.ones(m)]
+        self.h.addRows(nrows, lower, upper, 0, np.zeros(nrows, np.int32), np.zeros(0, np.int32), [])
+        self.h.addCols(
+            cols, c, np.zeros(cols), np.ones(cols), row.size, starts, row.astype(np.int32), val
+        )
+        self.h.changeColsIntegrality(
+            cols,
+            np.arange(cols, dtype=np.int32),
+            np.full(cols, highspy.HighsVarType.kInteger),
+        )
+        self.index = {
+            (int(a), int(b), int(d), int(e)): q
+            for q, (a, b, d, e) in enumerate(zip(k, i, j, self.grp, strict=True))
+        }
+
+    def add_cuts(self, sets: list[np.ndarray]) -> None:
+        if not sets:
+            return
+        k, i, j = self.kind, self.tail, self.head
+        starts, indices, count = [], [], 0
+        for s in sets:
+            enters = s[j] & ((k == 0) | ((k == 1) & ~s[i]))
+            cols = np.flatnonzero(enters)
+            starts.append(count)
+            indices.append(cols)
+            count += cols.size
+        idx = np.concatenate(indices).astype(np.int32)
+        inf = highspy.kHighsInf
+        self.h.addRows(
+            len(sets),
+            np.ones(len(sets)),
+            np.full(len(sets), inf),
+            idx.size,
+            np.asarray(starts, dtype=np.int32),
+            idx,
+            np.ones(idx.size),
+        )
+
+    def start_values(self, routes: list[list[int]]) -> np.ndarray:
+        x = np.zeros(self.kind.size)
+        for v, r in enumerate(routes):
+            if r:
+                g = int(self.group_of[v])
+                x[self.index[(0, v, r[0], g)]] = 1
+                for a, b in itertools.pairwise(r):
+                    x[self.index[(1, a, b, g)]] = 1
+                x[self.index[(2, r[-1], 0, g)]] = 1
+        return x
 
 
 def _duration(costs: SubCosts, routes: list[list[int]]) -> float:
@@ -125,15 +255,7 @@ def branch_and_cut(
                 keep_s[v, r[0]] = True
                 keep_b[r[:-1], r[1:]] = True
                 keep_e[r[-1]] = True
-    model = _Model(arcs, integer=True)
-    vs, vj = np.nonzero(keep_s)
-    bi, bj = np.nonzero(keep_b)
-    ei = np.flatnonzero(keep_e)
-    model.add_columns(
-        np.r_[np.zeros(vs.size), np.ones(bi.size), np.full(ei.size, 2)].astype(np.int8),
-        np.r_[vs, bi, ei].astype(np.int64),
-        np.r_[vj, bj, np.zeros(ei.size)].astype(np.int64),
-    )
+    model = _PathMIP(costs, keep_s, keep_b, keep_e)
     cuts = list(lp.cuts) if lp is not None else []
     # Two-target subtours are the integer solutions' most common ones: forbid all of them
     # up front (y[i, j] + y[j, i] <= 1 as the cut "{i, j} is entered from outside").
@@ -146,20 +268,7 @@ def branch_and_cut(
     h = model.h
     h.setOptionValue("mip_rel_gap", MIP_REL_GAP)
     h.setOptionValue("mip_abs_gap", 1e-9)
-    col = {
-        (int(k), int(i), int(j)): c
-        for c, (k, i, j) in enumerate(zip(model.kind, model.tail, model.head, strict=True))
-    }
-
-    def start_values(routes: list[list[int]]) -> np.ndarray:
-        x = np.zeros(model.kind.size)
-        for v, r in enumerate(routes):
-            if r:
-                x[col[(0, v, r[0])]] = 1
-                for a, b in itertools.pairwise(r):
-                    x[col[(1, a, b)]] = 1
-                x[col[(2, r[-1], 0)]] = 1
-        return x
+    start_values = model.start_values
 
     runs = 0
     optimal = False
