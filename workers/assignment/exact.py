@@ -191,15 +191,15 @@ def solve_exact(
     seed: int = 0,
 ) -> ExactResult:
     """Optimal routes per fleet vehicle: Held-Karp for sub-problems of at most
-    :data:`DP_TARGETS` targets (and for the makespan or a model the branch-and-cut cannot
-    express, up to :data:`HARD_DP_TARGETS`), branch-and-cut above.
+    :data:`DP_TARGETS` targets (and, for the makespan or endurances, which the
+    branch-and-cut cannot express, up to :data:`HARD_DP_TARGETS`), branch-and-cut above.
 
     Raises
     ------
     AssignmentError
         Path ``("algorithm",)`` if a sub-problem has more than ``max_targets`` targets, or
-        needs the Held-Karp search (makespan, endurance, several speed profiles, different
-        recovery points: named) beyond its limit; path ``("options", "max_targets")`` /
+        needs the Held-Karp search (objective makespan or endurance: named) beyond its
+        limit; path ``("options", "max_targets")`` /
         ``("options", "time_limit")`` for a value out of range.
     InfeasibleError
         If no assignment of some capability's targets meets the endurances.
