@@ -5,16 +5,27 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from tests.golden_examples import CASES, case_result
 
-BOUND_FIELDS = ("bound_method", "gap", "optimal")  # added with the LP bound, not in the reference
 GOLDEN = {
     (c["example"], c["objective"], c["algorithm"]): c["result"]
     for c in json.loads((Path(__file__).parent / "data" / "examples_golden.json").read_text())
 }
+
+
+def known_members(got: Any, want: Any) -> Any:
+    """``got`` restricted to the members ``want`` has (recursively in objects and lists)."""
+    if isinstance(got, dict) and isinstance(want, dict):
+        return {
+            k: known_members(got[k], want[k]) if k in want else got[k] for k in got if k in want
+        }
+    if isinstance(got, list) and isinstance(want, list) and len(got) == len(want):
+        return [known_members(g, w) for g, w in zip(got, want, strict=True)]
+    return got
 
 
 @pytest.mark.parametrize(
@@ -24,11 +35,12 @@ GOLDEN = {
 def test_example_result_unchanged(example: str, objective: str, algorithm: str) -> None:
     got = case_result(example, objective, algorithm)["result"]
     want = GOLDEN[(example, objective, algorithm)]
+    # Later members are additions (the contract extends compatibly): compare what was there.
+    got = dict(got, features=[f for f in got["features"] if f["properties"]["role"] != "obstacle"])
+    got = known_members(got, want)
     # The certified bound may only rise (issue 21: LP bound with cuts, exact's proof); every
     # route, waypoint and other figure stays bit for bit.
     bound, q = got["summary"].pop("lower_bound"), got["summary"].pop("q")
-    for name in BOUND_FIELDS:
-        got["summary"].pop(name, None)
     old_bound = want["summary"]["lower_bound"]
     want = {
         **want,
