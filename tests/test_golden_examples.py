@@ -38,6 +38,17 @@ def test_example_result_unchanged(example: str, objective: str, algorithm: str) 
     # Later members are additions (the contract extends compatibly): compare what was there.
     got = dict(got, features=[f for f in got["features"] if f["properties"]["role"] != "obstacle"])
     got = known_members(got, want)
+    # The certified bound may only rise (issue 21: LP bound with cuts, exact's proof); every
+    # route, waypoint and other figure stays bit for bit.
+    bound, q = got["summary"].pop("lower_bound"), got["summary"].pop("q")
+    old_bound = want["summary"]["lower_bound"]
+    want = {
+        **want,
+        "summary": {k: v for k, v in want["summary"].items() if k not in ("lower_bound", "q")},
+    }
+    assert bound >= old_bound * (1 - 1e-9)
+    assert bound <= got["summary"]["objective"] * (1 + 1e-12)
+    assert q == pytest.approx(got["summary"]["objective"] / bound, rel=1e-12)
     assert got["summary"] == want["summary"]
     assert got["features"] == want["features"]
     assert got == want
