@@ -137,15 +137,55 @@ def mission_extra(costs: SubCosts) -> float:
 
 
 def total_bound(costs: SubCosts) -> float:
-    """Certified bound on the total time (travel, service, final legs) of one sub-problem."""
+    """Certified bound on the total time (travel, service, final legs) of one sub-problem;
+    with optional targets, on the total time plus the prizes lost (:func:`prize_bound`).
+    Time windows and release times are relaxed (waits only add time)."""
+    if costs.has_prizes:
+        return prize_bound(costs)
     return certified_bound(costs) + mission_extra(costs)
+
+
+def prize_bound(costs: SubCosts) -> float:
+    """Certified bound on total time plus lost prizes of one sub-problem with optional
+    targets: both relaxations of :func:`certified_bound` with every arc into target ``j``
+    costing its travel plus ``j``'s service, and a *skip arc* from the super-root (a skip row
+    in the assignment) costing ``j``'s prize (``inf`` for a required target). A solution maps
+    to one such arborescence (and assignment): a visited target takes its predecessor on its
+    route, a skipped one its skip arc, so its cost, waits and final leg left out, is at most
+    the solution's. Some route is non-empty when a target is required, so the cheapest final
+    leg is added then."""
+    n = costs.n
+    if n == 0:
+        return 0.0
+    into = costs.min_between() + costs.service[None, :]
+    root = np.minimum(costs.start.min(axis=0) + costs.service, costs.prize)
+    w = np.full((n + 1, n + 1), np.inf)
+    w[0, 1:] = root
+    w[1:, 1:] = into
+    tree = min_arborescence(w, root=0)
+    np.fill_diagonal(into, np.inf)
+    skips = np.full((n, n), np.inf)
+    np.fill_diagonal(skips, costs.prize)
+    matrix = np.vstack([into, costs.start + costs.service[None, :], skips])
+    try:
+        rows, cols = linear_sum_assignment(matrix)
+        matched = float(matrix[rows, cols].sum())
+    except ValueError:
+        matched = float("inf")
+    required = ~np.isfinite(costs.prize)
+    extra = float(costs.end.min()) if required.any() else 0.0
+    return max(tree, matched) + extra
 
 
 def makespan_bound(costs: SubCosts) -> float:
     """Certified bound on the longest route duration of one sub-problem (module docstring)."""
     if costs.n == 0:
         return 0.0
-    single = float(costs.alone().min(axis=0).max())
+    # Only a required target must be on some route; a vehicle finishes no earlier than its
+    # release plus its route's duration. (Adding a zero release leaves every float as it was.)
+    alone = costs.alone() + costs.release[:, None]
+    required = ~np.isfinite(costs.prize)
+    single = float(alone.min(axis=0)[required].max()) if required.any() else 0.0
     return max(single, total_bound(costs) / costs.m)
 
 
@@ -153,7 +193,8 @@ def endurance_shortfall(costs: SubCosts) -> str | None:
     """Why the endurances of one sub-problem certainly cannot be met, or ``None``: the
     total-time bound exceeds the summed endurances, or the makespan bound the largest one
     (every feasible solution has total <= sum and makespan <= max of the endurances)."""
-    if costs.n == 0 or not np.isfinite(costs.endurance).any():
+    if costs.n == 0 or not np.isfinite(costs.endurance).any() or costs.has_prizes:
+        # With optional targets the bounds include prizes, which no endurance limits.
         return None
     total = total_bound(costs)
     if total > costs.endurance.sum():

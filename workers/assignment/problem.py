@@ -11,6 +11,14 @@ service (``total_time``) or the latest route finish (``makespan``). A vehicle wi
 stays where it is: its route is empty and lasts 0 s, with or without a recovery point. With
 the defaults (no service, infinite endurance, zero end legs, ``total_time``) the problem is the
 paper's and every solver takes its original path.
+
+Scheduling extends it further (:mod:`workers.assignment.schedule`): a time window
+``[earliest, latest]`` per target (a vehicle arriving early waits until ``earliest``; arriving
+after ``latest`` is not allowed), a prize per target (a finite prize makes the target
+optional: skipping it adds the prize to the objective; ``inf`` means required) and a release
+time per vehicle (when it sets off). All times are seconds after the mission start. A route's
+duration is then its finish less its departure (travel, waits, service, final leg); the
+makespan is the latest finish after the mission start.
 """
 
 from __future__ import annotations
@@ -65,7 +73,15 @@ class Problem:
         recovery point with ``k``'s profile, 0 for an open route (default: all open).
     objective : {"total_time", "makespan"}
         What the solvers minimise: the sum of the route durations (eq. 2 plus service) or
-        the largest one.
+        the latest route finish, plus the prizes of skipped targets.
+    earliest, latest : numpy.ndarray, optional
+        ``(n,)`` time window of each target, seconds after the mission start (default 0 and
+        ``inf``: none); ``earliest <= latest``.
+    prize : numpy.ndarray, optional
+        ``(n,)`` seconds lost by skipping each target; ``inf`` (default) makes it required.
+        Only a target with a single demand may have a finite prize.
+    release : numpy.ndarray, optional
+        ``(m,)`` seconds after the mission start at which each vehicle sets off (default 0).
 
     Raises
     ------
@@ -86,6 +102,10 @@ class Problem:
     endurance: np.ndarray = None  # type: ignore[assignment]
     end_times: np.ndarray = None  # type: ignore[assignment]
     objective: Objective = "total_time"
+    earliest: np.ndarray = None  # type: ignore[assignment]
+    latest: np.ndarray = None  # type: ignore[assignment]
+    prize: np.ndarray = None  # type: ignore[assignment]
+    release: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         target_ids = tuple(str(t) for t in self.target_ids)
@@ -176,7 +196,14 @@ class Problem:
                 ("objective",),
             )
 
+        earliest, latest, prize, release = self._schedule_arrays(
+            n, m, target_ids, vehicle_ids, demands
+        )
         for name, value in (
+            ("earliest", _frozen(earliest)),
+            ("latest", _frozen(latest)),
+            ("prize", _frozen(prize)),
+            ("release", _frozen(release)),
             ("service", _frozen(service)),
             ("endurance", _frozen(endurance)),
             ("end_times", _frozen(end_times)),
@@ -217,6 +244,67 @@ class Problem:
             )
         return service, endurance, end_times
 
+    def _schedule_arrays(
+        self,
+        n: int,
+        m: int,
+        target_ids: tuple[str, ...],
+        vehicle_ids: tuple[str, ...],
+        demands: tuple[tuple[str, ...], ...],
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        def array(value: np.ndarray | None, size: int, default: float, path: str) -> np.ndarray:
+            out = np.full(size, default) if value is None else np.asarray(value, dtype=float)
+            if out.shape != (size,) or np.isnan(out).any():
+                raise AssignmentError(f"{path} must be {size} numbers", (path,))
+            return out
+
+        earliest = array(self.earliest, n, 0.0, "targets")
+        latest = array(self.latest, n, np.inf, "targets")
+        for i in np.flatnonzero(~np.isfinite(earliest) | (earliest > latest)):
+            raise AssignmentError(
+                f"target {target_ids[i]}'s time window [{earliest[i]:g}, {latest[i]:g}] is "
+                "empty or unbounded below",
+                ("targets", int(i), "time_window"),
+            )
+        prize = array(self.prize, n, np.inf, "targets")
+        for i in np.flatnonzero(prize < 0):
+            raise AssignmentError(
+                f"target {target_ids[i]}'s prize must not be negative, got {prize[i]:g}",
+                ("targets", int(i), "prize"),
+            )
+        for i in np.flatnonzero(np.isfinite(prize)):
+            # Capabilities are solved apart; a shared optional target would tie them together.
+            if len(demands[i]) != 1:
+                raise AssignmentError(
+                    f"target {target_ids[i]} has a prize but {len(demands[i])} demands; an "
+                    "optional target must demand exactly one capability (split it into one "
+                    "target per demand)",
+                    ("targets", int(i), "prize"),
+                )
+        release = array(self.release, m, 0.0, "vehicles")
+        for k in np.flatnonzero(~np.isfinite(release) | (release < 0)):
+            raise AssignmentError(
+                f"vehicle {vehicle_ids[k]} sets off at {release[k]:g} s, which is not a finite "
+                "time at or after the mission start",
+                ("vehicles", int(k), "available_from"),
+            )
+        return earliest, latest, prize, release
+
+    @property
+    def timed(self) -> bool:
+        """Whether some target has a time window: route durations may then include waits."""
+        return bool((self.earliest > 0).any() or np.isfinite(self.latest).any())
+
+    @property
+    def has_prizes(self) -> bool:
+        """Whether some target is optional (a finite prize)."""
+        return bool(np.isfinite(self.prize).any())
+
+    @property
+    def scheduled(self) -> bool:
+        """Whether windows, prizes or release times are set (the scheduling extension)."""
+        return self.timed or self.has_prizes or bool(self.release.any())
+
     @property
     def constrained(self) -> bool:
         """Whether any mission constraint or a non-default objective is set; if not, every
@@ -226,6 +314,7 @@ class Problem:
             or self.service.any()
             or np.isfinite(self.endurance).any()
             or self.end_times.any()
+            or self.scheduled
         )
 
     def constraints_used(self) -> list[str]:
@@ -236,6 +325,14 @@ class Problem:
             ("endurance", np.isfinite(self.endurance), self.vehicle_ids, "vehicle"),
             ("end", self.end_times.any(axis=1), self.vehicle_ids, "vehicle"),
             ("service_time", self.service > 0, self.target_ids, "target"),
+            (
+                "time_window",
+                (self.earliest > 0) | np.isfinite(self.latest),
+                self.target_ids,
+                "target",
+            ),
+            ("prize", np.isfinite(self.prize), self.target_ids, "target"),
+            ("available_from", self.release > 0, self.vehicle_ids, "vehicle"),
         ):
             hits = np.flatnonzero(values)
             if hits.size:

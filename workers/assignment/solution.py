@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.schedule import Schedule, chain
 from driftfleet.workers.errors import AssignmentError
 
 
@@ -37,7 +38,11 @@ class Solution:
         DTAA's synchronous rounds and point-to-point messages.
     objective_kind : {"total_time", "makespan"}
     total_time, makespan : float
-        Both objectives of these routes, whichever was minimised.
+        Both objectives of these routes (without prizes), whichever was minimised.
+    skipped : tuple of int
+        Optional targets no route visits, ascending.
+    prizes_lost : float
+        Their summed prizes (already inside ``objective``).
     """
 
     algorithm: str
@@ -55,6 +60,8 @@ class Solution:
     objective_kind: str = "total_time"
     total_time: float = float("nan")
     makespan: float = float("nan")
+    skipped: tuple[int, ...] = ()
+    prizes_lost: float = 0.0
 
     def routes_by_id(self, problem: Problem) -> dict[str, list[str]]:
         """Routes keyed by vehicle id with target ids, e.g. ``{"V1": ["T3", "T1"], "V2": []}``."""
@@ -73,11 +80,32 @@ def route_time(problem: Problem, k: int, route: Sequence[int]) -> float:
     return float(times[problem.vehicle_node(k), r[0]] + times[r[:-1], r[1:]].sum())
 
 
+def route_schedule(problem: Problem, k: int, route: Sequence[int]) -> Schedule:
+    """Arrivals, waits and finish of vehicle ``k`` along ``route`` (global target indices),
+    from its release time (:func:`workers.assignment.schedule.chain`)."""
+    times = problem.times[problem.profiles[k]]
+    r = np.asarray(route, dtype=np.int64)
+    if r.size == 0:
+        return chain(float(problem.release[k]), [], [], [], [], 0.0)
+    legs = np.concatenate([[times[problem.vehicle_node(k), r[0]]], times[r[:-1], r[1:]]])
+    return chain(
+        float(problem.release[k]),
+        legs,
+        problem.service[r],
+        problem.earliest[r],
+        problem.latest[r],
+        float(problem.end_times[k, r[-1]]),
+    )
+
+
 def route_duration(problem: Problem, k: int, route: Sequence[int]) -> float:
-    """Travel plus service time of vehicle ``k`` along ``route``, including the final leg to
-    its recovery point; 0 for an empty route (the vehicle stays put)."""
+    """Travel plus service time (and waits, with time windows) of vehicle ``k`` along
+    ``route``, including the final leg to its recovery point; 0 for an empty route (the
+    vehicle stays put)."""
     if len(route) == 0:
         return 0.0
+    if problem.timed:
+        return route_schedule(problem, k, route).duration
     r = np.asarray(route, dtype=np.int64)
     return (
         route_time(problem, k, route)
@@ -87,20 +115,42 @@ def route_duration(problem: Problem, k: int, route: Sequence[int]) -> float:
 
 
 def total_time(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
-    """Eq. (2) extended: the summed durations (travel, service, final legs) of all routes."""
+    """Eq. (2) extended: the summed durations (travel, waits, service, final legs) of all
+    routes."""
     return float(sum(route_duration(problem, k, r) for k, r in enumerate(routes)))
 
 
 def makespan(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
-    """The latest route finish: the longest route duration."""
-    return float(max(route_duration(problem, k, r) for k, r in enumerate(routes)))
+    """The latest route finish after the mission start (release time plus duration); an empty
+    route counts 0. Without release times, the longest route duration."""
+    return float(
+        max(
+            (float(problem.release[k]) + route_duration(problem, k, r)) if len(r) else 0.0
+            for k, r in enumerate(routes)
+        )
+    )
+
+
+def skipped(problem: Problem, routes: Sequence[Sequence[int]]) -> list[int]:
+    """Optional targets (finite prize) no route visits, ascending."""
+    seen = {int(t) for r in routes for t in r}
+    return [int(t) for t in np.flatnonzero(np.isfinite(problem.prize)) if int(t) not in seen]
+
+
+def prizes_lost(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
+    """The summed prizes of the skipped targets (0 without optional targets)."""
+    return float(sum(float(problem.prize[t]) for t in skipped(problem, routes)))
 
 
 def objective(problem: Problem, routes: Sequence[Sequence[int]]) -> float:
-    """The objective ``problem.objective`` names; with no constraints, eq. (2) exactly."""
-    if problem.objective == "makespan":
-        return makespan(problem, routes)
-    return total_time(problem, routes)
+    """The objective ``problem.objective`` names plus the prizes of skipped targets; with no
+    constraints, eq. (2) exactly."""
+    value = makespan(problem, routes) if problem.objective == "makespan" else None
+    if value is None:
+        value = total_time(problem, routes)
+    if problem.has_prizes:
+        value += prizes_lost(problem, routes)
+    return value
 
 
 def ratio(value: float, bound: float) -> float:
@@ -112,10 +162,11 @@ def ratio(value: float, bound: float) -> float:
 
 def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
     """Check constraints (3)-(4): every demand is served exactly once by a vehicle of its
-    capability, and no vehicle serves a target twice or one without its capability.
+    capability (an optional target at most once), and no vehicle serves a target twice or one
+    without its capability.
 
     Also checks every route against its vehicle's endurance (to a relative 1e-9, as
-    solvers sum legs in their own order).
+    solvers sum legs in their own order) and every visit against its time window.
 
     Raises
     ------
@@ -141,6 +192,16 @@ def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
                     ("routes", k),
                 )
             served[(t, cap)] = served.get((t, cap), 0) + 1
+        if problem.timed:
+            plan = route_schedule(problem, k, route)
+            if not plan.feasible:
+                t = int(route[plan.late])
+                raise AssignmentError(
+                    f"vehicle {problem.vehicle_ids[k]} reaches target "
+                    f"{problem.target_ids[t]} at {plan.arrivals[plan.late]:.6g} s, after its "
+                    f"window closes at {problem.latest[t]:g} s",
+                    ("routes", k),
+                )
         limit = problem.endurance[k]
         if np.isfinite(limit) and route_duration(problem, k, route) > limit * (1 + 1e-9):
             raise AssignmentError(
@@ -151,7 +212,10 @@ def check_routes(problem: Problem, routes: Sequence[Sequence[int]]) -> None:
             )
     for t, demand in enumerate(problem.demands):
         for j, cap in enumerate(demand):
-            if served.get((t, cap), 0) != 1:
+            count = served.get((t, cap), 0)
+            if count == 0 and np.isfinite(problem.prize[t]):
+                continue  # an optional target may be skipped
+            if count != 1:
                 raise AssignmentError(
                     f"demand {cap!r} of target {problem.target_ids[t]} is served "
                     f"{served.get((t, cap), 0)} times",

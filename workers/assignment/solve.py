@@ -19,12 +19,15 @@ from driftfleet.workers.assignment.ga import GAParams, solve_ga
 from driftfleet.workers.assignment.greedy import solve_greedy
 from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.scheduled_exact import solve_scheduled_exact
 from driftfleet.workers.assignment.solution import (
     Solution,
     check_routes,
     makespan,
     objective,
+    prizes_lost,
     ratio,
+    skipped,
     total_time,
 )
 from driftfleet.workers.assignment.split import infeasible, split, sub_costs
@@ -120,7 +123,10 @@ def solve(
     elif algorithm == "greedy":
         routes = solve_greedy(problem, subs)
     elif algorithm == "exact":
-        routes = solve_exact(problem, subs, opts.get("max_targets", DEFAULT_MAX_TARGETS))
+        limit = opts.get("max_targets", DEFAULT_MAX_TARGETS)
+        # Windows, prizes and release times: the scheduled dynamic programme (its own module).
+        exact = solve_scheduled_exact if problem.scheduled else solve_exact
+        routes = exact(problem, subs, limit)
     elif algorithm == "ga":
         routes, iterations = solve_ga(problem, subs, GAParams(**opts), seed, progress)
     else:
@@ -157,6 +163,8 @@ def solve(
         objective_kind=problem.objective,
         total_time=total_time(problem, routes),
         makespan=makespan(problem, routes),
+        skipped=tuple(skipped(problem, routes)),
+        prizes_lost=prizes_lost(problem, routes),
     )
 
 

@@ -11,9 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.schedule import Schedule, chain
 from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import breadth_first_order
+from scipy.sparse.csgraph import breadth_first_order, csgraph_from_dense, shortest_path
 
 
 @dataclass(frozen=True)
@@ -54,6 +55,12 @@ class SubCosts:
         ``(mq, nq)``: target ``j`` to vehicle ``v``'s recovery point (default 0: open).
     endurance : numpy.ndarray
         ``(mq,)`` longest route duration, travel plus service (default ``inf``).
+    earliest, latest : numpy.ndarray
+        ``(nq,)`` time window of each target (default 0 and ``inf``).
+    prize : numpy.ndarray
+        ``(nq,)`` prize of each target, ``inf`` when required (default).
+    release : numpy.ndarray
+        ``(mq,)`` release time of each vehicle (default 0).
     """
 
     start: np.ndarray
@@ -63,15 +70,55 @@ class SubCosts:
     service: np.ndarray = None  # type: ignore[assignment]
     end: np.ndarray = None  # type: ignore[assignment]
     endurance: np.ndarray = None  # type: ignore[assignment]
+    earliest: np.ndarray = None  # type: ignore[assignment]
+    latest: np.ndarray = None  # type: ignore[assignment]
+    prize: np.ndarray = None  # type: ignore[assignment]
+    release: np.ndarray = None  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         mq, nq = self.start.shape
-        if self.service is None:
-            object.__setattr__(self, "service", np.zeros(nq))
-        if self.end is None:
-            object.__setattr__(self, "end", np.zeros((mq, nq)))
-        if self.endurance is None:
-            object.__setattr__(self, "endurance", np.full(mq, np.inf))
+        for name, value in (
+            ("service", np.zeros(nq)),
+            ("end", np.zeros((mq, nq))),
+            ("endurance", np.full(mq, np.inf)),
+            ("earliest", np.zeros(nq)),
+            ("latest", np.full(nq, np.inf)),
+            ("prize", np.full(nq, np.inf)),
+            ("release", np.zeros(mq)),
+        ):
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
+
+    @property
+    def timed(self) -> bool:
+        """Whether some target has a time window (durations may include waits)."""
+        return bool((self.earliest > 0).any() or np.isfinite(self.latest).any())
+
+    @property
+    def has_prizes(self) -> bool:
+        """Whether some target is optional."""
+        return bool(np.isfinite(self.prize).any())
+
+    @property
+    def scheduled(self) -> bool:
+        """Whether windows, prizes or release times are set."""
+        return self.timed or self.has_prizes or bool(self.release.any())
+
+    def schedule(self, v: int, route: tuple[int, ...] | list[int]) -> Schedule:
+        """The timed visit of local vehicle ``v`` along ``route`` (local target indices)."""
+        r = np.asarray(route, dtype=np.int64)
+        if r.size == 0:
+            return chain(float(self.release[v]), [], [], [], [], 0.0)
+        between = self.vehicle_between(v)
+        legs = np.concatenate([[self.start[v, r[0]]], between[r[:-1], r[1:]]])
+        return chain(
+            float(self.release[v]),
+            legs,
+            self.service[r],
+            self.earliest[r],
+            self.latest[r],
+            float(self.end[v, r[-1]]),
+        )
 
     @property
     def n(self) -> int:
@@ -98,8 +145,29 @@ class SubCosts:
         recovery point included; 0 for an empty route (the vehicle stays put)."""
         if len(route) == 0:
             return 0.0
+        if self.timed:
+            return self.schedule(v, route).duration
         r = np.asarray(route, dtype=np.int64)
         return self.route_time(v, route) + float(self.service[r].sum()) + float(self.end[v, r[-1]])
+
+    def finish(self, v: int, route: tuple[int, ...] | list[int]) -> float:
+        """When local vehicle ``v`` finishes ``route``: release plus duration (0 if empty)."""
+        return float(self.release[v]) + self.route_duration(v, route) if len(route) else 0.0
+
+    def earliest_arrival(self) -> np.ndarray:
+        """``(mq, nq)`` lower bound on when vehicle ``v`` can reach target ``j``: its release
+        plus the shortest chain of legs (serving every target passed, windows relaxed) from
+        its start; valid on any matrix, triangle inequality or not."""
+        out = np.full((self.m, self.n), np.inf)
+        for p in range(self.between.shape[0]):
+            # Leaving target k costs its service, then the leg: w[k, j] = s_k + t(k, j).
+            w = self.service[:, None] + self.between[p]
+            np.fill_diagonal(w, np.inf)
+            dist = shortest_path(csgraph_from_dense(w, null_value=np.inf), directed=True)
+            for v in np.flatnonzero(self.profile == p):
+                via = (self.start[v][:, None] + dist).min(axis=0)  # first target k, then on
+                out[v] = self.release[v] + np.minimum(self.start[v], via)
+        return out
 
     def alone(self) -> np.ndarray:
         """``(mq, nq)`` duration of the route of vehicle ``v`` serving target ``j`` alone."""
@@ -145,6 +213,8 @@ def split(problem: Problem) -> list[SubProblem]:
         _check_reachable(problem, sub)
     for sub in subs:
         _check_endurance(problem, sub)
+    for sub in subs:
+        _check_windows(problem, sub)
     return subs
 
 
@@ -176,7 +246,7 @@ def _check_endurance(problem: Problem, sub: SubProblem) -> None:
         return
     costs = sub_costs(problem, sub)
     fits = costs.alone() <= costs.endurance[:, None]
-    lonely = np.flatnonzero(~fits.any(axis=0))
+    lonely = np.flatnonzero(~fits.any(axis=0) & ~np.isfinite(costs.prize))
     if lonely.size:
         raise infeasible(
             problem,
@@ -184,6 +254,29 @@ def _check_endurance(problem: Problem, sub: SubProblem) -> None:
             lonely,
             "no vehicle's endurance covers even a route to that target alone (travel, "
             "service and the leg to its recovery point)",
+            proven=True,
+        )
+
+
+def _check_windows(problem: Problem, sub: SubProblem) -> None:
+    # A required target whose window closes before any vehicle can possibly get there is
+    # infeasible whatever the algorithm; the arrival bound is valid on any matrix.
+    if not sub.targets or not np.isfinite(problem.latest[list(sub.targets)]).any():
+        return
+    costs = sub_costs(problem, sub)
+    arrive = costs.earliest_arrival().min(axis=0)
+    late = np.flatnonzero((arrive > costs.latest) & ~np.isfinite(costs.prize))
+    if late.size:
+        detail = ", ".join(
+            f"{problem.target_ids[sub.targets[j]]} at {arrive[j]:.6g} s > {costs.latest[j]:g} s"
+            for j in late
+        )
+        raise infeasible(
+            problem,
+            sub,
+            late,
+            "no vehicle can arrive before their time windows close (earliest possible "
+            f"arrival after the mission start, then the window's latest: {detail})",
             proven=True,
         )
 
@@ -206,6 +299,10 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
         service=problem.service[targets],
         end=problem.end_times[vehicles][:, targets].reshape(len(vehicles), len(targets)),
         endurance=problem.endurance[vehicles],
+        earliest=problem.earliest[targets],
+        latest=problem.latest[targets],
+        prize=problem.prize[targets],
+        release=problem.release[vehicles],
     )
 
 
@@ -244,7 +341,9 @@ def _check_reachable(problem: Problem, sub: SubProblem) -> None:
     # beats a solver returning an infinite objective.
     if not sub.targets:
         return
-    for j in np.flatnonzero(~servable(sub_costs(problem, sub)))[:1]:
+    costs = sub_costs(problem, sub)
+    # An optional target nobody reaches is simply skipped.
+    for j in np.flatnonzero(~servable(costs) & ~np.isfinite(costs.prize))[:1]:
         i = sub.targets[j]
         raise UnreachableError(
             f"target {problem.target_ids[i]!r} cannot be reached by any vehicle with "
