@@ -36,7 +36,8 @@ def scheduled_problem(
     latest = np.full(n, np.inf)
     if windows:
         earliest = np.where(rng.random(n) < 0.6, direct + rng.uniform(0, 900, n), 0.0)
-        latest = np.where(rng.random(n) < 0.7, earliest + direct + rng.uniform(300, 1500, n), np.inf)
+        wide = earliest + direct + rng.uniform(300, 1500, n)
+        latest = np.where(rng.random(n) < 0.7, wide, np.inf)
     prize = np.full(n, np.inf)
     if prizes:
         prize = np.where(rng.random(n) < 0.5, rng.uniform(50, 1500, n), np.inf)
@@ -77,11 +78,13 @@ def brute_force_scheduled(problem: Problem) -> float:
                 owners.append(-1)
             choices.append(owners)
         for owners in itertools.product(*choices):
-            lost = sum(float(problem.prize[t]) for t, o in zip(sub.targets, owners) if o < 0)
+            lost = sum(
+                float(problem.prize[t]) for t, o in zip(sub.targets, owners, strict=True) if o < 0
+            )
             total = 0.0
             finish = 0.0
             for v, k in enumerate(sub.vehicles):
-                mine = frozenset(t for t, o in zip(sub.targets, owners) if o == v)
+                mine = frozenset(t for t, o in zip(sub.targets, owners, strict=True) if o == v)
                 d = best(k, mine)
                 total += d
                 if mine:

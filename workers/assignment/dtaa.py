@@ -26,7 +26,9 @@ with exactly the lists, rounds and messages of the round-by-round exchange (the 
 it with one).
 
 With mission constraints (service time, recovery points, endurance, makespan) the bids and
-the ordering follow the documented extension of :mod:`workers.assignment.insertion`: a vehicle
+the ordering follow the documented extension of :mod:`workers.assignment.insertion` (with
+time windows, release times or prizes, :mod:`workers.assignment.scheduled_insertion`, whose
+winner may also decline an optional target not worth its prize): a vehicle
 bids the cheapest feasible insertion into its own ordered route (``inf`` when its endurance
 would break), the winner inserts there, and no ordering step follows. The auction itself
 (rounds, tie-breaking, consensus) is unchanged; since an insertion can also raise the winner's
@@ -42,6 +44,7 @@ import numpy as np
 from driftfleet.workers.assignment.insertion import InsertionRoutes
 from driftfleet.workers.assignment.ordering import order_targets
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.scheduled_insertion import ScheduledInsertion
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 from scipy.sparse import csr_matrix
@@ -119,7 +122,7 @@ def distributed_auction(
     costs: SubCosts,
     members: np.ndarray,
     adjacency: np.ndarray,
-    routes: InsertionRoutes | None = None,
+    routes: InsertionRoutes | ScheduledInsertion | None = None,
 ) -> AuctionResult:
     """Simulate Algorithm 2 for one sub-problem over the whole fleet.
 
@@ -185,6 +188,8 @@ def distributed_auction(
             better = (own[v] < best) | ((own[v] == best) & (winner < holder))
             best = np.where(better, own[v], best)
             holder = np.where(better, winner, holder)
+        elif routes.declines(v, u, float(bids[u])):
+            assigned[v].pop()  # an optional target not worth its insertion: skipped for good
         else:
             # An insertion can raise the winner's other bids too: the consensus afresh.
             routes.insert(v, u)
@@ -271,17 +276,23 @@ def solve_dtaa(problem: Problem, subs: list[SubProblem]) -> tuple[list[list[int]
             continue
         costs = sub_costs(problem, sub)
         members = np.asarray(sub.vehicles, dtype=np.int64)
-        grown = InsertionRoutes(costs, problem.objective) if problem.constrained else None
+        grown: InsertionRoutes | ScheduledInsertion | None = None
+        if problem.scheduled:
+            grown = ScheduledInsertion(costs, problem.objective)
+        elif problem.constrained:
+            grown = InsertionRoutes(costs, problem.objective)
         result = distributed_auction(costs, members, adjacency, grown)
         rounds += result.rounds
         messages += result.messages
-        if result.unassigned:
+        # Optional targets nobody could fit are skipped; required ones are reported.
+        left = [j for j in result.unassigned if not np.isfinite(costs.prize[j])]
+        if left:
             raise infeasible(
                 problem,
                 sub,
-                list(result.unassigned),
-                "dtaa's insertion auction found no vehicle whose endurance fits them (a "
-                "complete assignment may still exist: try exact or hgs)",
+                left,
+                "dtaa's insertion auction found no vehicle whose endurance and time windows "
+                "fit them (a complete assignment may still exist: try exact or hgs)",
             )
         ordered = grown.routes if grown is not None else order_assignment(costs, result.assigned)
         for v, route in enumerate(ordered):

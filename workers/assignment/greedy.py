@@ -14,6 +14,15 @@ its travel time plus its service time plus the change of the final leg to the re
 route's duration after the append (the vehicle that would finish earliest takes it); an
 append that would exceed the vehicle's endurance is refused. Without constraints the paper's
 rule runs unchanged.
+
+With time windows, release times or prizes (:func:`scheduled_greedy_routes`) a vehicle's end
+carries its clock: it sets off at its release time, an append arrives after the leg, waits
+until the target's ``earliest`` and serves; an append arriving after the target's ``latest``
+is refused. The cost of an append is the increase of the route's duration (travel, wait,
+service, change of the final leg), or for the ``makespan`` the route's finish after it. The
+cheapest append wins; if it would raise the objective by more than the target's prize (the
+increase itself, or for the makespan how far the finish passes the current makespan) the
+target is skipped for good instead.
 """
 
 from __future__ import annotations
@@ -74,6 +83,46 @@ def constrained_greedy_routes(costs: SubCosts, objective: str) -> tuple[list[lis
     return routes, [int(j) for j in np.flatnonzero(free)]
 
 
+def scheduled_greedy_routes(costs: SubCosts, objective: str) -> tuple[list[list[int]], list[int]]:
+    """Greedy with windows, release times and prizes (module docstring); local routes and
+    the required targets no vehicle could append."""
+    mq = costs.m
+    free = np.ones(costs.n, dtype=bool)
+    routes: list[list[int]] = [[] for _ in range(mq)]
+    clock = costs.release.astype(float).copy()  # when each vehicle leaves its current end
+    duration = np.zeros(mq)
+    span = 0.0
+    for _ in range(costs.n):
+        rows = np.vstack(
+            [
+                costs.start[v] if not routes[v] else costs.vehicle_between(v)[routes[v][-1]]
+                for v in range(mq)
+            ]
+        )
+        arrive = clock[:, None] + rows
+        leave = np.maximum(arrive, costs.earliest[None, :]) + costs.service[None, :]
+        after = leave + costs.end - costs.release[:, None]
+        rise = after - duration[:, None]
+        key = costs.release[:, None] + after if objective == "makespan" else rise
+        ok = free[None, :] & (arrive <= costs.latest[None, :])
+        ok &= after <= costs.endurance[:, None]
+        masked = np.where(ok, key, np.inf)
+        rr, vv = np.unravel_index(int(np.argmin(masked.T)), masked.T.shape)
+        if not np.isfinite(masked[vv, rr]):
+            break
+        v, r = int(vv), int(rr)
+        free[r] = False
+        gain = max(0.0, float(masked[v, r]) - span) if objective == "makespan" else rise[v, r]
+        if gain > costs.prize[r]:
+            continue  # not worth its prize: skipped
+        routes[v].append(r)
+        clock[v] = leave[v, r]
+        duration[v] = costs.route_duration(v, routes[v])
+        span = max(span, float(costs.release[v] + duration[v]))
+    left = [int(j) for j in np.flatnonzero(free) if not np.isfinite(costs.prize[j])]
+    return routes, left
+
+
 def solve_greedy(problem: Problem, subs: list[SubProblem]) -> list[list[int]]:
     """Greedy routes per fleet vehicle (global target indices).
 
@@ -88,13 +137,15 @@ def solve_greedy(problem: Problem, subs: list[SubProblem]) -> list[list[int]]:
             continue
         costs = sub_costs(problem, sub)
         if problem.constrained:
-            local, left = constrained_greedy_routes(costs, problem.objective)
+            grow = scheduled_greedy_routes if problem.scheduled else constrained_greedy_routes
+            local, left = grow(costs, problem.objective)
             if left:
                 raise infeasible(
                     problem,
                     sub,
                     left,
-                    "greedy found no vehicle whose endurance fits them (a complete "
+                    "greedy found no vehicle whose endurance (and time windows) fits them (a "
+                    "complete "
                     "assignment may still exist: try exact or hgs)",
                 )
         else:

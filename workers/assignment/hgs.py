@@ -50,6 +50,7 @@ from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.scheduled_insertion import scheduled_insertion_routes
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 from pyvrp.exceptions import PenaltyBoundWarning
@@ -212,6 +213,157 @@ def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.Prob
 
 
 _NO_LIMIT = int(np.iinfo(np.int64).max)
+
+
+def build_scheduled_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.ProblemData:
+    """The PyVRP instance of one sub-problem with time windows, release times and prizes
+    (see :func:`scheduled_routes`); every route must finish by ``limit``."""
+    n, mq = costs.n, costs.m
+    finite = np.concatenate(
+        [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
+    )
+    finite = finite[np.isfinite(finite)]
+    top = float(finite.max()) if finite.size else 1.0
+    scale = SCALE_TOP / top if top > 0 else 1.0
+    size = 2 * mq + n
+    c0 = 2 * mq
+    durations: list[Any] = []
+    for p in range(costs.between.shape[0]):
+        mat = np.full((size, size), PROHIBITIVE, dtype=np.int64)
+        np.fill_diagonal(mat, 0)
+        mat[:mq, c0:] = _scaled(costs.start, scale, np.ceil)
+        mat[c0:, c0:] = _scaled(costs.between[p], scale, np.ceil)
+        mat[c0:, mq:c0] = _scaled(costs.end.T, scale, np.ceil)
+        mat[np.arange(mq), mq + np.arange(mq)] = 0
+        durations.append(mat)
+    # The cost is the duration alone (unit_distance_cost 0), so distances are never read.
+    distances = [np.zeros((size, size), dtype=np.int64) for _ in durations]
+    locations = [pyvrp.Location(0.0, 0.0) for _ in range(size)]
+    depots = [pyvrp.Depot(location=k) for k in range(2 * mq)]
+    service = np.ceil(costs.service * scale).astype(np.int64)
+    early = np.ceil(np.maximum(costs.earliest, 0.0) * scale).astype(np.int64)
+    clients = []
+    for j in range(n):
+        optional = bool(np.isfinite(costs.prize[j]))
+        clients.append(
+            pyvrp.Client(
+                location=c0 + j,
+                service_duration=int(service[j]),
+                tw_early=int(early[j]),
+                tw_late=_floor(costs.latest[j], scale),
+                # A prize beyond any route's cost is as good as required; the cap keeps the
+                # objective's integers far from overflow.
+                prize=int(min(np.rint(costs.prize[j] * scale), PROHIBITIVE)) if optional else 0,
+                required=not optional,
+            )
+        )
+    release = np.ceil(costs.release * scale).astype(np.int64)
+    vehicle_types = []
+    for v in range(mq):
+        shift = costs.endurance[v]
+        # The start is rounded up, so a duration can lose up to one unit: take it off the
+        # limit, keeping PyVRP-feasible feasible in seconds.
+        limit_int = _floor(shift, scale) - (1 if release[v] else 0)
+        vehicle_types.append(
+            pyvrp.VehicleType(
+                num_available=1,
+                start_depot=v,
+                end_depot=mq + v,
+                profile=int(costs.profile[v]),
+                tw_early=int(release[v]),
+                start_late=int(release[v]),
+                tw_late=_floor(limit, scale),
+                shift_duration=max(0, limit_int) if np.isfinite(shift) else _NO_LIMIT,
+                unit_distance_cost=0,
+                unit_duration_cost=1,
+            )
+        )
+    return pyvrp.ProblemData(locations, clients, depots, vehicle_types, distances, durations)
+
+
+def _floor(value: float, scale: float) -> int:
+    return int(np.floor(value * scale)) if np.isfinite(value) else _NO_LIMIT
+
+
+def _scheduled_value(costs: SubCosts, routes: list[list[int]], objective: str) -> float:
+    # The sub-problem's share of the objective in float seconds: durations (or the latest
+    # finish) plus the prizes of the targets left out.
+    seen = {t for r in routes for t in r}
+    lost = float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+    if objective == "makespan":
+        return max(costs.finish(v, r) for v, r in enumerate(routes)) + lost
+    return _total(costs, routes) + lost
+
+
+def scheduled_routes(
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    objective: str,
+    report: Callable[[float], None] | None = None,
+) -> tuple[list[list[int]] | None, int]:
+    """Solve one sub-problem with time windows, release times or prizes through PyVRP's own
+    client time windows, vehicle shifts and prize-collecting clients; local routes (``None``
+    when PyVRP found no feasible ones) and the iterations run.
+
+    Each client carries its window (``tw_early`` rounded up, ``tw_late`` down), service
+    duration (up) and, if optional, ``required=False`` with its prize; each vehicle type
+    starts exactly at its release time (``tw_early = start_late``, rounded up), its
+    ``shift_duration`` is its endurance (down, less one unit for the rounded start), and its
+    cost is the route duration (``unit_duration_cost=1``, ``unit_distance_cost=0``), waits
+    included, so PyVRP minimises total time plus uncollected prizes, as the objective does.
+    Every integer is an upper bound of its float time and every limit a lower bound, so a
+    PyVRP-feasible solution meets every window in seconds. For the makespan the routes' common
+    finish limit (the vehicle types' ``tw_late``) is bisected as in :func:`constrained_routes`,
+    keeping the routes of least makespan plus lost prizes.
+    """
+    runs = 1 + (MAKESPAN_STEPS if objective == "makespan" else 0)
+    share = time_limit / runs
+    start = None
+    if params.warm_start:
+        grown, _, left = scheduled_insertion_routes(costs, objective)
+        start = grown if not left else None
+    done = [0]
+
+    def attempt(limit: float, start: list[list[int]] | None) -> tuple[list[list[int]] | None, int]:
+        def step(f: float) -> None:
+            if report is not None:
+                report(min(1.0, (done[0] + f) / runs))
+
+        data = build_scheduled_data(costs, limit)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PenaltyBoundWarning)
+            best, iters = _run(data, costs, params, seed, share, start, step)
+        done[0] += 1
+        if not (best.is_complete() and best.is_feasible()):
+            return None, iters
+        return _local_routes(best, costs.m), iters
+
+    routes, iterations = attempt(np.inf, start)
+    if start is not None and (
+        routes is None
+        or _scheduled_value(costs, start, objective) < _scheduled_value(costs, routes, objective)
+    ):
+        routes = start  # PyVRP's integers can rank two close solutions the other way
+    if routes is None or objective != "makespan":
+        return routes, iterations
+    best = _scheduled_value(costs, routes, objective)
+    hi = max(costs.finish(v, r) for v, r in enumerate(routes))
+    lo = makespan_bound(costs)
+    for _ in range(MAKESPAN_STEPS):
+        if hi - lo <= MAKESPAN_GAP * max(hi, 1e-9):
+            break
+        limit = 0.5 * (lo + hi)
+        found, iters = attempt(limit, None)
+        iterations += iters
+        value = np.inf if found is None else _scheduled_value(costs, found, objective)
+        if value < best:
+            routes, best = found, value
+            hi = max(costs.finish(v, r) for v, r in enumerate(found))  # type: ignore[arg-type]
+        else:
+            lo = limit
+    return routes, iterations
 
 
 def hgs_routes(
@@ -381,7 +533,8 @@ def solve_hgs(
     total = sum(len(s.targets) for s in work)
     # With several capabilities, the makespan keeps one more run per sub-problem to lower
     # its total time under the common makespan (see _share_makespan).
-    polish = problem.objective == "makespan" and len(work) > 1
+    # (Not with windows or prizes: a shorter makespan there trades against lost prizes.)
+    polish = problem.objective == "makespan" and len(work) > 1 and not problem.scheduled
     runs = 1 + MAKESPAN_STEPS
     budget = params.time_limit * (runs / (runs + 1) if polish else 1.0)
     done = 0
@@ -397,15 +550,15 @@ def solve_hgs(
 
         costs = sub_costs(problem, sub)
         if problem.constrained:
-            found, iters = constrained_routes(
-                costs, params, seed, budget * share, problem.objective, report
-            )
+            solver = scheduled_routes if problem.scheduled else constrained_routes
+            found, iters = solver(costs, params, seed, budget * share, problem.objective, report)
             if found is None:
                 raise infeasible(
                     problem,
                     sub,
                     list(range(costs.n)),
-                    "PyVRP found no assignment of them within the vehicles' endurances",
+                    "PyVRP found no assignment of them within the vehicles' endurances (and "
+                    "time windows)",
                 )
             local = found
         else:

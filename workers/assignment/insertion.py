@@ -65,6 +65,11 @@ class InsertionRoutes:
             return self.duration[v] + delta
         return delta.copy()
 
+    def declines(self, v: int, j: int, bid: float) -> bool:
+        """Never: without prizes every target is required
+        (:class:`workers.assignment.scheduled_insertion.ScheduledInsertion` may decline)."""
+        return False
+
     def insert(self, v: int, j: int) -> None:
         """Insert target ``j`` into vehicle ``v``'s route where its bid placed it."""
         _, pos = self._best[v]

@@ -159,8 +159,7 @@ def _infeasible(problem: Problem, sub: SubProblem, costs: SubCosts) -> Exception
         problem,
         sub,
         required or list(range(costs.n)),
-        "no schedule of them meets their time windows and the vehicles' endurances "
-        "(exact search)",
+        "no schedule of them meets their time windows and the vehicles' endurances (exact search)",
         proven=True,
     )
 
@@ -238,7 +237,7 @@ def _makespan_subsets(
         total += np.where(at >= 0, cheapest[np.maximum(at, 0)], np.inf)
     cap = float(candidates[int(np.argmin(total))])
     chosen = []
-    for (_, costs, _, g, _), (finish, span, lost) in zip(work, spans, strict=True):
+    for (_, _, _, g, _), (finish, span, lost) in zip(work, spans, strict=True):
         capped = np.where(finish <= cap, g, np.inf)
         total_time = convolve(capped, "sum")[-1]
         least = np.min(np.where(span <= cap, lost, np.inf))
