@@ -15,12 +15,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from datetime import datetime
+from datetime import UTC, datetime, timedelta
 from typing import Annotated, Any, Literal
 
 from driftfleet.schemas import frames
 from driftfleet_client.models import Model
-from pydantic import Field, Strict, ValidationError, model_validator
+from pydantic import AwareDatetime, Field, Strict, ValidationError, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from driftfleet import limits
@@ -330,6 +330,13 @@ Obstacle = Annotated[
 ]
 
 
+TimeValue = (
+    Annotated[float, Strict(), Field(ge=-limits.MAX_TIME, le=limits.MAX_TIME)] | AwareDatetime
+)
+"""A time: seconds after the mission start, or an RFC 3339 instant when ``start_time`` is set
+(the scenario turns every instant into seconds once it is validated)."""
+
+
 class Target(Model):
     id: Identifier
     position: Point
@@ -344,6 +351,29 @@ class Target(Model):
         le=limits.MAX_TIME,
         description="Seconds each visiting vehicle spends at the target (a cast, a sample)",
     )
+    time_window: tuple[TimeValue | None, TimeValue | None] | None = Field(
+        None,
+        description="[earliest, latest]: service may start from earliest (a vehicle arriving "
+        "early waits) and the vehicle must arrive by latest; either may be null. Seconds "
+        "after the mission start, or RFC 3339 instants when start_time is set",
+    )
+    prize: Real | None = Field(
+        None,
+        ge=0,
+        le=limits.MAX_TIME,
+        description="Seconds: makes the target optional; skipping it adds the prize to the "
+        "objective. Null: required. Only for a target with one demand",
+    )
+
+    @property
+    def window(self) -> tuple[float, float]:
+        """``(earliest, latest)`` in seconds after the mission start, ``(0, inf)`` where open
+        (valid once the scenario has normalised its instants)."""
+        early, late = self.time_window or (None, None)
+        return (
+            0.0 if early is None else float(early),  # type: ignore[arg-type]
+            math.inf if late is None else float(late),  # type: ignore[arg-type]
+        )
 
 
 class Vehicle(Model):
@@ -364,6 +394,17 @@ class Vehicle(Model):
         "for an open route. With a cost_matrix, the node '<vehicle id>:end' gives the times "
         "to it",
     )
+    available_from: TimeValue = Field(
+        0.0,
+        description="When the vehicle sets off: seconds after the mission start, or an RFC "
+        "3339 instant when start_time is set",
+    )
+
+    @property
+    def release(self) -> float:
+        """``available_from`` in seconds after the mission start (valid once the scenario has
+        normalised its instants)."""
+        return float(self.available_from)  # type: ignore[arg-type]
 
 
 END_NODE_SUFFIX = ":end"
@@ -497,10 +538,16 @@ class Scenario(Model):
         None, gt=0, le=1e9, description="Metres; null means every vehicle hears every other"
     )
     cost_matrix: CostMatrix | None = None
+    start_time: AwareDatetime | None = Field(
+        None,
+        description="RFC 3339 instant of the mission start; then every time in the scenario "
+        "may be an instant too, and results carry eta_utc",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
         errors: list[ErrorItem] = []
+        self._normalise_times(errors)
         self._check_ids(errors)
         self._check_capabilities(errors)
         if self._check_frame(errors):
@@ -511,6 +558,80 @@ class Scenario(Model):
             self._check_cost_matrix(errors)
         raise_at(errors, "Scenario")
         return self
+
+    def _normalise_times(self, errors: list[ErrorItem]) -> None:
+        """Turn every RFC 3339 instant into seconds after ``start_time`` (the one place this
+        happens: downstream, every time is seconds) and check the time rules."""
+
+        def seconds(value: float | datetime | None, loc: tuple[str | int, ...]) -> float | None:
+            if not isinstance(value, datetime):
+                return value
+            if self.start_time is None:
+                errors.append(
+                    (loc, "needs_start_time", "an RFC 3339 instant needs start_time", str(value))
+                )
+                return None
+            out = (value - self.start_time).total_seconds()
+            if abs(out) > limits.MAX_TIME:
+                errors.append((loc, "time_range", "instant too far from start_time", str(value)))
+                return None
+            return out
+
+        for i, target in enumerate(self.targets):
+            if target.time_window is not None:
+                loc = ("targets", i, "time_window")
+                early, late = (seconds(v, (*loc, k)) for k, v in enumerate(target.time_window))
+                # Frozen models: the validated value is replaced in place, before anyone
+                # else sees it.
+                object.__setattr__(target, "time_window", (early, late))
+                if early is not None and late is not None and early > late:
+                    errors.append(
+                        (
+                            loc,
+                            "empty_window",
+                            f"earliest {early:g} s is after latest {late:g} s",
+                            [early, late],
+                        )
+                    )
+                if late is not None and late < 0:
+                    errors.append(
+                        (
+                            (*loc, 1),
+                            "window_closed",
+                            f"the window closes {-late:g} s before the mission starts",
+                            late,
+                        )
+                    )
+            if target.prize is not None and len(target.demands) != 1:
+                errors.append(
+                    (
+                        ("targets", i, "prize"),
+                        "prize_demands",
+                        "an optional target (with a prize) must demand exactly one capability; "
+                        "split it into one target per demand",
+                        target.prize,
+                    )
+                )
+        for k, vehicle in enumerate(self.vehicles):
+            loc = ("vehicles", k, "available_from")
+            release = seconds(vehicle.available_from, loc)
+            object.__setattr__(vehicle, "available_from", 0.0 if release is None else release)
+            if release is not None and release < 0:
+                errors.append(
+                    (loc, "before_start", f"{-release:g} s before the mission start", release)
+                )
+
+    def time_windows(self) -> list[tuple[float, float]]:
+        """Per target ``(earliest, latest)`` seconds after the start, ``(0, inf)`` if open."""
+        return [t.window for t in self.targets]
+
+    def prizes(self) -> list[float]:
+        """Per target its prize, ``inf`` for a required target."""
+        return [math.inf if t.prize is None else float(t.prize) for t in self.targets]
+
+    def releases(self) -> list[float]:
+        """Per vehicle the seconds after the start at which it sets off."""
+        return [v.release for v in self.vehicles]
 
     def _check_ids(self, errors: list[ErrorItem]) -> None:
         seen: dict[str, str] = {}
@@ -753,3 +874,17 @@ class Scenario(Model):
                     extra,
                 )
             )
+
+
+def start_time_text(start: datetime | None) -> str | None:
+    """``start_time`` as the results write it: RFC 3339 in UTC with a ``Z``, or None."""
+    if start is None:
+        return None
+    return start.astimezone(UTC).isoformat().replace("+00:00", "Z")
+
+
+def instant_after(start: datetime, seconds: float | None) -> str | None:
+    """The RFC 3339 UTC instant ``seconds`` after ``start`` (``eta_utc``); None for None."""
+    if seconds is None or not math.isfinite(seconds):
+        return None
+    return start_time_text(start + timedelta(seconds=float(seconds)))

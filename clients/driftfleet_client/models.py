@@ -176,6 +176,15 @@ class Summary(Model):
     crs: Literal["local", "EPSG:4326"] = Field(
         "local", description='"EPSG:4326" when coordinates are WGS 84 [lon, lat], else "local"'
     )
+    start_time: str | None = Field(
+        None, description="RFC 3339 UTC instant of the mission start; null when not set"
+    )
+    skipped: list[str] = Field(
+        default_factory=list, description="Optional targets (with a prize) no route visits"
+    )
+    prizes_lost: float = Field(
+        0.0, ge=0, description="Summed prizes of the skipped targets, s (inside objective)"
+    )
 
 
 class DatasetInfo(Model):
@@ -237,6 +246,14 @@ class RouteProperties(_Properties):
         "starts there (rad, eq. 1); null at the end"
     )
     leg_times: list[float] = Field(description="Travel time of each leg, s")
+    waits: list[float] | None = Field(
+        None,
+        description="Per visited target: seconds held before serving (waiting for its time "
+        "window to open), in visiting order",
+    )
+    eta_utc: list[str | None] | None = Field(
+        None, description="Per waypoint: eta as an RFC 3339 UTC instant, when start_time is set"
+    )
 
 
 class IdleVehicleProperties(_Properties):
