@@ -25,10 +25,11 @@ def scheduled_problem(
     releases: bool = True,
     service: bool = True,
     endurance: float | None = None,
+    n_caps: int = 1,
 ) -> Problem:
     """A random drift instance with tight-ish windows, some optional targets and two launch
     times; every window is wide enough that the direct leg of some vehicle can meet it."""
-    base = random_problem(n, m, seed=seed)
+    base = random_problem(n, m, n_caps, seed=seed, multi_demand=0.0)
     rng = np.random.default_rng(100 + seed)
     release = np.where(np.arange(m) % 2 == 1, 200.0, 0.0) if releases else np.zeros(m)
     direct = (base.times[0, n:, :] + release[:, None]).min(axis=0)

@@ -67,6 +67,8 @@ MAX_NEIGHBOURS = 1_000
 MAKESPAN_STEPS = 8
 """Bisection steps on the route-duration limit for the makespan (each one PyVRP run)."""
 MAKESPAN_GAP = 0.005
+PRIZE_WEIGHT = 1000.0
+"""How much more prizes count than durations in PyVRP runs under a makespan limit."""
 """Bisection stops once the limit is known to within this fraction of the best makespan."""
 
 
@@ -215,9 +217,12 @@ def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.Prob
 _NO_LIMIT = int(np.iinfo(np.int64).max)
 
 
-def build_scheduled_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.ProblemData:
+def build_scheduled_data(
+    costs: SubCosts, limit: float = np.inf, weight: float = 1.0
+) -> pyvrp.ProblemData:
     """The PyVRP instance of one sub-problem with time windows, release times and prizes
-    (see :func:`scheduled_routes`); every route must finish by ``limit``."""
+    (see :func:`scheduled_routes`); every route must finish by ``limit``, prizes count
+    ``weight`` times."""
     n, mq = costs.n, costs.m
     finite = np.concatenate(
         [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
@@ -253,7 +258,11 @@ def build_scheduled_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.Proble
                 tw_late=_floor(costs.latest[j], scale),
                 # A prize beyond any route's cost is as good as required; the cap keeps the
                 # objective's integers far from overflow.
-                prize=int(min(np.rint(costs.prize[j] * scale), PROHIBITIVE)) if optional else 0,
+                prize=(
+                    int(min(np.rint(costs.prize[j] * scale * weight), PROHIBITIVE))
+                    if optional
+                    else 0
+                ),
                 required=not optional,
             )
         )
@@ -316,9 +325,12 @@ def scheduled_routes(
     Every integer is an upper bound of its float time and every limit a lower bound, so a
     PyVRP-feasible solution meets every window in seconds. For the makespan the routes' common
     finish limit (the vehicle types' ``tw_late``) is bisected as in :func:`constrained_routes`,
-    keeping the routes of least makespan plus lost prizes.
+    keeping the routes of least makespan plus lost prizes; under a limit the objective is the
+    limit plus the prizes lost, so those runs weigh prizes ``PRIZE_WEIGHT`` times (collect
+    first, then shorten), and one more run without a limit starts the search from the
+    routes collecting the most.
     """
-    runs = 1 + (MAKESPAN_STEPS if objective == "makespan" else 0)
+    runs = 1 + (MAKESPAN_STEPS + 1 if objective == "makespan" else 0)
     share = time_limit / runs
     start = None
     if params.warm_start:
@@ -326,12 +338,14 @@ def scheduled_routes(
         start = grown if not left else None
     done = [0]
 
-    def attempt(limit: float, start: list[list[int]] | None) -> tuple[list[list[int]] | None, int]:
+    def attempt(
+        limit: float, start: list[list[int]] | None, weight: float = 1.0
+    ) -> tuple[list[list[int]] | None, int]:
         def step(f: float) -> None:
             if report is not None:
                 report(min(1.0, (done[0] + f) / runs))
 
-        data = build_scheduled_data(costs, limit)
+        data = build_scheduled_data(costs, limit, weight)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PenaltyBoundWarning)
             best, iters = _run(data, costs, params, seed, share, start, step)
@@ -349,13 +363,18 @@ def scheduled_routes(
     if routes is None or objective != "makespan":
         return routes, iterations
     best = _scheduled_value(costs, routes, objective)
+    if costs.has_prizes:
+        found, iters = attempt(np.inf, None, PRIZE_WEIGHT)
+        iterations += iters
+        if found is not None and _scheduled_value(costs, found, objective) < best:
+            routes, best = found, _scheduled_value(costs, found, objective)
     hi = max(costs.finish(v, r) for v, r in enumerate(routes))
     lo = makespan_bound(costs)
     for _ in range(MAKESPAN_STEPS):
         if hi - lo <= MAKESPAN_GAP * max(hi, 1e-9):
             break
         limit = 0.5 * (lo + hi)
-        found, iters = attempt(limit, None)
+        found, iters = attempt(limit, None, PRIZE_WEIGHT)
         iterations += iters
         value = np.inf if found is None else _scheduled_value(costs, found, objective)
         if value < best:
