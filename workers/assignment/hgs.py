@@ -294,11 +294,15 @@ def _floor(value: float, scale: float) -> int:
     return int(np.floor(value * scale)) if np.isfinite(value) else _NO_LIMIT
 
 
+def _lost(costs: SubCosts, routes: list[list[int]]) -> float:
+    seen = {t for r in routes for t in r}
+    return float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+
+
 def _scheduled_value(costs: SubCosts, routes: list[list[int]], objective: str) -> float:
     # The sub-problem's share of the objective in float seconds: durations (or the latest
     # finish) plus the prizes of the targets left out.
-    seen = {t for r in routes for t in r}
-    lost = float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+    lost = _lost(costs, routes)
     if objective == "makespan":
         return max(costs.finish(v, r) for v, r in enumerate(routes)) + lost
     return _total(costs, routes) + lost
@@ -363,12 +367,16 @@ def scheduled_routes(
     if routes is None or objective != "makespan":
         return routes, iterations
     best = _scheduled_value(costs, routes, objective)
+    collect = routes  # the bisection's upper end: routes collecting the most prize
     if costs.has_prizes:
         found, iters = attempt(np.inf, None, PRIZE_WEIGHT)
         iterations += iters
-        if found is not None and _scheduled_value(costs, found, objective) < best:
-            routes, best = found, _scheduled_value(costs, found, objective)
-    hi = max(costs.finish(v, r) for v, r in enumerate(routes))
+        if found is not None:
+            collect = found
+            if _scheduled_value(costs, found, objective) < best:
+                routes, best = found, _scheduled_value(costs, found, objective)
+    hi = max(costs.finish(v, r) for v, r in enumerate(collect))
+    most = _lost(costs, collect)
     lo = makespan_bound(costs)
     for _ in range(MAKESPAN_STEPS):
         if hi - lo <= MAKESPAN_GAP * max(hi, 1e-9):
@@ -376,10 +384,15 @@ def scheduled_routes(
         limit = 0.5 * (lo + hi)
         found, iters = attempt(limit, None, PRIZE_WEIGHT)
         iterations += iters
-        value = np.inf if found is None else _scheduled_value(costs, found, objective)
+        if found is None:
+            lo = limit
+            continue
+        value = _scheduled_value(costs, found, objective)
         if value < best:
             routes, best = found, value
-            hi = max(costs.finish(v, r) for v, r in enumerate(found))  # type: ignore[arg-type]
+        # Shorten while nothing more is lost; every probe's routes are candidates anyway.
+        if _lost(costs, found) <= most:
+            hi = min(limit, max(costs.finish(v, r) for v, r in enumerate(found)))
         else:
             lo = limit
     return routes, iterations
@@ -552,8 +565,7 @@ def solve_hgs(
     total = sum(len(s.targets) for s in work)
     # With several capabilities, the makespan keeps one more run per sub-problem to lower
     # its total time under the common makespan (see _share_makespan).
-    # (Not with windows or prizes: a shorter makespan there trades against lost prizes.)
-    polish = problem.objective == "makespan" and len(work) > 1 and not problem.scheduled
+    polish = problem.objective == "makespan" and len(work) > 1
     runs = 1 + MAKESPAN_STEPS
     budget = params.time_limit * (runs / (runs + 1) if polish else 1.0)
     done = 0
@@ -585,7 +597,11 @@ def solve_hgs(
         iterations += iters
         done += len(sub.targets)
         solved.append((sub, costs, local))
-    if polish:
+    if polish and problem.scheduled:
+        iterations += _share_scheduled_makespan(
+            solved, params, seed, (params.time_limit - budget) / total
+        )
+    elif polish:
         iterations += _share_makespan(solved, params, seed, (params.time_limit - budget) / total)
     for sub, _, local in solved:
         for v, route in enumerate(local):
@@ -612,5 +628,43 @@ def _share_makespan(
         )
         iterations += iters
         if found is not None and _total(costs, found) < _total(costs, local):
+            solved[i] = (sub, costs, found)
+    return iterations
+
+
+def _share_scheduled_makespan(
+    solved: list[tuple[SubProblem, SubCosts, list[list[int]]]],
+    params: HGSParams,
+    seed: int,
+    seconds_per_target: float,
+) -> int:
+    # With prizes, each capability's own best (its latest finish plus its lost prizes) is not
+    # the fleet's: under the overall makespan a capability that finishes earlier may as well
+    # collect more prizes. Re-solve those for the most prize (then the least total time)
+    # within that makespan, from their routes, and keep what is better.
+    def lost(costs: SubCosts, routes: list[list[int]]) -> float:
+        seen = {t for r in routes for t in r}
+        return float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+
+    def span_of(costs: SubCosts, routes: list[list[int]]) -> float:
+        return max(costs.finish(v, r) for v, r in enumerate(routes))
+
+    span = max(span_of(costs, local) for _, costs, local in solved)
+    iterations = 0
+    for i, (sub, costs, local) in enumerate(solved):
+        if span_of(costs, local) >= span or not costs.has_prizes:
+            continue
+        data = build_scheduled_data(costs, span, PRIZE_WEIGHT)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PenaltyBoundWarning)
+            best, iters = _run(
+                data, costs, params, seed, seconds_per_target * len(sub.targets), local, None
+            )
+        iterations += iters
+        if not (best.is_complete() and best.is_feasible()):
+            continue
+        found = _local_routes(best, costs.m)
+        key = (lost(costs, found), _total(costs, found))
+        if span_of(costs, found) <= span and key < (lost(costs, local), _total(costs, local)):
             solved[i] = (sub, costs, found)
     return iterations
