@@ -196,3 +196,13 @@ def test_deterministic() -> None:
     p = scheduled_problem(2, "makespan")
     a, b = (solve(p, "hgs", seed=4, options=HGS) for _ in range(2))
     assert a.routes == b.routes and a.objective == b.objective
+
+
+@pytest.mark.parametrize("objective", OBJECTIVES)
+def test_bound_does_not_assume_every_target_is_visited(objective: str) -> None:
+    # Both targets optional and cheap: the optimum skips them (objective 2 s), and a bound
+    # assuming visits (at least 150 s of travel) would exceed it.
+    p = tiny(prize=np.array([1.0, 1.0]), objective=objective)
+    s = solve(p, "exact")
+    assert s.objective == 2.0 and s.skipped == (0, 1)
+    assert 0.0 <= s.lower_bound <= 2.0
