@@ -20,7 +20,14 @@ from typing import Annotated, Any, Literal
 
 from driftfleet.schemas import frames
 from driftfleet_client.models import Model
-from pydantic import AwareDatetime, Field, Strict, ValidationError, model_validator
+from pydantic import (
+    AwareDatetime,
+    BeforeValidator,
+    Field,
+    Strict,
+    ValidationError,
+    model_validator,
+)
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from driftfleet import limits
@@ -330,9 +337,16 @@ Obstacle = Annotated[
 ]
 
 
-TimeValue = (
-    Annotated[float, Strict(), Field(ge=-limits.MAX_TIME, le=limits.MAX_TIME)] | AwareDatetime
-)
+def _instant_text(value: Any) -> Any:
+    # pydantic would read a number as a Unix time; the contract's instants are RFC 3339 text.
+    if isinstance(value, str | datetime):
+        return value
+    raise ValueError("must be an RFC 3339 instant, e.g. 2026-06-01T06:00:00Z")
+
+
+Instant = Annotated[AwareDatetime, BeforeValidator(_instant_text)]
+"""An RFC 3339 instant with an offset (``Z`` or ``+hh:mm``)."""
+TimeValue = Annotated[float, Strict(), Field(ge=-limits.MAX_TIME, le=limits.MAX_TIME)] | Instant
 """A time: seconds after the mission start, or an RFC 3339 instant when ``start_time`` is set
 (the scenario turns every instant into seconds once it is validated)."""
 
@@ -538,7 +552,7 @@ class Scenario(Model):
         None, gt=0, le=1e9, description="Metres; null means every vehicle hears every other"
     )
     cost_matrix: CostMatrix | None = None
-    start_time: AwareDatetime | None = Field(
+    start_time: Instant | None = Field(
         None,
         description="RFC 3339 instant of the mission start; then every time in the scenario "
         "may be an instant too, and results carry eta_utc",

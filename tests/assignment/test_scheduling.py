@@ -206,3 +206,12 @@ def test_bound_does_not_assume_every_target_is_visited(objective: str) -> None:
     s = solve(p, "exact")
     assert s.objective == 2.0 and s.skipped == (0, 1)
     assert 0.0 <= s.lower_bound <= 2.0
+
+
+def test_window_narrower_than_pyvrp_units() -> None:
+    # earliest == latest at a non-integer number of PyVRP's units: still served, on time.
+    p = tiny(earliest=np.array([100.3333333, 0.0]), latest=np.array([100.3333333, math.inf]))
+    for algorithm in ("exact", "hgs", "dtaa", "greedy"):
+        s = solve(p, algorithm, options=HGS if algorithm == "hgs" else None)
+        check_routes(p, s.routes)
+        assert s.routes == ((0, 1),) and s.objective == pytest.approx(150.3333333)

@@ -113,3 +113,9 @@ def test_bad_time_fields_name_their_path(changes: dict[str, Any], loc: tuple[Any
 def test_start_time_is_kept_as_an_aware_instant() -> None:
     s = Scenario.model_validate(scenario(start_time="2026-06-01T06:00:00Z"))
     assert s.start_time == datetime(2026, 6, 1, 6, tzinfo=UTC)
+
+
+def test_start_time_is_text_not_a_unix_time() -> None:
+    with pytest.raises(ValidationError) as err:
+        Scenario.model_validate(scenario(start_time=0))
+    assert ("start_time",) in locs(err.value)

@@ -249,13 +249,16 @@ def build_scheduled_data(
     early = np.ceil(np.maximum(costs.earliest, 0.0) * scale).astype(np.int64)
     clients = []
     for j in range(n):
+        late = _floor(costs.latest[j], scale)
         optional = bool(np.isfinite(costs.prize[j]))
         clients.append(
             pyvrp.Client(
                 location=c0 + j,
                 service_duration=int(service[j]),
-                tw_early=int(early[j]),
-                tw_late=_floor(costs.latest[j], scale),
+                # A window narrower than one unit rounds to an empty one; PyVRP needs it
+                # non-empty (the float check of the routes has the last word).
+                tw_early=min(int(early[j]), late),
+                tw_late=late,
                 # A prize beyond any route's cost is as good as required; the cap keeps the
                 # objective's integers far from overflow.
                 prize=(
@@ -292,6 +295,16 @@ def build_scheduled_data(
 
 def _floor(value: float, scale: float) -> int:
     return int(np.floor(value * scale)) if np.isfinite(value) else _NO_LIMIT
+
+
+def _meets_schedule(costs: SubCosts, routes: list[list[int]]) -> bool:
+    # Rounding keeps PyVRP-feasible feasible in seconds except for windows narrower than one
+    # integer unit; the float schedule decides.
+    for v, route in enumerate(routes):
+        plan = costs.schedule(v, route)
+        if not plan.feasible or plan.duration > costs.endurance[v] * (1 + 1e-9):
+            return False
+    return True
 
 
 def _lost(costs: SubCosts, routes: list[list[int]]) -> float:
@@ -356,7 +369,8 @@ def scheduled_routes(
         done[0] += 1
         if not (best.is_complete() and best.is_feasible()):
             return None, iters
-        return _local_routes(best, costs.m), iters
+        found = _local_routes(best, costs.m)
+        return (found if _meets_schedule(costs, found) else None), iters
 
     routes, iterations = attempt(np.inf, start)
     if start is not None and (
@@ -664,6 +678,8 @@ def _share_scheduled_makespan(
         if not (best.is_complete() and best.is_feasible()):
             continue
         found = _local_routes(best, costs.m)
+        if not _meets_schedule(costs, found):
+            continue
         key = (lost(costs, found), _total(costs, found))
         if span_of(costs, found) <= span and key < (lost(costs, local), _total(costs, local)):
             solved[i] = (sub, costs, found)
