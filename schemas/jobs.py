@@ -34,7 +34,8 @@ OptionValue = (
 
 
 UNCONSTRAINED_ONLY = ("ga",)
-"""Algorithms that honour no mission constraint (endurance, end, service_time, makespan);
+"""Algorithms that honour no mission constraint (endurance, end, service_time, time_window,
+prize, available_from, makespan);
 the same list as ``workers.assignment.UNCONSTRAINED_ONLY`` (a test checks), kept here so the
 API refuses such a job with a 422 before queueing it."""
 
@@ -46,9 +47,17 @@ def constraints_used(scenario: Scenario) -> list[str]:
         ("endurance", scenario.vehicles, "vehicles"),
         ("end", scenario.vehicles, "vehicles"),
         ("service_time", scenario.targets, "targets"),
+        ("time_window", scenario.targets, "targets"),
+        ("prize", scenario.targets, "targets"),
+        ("available_from", scenario.vehicles, "vehicles"),
     ):
         for i, item in enumerate(items):
-            if getattr(item, name):  # None and 0 mean "not set"
+            value = getattr(item, name)
+            if name == "time_window":
+                value = value is not None and any(v is not None for v in value)
+            elif name == "prize":
+                value = value is not None  # a prize of 0 still makes the target optional
+            if value:  # None and 0 mean "not set"
                 used.append(f"{name} (scenario.{kind}.{i}.{name})")
                 break
     return used

@@ -42,6 +42,17 @@ def test_makespan_job_succeeds(client: TestClient) -> None:
         ({"vehicles": {0: {"endurance": 5000}}}, ["body", "algorithm"], ["ga", "endurance"]),
         ({"vehicles": {1: {"end": [10, 10]}}}, ["body", "algorithm"], ["ga", "end"]),
         ({"targets": {2: {"service_time": 30}}}, ["body", "algorithm"], ["ga", "service_time"]),
+        (
+            {"targets": {1: {"time_window": [None, 900]}}},
+            ["body", "algorithm"],
+            ["ga", "time_window (scenario.targets.1.time_window)"],
+        ),
+        ({"targets": {0: {"prize": 0}}}, ["body", "algorithm"], ["ga", "prize"]),
+        (
+            {"vehicles": {1: {"available_from": 60}}},
+            ["body", "algorithm"],
+            ["ga", "available_from"],
+        ),
         ({}, ["body", "objective"], ["ga", "makespan"]),
     ],
 )
