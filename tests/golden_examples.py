@@ -40,6 +40,7 @@ def case_result(example: str, objective: str, algorithm: str) -> dict[str, Any]:
     )
     data = fc.model_dump(mode="json")
     data["summary"].pop("runtime_s", None)
+    _drop_added_defaults(data)
     text = json.dumps(data, sort_keys=True, allow_nan=True)
     return {
         "example": example,
@@ -47,6 +48,23 @@ def case_result(example: str, objective: str, algorithm: str) -> dict[str, Any]:
         "algorithm": algorithm,
         "result": json.loads(text),
     }
+
+
+#: Members later contract extensions added, at the values that mean "not used": dropped, so
+#: the comparison stays bit for bit on everything the reference holds.
+ADDED_SUMMARY = {"start_time": None, "skipped": [], "prizes_lost": 0.0}
+ADDED_ROUTE = {"waits": None, "eta_utc": None}
+
+
+def _drop_added_defaults(data: dict[str, Any]) -> None:
+    for key, default in ADDED_SUMMARY.items():
+        if key in data["summary"] and data["summary"][key] == default:
+            del data["summary"][key]
+    for feature in data["features"]:
+        props = feature["properties"]
+        for key, default in ADDED_ROUTE.items():
+            if key in props and props[key] == default:
+                del props[key]
 
 
 def results() -> list[dict[str, Any]]:
