@@ -71,7 +71,7 @@ def scheduled(base: Problem, variant: str, objective: str, seed: int) -> Problem
 
 def run(scenarios: int, hgs_limit: float, large: int) -> list[dict[str, Any]]:
     rows = []
-    sizes = [(10, 3, "exact", {"max_targets": 12})]
+    sizes: list[tuple[int, int, str, dict[str, Any]]] = [(10, 3, "exact", {"max_targets": 12})]
     if large:
         sizes.append((large, 10, "hgs", {"time_limit": 4 * hgs_limit}))
     algorithms = [
