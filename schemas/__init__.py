@@ -1,4 +1,4 @@
-"""Wire models: the contract (README "Scenario", "Result summary", "HTTP API"). Imports only
+"""Wire models: the contract (docs/scenario.md, docs/api.md). Imports only
 driftfleet.limits and the SDK's response models (driftfleet_client.models), which it re-exports."""
 
 from driftfleet.schemas.jobs import (
@@ -13,9 +13,11 @@ from driftfleet.schemas.jobs import (
 )
 from driftfleet.schemas.result import Feature, FeatureCollection, Runtime, Summary
 from driftfleet.schemas.scenario import CostMatrix, Scenario, Target, Vehicle
+from driftfleet_client.models import ErrorCode
 
 __all__ = [
     "CostMatrix",
+    "ErrorCode",
     "ErrorInfo",
     "ErrorResponse",
     "Feature",

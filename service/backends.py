@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import threading
 import time
 import uuid
@@ -39,6 +40,8 @@ EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
 CANCEL_WAIT_S = 2.0
 """How long a DELETE waits for a worker to confirm that it stopped a running job."""
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -151,7 +154,6 @@ class JobCanceledError(Exception):
 @dataclass
 class _Record:
     owner: str | None
-    submitted: float
     created: float
     status: str = QUEUED
     progress: float = 0.0
@@ -179,7 +181,7 @@ class EmbeddedBackend:
     kind = "embedded"
 
     def __init__(self, settings: Settings) -> None:
-        from driftfleet.workers.runtime.cache import MemoryStore
+        from driftfleet.workers.pipeline.cache import MemoryStore
 
         self.settings = settings
         self.store = MemoryStore()
@@ -208,7 +210,6 @@ class EmbeddedBackend:
                 self.idempotent[idempotency[0]] = job_id
             self.jobs[job_id] = _Record(
                 owner=owner,
-                submitted=time.monotonic(),
                 request=as_text(payload),
                 created=time.time(),
                 idempotency=idempotency,
@@ -248,6 +249,7 @@ class EmbeddedBackend:
         try:
             returned = execute(payload, ctx)
         except Exception as exc:
+            logger.exception("embedded job %s crashed", job_id)
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
         with self.lock:
             if record.status != RUNNING:  # timed out or canceled meanwhile: keep that
@@ -550,7 +552,7 @@ class RQBackend:
                 send_stop_job_command(self.connection, job_id, serializer=self.serializer)
                 asked = time.monotonic()
             time.sleep(0.02)
-        job.refresh()
+        job.refresh()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return self._view(job)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
@@ -570,7 +572,7 @@ class RQBackend:
         try:
             registry.cleanup()
         finally:
-            self.queue.release_maintenance_lock()
+            self.queue.release_maintenance_lock()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return True
 
     @staticmethod
