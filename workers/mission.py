@@ -9,6 +9,7 @@ scenario's lon/lat projected into its local frame), so no stage can forget the p
 from __future__ import annotations
 
 from dataclasses import dataclass
+from datetime import datetime
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -18,7 +19,19 @@ if TYPE_CHECKING:
     from driftfleet.workers.planning import PlanningSpec
 
 
-ARRAYS = ("targets", "vehicles", "profiles", "service", "endurance", "ends", "end_index")
+ARRAYS = (
+    "targets",
+    "vehicles",
+    "profiles",
+    "service",
+    "endurance",
+    "ends",
+    "end_index",
+    "earliest",
+    "latest",
+    "prize",
+    "release",
+)
 """The array attributes, read-only once built."""
 
 
@@ -45,6 +58,14 @@ class Mission:
         Each target's service time, s.
     endurance : ndarray, shape (m,)
         Each vehicle's endurance, s (inf: none).
+    earliest, latest : ndarray, shape (n,)
+        Each target's time window, s after the mission start (0 and inf when open).
+    prize : ndarray, shape (n,)
+        Each target's prize, s (inf: a required target).
+    release : ndarray, shape (m,)
+        When each vehicle sets off, s after the mission start.
+    start_time : datetime or None
+        The mission start (UTC), when the scenario gives one.
     ends : ndarray, shape (E, 2)
         The distinct recovery points, planning metres.
     end_index : ndarray of int, shape (m,)
@@ -78,6 +99,11 @@ class Mission:
     profiles: np.ndarray
     service: np.ndarray
     endurance: np.ndarray
+    earliest: np.ndarray
+    latest: np.ndarray
+    prize: np.ndarray
+    release: np.ndarray
+    start_time: datetime | None
     ends: np.ndarray
     end_index: np.ndarray
     communication_range: float | None

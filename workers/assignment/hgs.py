@@ -50,6 +50,7 @@ from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.scheduled_insertion import scheduled_insertion_routes
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
 from pyvrp.exceptions import PenaltyBoundWarning
@@ -66,6 +67,8 @@ MAX_NEIGHBOURS = 1_000
 MAKESPAN_STEPS = 8
 """Bisection steps on the route-duration limit for the makespan (each one PyVRP run)."""
 MAKESPAN_GAP = 0.005
+PRIZE_WEIGHT = 1000.0
+"""How much more prizes count than durations in PyVRP runs under a makespan limit."""
 """Bisection stops once the limit is known to within this fraction of the best makespan."""
 
 
@@ -212,6 +215,201 @@ def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.Prob
 
 
 _NO_LIMIT = int(np.iinfo(np.int64).max)
+
+
+def build_scheduled_data(
+    costs: SubCosts, limit: float = np.inf, weight: float = 1.0
+) -> pyvrp.ProblemData:
+    """The PyVRP instance of one sub-problem with time windows, release times and prizes
+    (see :func:`scheduled_routes`); every route must finish by ``limit``, prizes count
+    ``weight`` times."""
+    n, mq = costs.n, costs.m
+    finite = np.concatenate(
+        [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
+    )
+    finite = finite[np.isfinite(finite)]
+    top = float(finite.max()) if finite.size else 1.0
+    scale = SCALE_TOP / top if top > 0 else 1.0
+    size = 2 * mq + n
+    c0 = 2 * mq
+    durations: list[Any] = []
+    for p in range(costs.between.shape[0]):
+        mat = np.full((size, size), PROHIBITIVE, dtype=np.int64)
+        np.fill_diagonal(mat, 0)
+        mat[:mq, c0:] = _scaled(costs.start, scale, np.ceil)
+        mat[c0:, c0:] = _scaled(costs.between[p], scale, np.ceil)
+        mat[c0:, mq:c0] = _scaled(costs.end.T, scale, np.ceil)
+        mat[np.arange(mq), mq + np.arange(mq)] = 0
+        durations.append(mat)
+    # The cost is the duration alone (unit_distance_cost 0), so distances are never read.
+    distances = [np.zeros((size, size), dtype=np.int64) for _ in durations]
+    locations = [pyvrp.Location(0.0, 0.0) for _ in range(size)]
+    depots = [pyvrp.Depot(location=k) for k in range(2 * mq)]
+    service = np.ceil(costs.service * scale).astype(np.int64)
+    early = np.ceil(np.maximum(costs.earliest, 0.0) * scale).astype(np.int64)
+    clients = []
+    for j in range(n):
+        late = _floor(costs.latest[j], scale)
+        optional = bool(np.isfinite(costs.prize[j]))
+        clients.append(
+            pyvrp.Client(
+                location=c0 + j,
+                service_duration=int(service[j]),
+                # A window narrower than one unit rounds to an empty one; PyVRP needs it
+                # non-empty (the float check of the routes has the last word).
+                tw_early=min(int(early[j]), late),
+                tw_late=late,
+                # A prize beyond any route's cost is as good as required; the cap keeps the
+                # objective's integers far from overflow.
+                prize=(
+                    int(min(np.rint(costs.prize[j] * scale * weight), PROHIBITIVE))
+                    if optional
+                    else 0
+                ),
+                required=not optional,
+            )
+        )
+    release = np.ceil(costs.release * scale).astype(np.int64)
+    vehicle_types = []
+    for v in range(mq):
+        shift = costs.endurance[v]
+        # The start is rounded up, so a duration can lose up to one unit: take it off the
+        # limit, keeping PyVRP-feasible feasible in seconds.
+        limit_int = _floor(shift, scale) - (1 if release[v] else 0)
+        vehicle_types.append(
+            pyvrp.VehicleType(
+                num_available=1,
+                start_depot=v,
+                end_depot=mq + v,
+                profile=int(costs.profile[v]),
+                tw_early=int(release[v]),
+                start_late=int(release[v]),
+                tw_late=_floor(limit, scale),
+                shift_duration=max(0, limit_int) if np.isfinite(shift) else _NO_LIMIT,
+                unit_distance_cost=0,
+                unit_duration_cost=1,
+            )
+        )
+    return pyvrp.ProblemData(locations, clients, depots, vehicle_types, distances, durations)
+
+
+def _floor(value: float, scale: float) -> int:
+    return int(np.floor(value * scale)) if np.isfinite(value) else _NO_LIMIT
+
+
+def _meets_schedule(costs: SubCosts, routes: list[list[int]]) -> bool:
+    # Rounding keeps PyVRP-feasible feasible in seconds except for windows narrower than one
+    # integer unit; the float schedule decides.
+    for v, route in enumerate(routes):
+        plan = costs.schedule(v, route)
+        if not plan.feasible or plan.duration > costs.endurance[v] * (1 + 1e-9):
+            return False
+    return True
+
+
+def _lost(costs: SubCosts, routes: list[list[int]]) -> float:
+    seen = {t for r in routes for t in r}
+    return float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+
+
+def _scheduled_value(costs: SubCosts, routes: list[list[int]], objective: str) -> float:
+    # The sub-problem's share of the objective in float seconds: durations (or the latest
+    # finish) plus the prizes of the targets left out.
+    lost = _lost(costs, routes)
+    if objective == "makespan":
+        return max(costs.finish(v, r) for v, r in enumerate(routes)) + lost
+    return _total(costs, routes) + lost
+
+
+def scheduled_routes(
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    objective: str,
+    report: Callable[[float], None] | None = None,
+) -> tuple[list[list[int]] | None, int]:
+    """Solve one sub-problem with time windows, release times or prizes through PyVRP's own
+    client time windows, vehicle shifts and prize-collecting clients; local routes (``None``
+    when PyVRP found no feasible ones) and the iterations run.
+
+    Each client carries its window (``tw_early`` rounded up, ``tw_late`` down), service
+    duration (up) and, if optional, ``required=False`` with its prize; each vehicle type
+    starts exactly at its release time (``tw_early = start_late``, rounded up), its
+    ``shift_duration`` is its endurance (down, less one unit for the rounded start), and its
+    cost is the route duration (``unit_duration_cost=1``, ``unit_distance_cost=0``), waits
+    included, so PyVRP minimises total time plus uncollected prizes, as the objective does.
+    Every integer is an upper bound of its float time and every limit a lower bound, so a
+    PyVRP-feasible solution meets every window in seconds. For the makespan the routes' common
+    finish limit (the vehicle types' ``tw_late``) is bisected as in :func:`constrained_routes`,
+    keeping the routes of least makespan plus lost prizes; under a limit the objective is the
+    limit plus the prizes lost, so those runs weigh prizes ``PRIZE_WEIGHT`` times (collect
+    first, then shorten), and one more run without a limit starts the search from the
+    routes collecting the most.
+    """
+    runs = 1 + (MAKESPAN_STEPS + 1 if objective == "makespan" else 0)
+    share = time_limit / runs
+    start = None
+    if params.warm_start:
+        grown, _, left = scheduled_insertion_routes(costs, objective)
+        start = grown if not left else None
+    done = [0]
+
+    def attempt(
+        limit: float, start: list[list[int]] | None, weight: float = 1.0
+    ) -> tuple[list[list[int]] | None, int]:
+        def step(f: float) -> None:
+            if report is not None:
+                report(min(1.0, (done[0] + f) / runs))
+
+        data = build_scheduled_data(costs, limit, weight)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PenaltyBoundWarning)
+            best, iters = _run(data, costs, params, seed, share, start, step)
+        done[0] += 1
+        if not (best.is_complete() and best.is_feasible()):
+            return None, iters
+        found = _local_routes(best, costs.m)
+        return (found if _meets_schedule(costs, found) else None), iters
+
+    routes, iterations = attempt(np.inf, start)
+    if start is not None and (
+        routes is None
+        or _scheduled_value(costs, start, objective) < _scheduled_value(costs, routes, objective)
+    ):
+        routes = start  # PyVRP's integers can rank two close solutions the other way
+    if routes is None or objective != "makespan":
+        return routes, iterations
+    best = _scheduled_value(costs, routes, objective)
+    collect = routes  # the bisection's upper end: routes collecting the most prize
+    if costs.has_prizes:
+        found, iters = attempt(np.inf, None, PRIZE_WEIGHT)
+        iterations += iters
+        if found is not None:
+            collect = found
+            if _scheduled_value(costs, found, objective) < best:
+                routes, best = found, _scheduled_value(costs, found, objective)
+    hi = max(costs.finish(v, r) for v, r in enumerate(collect))
+    most = _lost(costs, collect)
+    lo = makespan_bound(costs)
+    for _ in range(MAKESPAN_STEPS):
+        if hi - lo <= MAKESPAN_GAP * max(hi, 1e-9):
+            break
+        limit = 0.5 * (lo + hi)
+        found, iters = attempt(limit, None, PRIZE_WEIGHT)
+        iterations += iters
+        if found is None:
+            lo = limit
+            continue
+        value = _scheduled_value(costs, found, objective)
+        if value < best:
+            routes, best = found, value
+        # Shorten while nothing more is lost; every probe's routes are candidates anyway.
+        if _lost(costs, found) <= most:
+            hi = min(limit, max(costs.finish(v, r) for v, r in enumerate(found)))
+        else:
+            lo = limit
+    return routes, iterations
 
 
 def hgs_routes(
@@ -397,15 +595,15 @@ def solve_hgs(
 
         costs = sub_costs(problem, sub)
         if problem.constrained:
-            found, iters = constrained_routes(
-                costs, params, seed, budget * share, problem.objective, report
-            )
+            solver = scheduled_routes if problem.scheduled else constrained_routes
+            found, iters = solver(costs, params, seed, budget * share, problem.objective, report)
             if found is None:
                 raise infeasible(
                     problem,
                     sub,
                     list(range(costs.n)),
-                    "PyVRP found no assignment of them within the vehicles' endurances",
+                    "PyVRP found no assignment of them within the vehicles' endurances (and "
+                    "time windows)",
                 )
             local = found
         else:
@@ -413,7 +611,11 @@ def solve_hgs(
         iterations += iters
         done += len(sub.targets)
         solved.append((sub, costs, local))
-    if polish:
+    if polish and problem.scheduled:
+        iterations += _share_scheduled_makespan(
+            solved, params, seed, (params.time_limit - budget) / total
+        )
+    elif polish:
         iterations += _share_makespan(solved, params, seed, (params.time_limit - budget) / total)
     for sub, _, local in solved:
         for v, route in enumerate(local):
@@ -440,5 +642,45 @@ def _share_makespan(
         )
         iterations += iters
         if found is not None and _total(costs, found) < _total(costs, local):
+            solved[i] = (sub, costs, found)
+    return iterations
+
+
+def _share_scheduled_makespan(
+    solved: list[tuple[SubProblem, SubCosts, list[list[int]]]],
+    params: HGSParams,
+    seed: int,
+    seconds_per_target: float,
+) -> int:
+    # With prizes, each capability's own best (its latest finish plus its lost prizes) is not
+    # the fleet's: under the overall makespan a capability that finishes earlier may as well
+    # collect more prizes. Re-solve those for the most prize (then the least total time)
+    # within that makespan, from their routes, and keep what is better.
+    def lost(costs: SubCosts, routes: list[list[int]]) -> float:
+        seen = {t for r in routes for t in r}
+        return float(sum(costs.prize[j] for j in range(costs.n) if j not in seen))
+
+    def span_of(costs: SubCosts, routes: list[list[int]]) -> float:
+        return max(costs.finish(v, r) for v, r in enumerate(routes))
+
+    span = max(span_of(costs, local) for _, costs, local in solved)
+    iterations = 0
+    for i, (sub, costs, local) in enumerate(solved):
+        if span_of(costs, local) >= span or not costs.has_prizes:
+            continue
+        data = build_scheduled_data(costs, span, PRIZE_WEIGHT)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PenaltyBoundWarning)
+            best, iters = _run(
+                data, costs, params, seed, seconds_per_target * len(sub.targets), local, None
+            )
+        iterations += iters
+        if not (best.is_complete() and best.is_feasible()):
+            continue
+        found = _local_routes(best, costs.m)
+        if not _meets_schedule(costs, found):
+            continue
+        key = (lost(costs, found), _total(costs, found))
+        if span_of(costs, found) <= span and key < (lost(costs, local), _total(costs, local)):
             solved[i] = (sub, costs, found)
     return iterations

@@ -17,19 +17,24 @@ from driftfleet.workers.assignment.dtaa import solve_dtaa
 from driftfleet.workers.assignment.exact import (
     DEFAULT_MAX_TARGETS,
     DEFAULT_TIME_LIMIT,
+    ExactResult,
     solve_exact,
 )
 from driftfleet.workers.assignment.ga import GAParams, solve_ga
 from driftfleet.workers.assignment.greedy import solve_greedy
 from driftfleet.workers.assignment.hgs import HGSParams, solve_hgs
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.scheduled_exact import HARD_MAX_TARGETS as SCHEDULED_MAX_TARGETS
+from driftfleet.workers.assignment.scheduled_exact import solve_scheduled_exact
 from driftfleet.workers.assignment.solution import (
     Solution,
     check_routes,
     makespan,
     objective,
+    prizes_lost,
     proven_optimal,
     ratio,
+    skipped,
     total_time,
 )
 from driftfleet.workers.assignment.split import infeasible, split, sub_costs
@@ -128,14 +133,22 @@ def solve(
     elif algorithm == "greedy":
         routes = solve_greedy(problem, subs)
     elif algorithm == "exact":
-        proof = solve_exact(
-            problem,
-            subs,
-            opts.get("max_targets", DEFAULT_MAX_TARGETS),
-            opts.get("time_limit", DEFAULT_TIME_LIMIT),
-            seed,
-        )
-        routes = proof.routes
+        if problem.scheduled:
+            # Windows, prizes and release times: the scheduled dynamic programme (its own
+            # module), exact whenever it finishes.
+            routes = solve_scheduled_exact(
+                problem, subs, opts.get("max_targets", SCHEDULED_MAX_TARGETS)
+            )
+            proof = ExactResult(routes=routes, bound=float("inf"), optimal=True)
+        else:
+            proof = solve_exact(
+                problem,
+                subs,
+                opts.get("max_targets", DEFAULT_MAX_TARGETS),
+                opts.get("time_limit", DEFAULT_TIME_LIMIT),
+                seed,
+            )
+            routes = proof.routes
     elif algorithm == "ga":
         routes, iterations = solve_ga(problem, subs, GAParams(**opts), seed, progress)
     else:
@@ -182,6 +195,8 @@ def solve(
         bound_method=method,
         gap=ratio(value, lb) - 1.0,
         optimal=optimal,
+        skipped=tuple(skipped(problem, routes)),
+        prizes_lost=prizes_lost(problem, routes),
     )
 
 

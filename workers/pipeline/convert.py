@@ -38,6 +38,7 @@ def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Miss
     if not given:
         frames.check_positions(scenario, datasets)
     dump = scenario.model_dump(mode="json", include={"targets", "vehicles"})
+    windows = scenario.time_windows()
     return Mission(
         target_ids=tuple(t.id for t in scenario.targets),
         vehicle_ids=tuple(v.id for v in scenario.vehicles),
@@ -54,6 +55,11 @@ def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Miss
             [math.inf if v.endurance is None else v.endurance for v in scenario.vehicles],
             dtype=float,
         ).reshape(-1),
+        earliest=np.array([w[0] for w in windows], dtype=float).reshape(-1),
+        latest=np.array([w[1] for w in windows], dtype=float).reshape(-1),
+        prize=np.array(scenario.prizes(), dtype=float).reshape(-1),
+        release=np.array(scenario.releases(), dtype=float).reshape(-1),
+        start_time=scenario.start_time,
         ends=ends,
         end_index=end_index,
         communication_range=scenario.communication_range,

@@ -28,6 +28,10 @@ def problem_of(
         communication_range=mission.communication_range,
         service=mission.service,
         endurance=mission.endurance,
+        earliest=mission.earliest,
+        latest=mission.latest,
+        prize=mission.prize,
+        release=mission.release,
         end_times=np.zeros((mission.m, mission.n)) if end_times is None else end_times,
         objective=objective,
     )

@@ -7,10 +7,13 @@ from collections.abc import Sequence
 from typing import Any
 
 from driftfleet.schemas.result import GEO_UNITS, UNITS
+from driftfleet.schemas.scenario import start_time_text
 from driftfleet.workers import assignment, planning
+from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.geo import frames
 from driftfleet.workers.mission import Mission
 from driftfleet.workers.outputs.geojson import feature_collection
+from driftfleet.workers.outputs.schedule import apply_schedule
 from driftfleet.workers.pipeline.context import PlanStats
 
 
@@ -36,9 +39,15 @@ def summary(
         "makespan": solution.makespan,
         "lower_bound": solution.lower_bound,
         "q": finite_or_none(solution.q),
+        "bound_method": solution.bound_method,
+        "gap": finite_or_none(solution.gap),
+        "optimal": solution.optimal,
         "paper_lower_bound": solution.paper_lower_bound,
         "paper_q": finite_or_none(solution.paper_q),
         "routes": solution.routes_by_id(problem),
+        "start_time": start_time_text(mission.start_time),
+        "skipped": [problem.target_ids[t] for t in solution.skipped],
+        "prizes_lost": solution.prizes_lost,
         "runtime_s": {
             "cost_matrix": stats.seconds,
             "assignment": solution.runtime_s,
@@ -60,14 +69,24 @@ def summary(
 
 def collection(
     mission: Mission,
+    problem: assignment.Problem,
     legs: Sequence[Sequence[planning.Route]],
     routes: Sequence[Sequence[int]],
     summary_: dict[str, Any],
 ) -> dict[str, Any]:
-    """The contract's FeatureCollection, in WGS 84 lon/lat for a geographic mission."""
+    """The contract's FeatureCollection, in WGS 84 lon/lat for a geographic mission; a
+    scheduled mission's routes shifted by their launch times and waits."""
     out = feature_collection(
         mission.vehicle_records, mission.target_records, legs, routes, summary_
     )
+    if problem.scheduled or mission.start_time is not None:
+        plans = [route_schedule(problem, k, r) for k, r in enumerate(routes)]
+        apply_schedule(
+            out,
+            {problem.vehicle_ids[k]: list(p.waits) for k, p in enumerate(plans)},
+            {problem.vehicle_ids[k]: p.departure for k, p in enumerate(plans)},
+            mission.start_time,
+        )
     if mission.frame is not None:
         frames.to_wgs84(out, mission.frame, mission.geographic_input)
     return out

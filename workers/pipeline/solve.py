@@ -43,7 +43,7 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     legs = route_legs(mission, solution, times, planned, stats, ctx, ends)
     summary_ = summary(mission, problem, solution, stats, bool(planned))
     ctx.progress(1.0)
-    result = collection(mission, legs, solution.routes, summary_)
+    result = collection(mission, problem, legs, solution.routes, summary_)
     return scenario_layers.complete(result, request.scenario, ctx.datasets)
 
 
