@@ -37,19 +37,19 @@ RESULTS = Path(__file__).parent / "results" / "bounds.md"
 def paper_problem(n: int, a: int, index: int) -> Problem:
     """A paper study mission planned on the grid, as the study builds it."""
     from driftfleet.schemas.scenario import Scenario
-    from driftfleet.workers import pipeline, planning
-    from driftfleet.workers.pipeline import convert
+    from driftfleet.workers import planning
+    from driftfleet.workers.pipeline import mission_of
+    from driftfleet.workers.pipeline.problem import problem_of
 
     from driftfleet.paper.scenarios import paper_scenario
 
     scenario = Scenario.model_validate(paper_scenario(n, a, index))
+    mission = mission_of(scenario)
+    assert mission.spec is not None
     matrix = planning.cost_matrix(
-        convert.planning_spec(scenario),
-        convert.target_points(scenario),
-        convert.vehicle_points(scenario),
-        [v.speed for v in scenario.vehicles],
+        mission.spec, mission.targets, mission.vehicles, [v.speed for v in scenario.vehicles]
     )
-    return pipeline.problem_of(scenario, matrix.times)
+    return problem_of(mission, matrix.times)
 
 
 def drift_problem(n: int, m: int, seed: int) -> Problem:

@@ -33,16 +33,17 @@ from typing import Any
 
 import numpy as np
 from driftfleet.workers.assignment import Problem, solve
+from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.errors import InfeasibleError
 
 from benchmarks.bench_assignment import scenario
 
 RESULTS = Path(__file__).resolve().parent / "results" / "scheduling.md"
 VARIANTS = ("windows", "prizes", "both")
-OBJECTIVES = ("total_time", "makespan")
+OBJECTIVES: tuple[Objective, ...] = ("total_time", "makespan")
 
 
-def scheduled(base: Problem, variant: str, objective: str, seed: int) -> Problem:
+def scheduled(base: Problem, variant: str, objective: Objective, seed: int) -> Problem:
     """``base`` with the launch times, service, windows and prizes of ``variant``."""
     rng = np.random.default_rng(1000 + seed)
     n, m = base.n_targets, base.n_vehicles

@@ -242,7 +242,7 @@ def build_scheduled_data(
         mat[np.arange(mq), mq + np.arange(mq)] = 0
         durations.append(mat)
     # The cost is the duration alone (unit_distance_cost 0), so distances are never read.
-    distances = [np.zeros((size, size), dtype=np.int64) for _ in durations]
+    distances: list[Any] = [np.zeros((size, size), dtype=np.int64) for _ in durations]
     locations = [pyvrp.Location(0.0, 0.0) for _ in range(size)]
     depots = [pyvrp.Depot(location=k) for k in range(2 * mq)]
     service = np.ceil(costs.service * scale).astype(np.int64)
