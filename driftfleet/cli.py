@@ -74,8 +74,9 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"algorithm          {s['algorithm']} (seed {s['seed']})",
         f"objective          {hms(s['objective'])}  ({_fmt(s['objective'])} s; "
         f"{_objective_label(s)})",
-        f"lower bound        {hms(s['lower_bound'])}  ({_fmt(s['lower_bound'])} s, certified)"
-        f"   q = {_fmt(s['q'], 3)}",
+        f"lower bound        {hms(s['lower_bound'])}  ({_fmt(s['lower_bound'])} s, certified"
+        f"{', ' + s['bound_method'] if s.get('bound_method') else ''})   q = {_fmt(s['q'], 3)}"
+        f"{'  (proven optimal)' if s.get('optimal') else ''}",
         f"paper bound        {hms(s['paper_lower_bound'])}  (extended Prim"
         f"{', of the total time' if s.get('objective_kind') == 'makespan' else ''})   "
         f"paper q = {_fmt(s['paper_q'], 3)}",
@@ -84,16 +85,24 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"planned again for legs {rt.get('fields_replanned', 0)})",
         f"assignment         {_fmt(rt['assignment'], 3)} s",
         "",
-        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time':>10}  route",
+        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time':>10} {'waits':>9}  route",
     ]
     for feature in fc["features"]:
         p = feature["properties"]
         if p.get("role") in ("route", "idle_vehicle"):
             route = " ".join(p["targets"]) or "(idle)"
+            waits = sum(p.get("waits") or [])
             lines.append(
                 f"{p['vehicle']:<12} {p['capability']:<11} {len(p['targets']):>7} "
-                f"{hms(p['travel_time']):>10}  {route}"
+                f"{hms(p['travel_time']):>10} {hms(waits):>9}  {route}"
             )
+    if s.get("skipped"):
+        lines.append(
+            f"skipped            {' '.join(s['skipped'])}  (prizes lost "
+            f"{hms(s.get('prizes_lost'))}, {_fmt(s.get('prizes_lost'))} s)"
+        )
+    if s.get("start_time"):
+        lines.insert(2, f"start              {s['start_time']}")
     dataset = s.get("dataset")
     if dataset:
         lines.insert(
