@@ -13,7 +13,7 @@ DOCS = sorted((ROOT / "docs").glob("*.md"))
 PAGES = [ROOT / "README.md", ROOT / "CHANGELOG.md", *DOCS]
 # Pages other branches add (faults, bounds, outputs, maps); linked already. Empty this set
 # once they are merged, so their links are checked like every other.
-PENDING = {"docs/faults.md", "docs/bounds.md", "docs/outputs.md", "docs/maps.md"}
+PENDING = {"docs/faults.md"}
 LINK = re.compile(r"\]\(([^)\s]+)\)")
 PATH = re.compile(
     r"`((?:workers|service|schemas|driftfleet|clients|tests|benchmarks|scripts|examples|docs)"
