@@ -24,8 +24,10 @@ from driftfleet.schemas.frames import Frame
 from driftfleet.schemas.result import FeatureCollection, Summary
 from driftfleet.service.app import create_app
 from driftfleet.service.settings import Settings
+from driftfleet.workers.outputs.map_layers import map_layers
 from fastapi.testclient import TestClient
 
+from driftfleet.plot import draw
 from tests.export_checks import assert_valid_gpx, assert_valid_qgc_plan
 from tests.helpers.processes import ROOT, wait_status
 
@@ -237,7 +239,7 @@ def _check_geojson(case: Case, sc: dict[str, Any], fc: dict[str, Any]) -> None:
 
 
 @pytest.mark.parametrize("case", [pytest.param(c, id=c.id) for c in CASES])
-def test_combination(client: TestClient, case: Case) -> None:
+def test_combination(client: TestClient, case: Case, tmp_path: Path) -> None:
     sc = scenario(case, _dataset(client))
     body = {"scenario": sc, "algorithm": case.algorithm, "seed": 0}
     body["options"] = OPTIONS.get(case.algorithm, {})
@@ -256,6 +258,12 @@ def test_combination(client: TestClient, case: Case) -> None:
     url = f"/v1/jobs/{job_id}/result"
     fc = client.get(url).json()
     _check_geojson(case, sc, fc)
+    # Every succeeded case also has its map page and its plot (small: the drawing is checked,
+    # not the picture).
+    page = client.get(f"/v1/jobs/{job_id}/map")
+    assert page.status_code == 200 and page.headers["content-type"].startswith("text/html")
+    png = draw(map_layers(sc, fc), tmp_path / "plot.png", size_px=(320, 240), dpi=40)
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     if case.output == "geojson":
         return
     if refusal is not None:
