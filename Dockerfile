@@ -19,12 +19,20 @@ COPY workers workers
 COPY service service
 COPY clients clients
 RUN pip install ./clients .
+# Compile the planner's numba kernels now, into a cache the runtime user owns, so that no
+# container (API with the embedded executor, or worker) compiles at its first job. The cache
+# is filed by the source's content (workers/planning/jit.py) and numba's key includes the
+# CPU: "generic" x86-64 code keeps it valid on whatever machine runs the image.
+ENV DRIFTFLEET_NUMBA_CACHE_DIR=/opt/numba-cache NUMBA_CPU_NAME=generic
+RUN driftfleet warm-up
 
 FROM python:3.11-slim AS runtime
 RUN useradd --system --uid 10001 --home-dir /app --create-home driftfleet
 COPY --from=build /opt/venv /opt/venv
+COPY --from=build --chown=driftfleet /opt/numba-cache /opt/numba-cache
 COPY examples /app/examples
-ENV PATH=/opt/venv/bin:$PATH PYTHONUNBUFFERED=1 MPLBACKEND=Agg
+ENV PATH=/opt/venv/bin:$PATH PYTHONUNBUFFERED=1 MPLBACKEND=Agg \
+    DRIFTFLEET_NUMBA_CACHE_DIR=/opt/numba-cache NUMBA_CPU_NAME=generic
 WORKDIR /app
 USER driftfleet
 EXPOSE 8000

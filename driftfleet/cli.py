@@ -97,11 +97,26 @@ def _solve_locally(
 
     from driftfleet.inprocess import solve
     from driftfleet.workers.errors import MissionError
+    from driftfleet.workers.pipeline.context import COST_MATRIX_SHARE
 
     show = not quiet and sys.stderr.isatty()
     with tqdm(total=1.0, disable=not show, unit="job", bar_format="{l_bar}{bar}| {elapsed}") as bar:
+        if _needs_kernels(request["scenario"]):
+            from driftfleet.workers.planning import warm_up
+
+            # Say what the first run waits for: numba compiles the planner once (then it is
+            # loaded from the cache in about a second).
+            bar.set_description(
+                "loading the planner"
+                if warm_up.cached()
+                else "compiling the planner (first run only, about 20 s)"
+            )
+            warm_up.warm_up()
 
         def progress(fraction: float) -> None:
+            bar.set_description(
+                "planning paths" if fraction < COST_MATRIX_SHARE else "assigning", refresh=False
+            )
             bar.n = round(fraction, 3)
             bar.refresh()
 
@@ -121,6 +136,30 @@ def _solve_locally(
             path = "--currents" if exc.path == ("currents",) else ".".join(map(str, exc.path))
             print(f"error ({exc.code}) at {path or '-'}: {exc.message}", file=sys.stderr)
             return None
+
+
+def _needs_kernels(scenario: Any) -> bool:
+    """Whether solving ``scenario`` runs the any-angle planner's numba kernels (not for a
+    given cost matrix or the stencil planner)."""
+    if not isinstance(scenario, dict) or scenario.get("cost_matrix") is not None:
+        return False
+    grid = scenario.get("grid")
+    return not (isinstance(grid, dict) and grid.get("planner") == "stencil")
+
+
+def cmd_warm_up(args: argparse.Namespace) -> int:
+    import time
+
+    from driftfleet.workers.planning import jit, warm_up
+
+    started = time.perf_counter()
+    report = warm_up.warm_up()
+    seconds = time.perf_counter() - started
+    for name, how in report.items():
+        print(f"{name:<12} {how}")
+    where = jit.numba.config.CACHE_DIR or "(memory only: no writable cache directory)"
+    print(f"planner kernels ready in {seconds:.1f} s; numba cache: {where}")
+    return 0
 
 
 def write_output(fc: dict[str, Any], out: str, fmt: str) -> list[str]:
@@ -228,9 +267,13 @@ def cmd_worker(args: argparse.Namespace) -> int:
     # ~0.5 s of imports and ~1 s of kernel loading.
     import driftfleet.workers.pipeline
     import driftfleet.workers.runtime.jobs  # noqa: F401
+    from driftfleet.workers.planning.parallel import set_threads
     from driftfleet.workers.planning.warm_up import warm_up
 
     warm_up()
+    # One thread per job unless DRIFTFLEET_THREADS says otherwise: several workers on one
+    # machine would otherwise fight over its cores (the fan-out shares a job among them).
+    set_threads(settings.threads_or(1))
 
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(
@@ -401,6 +444,11 @@ def build_parser() -> argparse.ArgumentParser:
     def add_service_args(p: argparse.ArgumentParser) -> None:
         p.add_argument("--url", default="http://127.0.0.1:8000")
         p.add_argument("--api-key", default=None, help="default: $DRIFTFLEET_API_KEY")
+
+    p = sub.add_parser(
+        "warm-up", help="compile the planner's kernels into numba's cache ahead of the first job"
+    )
+    p.set_defaults(func=cmd_warm_up)
 
     p = sub.add_parser("submit", help="submit a scenario to a running service through the SDK")
     add_request_args(p)

@@ -12,6 +12,8 @@ from pydantic import BaseModel, ValidationError
 from driftfleet.schemas import FeatureCollection, JobRequest
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.pipeline import Context, invalid_input, solve_request
+from driftfleet.workers.planning.parallel import machine_threads, using_threads
+from driftfleet.workers.runtime.settings import ThreadSettings
 
 
 def job_request(
@@ -54,6 +56,7 @@ def solve(
     currents: str | os.PathLike[str] | bytes | None = None,
     time: str | None = None,
     depth: float | None = None,
+    threads: int | None = None,
 ) -> FeatureCollection:
     """Path-plan and assign ``scenario`` in-process and return the routes with their summary.
 
@@ -73,6 +76,9 @@ def solve(
     currents : path or bytes, optional
         A NetCDF file of currents (CMEMS, HYCOM, ...) replacing the scenario's field, at the
         instant nearest ``time`` (ISO 8601) and the depth nearest ``depth`` (m).
+    threads : int, optional
+        Threads the planning runs on; default ``DRIFTFLEET_THREADS``, else every core. The
+        result is the same on any count.
 
     Returns
     -------
@@ -109,8 +115,11 @@ def solve(
     ctx = Context(datasets=store)
     if progress is not None:
         ctx.progress = progress
+    if threads is None:
+        threads = ThreadSettings().threads_or(machine_threads())
     try:
-        result = solve_request(request, ctx)
+        with using_threads(threads):
+            result = solve_request(request, ctx)
     except MissionError as exc:
         raise exc.in_request() from None
     return FeatureCollection.model_validate(result)

@@ -225,6 +225,7 @@ class EmbeddedBackend:
 
     def _run(self, job_id: str, payload: Payload) -> None:
         from driftfleet.workers.pipeline import Context
+        from driftfleet.workers.planning.parallel import machine_threads, using_threads
         from driftfleet.workers.runtime.jobs import execute, throttled
 
         with self.lock:
@@ -247,7 +248,8 @@ class EmbeddedBackend:
             timeout_s=timeout,
         )
         try:
-            returned = execute(payload, ctx)
+            with using_threads(self.settings.threads_or(machine_threads())):
+                returned = execute(payload, ctx)
         except Exception as exc:
             logger.exception("embedded job %s crashed", job_id)
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}

@@ -13,35 +13,8 @@ Examples
 ...         print(exc.code, exc.path)
 """
 
-from driftfleet_client._client import (
-    API_KEY_ENV,
-    BASE_URL_ENV,
-    DEFAULT_BASE_URL,
-    DEFAULT_POLL_INTERVAL,
-    DEFAULT_TIMEOUT,
-    AsyncDriftFleetClient,
-    DriftFleetClient,
-)
-from driftfleet_client._exceptions import (
-    APIConnectionError,
-    APIError,
-    APIResponseValidationError,
-    APIStatusError,
-    APITimeoutError,
-    AuthenticationError,
-    BadRequestError,
-    ConflictError,
-    DriftFleetError,
-    InternalServerError,
-    JobFailedError,
-    JobTimeoutError,
-    NotFoundError,
-    PayloadTooLargeError,
-    RateLimitError,
-    ServiceUnavailableError,
-    UnprocessableEntityError,
-)
-from driftfleet_client._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
+from typing import TYPE_CHECKING, Any
+
 from driftfleet_client.models import (
     ALGORITHMS,
     OBJECTIVES,
@@ -59,6 +32,67 @@ from driftfleet_client.models import (
     Summary,
     ValidationIssue,
 )
+
+if TYPE_CHECKING:
+    from driftfleet_client._client import (
+        API_KEY_ENV,
+        BASE_URL_ENV,
+        DEFAULT_BASE_URL,
+        DEFAULT_POLL_INTERVAL,
+        DEFAULT_TIMEOUT,
+        AsyncDriftFleetClient,
+        DriftFleetClient,
+    )
+    from driftfleet_client._exceptions import (
+        APIConnectionError,
+        APIError,
+        APIResponseValidationError,
+        APIStatusError,
+        APITimeoutError,
+        AuthenticationError,
+        BadRequestError,
+        ConflictError,
+        DriftFleetError,
+        InternalServerError,
+        JobFailedError,
+        JobTimeoutError,
+        NotFoundError,
+        PayloadTooLargeError,
+        RateLimitError,
+        ServiceUnavailableError,
+        UnprocessableEntityError,
+    )
+    from driftfleet_client._retry import DEFAULT_MAX_RETRIES, RetryPolicy, parse_retry_after
+
+_LAZY = {
+    "API_KEY_ENV": "driftfleet_client._client",
+    "BASE_URL_ENV": "driftfleet_client._client",
+    "DEFAULT_BASE_URL": "driftfleet_client._client",
+    "DEFAULT_POLL_INTERVAL": "driftfleet_client._client",
+    "DEFAULT_TIMEOUT": "driftfleet_client._client",
+    "AsyncDriftFleetClient": "driftfleet_client._client",
+    "DriftFleetClient": "driftfleet_client._client",
+    "APIConnectionError": "driftfleet_client._exceptions",
+    "APIError": "driftfleet_client._exceptions",
+    "APIResponseValidationError": "driftfleet_client._exceptions",
+    "APIStatusError": "driftfleet_client._exceptions",
+    "APITimeoutError": "driftfleet_client._exceptions",
+    "AuthenticationError": "driftfleet_client._exceptions",
+    "BadRequestError": "driftfleet_client._exceptions",
+    "ConflictError": "driftfleet_client._exceptions",
+    "DriftFleetError": "driftfleet_client._exceptions",
+    "InternalServerError": "driftfleet_client._exceptions",
+    "JobFailedError": "driftfleet_client._exceptions",
+    "JobTimeoutError": "driftfleet_client._exceptions",
+    "NotFoundError": "driftfleet_client._exceptions",
+    "PayloadTooLargeError": "driftfleet_client._exceptions",
+    "RateLimitError": "driftfleet_client._exceptions",
+    "ServiceUnavailableError": "driftfleet_client._exceptions",
+    "UnprocessableEntityError": "driftfleet_client._exceptions",
+    "DEFAULT_MAX_RETRIES": "driftfleet_client._retry",
+    "RetryPolicy": "driftfleet_client._retry",
+    "parse_retry_after": "driftfleet_client._retry",
+}
 
 __all__ = [
     "ALGORITHMS",
@@ -104,3 +138,15 @@ __all__ = [
     "ValidationIssue",
     "parse_retry_after",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    # PEP 562: the clients, errors and retries (and httpx under them) load on first use, so
+    # importing the models (as the server's schemas do) costs pydantic alone.
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'driftfleet_client' has no attribute {name!r}")

@@ -42,19 +42,18 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pyvrp
 from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
-from pyvrp.exceptions import PenaltyBoundWarning
-from pyvrp.search import NeighbourhoodParams
-from pyvrp.stop import MaxIterations, MaxRuntime
+
+if TYPE_CHECKING:
+    import pyvrp
 
 SCALE_TOP = 10_000_000
 PROHIBITIVE = 10**12  # beats any sum of finite scaled legs, far below int64 overflow
@@ -130,6 +129,8 @@ class _ReportingStop:
 
 def build_data(costs: SubCosts) -> tuple[pyvrp.ProblemData, float]:
     """The PyVRP instance of one sub-problem and the seconds-to-integer scale factor."""
+    import pyvrp  # PyVRP loads with the first HGS job, not with every solve
+
     n, mq = costs.n, costs.m
     finite = np.concatenate([costs.start.ravel(), costs.between.ravel()])
     finite = finite[np.isfinite(finite)]
@@ -171,6 +172,8 @@ def _scaled(
 def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.ProblemData:
     """The PyVRP instance of one sub-problem with service durations, one end depot per
     vehicle and shift durations ``min(endurance, limit)`` (module docstring)."""
+    import pyvrp
+
     n, mq = costs.n, costs.m
     finite = np.concatenate(
         [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
@@ -248,6 +251,10 @@ def _run(
     start: list[list[int]] | None,
     report: Callable[[float], None] | None,
 ) -> tuple[pyvrp.Solution, int]:
+    import pyvrp
+    from pyvrp.search import NeighbourhoodParams
+    from pyvrp.stop import MaxIterations, MaxRuntime
+
     n = costs.n
     init = None
     if start is not None:
@@ -287,6 +294,8 @@ def limited_routes(
 ) -> tuple[list[list[int]] | None, int]:
     """One PyVRP run minimising the total time with every route within ``min(endurance,
     limit)``; local routes (``None`` if PyVRP found none feasible) and the iterations."""
+    from pyvrp.exceptions import PenaltyBoundWarning
+
     data = build_constrained_data(costs, limit)
     with warnings.catch_warnings():
         # Bisection probes limits that may well be infeasible; PyVRP's warning that its

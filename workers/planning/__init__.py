@@ -35,6 +35,12 @@ from driftfleet.workers.planning.grid import (
 )
 from driftfleet.workers.planning.kinematics import heading, move_times, net_speed
 from driftfleet.workers.planning.obstacles import CellMask, Obstacle, Polygon, Rectangle
+from driftfleet.workers.planning.parallel import (
+    get_threads,
+    machine_threads,
+    set_threads,
+    using_threads,
+)
 from driftfleet.workers.planning.planner import (
     Planner,
     build_planner,
@@ -74,9 +80,11 @@ __all__ = [
     "check_positions",
     "concat_fields",
     "cost_matrix",
+    "get_threads",
     "graph_arrays",
     "graph_from_arrays",
     "heading",
+    "machine_threads",
     "move_times",
     "net_speed",
     "offsets",
@@ -85,8 +93,10 @@ __all__ = [
     "route",
     "route_from",
     "same_water",
+    "set_threads",
     "straight_route",
     "target_fields",
     "times_from",
     "times_to",
+    "using_threads",
 ]

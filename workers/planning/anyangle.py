@@ -49,6 +49,7 @@ from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.planning.fields import GridField, LinearField, UniformField
 from driftfleet.workers.planning.grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
 from driftfleet.workers.planning.jit import njit
+from driftfleet.workers.planning.parallel import run_pieces
 
 #: Cell-size units within which a segment grazing a square counts as touching it (as the
 #: stencil planner's ``TOUCH_TOLERANCE``): through a shared corner it touches both side cells.
@@ -139,7 +140,7 @@ def build_anyangle(spec: PlanningSpec, speed: float, grid: CellGrid | None = Non
 # --- kernels ---------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit
 def _current(kind, prm, uu, vv, x, y):
     if kind == _UNIFORM:
         return prm[0], prm[1]
@@ -161,7 +162,7 @@ def _current(kind, prm, uu, vv, x, y):
     return u, v
 
 
-@njit(cache=True)
+@njit
 def _vnet(wx, wy, ux, uy, speed):
     """Eq. (5), larger root; 0 where the course is infeasible (as ``kinematics.net_speed``)."""
     across = wx * uy - wy * ux
@@ -172,7 +173,7 @@ def _vnet(wx, wy, ux, uy, speed):
     return s if s > 0.0 else 0.0
 
 
-@njit(cache=True)
+@njit
 def _feasible(wx, wy, ux, uy, speed):
     """``_vnet(...) > 0`` without the square root."""
     across = wx * uy - wy * ux
@@ -183,7 +184,7 @@ def _feasible(wx, wy, ux, uy, speed):
     return along > 0.0 or along * along < disc
 
 
-@njit(cache=True)
+@njit
 def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes=2):
     """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible.
     ``nodes``: 2 (Gauss-Legendre) or 1 (midpoint) for segments longer than MIDPOINT_CELLS."""
@@ -223,7 +224,7 @@ def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes=2):
     return length * total
 
 
-@njit(cache=True)
+@njit
 def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):
     """Blocked cells in the cell bounding box of a segment (cell units), and the box."""
     x0 = max(int(math.floor(min(ax, bx) - tol)), 0)
@@ -236,7 +237,7 @@ def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):
     return count, x0, x1, y0, y1
 
 
-@njit(cache=True)
+@njit
 def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
     """Whether the segment ``p -> q`` touches no blocked closed square of the raster.
 
@@ -290,7 +291,7 @@ def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
     return True
 
 
-@njit(cache=True)
+@njit
 def _sift_up(heap, pos, key, i):
     v = heap[i]
     while i > 0:
@@ -304,7 +305,7 @@ def _sift_up(heap, pos, key, i):
     pos[v] = i
 
 
-@njit(cache=True)
+@njit
 def _pop(heap, pos, key, size):
     top = heap[0]
     pos[top] = -1
@@ -332,7 +333,7 @@ _DX = np.array([1, 1, 0, -1, -1, -1, 0, 1], dtype=np.int64)
 _DY = np.array([0, 1, 1, 1, 0, -1, -1, -1], dtype=np.int64)
 
 
-@njit(cache=True)
+@njit
 def _search(
     tx,
     ty,
@@ -438,7 +439,7 @@ def _search(
                     _sift_up(heap, pos, times, pos[nb])
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _fields(
     points, index, vix, viy, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, times, parent
 ):
@@ -473,7 +474,7 @@ def _fields(
         )
 
 
-@njit(cache=True)
+@njit
 def _start(
     px,
     py,
@@ -534,7 +535,7 @@ def _start(
     return best, first, join, direct
 
 
-@njit(cache=True)
+@njit
 def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     """The leg's waypoints: start, the parent chain from ``first``, the target; every segment
     cut into equal parts of at most a ``REFINE_PIECES``-th of the leg (but at least
@@ -580,7 +581,7 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     return out
 
 
-@njit(cache=True)
+@njit
 def _pair_time(
     ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack
 ):
@@ -595,7 +596,7 @@ def _pair_time(
     )
 
 
-@njit(cache=True)
+@njit
 def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
     """Move the inner waypoints of ``pts`` (in place) across the path while that shortens
     the time, and return each segment's time.
@@ -717,72 +718,6 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
 
 
 @njit(cache=True)
-def _legs(
-    src,
-    targets,
-    times,
-    parent,
-    index,
-    vix,
-    viy,
-    blocked,
-    csum,
-    ox,
-    oy,
-    cell,
-    kind,
-    prm,
-    uu,
-    vv,
-    speed,
-    out_time,
-    out_first,
-    out_join,
-    out_direct,
-):
-    """Every (source, target) leg: its start (``_start``) and refined time (``_refine``)."""
-    stack = np.empty((64, 2))
-    for a in range(src.shape[0]):
-        px = src[a, 0]
-        py = src[a, 1]
-        for b in range(targets.shape[0]):
-            best, first, join, direct = _start(
-                px,
-                py,
-                b,
-                targets,
-                times,
-                parent,
-                index,
-                vix,
-                viy,
-                blocked,
-                csum,
-                ox,
-                oy,
-                cell,
-                kind,
-                prm,
-                uu,
-                vv,
-                speed,
-                stack,
-            )
-            if best < np.inf and best > 0.0:
-                pts = _polyline(
-                    px, py, targets[b, 0], targets[b, 1], first, parent[b], vix, viy, ox, oy, cell
-                )
-                seg = _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
-                best = 0.0
-                for t in seg:
-                    best += t
-            out_time[a, b] = best
-            out_first[a, b] = first
-            out_join[a, b] = join
-            out_direct[a, b] = direct
-
-
-@njit(cache=True)
 def _chain(
     px,
     py,
@@ -813,8 +748,12 @@ def _chain(
     in the current ``sprm/suu/svv``: the start join (``_start``) and the parent chain
     (``_polyline``) from ``p`` to the root, turned round when ``reverse`` (a forward field:
     the leg runs from the root to ``p``), then refined (``_refine``) in the true current
-    ``prm/uu/vv``. Waypoints and segment times; empty arrays when unreachable."""
-    best, first, _join, _direct = _start(
+    ``prm/uu/vv``. Waypoints, segment times (empty arrays when unreachable) and the start
+    join's first vertex, first-segment time and whether it is a direct move.
+
+    The matrix (``_legs``) and the routes (called from Python) run this one kernel, so a
+    route is exactly what its matrix entry timed, and numba compiles it once."""
+    best, first, join, direct = _start(
         px,
         py,
         b,
@@ -837,21 +776,20 @@ def _chain(
         stack,
     )
     if not best < np.inf:
-        return np.empty((0, 2)), np.empty(0)
+        return np.empty((0, 2)), np.empty(0), first, join, direct
     pts = _polyline(px, py, roots[b, 0], roots[b, 1], first, parent[b], vix, viy, ox, oy, cell)
     if reverse:
         pts = pts[::-1].copy()
     if best == 0.0:
-        return pts, np.zeros(pts.shape[0] - 1)
-    return pts, _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
+        return pts, np.zeros(pts.shape[0] - 1), first, join, direct
+    seg = _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
+    return pts, seg, first, join, direct
 
 
-@njit(cache=True)
-def _leg_route(
-    px,
-    py,
-    b,
-    targets,
+@njit(cache=True, nogil=True)
+def _legs(
+    points,
+    roots,
     times,
     parent,
     index,
@@ -863,129 +801,29 @@ def _leg_route(
     oy,
     cell,
     kind,
+    sprm,
+    suu,
+    svv,
     prm,
     uu,
     vv,
     speed,
-):
-    """The refined waypoints and segment times of one leg, exactly as ``_legs`` times it."""
-    return _chain(
-        px,
-        py,
-        b,
-        targets,
-        times,
-        parent,
-        index,
-        vix,
-        viy,
-        blocked,
-        csum,
-        ox,
-        oy,
-        cell,
-        kind,
-        prm,
-        uu,
-        vv,
-        prm,
-        uu,
-        vv,
-        speed,
-        False,
-        np.empty((64, 2)),
-    )
-
-
-@njit(cache=True)
-def _out_leg(
-    qx,
-    qy,
-    a,
-    origins,
-    times,
-    parent,
-    index,
-    vix,
-    viy,
-    blocked,
-    csum,
-    ox,
-    oy,
-    cell,
-    kind,
-    nprm,
-    nuu,
-    nvv,
-    prm,
-    uu,
-    vv,
-    speed,
-    stack,
-):
-    """The leg from origin ``a`` to the point ``q`` on the origin's forward field (searched
-    in the reversed current ``nprm/nuu/nvv``, so its parents lead back to the origin)."""
-    return _chain(
-        qx,
-        qy,
-        a,
-        origins,
-        times,
-        parent,
-        index,
-        vix,
-        viy,
-        blocked,
-        csum,
-        ox,
-        oy,
-        cell,
-        kind,
-        nprm,
-        nuu,
-        nvv,
-        prm,
-        uu,
-        vv,
-        speed,
-        True,
-        stack,
-    )
-
-
-@njit(cache=True)
-def _out_legs(
-    origins,
-    times,
-    parent,
-    targets,
-    index,
-    vix,
-    viy,
-    blocked,
-    csum,
-    ox,
-    oy,
-    cell,
-    kind,
-    nprm,
-    nuu,
-    nvv,
-    prm,
-    uu,
-    vv,
-    speed,
+    reverse,
     out_time,
+    out_first,
+    out_join,
+    out_direct,
 ):
-    """Every (origin, target) leg's refined time on the origins' forward fields."""
+    """Every (point, root) leg's refined time (``_chain``; ``inf`` when unreachable) and its
+    start join, into the ``(points, roots)`` outputs."""
     stack = np.empty((64, 2))
-    for a in range(origins.shape[0]):
-        for b in range(targets.shape[0]):
-            pts, seg = _out_leg(
-                targets[b, 0],
-                targets[b, 1],
-                a,
-                origins,
+    for a in range(points.shape[0]):
+        for b in range(roots.shape[0]):
+            pts, seg, first, join, direct = _chain(
+                points[a, 0],
+                points[a, 1],
+                b,
+                roots,
                 times,
                 parent,
                 index,
@@ -997,22 +835,25 @@ def _out_legs(
                 oy,
                 cell,
                 kind,
-                nprm,
-                nuu,
-                nvv,
+                sprm,
+                suu,
+                svv,
                 prm,
                 uu,
                 vv,
                 speed,
+                reverse,
                 stack,
             )
-            if pts.shape[0] == 0:
-                out_time[a, b] = np.inf
-            else:
+            total = np.inf
+            if pts.shape[0] > 0:
                 total = 0.0
                 for t in seg:
                     total += t
-                out_time[a, b] = total
+            out_time[a, b] = total
+            out_first[a, b] = first
+            out_join[a, b] = join
+            out_direct[a, b] = direct
 
 
 def _frozen(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
@@ -1051,15 +892,76 @@ def _args(grid: AnyAngleGrid, reverse: bool = False) -> tuple:
     )
 
 
-def field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``(times, parent)`` of shape ``(k, n_free)`` for the ``(k, 2)`` target ``points``."""
+def _searches(
+    grid: AnyAngleGrid, points: np.ndarray, reverse: bool, threads: int | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(times, parent)``, ``(k, n_free)``: one search per point, the points shared out
+    over ``threads`` threads (each search writes its own rows: the same bits on any count)."""
     points = _frozen(np.reshape(points, (-1, 2)), np.float64)
     k, n = points.shape[0], grid.n_free
     times = np.empty((k, n))
     parent = np.empty((k, n), dtype=np.int32)
-    if k:
-        _fields(points, *_args(grid), times, parent)  # type: ignore[call-arg]
+    args = _args(grid, reverse=reverse)
+
+    def piece(lo: int, hi: int) -> None:
+        _fields(points[lo:hi], *args, times[lo:hi], parent[lo:hi])  # type: ignore[call-arg]
+
+    # One search per piece: a search is milliseconds, the dispatch microseconds.
+    run_pieces(k, piece, threads, per_thread=max(1, k))
     return times, parent
+
+
+def field_arrays(
+    grid: AnyAngleGrid, points: np.ndarray, threads: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(times, parent)`` of shape ``(k, n_free)`` for the ``(k, 2)`` target ``points``
+    (on ``threads`` threads, see `parallel.get_threads`)."""
+    return _searches(grid, points, False, threads)
+
+
+def _to_args(grid: AnyAngleGrid) -> tuple:
+    """The leg kernels' grid and current arguments for legs *to* the roots (time-to-go
+    fields): searched and refined in the true current."""
+    a = _args(grid)
+    return (*a[:9], *a[9:12], *a[9:12], a[12])
+
+
+def _out_args(grid: AnyAngleGrid) -> tuple:
+    """The same for legs *from* the roots (forward fields, searched in the reversed current)."""
+    true, back = _args(grid), _args(grid, reverse=True)
+    return (*true[:9], *back[9:12], *true[9:12], grid.speed)
+
+
+def _leg_table(
+    args: tuple,
+    times: np.ndarray,
+    parent: np.ndarray,
+    roots: np.ndarray,
+    points: np.ndarray,
+    reverse: bool,
+    threads: int | None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``_legs`` over ``points x roots``: ``(time, first, join, direct)``, each
+    ``(len(points), len(roots))``, the points shared out over ``threads`` threads (each leg
+    is refined alone: the same bits on any count)."""
+    pts = _frozen(np.reshape(points, (-1, 2)), np.float64)
+    rts = _frozen(np.reshape(roots, (-1, 2)), np.float64)
+    s, k = pts.shape[0], rts.shape[0]
+    out = (
+        np.empty((s, k)),
+        np.empty((s, k), dtype=np.int32),
+        np.empty((s, k)),
+        np.empty((s, k), dtype=np.bool_),
+    )
+    if s and k:
+        ft, fp = _frozen(times, np.float64), _frozen(parent, np.int32)
+
+        def piece(lo: int, hi: int) -> None:
+            rows = tuple(o[lo:hi] for o in out)
+            _legs(pts[lo:hi], rts, ft, fp, *args, reverse, *rows)  # type: ignore[call-arg]
+
+        run_pieces(s, piece, threads)
+    return out
 
 
 def leg_arrays(
@@ -1068,22 +970,12 @@ def leg_arrays(
     parent: np.ndarray,
     targets: np.ndarray,
     sources: np.ndarray,
+    threads: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """``(time, first_vertex, first_join, direct)``, each ``(s, k)``, of every leg from the
-    ``sources`` to the targets whose fields are ``times`` / ``parent``."""
-    src = _frozen(np.reshape(sources, (-1, 2)), np.float64)
-    tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
-    s, k = src.shape[0], tgt.shape[0]
-    out = (
-        np.empty((s, k)),
-        np.empty((s, k), dtype=np.int32),
-        np.empty((s, k)),
-        np.empty((s, k), dtype=np.bool_),
-    )
-    if s and k:
-        a = _args(grid)
-        _legs(src, tgt, _frozen(times, np.float64), _frozen(parent, np.int32), *a, *out)  # type: ignore[call-arg]
-    return out
+    ``sources`` to the targets whose fields are ``times`` / ``parent``; the sources shared
+    out over ``threads`` threads."""
+    return _leg_table(_to_args(grid), times, parent, targets, sources, False, threads)
 
 
 def leg_route(
@@ -1098,34 +990,28 @@ def leg_route(
     target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
     tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     p = np.asarray(start, dtype=float).reshape(2)
-    return _leg_route(
+    pts, seg, *_ = _chain(
         float(p[0]),
         float(p[1]),
         int(target_index),
         tgt,
         _frozen(fields_times, np.float64),
         _frozen(fields_parent, np.int32),
-        *_args(grid),
+        *_to_args(grid),
+        False,
+        np.empty((64, 2)),
     )
+    return pts, seg
 
 
-def origin_field_arrays(grid: AnyAngleGrid, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def origin_field_arrays(
+    grid: AnyAngleGrid, points: np.ndarray, threads: int | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """``(times, parent)`` of shape ``(k, n_free)``: the time *from* each of the ``(k, 2)``
     ``points`` to every cell (one forward search each, run as the time-to-go search in the
     reversed current), and the cell to step back to on the way from the origin (-1: the
-    origin itself)."""
-    points = _frozen(np.reshape(points, (-1, 2)), np.float64)
-    k, n = points.shape[0], grid.n_free
-    times = np.empty((k, n))
-    parent = np.empty((k, n), dtype=np.int32)
-    if k:
-        _fields(points, *_args(grid, reverse=True), times, parent)  # type: ignore[call-arg]
-    return times, parent
-
-
-def _out_args(grid: AnyAngleGrid) -> tuple:
-    true, back = _args(grid), _args(grid, reverse=True)
-    return (*true[:9], *back[9:12], *true[9:12], grid.speed)
+    origin itself); on ``threads`` threads."""
+    return _searches(grid, points, True, threads)
 
 
 def out_leg_arrays(
@@ -1134,17 +1020,13 @@ def out_leg_arrays(
     parent: np.ndarray,
     origins: np.ndarray,
     targets: np.ndarray,
+    threads: int | None = None,
 ) -> np.ndarray:
     """``(s, k)`` refined times of every leg from the ``s`` origins whose forward fields are
-    ``times`` / ``parent`` to the ``(k, 2)`` ``targets``; ``inf`` where unreachable."""
-    org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
-    tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
-    out = np.empty((org.shape[0], tgt.shape[0]))
-    if out.size:
-        _out_legs(
-            org, _frozen(times, np.float64), _frozen(parent, np.int32), tgt, *_out_args(grid), out
-        )  # type: ignore[call-arg]
-    return out
+    ``times`` / ``parent`` to the ``(k, 2)`` ``targets``; ``inf`` where unreachable. The
+    targets are shared out over ``threads`` threads (there are few origins per call)."""
+    table = _leg_table(_out_args(grid), times, parent, origins, targets, True, threads)[0]
+    return np.ascontiguousarray(table.T)
 
 
 def out_leg_route(
@@ -1159,14 +1041,15 @@ def out_leg_route(
     same computation as ``out_leg_arrays``; empty if unreachable."""
     org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
     q = np.asarray(end, dtype=float).reshape(2)
-    a = _out_args(grid)
-    return _out_leg(
+    pts, seg, *_ = _chain(
         float(q[0]),
         float(q[1]),
         int(origin_index),
         org,
         _frozen(times, np.float64),
         _frozen(parent, np.int32),
-        *a,
+        *_out_args(grid),
+        True,
         np.empty((64, 2)),
-    )  # type: ignore[call-arg]
+    )
+    return pts, seg

@@ -84,6 +84,7 @@ def cost_matrix(
     progress: Callable[[float], None] | None = None,
     target_ids: Sequence[str] | None = None,
     vehicle_ids: Sequence[str] | None = None,
+    threads: int | None = None,
 ) -> CostMatrix:
     """Build one planner per distinct speed and the ``(n + m, n)`` matrix for each.
 
@@ -97,6 +98,9 @@ def cost_matrix(
         Called with fractions in ``[0, 1]`` (``1.0`` last).
     target_ids, vehicle_ids : sequence of str, optional
         Names for error messages (default: indices).
+    threads : int, optional
+        Threads the any-angle searches and leg refinements run on (default
+        `parallel.get_threads`); the result is the same bit for bit on any count.
 
     Raises
     ------
@@ -132,14 +136,14 @@ def cost_matrix(
             check_positions(spec, vehicles, vehicle_ids, "vehicles", grid=graph.grid)
         if progress is not None:
             progress((2 * p + 1) / (steps + 1))
-        fld = target_fields(graph, targets)
+        fld = target_fields(graph, targets, threads)
         if isinstance(graph, AnyAngleGrid):
             # Columns from the targets, rows out of this speed's vehicles' starts.
             times[p] = np.inf
-            times[p, :n] = times_from(graph, fld, targets)
+            times[p, :n] = times_from(graph, fld, targets, threads)
             mine = np.flatnonzero(profiles == p)
-            out = origin_fields(graph, vehicles[mine])
-            times[p, n + mine] = times_to(graph, out, targets)
+            out = origin_fields(graph, vehicles[mine], threads)
+            times[p, n + mine] = times_to(graph, out, targets, threads)
             origins.append(out)
         else:
             times[p] = times_from(graph, fld, nodes)

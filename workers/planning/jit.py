@@ -5,10 +5,18 @@ owned by root, a read-only image) cannot write there. Unless the user chose
 ``NUMBA_CACHE_DIR``, the cache goes to ``DRIFTFLEET_NUMBA_CACHE_DIR``, else the user's cache
 directory (``$XDG_CACHE_HOME`` or ``~/.cache``)/driftfleet/numba, else a per-user folder in the
 temporary directory: the first of these that can be created and written.
+
+numba files a kernel's cache under a hash of its source file's absolute path, so a moved or
+second checkout (or a virtualenv at another path) compiled everything again. Here the
+kernels of this package are filed under a hash of the source file's *content* instead
+(`ContentCacheLocator`): any copy of the same code finds the same compiled kernels, and
+copies of different code do not overwrite each other. numba still checks its own key (the
+function's bytecode, the CPU, numba's version) before it loads a kernel.
 """
 
 from __future__ import annotations
 
+import hashlib
 import os
 import tempfile
 from pathlib import Path
@@ -42,5 +50,50 @@ def cache_dir() -> str:
 
 if not os.environ.get("NUMBA_CACHE_DIR"):
     numba.config.CACHE_DIR = cache_dir()  # type: ignore[attr-defined]
+
+_HERE = Path(__file__).resolve().parent
+
+
+def cache_subdir(source: str | os.PathLike[str]) -> str:
+    """The folder (inside numba's cache dir) of the kernels defined in ``source``: its name
+    and a hash of its content, not of where it lies."""
+    path = Path(source)
+    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:20]
+    return f"driftfleet-{path.stem}-{digest}"
+
+
+def _content_locator() -> type | None:
+    """numba's user-dir cache locator, filing this package's kernels by content (None if
+    this numba has no such class: its default, path-keyed, locator then applies)."""
+    try:
+        from numba.core import caching
+    except ImportError:  # pragma: no cover - numba without the caching module
+        return None
+    base = getattr(caching, "UserProvidedCacheLocator", None) or getattr(
+        caching, "_UserProvidedCacheLocator", None
+    )
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    if base is None or impl is None:  # pragma: no cover - a numba that moved them
+        return None
+
+    class ContentCacheLocator(base):  # type: ignore[misc, valid-type]
+        def __init__(self, py_func: object, py_file: str) -> None:
+            super().__init__(py_func, py_file)
+            self._cache_path = os.path.join(numba.config.CACHE_DIR, cache_subdir(py_file))
+
+        @classmethod
+        def from_function(cls, py_func: object, py_file: str) -> object:
+            try:
+                if Path(py_file).resolve().parent != _HERE:
+                    return None
+            except OSError:
+                return None
+            return super().from_function(py_func, py_file)
+
+    impl._locator_classes.insert(0, ContentCacheLocator)
+    return ContentCacheLocator
+
+
+ContentCacheLocator = _content_locator()
 
 njit = numba.njit

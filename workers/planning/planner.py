@@ -34,8 +34,12 @@ def build_planner(spec: PlanningSpec, speed: float, grid: CellGrid | None = None
     return build_anyangle(spec, speed, grid)
 
 
-def target_fields(planner: Planner, target_points: np.ndarray) -> TargetFields:
-    """Time-to-go fields for ``target_points`` (k, 2), fields independent per target.
+def target_fields(
+    planner: Planner, target_points: np.ndarray, threads: int | None = None
+) -> TargetFields:
+    """Time-to-go fields for ``target_points`` (k, 2), fields independent per target; the
+    any-angle searches on ``threads`` threads (default `parallel.get_threads`; the stencil
+    planner's scipy Dijkstra holds the GIL and runs on one).
 
     Raises
     ------
@@ -45,38 +49,51 @@ def target_fields(planner: Planner, target_points: np.ndarray) -> TargetFields:
     """
     if isinstance(planner, StencilGraph):
         return time_to_go.target_fields(planner, target_points)
-    return _anyangle_fields(planner, target_points, "targets", field_arrays)
+    return _anyangle_fields(planner, target_points, "targets", field_arrays, threads)
 
 
 def _anyangle_fields(
     planner: AnyAngleGrid,
     points_in: np.ndarray,
     kind: str,
-    search: Callable[[AnyAngleGrid, np.ndarray], tuple[np.ndarray, np.ndarray]],
+    search: Callable[[AnyAngleGrid, np.ndarray, int | None], tuple[np.ndarray, np.ndarray]],
+    threads: int | None,
 ) -> TargetFields:
     points = np.array(points_in, dtype=float).reshape(-1, 2)
     time_to_go.check_in_free_cells(planner, points, kind)
-    times, parent = search(planner, points)
+    times, parent = search(planner, points, threads)
     for arr in (times, parent, points):
         arr.setflags(write=False)
     return TargetFields(times, parent, points)
 
 
-def leg_choices(planner: Planner, fields: TargetFields, source_points: np.ndarray) -> LegChoices:
-    """How every leg from ``source_points`` to the targets of ``fields`` starts."""
+def leg_choices(
+    planner: Planner,
+    fields: TargetFields,
+    source_points: np.ndarray,
+    threads: int | None = None,
+) -> LegChoices:
+    """How every leg from ``source_points`` to the targets of ``fields`` starts (any-angle:
+    the legs refined on ``threads`` threads)."""
     if isinstance(planner, StencilGraph):
         return time_to_go.leg_choices(planner, fields, source_points)
     src = np.asarray(source_points, dtype=float).reshape(-1, 2)
     time_to_go.check_in_free_cells(planner, src, "sources")
     times, first, join, direct = leg_arrays(
-        planner, fields.times, fields.next_hop, fields.points, src
+        planner, fields.times, fields.next_hop, fields.points, src, threads
     )
     return LegChoices(times, first, join, direct)
 
 
-def times_from(planner: Planner, fields: TargetFields, source_points: np.ndarray) -> np.ndarray:
+def times_from(
+    planner: Planner,
+    fields: TargetFields,
+    source_points: np.ndarray,
+    threads: int | None = None,
+) -> np.ndarray:
     """Time (s) from each exact source point (s, 2) to each target of ``fields``: (s, k);
-    zero when a source is its target, ``inf`` for an unreachable pair.
+    zero when a source is its target, ``inf`` for an unreachable pair (any-angle: on
+    ``threads`` threads).
 
     Raises
     ------
@@ -84,13 +101,16 @@ def times_from(planner: Planner, fields: TargetFields, source_points: np.ndarray
         If a source is outside the region or in a blocked cell (path ``("sources", i,
         "position")``).
     """
-    return leg_choices(planner, fields, source_points).times
+    return leg_choices(planner, fields, source_points, threads).times
 
 
-def origin_fields(planner: Planner, origin_points: np.ndarray) -> TargetFields:
+def origin_fields(
+    planner: Planner, origin_points: np.ndarray, threads: int | None = None
+) -> TargetFields:
     """Forward fields: the time from each of the ``(k, 2)`` ``origin_points`` to every cell
     (any-angle planner only), for the legs out of a vehicle's start: one search per vehicle
     gives its legs to every target, so moving a vehicle costs one search, not one per target.
+    The searches run on ``threads`` threads.
 
     Raises
     ------
@@ -100,12 +120,18 @@ def origin_fields(planner: Planner, origin_points: np.ndarray) -> TargetFields:
     """
     if not isinstance(planner, AnyAngleGrid):
         raise TypeError("forward fields are an any-angle planner feature")
-    return _anyangle_fields(planner, origin_points, "sources", origin_field_arrays)
+    return _anyangle_fields(planner, origin_points, "sources", origin_field_arrays, threads)
 
 
-def times_to(planner: AnyAngleGrid, fields: TargetFields, target_points: np.ndarray) -> np.ndarray:
+def times_to(
+    planner: AnyAngleGrid,
+    fields: TargetFields,
+    target_points: np.ndarray,
+    threads: int | None = None,
+) -> np.ndarray:
     """Time (s) from each origin of the forward ``fields`` to each exact target point (k, 2):
-    (s, k), the refined legs ``route_from`` replays; ``inf`` for an unreachable pair.
+    (s, k), the refined legs ``route_from`` replays; ``inf`` for an unreachable pair; on
+    ``threads`` threads.
 
     Raises
     ------
@@ -115,4 +141,4 @@ def times_to(planner: AnyAngleGrid, fields: TargetFields, target_points: np.ndar
     """
     tgt = np.asarray(target_points, dtype=float).reshape(-1, 2)
     time_to_go.check_in_free_cells(planner, tgt, "targets")
-    return out_leg_arrays(planner, fields.times, fields.next_hop, fields.points, tgt)
+    return out_leg_arrays(planner, fields.times, fields.next_hop, fields.points, tgt, threads)

@@ -30,7 +30,23 @@ DEFAULT_MAINTENANCE_INTERVAL_S = 5
 """How often workers (idle or busy) look for abandoned jobs (rq: maintenance_interval, 600 s)."""
 
 
-class WorkerSettings(BaseSettings):
+class ThreadSettings(BaseSettings):
+    """``DRIFTFLEET_THREADS``: the threads one job plans with. Unset, each entry point picks
+    its default: the machine's cores for ``solve``, ``plot`` and the embedded executor, 1 in
+    an RQ worker (workers side by side would otherwise fight over the cores)."""
+
+    model_config = SettingsConfigDict(env_prefix="DRIFTFLEET_", extra="ignore")
+
+    threads: int | None = Field(
+        None, ge=1, le=1024, description="Threads one job plans with (unset: per entry point)"
+    )
+
+    def threads_or(self, default: int) -> int:
+        """The configured count, else ``default``."""
+        return self.threads if self.threads is not None else default
+
+
+class WorkerSettings(ThreadSettings):
     model_config = SettingsConfigDict(env_prefix="DRIFTFLEET_", extra="ignore")
 
     redis_url: str | None = Field(

@@ -1,0 +1,88 @@
+"""A fast first run: `driftfleet warm-up`, the kernel cache, and what a local solve imports."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from driftfleet.workers.planning import jit, warm_up
+
+from tests.helpers.processes import ROOT
+from tests.helpers.scenarios import small_scenario
+
+HEAVY = ("matplotlib", "xarray", "netCDF4", "fastapi", "uvicorn", "pyvrp", "httpx", "rq")
+
+
+def _python(code: str, **env: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        timeout=600,
+        env={**os.environ, **env},
+    )
+
+
+def test_a_local_solve_imports_no_plotting_netcdf_web_or_hgs_stack(tmp_path: Path) -> None:
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(small_scenario()))
+    code = (
+        "import json, sys, driftfleet\n"
+        f"fc = driftfleet.solve(json.load(open({str(path)!r})))\n"
+        "assert fc.summary.objective > 0\n"
+        f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))\n"
+    )
+    r = _python(code)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout.strip().splitlines()[-1]) == []
+
+
+def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
+    r = subprocess.run(
+        [sys.executable, "-m", "driftfleet", "warm-up"],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr
+    for name in warm_up.KERNELS:
+        assert name in r.stdout
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(small_scenario()))
+    # Every numba dispatcher of the planner, top-level or inner: none may compile.
+    code = (
+        "import json, numba, driftfleet\n"
+        "from driftfleet.workers.planning import anyangle, warm_up\n"
+        f"driftfleet.solve(json.load(open({str(path)!r})))\n"
+        "ds = [getattr(anyangle, n) for n in dir(anyangle)]\n"
+        "ds = [d for d in ds if isinstance(d, numba.core.registry.CPUDispatcher)]\n"
+        "misses = {d.__name__: sum(d.stats.cache_misses.values()) for d in ds}\n"
+        "hits = {n: sum(warm_up.kernels()[n].stats.cache_hits.values()) for n in warm_up.KERNELS}\n"
+        "print(json.dumps([misses, hits, warm_up.cached()]))\n"
+    )
+    r = _python(code)
+    assert r.returncode == 0, r.stderr
+    misses, hits, cached = json.loads(r.stdout.strip().splitlines()[-1])
+    assert not any(misses.values()), misses
+    assert all(hits.values()), hits  # each kernel the solve used came from the cache
+    assert cached
+
+
+def test_the_kernel_cache_is_filed_by_content_not_by_path(tmp_path: Path) -> None:
+    source = Path(jit.__file__).with_name("anyangle.py")
+    moved = tmp_path / "elsewhere" / "anyangle.py"
+    moved.parent.mkdir()
+    shutil.copy(source, moved)
+    assert jit.cache_subdir(moved) == jit.cache_subdir(source)
+    moved.write_text(source.read_text() + "\n# changed\n")
+    assert jit.cache_subdir(moved) != jit.cache_subdir(source)
+    from driftfleet.workers.planning import anyangle
+
+    where = anyangle._fields.stats.cache_path
+    assert Path(where).name == jit.cache_subdir(source)
