@@ -9,7 +9,9 @@ is reported from the minima (the least disturbed runs) and as the median of the 
 matrices of every run are checked equal bit for bit. Also the stencil planner, whose scipy
 Dijkstra holds the GIL (its ratio shows it). "CPU s per wall s" is the process's CPU time
 over the wall time of the threaded runs: near the thread count when the threads really ran
-side by side; on a machine shared with other work it is what the scheduler granted.
+side by side; on a machine shared with other work it is what the scheduler granted. "In
+threaded kernels" is the share of a one-thread run's CPU time inside the pieces shared out
+over threads, and "Amdahl bound" the speed-up it allows on an idle machine.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ import argparse
 import statistics
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -58,15 +61,43 @@ def timed(args: tuple, threads: int) -> tuple[float, float, np.ndarray]:
     """Wall seconds, CPU seconds of the process (all threads) and the matrix."""
     from driftfleet.workers.planning import cost_matrix
 
+    spec, targets, vehicles, speeds = args
     started, cpu = time.perf_counter(), time.process_time()
-    cm = cost_matrix(*args, threads=threads)
+    cm = cost_matrix(spec, targets, vehicles, speeds, threads=threads)
     return time.perf_counter() - started, time.process_time() - cpu, cm.times
+
+
+def parallel_fraction(args: tuple) -> float:
+    """Share of a one-thread run's CPU time spent in the pieces `parallel.run_pieces` shares
+    out (the GIL-free kernels): Amdahl's law then bounds the speed-up on ``N`` threads by
+    ``1 / (1 - f + f / N)``, a figure a busy machine does not distort."""
+    from driftfleet.workers.planning import anyangle
+
+    inside = [0.0]
+    original = anyangle.run_pieces
+
+    def timed_pieces(*a: Any, **k: Any) -> None:
+        started = time.process_time()
+        try:
+            original(*a, **k)
+        finally:
+            inside[0] += time.process_time() - started
+
+    anyangle.run_pieces = timed_pieces  # type: ignore[assignment]
+    try:
+        _, cpu, _ = timed(args, 1)
+    finally:
+        anyangle.run_pieces = original  # type: ignore[assignment]
+    return inside[0] / cpu
 
 
 def compare(planner: str, cell: float, threads: int, repeats: int) -> str:
     args = job(cell, planner)
     _, _, reference = timed(args, 1)  # compiles or loads the kernels; not counted
-    one, many, busy = [], [], []
+    f = parallel_fraction(args)
+    one: list[float] = []
+    many: list[float] = []
+    busy: list[float] = []
     for _ in range(repeats):
         for count, into in ((1, one), (threads, many)):
             seconds, cpu, times = timed(args, count)
@@ -80,7 +111,8 @@ def compare(planner: str, cell: float, threads: int, repeats: int) -> str:
     return (
         f"| {planner} | {ny} x {nx} | {min(one):.3f} / {statistics.median(one):.3f} | "
         f"{min(many):.3f} / {statistics.median(many):.3f} | {min(one) / min(many):.2f} | "
-        f"{statistics.median(pairs):.2f} | {max(busy):.2f} | yes |"
+        f"{statistics.median(pairs):.2f} | {max(busy):.2f} | {100 * f:.1f} % | "
+        f"{1 / (1 - f + f / threads):.2f} | yes |"
     )
 
 
@@ -90,8 +122,9 @@ def run(repeats: int, threads: int, cell: float, planners: list[str]) -> str:
         f"{repeats} alternated repeats (min / median seconds).",
         "",
         f"| planner | cells | 1 thread (s) | {threads} threads (s) | speed-up of minima | "
-        "median pair speed-up | CPU s per wall s (max) | bit for bit |",
-        "|---|---|---|---|---|---|---|---|",
+        "median pair speed-up | CPU s per wall s (max) | in threaded kernels | Amdahl bound | "
+        "bit for bit |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     lines += [compare(p, cell, threads, repeats) for p in planners]
     return "\n".join(lines) + "\n"

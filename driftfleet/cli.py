@@ -157,7 +157,8 @@ def cmd_warm_up(args: argparse.Namespace) -> int:
     seconds = time.perf_counter() - started
     for name, how in report.items():
         print(f"{name:<12} {how}")
-    where = jit.numba.config.CACHE_DIR or "(memory only: no writable cache directory)"
+    chosen = getattr(jit.numba.config, "CACHE_DIR", "")
+    where = chosen or "(memory only: no writable cache directory)"
     print(f"planner kernels ready in {seconds:.1f} s; numba cache: {where}")
     return 0
 

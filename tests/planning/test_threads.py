@@ -77,3 +77,19 @@ def test_pieces_cover_the_range_once_and_errors_surface() -> None:
 
     with pytest.raises(ValueError, match="piece 50"):
         parallel.run_pieces(103, fail, threads=2)
+
+
+def test_driftfleet_threads_is_read_at_the_edges_with_per_entry_point_defaults(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from driftfleet.workers.runtime.settings import ThreadSettings, WorkerSettings
+    from pydantic import ValidationError
+
+    monkeypatch.delenv("DRIFTFLEET_THREADS", raising=False)
+    assert ThreadSettings().threads_or(planning.machine_threads()) == planning.machine_threads()
+    assert WorkerSettings().threads_or(1) == 1  # an RQ worker's default
+    monkeypatch.setenv("DRIFTFLEET_THREADS", "3")
+    assert ThreadSettings().threads_or(1) == 3 and WorkerSettings().threads == 3
+    monkeypatch.setenv("DRIFTFLEET_THREADS", "0")
+    with pytest.raises(ValidationError, match="threads"):
+        ThreadSettings()

@@ -990,7 +990,7 @@ def leg_route(
     target ``target_index``, the same computation as ``leg_arrays``; empty if unreachable."""
     tgt = _frozen(np.reshape(targets, (-1, 2)), np.float64)
     p = np.asarray(start, dtype=float).reshape(2)
-    pts, seg, *_ = _chain(
+    pts, seg, *_ = _chain(  # type: ignore[call-arg]
         float(p[0]),
         float(p[1]),
         int(target_index),
@@ -1041,7 +1041,7 @@ def out_leg_route(
     same computation as ``out_leg_arrays``; empty if unreachable."""
     org = _frozen(np.reshape(origins, (-1, 2)), np.float64)
     q = np.asarray(end, dtype=float).reshape(2)
-    pts, seg, *_ = _chain(
+    pts, seg, *_ = _chain(  # type: ignore[call-arg]
         float(q[0]),
         float(q[1]),
         int(origin_index),

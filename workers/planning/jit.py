@@ -79,7 +79,8 @@ def _content_locator() -> type | None:
     class ContentCacheLocator(base):  # type: ignore[misc, valid-type]
         def __init__(self, py_func: object, py_file: str) -> None:
             super().__init__(py_func, py_file)
-            self._cache_path = os.path.join(numba.config.CACHE_DIR, cache_subdir(py_file))
+            where = numba.config.CACHE_DIR  # type: ignore[attr-defined]
+            self._cache_path = os.path.join(where, cache_subdir(py_file))
 
         @classmethod
         def from_function(cls, py_func: object, py_file: str) -> object:

@@ -119,8 +119,8 @@ def run_pieces(
             for _ in todo:
                 pass
     for helper in helpers:
-        exc = helper.exception()
-        if exc is not None and error is None:
-            error = exc
+        failed = helper.exception()
+        if failed is not None and error is None:
+            error = failed
     if error is not None:
         raise error
