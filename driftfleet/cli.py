@@ -369,7 +369,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return paper_main(args)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(with_bench: bool = True) -> argparse.ArgumentParser:
+    """The command's parser; without ``with_bench`` the ``bench paper`` options are left out
+    (so that other commands do not import the study)."""
     parser = argparse.ArgumentParser(prog="driftfleet", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -472,15 +474,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True)
     paper = bench.add_parser("paper", help="rerun Section 7 of the paper")
-    from driftfleet.paper.study import add_arguments
+    if with_bench:  # the study's module loads numpy and the paper's scenarios: only for it
+        from driftfleet.paper.study import add_arguments
 
-    add_arguments(paper)
+        add_arguments(paper)
     paper.set_defaults(func=cmd_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else argv
+    args = build_parser(with_bench="bench" in words[:1]).parse_args(argv)
     try:
         return int(args.func(args))
     except (OSError, json.JSONDecodeError) as exc:

@@ -14,7 +14,18 @@ from driftfleet.workers.planning import jit, warm_up
 from tests.helpers.processes import ROOT
 from tests.helpers.scenarios import small_scenario
 
-HEAVY = ("matplotlib", "xarray", "netCDF4", "fastapi", "uvicorn", "pyvrp", "httpx", "rq")
+HEAVY = (
+    "matplotlib",
+    "xarray",
+    "netCDF4",
+    "fastapi",
+    "uvicorn",
+    "pyvrp",
+    "httpx",
+    "rq",
+    "scipy.optimize",
+    "driftfleet.paper.study",
+)
 
 
 def _python(code: str, **env: str) -> subprocess.CompletedProcess[str]:
@@ -86,3 +97,28 @@ def test_the_kernel_cache_is_filed_by_content_not_by_path(tmp_path: Path) -> Non
 
     where = anyangle._fields.stats.cache_path
     assert Path(where).name == jit.cache_subdir(source)
+
+
+def test_the_bound_uses_scipys_own_assignment_solver_without_scipy_optimize() -> None:
+    code = (
+        "import sys\n"
+        "from driftfleet.workers.assignment.lsap import linear_sum_assignment as f\n"
+        "assert 'scipy.optimize' not in sys.modules\n"
+        "import scipy.optimize\n"
+        "assert scipy.optimize.linear_sum_assignment is f\n"
+        "print('same')\n"
+    )
+    r = _python(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "same"
+
+
+def test_the_cli_does_not_import_the_paper_study_for_other_commands() -> None:
+    r = _python(
+        "import sys\n"
+        "from driftfleet import cli\n"
+        "cli.build_parser(with_bench=False).parse_args(['warm-up'])\n"
+        "print('driftfleet.paper.study' in sys.modules)\n"
+    )
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == "False"

@@ -27,9 +27,9 @@ capabilities, the total-time bound the sum.
 from __future__ import annotations
 
 import numpy as np
+from driftfleet.workers.assignment.lsap import linear_sum_assignment
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, split, sub_costs
-from scipy.optimize import linear_sum_assignment
 
 
 def prim_bound(costs: SubCosts) -> float:
