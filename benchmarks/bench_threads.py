@@ -83,11 +83,11 @@ def parallel_fraction(args: tuple) -> float:
         finally:
             inside[0] += time.process_time() - started
 
-    anyangle.run_pieces = timed_pieces  # type: ignore[assignment]
+    anyangle.run_pieces = timed_pieces
     try:
         _, cpu, _ = timed(args, 1)
     finally:
-        anyangle.run_pieces = original  # type: ignore[assignment]
+        anyangle.run_pieces = original
     return inside[0] / cpu
 
 

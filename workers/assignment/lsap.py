@@ -33,7 +33,7 @@ def _load() -> Callable[..., Any]:
                     spec.loader.exec_module(module)
                     solver = module.linear_sum_assignment
                     sys.modules[_NAME] = module
-                    return solver  # type: ignore[no-any-return]
+                    return solver
         except (ImportError, AttributeError, OSError):
             pass
     from scipy.optimize import linear_sum_assignment
