@@ -960,7 +960,8 @@ def _leg_table(
             rows = tuple(o[lo:hi] for o in out)
             _legs(pts[lo:hi], rts, ft, fp, *args, reverse, *rows)  # type: ignore[call-arg]
 
-        run_pieces(s, piece, threads)
+        # One point's legs per piece (milliseconds each): the threads finish together.
+        run_pieces(s, piece, threads, per_thread=max(1, s))
     return out
 
 
