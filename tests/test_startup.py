@@ -122,3 +122,14 @@ def test_the_cli_does_not_import_the_paper_study_for_other_commands() -> None:
     )
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == "False"
+
+
+def test_the_progress_bar_waits_for_the_planner_only_when_a_job_uses_its_kernels() -> None:
+    from driftfleet.cli import _needs_kernels
+
+    scenario = small_scenario()
+    assert _needs_kernels(scenario)
+    assert not _needs_kernels({**scenario, "grid": {**scenario["grid"], "planner": "stencil"}})
+    assert not _needs_kernels({**scenario, "cost_matrix": {"nodes": [], "times": []}})
+    warm_up.warm_up()
+    assert warm_up.cached()  # once warmed up, the label says "loading", not "compiling"
