@@ -127,11 +127,26 @@ def _solve_locally(
 
     from driftfleet.inprocess import solve
     from driftfleet.workers.errors import MissionError
+    from driftfleet.workers.pipeline.context import COST_MATRIX_SHARE
 
     show = not quiet and sys.stderr.isatty()
     with tqdm(total=1.0, disable=not show, unit="job", bar_format="{l_bar}{bar}| {elapsed}") as bar:
+        if _needs_kernels(request["scenario"]):
+            from driftfleet.workers.planning import warm_up
+
+            # Say what the first run waits for: numba compiles the planner once (then it is
+            # loaded from the cache in about a second).
+            bar.set_description(
+                "loading the planner"
+                if warm_up.cached()
+                else "compiling the planner (first run only, about 20 s)"
+            )
+            warm_up.warm_up()
 
         def progress(fraction: float) -> None:
+            bar.set_description(
+                "planning paths" if fraction < COST_MATRIX_SHARE else "assigning", refresh=False
+            )
             bar.n = round(fraction, 3)
             bar.refresh()
 
@@ -167,6 +182,31 @@ def write_geojson(fc: dict[str, Any], out: str) -> None:
     crs = fc.get("summary", {}).get("crs", "local")
     if crs != "EPSG:4326" and out.lower().endswith((".geojson", ".geo.json")):
         print(LOCAL_GEOJSON_WARNING.format(out=out), file=sys.stderr)
+
+
+def _needs_kernels(scenario: Any) -> bool:
+    """Whether solving ``scenario`` runs the any-angle planner's numba kernels (not for a
+    given cost matrix or the stencil planner)."""
+    if not isinstance(scenario, dict) or scenario.get("cost_matrix") is not None:
+        return False
+    grid = scenario.get("grid")
+    return not (isinstance(grid, dict) and grid.get("planner") == "stencil")
+
+
+def cmd_warm_up(args: argparse.Namespace) -> int:
+    import time
+
+    from driftfleet.workers.planning import jit, warm_up
+
+    started = time.perf_counter()
+    report = warm_up.warm_up()
+    seconds = time.perf_counter() - started
+    for name, how in report.items():
+        print(f"{name:<12} {how}")
+    chosen = getattr(jit.numba.config, "CACHE_DIR", "")
+    where = chosen or "(memory only: no writable cache directory)"
+    print(f"planner kernels ready in {seconds:.1f} s; numba cache: {where}")
+    return 0
 
 
 def write_output(fc: dict[str, Any], out: str, fmt: str, firmware: str = "ardupilot") -> list[str]:
@@ -289,9 +329,13 @@ def cmd_worker(args: argparse.Namespace) -> int:
     # ~0.5 s of imports and ~1 s of kernel loading.
     import driftfleet.workers.pipeline
     import driftfleet.workers.runtime.jobs  # noqa: F401
+    from driftfleet.workers.planning.parallel import set_threads
     from driftfleet.workers.planning.warm_up import warm_up
 
     warm_up()
+    # One thread per job unless DRIFTFLEET_THREADS says otherwise: several workers on one
+    # machine would otherwise fight over its cores (the fan-out shares a job among them).
+    set_threads(settings.threads_or(1))
 
     connection = Redis.from_url(settings.redis_url)
     queue = Queue(
@@ -435,7 +479,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return paper_main(args)
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(with_bench: bool = True) -> argparse.ArgumentParser:
+    """The command's parser; without ``with_bench`` the ``bench paper`` options are left out
+    (so that other commands do not import the study)."""
     parser = argparse.ArgumentParser(prog="driftfleet", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -532,6 +578,11 @@ def build_parser() -> argparse.ArgumentParser:
         )
         p.add_argument("--api-key", default=None, help=f"default: ${API_KEY_ENV}")
 
+    p = sub.add_parser(
+        "warm-up", help="compile the planner's kernels into numba's cache ahead of the first job"
+    )
+    p.set_defaults(func=cmd_warm_up)
+
     p = sub.add_parser("submit", help="submit a scenario to a running service through the SDK")
     add_request_args(p)
     add_service_args(p)
@@ -566,15 +617,17 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks")
     bench = p.add_subparsers(dest="bench", required=True)
     paper = bench.add_parser("paper", help="rerun Section 7 of the paper")
-    from driftfleet.paper.study import add_arguments
+    if with_bench:  # the study's module loads numpy and the paper's scenarios: only for it
+        from driftfleet.paper.study import add_arguments
 
-    add_arguments(paper)
+        add_arguments(paper)
     paper.set_defaults(func=cmd_bench)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    words = sys.argv[1:] if argv is None else argv
+    args = build_parser(with_bench="bench" in words[:1]).parse_args(argv)
     try:
         return int(args.func(args))
     except (OSError, json.JSONDecodeError) as exc:

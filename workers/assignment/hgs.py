@@ -42,10 +42,9 @@ import time
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import pyvrp
 from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
@@ -53,9 +52,9 @@ from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.scheduled_insertion import scheduled_insertion_routes
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
-from pyvrp.exceptions import PenaltyBoundWarning
-from pyvrp.search import NeighbourhoodParams
-from pyvrp.stop import MaxIterations, MaxRuntime
+
+if TYPE_CHECKING:
+    import pyvrp
 
 SCALE_TOP = 10_000_000
 PROHIBITIVE = 10**12  # beats any sum of finite scaled legs, far below int64 overflow
@@ -133,6 +132,8 @@ class _ReportingStop:
 
 def build_data(costs: SubCosts) -> tuple[pyvrp.ProblemData, float]:
     """The PyVRP instance of one sub-problem and the seconds-to-integer scale factor."""
+    import pyvrp  # PyVRP loads with the first HGS job, not with every solve
+
     n, mq = costs.n, costs.m
     finite = np.concatenate([costs.start.ravel(), costs.between.ravel()])
     finite = finite[np.isfinite(finite)]
@@ -174,6 +175,8 @@ def _scaled(
 def build_constrained_data(costs: SubCosts, limit: float = np.inf) -> pyvrp.ProblemData:
     """The PyVRP instance of one sub-problem with service durations, one end depot per
     vehicle and shift durations ``min(endurance, limit)`` (module docstring)."""
+    import pyvrp
+
     n, mq = costs.n, costs.m
     finite = np.concatenate(
         [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
@@ -362,6 +365,8 @@ def scheduled_routes(
             if report is not None:
                 report(min(1.0, (done[0] + f) / runs))
 
+        from pyvrp.exceptions import PenaltyBoundWarning
+
         data = build_scheduled_data(costs, limit, weight)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PenaltyBoundWarning)
@@ -446,6 +451,10 @@ def _run(
     start: list[list[int]] | None,
     report: Callable[[float], None] | None,
 ) -> tuple[pyvrp.Solution, int]:
+    import pyvrp
+    from pyvrp.search import NeighbourhoodParams
+    from pyvrp.stop import MaxIterations, MaxRuntime
+
     n = costs.n
     init = None
     if start is not None:
@@ -485,6 +494,8 @@ def limited_routes(
 ) -> tuple[list[list[int]] | None, int]:
     """One PyVRP run minimising the total time with every route within ``min(endurance,
     limit)``; local routes (``None`` if PyVRP found none feasible) and the iterations."""
+    from pyvrp.exceptions import PenaltyBoundWarning
+
     data = build_constrained_data(costs, limit)
     with warnings.catch_warnings():
         # Bisection probes limits that may well be infeasible; PyVRP's warning that its
@@ -662,6 +673,8 @@ def _share_scheduled_makespan(
 
     def span_of(costs: SubCosts, routes: list[list[int]]) -> float:
         return max(costs.finish(v, r) for v, r in enumerate(routes))
+
+    from pyvrp.exceptions import PenaltyBoundWarning
 
     span = max(span_of(costs, local) for _, costs, local in solved)
     iterations = 0
