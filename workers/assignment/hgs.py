@@ -226,6 +226,8 @@ def build_scheduled_data(
     """The PyVRP instance of one sub-problem with time windows, release times and prizes
     (see :func:`scheduled_routes`); every route must finish by ``limit``, prizes count
     ``weight`` times."""
+    import pyvrp
+
     n, mq = costs.n, costs.m
     finite = np.concatenate(
         [costs.start.ravel(), costs.between.ravel(), costs.end.ravel(), costs.service]
