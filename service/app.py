@@ -10,10 +10,12 @@ from typing import Any
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.service.backends import make_backend
 from driftfleet.service.bodies import BodyValidator
+from driftfleet.service.dataset_readers import DatasetReaders
 from driftfleet.service.errors import install_error_handlers
 from driftfleet.service.limits import BodyLimits
 from driftfleet.service.routes import api_router
 from driftfleet.service.settings import Settings, get_settings
+from driftfleet.workers.geo import netcdf_limits
 from fastapi import FastAPI
 from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
 from fastapi.responses import HTMLResponse, Response
@@ -68,6 +70,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         yield
         app.state.backend.close()
         app.state.body_validator.close()
+        app.state.dataset_readers.close()
 
     app = FastAPI(
         title="driftfleet",
@@ -84,6 +87,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.backend = make_backend(settings)
     app.state.body_validator = BodyValidator(settings)
+    limits = settings.dataset_limits()
+    # The embedded executor reads the datasets its jobs name in this process: same bounds.
+    netcdf_limits.configure(limits)
+    app.state.dataset_readers = DatasetReaders(
+        settings.dataset_processes,
+        settings.dataset_queue,
+        settings.dataset_read_timeout_s,
+        limits,
+        settings.retry_after_s,
+    )
     app.include_router(api_router)
     _install_docs(app)
     _install_openapi(app, settings)

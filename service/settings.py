@@ -47,6 +47,15 @@ class Settings(WorkerSettings):
     validation_queue: int = Field(
         16, ge=0, le=1024, description="Large bodies that may wait for one; more: 503"
     )
+    dataset_processes: int = Field(
+        2, gt=0, le=64, description="Processes reading uploaded NetCDF files (one file each)"
+    )
+    dataset_queue: int = Field(
+        8, ge=0, le=1024, description="Uploads that may wait for a reader; more: 503"
+    )
+    dataset_read_timeout_s: float = Field(
+        20.0, gt=0, description="Time budget of reading one upload (then 422; reader killed)"
+    )
     headers_timeout_s: float = Field(
         10.0, gt=0, description="Time a connection has to send a request's headers"
     )

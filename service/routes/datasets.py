@@ -7,11 +7,14 @@ from typing import Any
 
 from driftfleet.schemas.scenario import DATASET_ID_PATTERN
 from driftfleet.service.backends import Backend
+from driftfleet.service.dataset_readers import DatasetReaders
 from driftfleet.service.errors import ServiceError, refuse_unknown_query, responses
 from driftfleet.service.security import Owner
-from driftfleet.workers.geo import currents, datasets
+from driftfleet.workers.geo import datasets
+from driftfleet.workers.geo.netcdf_limits import DatasetLimits
 from driftfleet_client.models import DatasetInfo
 from fastapi import APIRouter, Depends, Request, Response
+from pydantic import ValidationError
 from starlette.concurrency import run_in_threadpool
 
 router = APIRouter(
@@ -19,6 +22,23 @@ router = APIRouter(
 )
 
 DATASET_ID = re.compile(DATASET_ID_PATTERN)
+_LIMITS = DatasetLimits()
+UPLOAD_DESCRIPTION = f"""Stores a NetCDF file of currents and answers what it holds.
+
+The file's header is checked before any of its data is read; past any of these limits the
+upload is 422 `dataset_too_large` (defaults; the settings name each):
+
+- grid nodes of one time/depth slice of any variable: {_LIMITS.max_nodes:,}
+  (`DRIFTFLEET_DATASET_MAX_NODES`)
+- variables, coordinates included: {_LIMITS.max_variables} (`DRIFTFLEET_DATASET_MAX_VARIABLES`)
+- length of any dimension: {_LIMITS.max_dimension:,} (`DRIFTFLEET_DATASET_MAX_DIMENSION`)
+- time steps: {_LIMITS.max_time_steps:,} (`DRIFTFLEET_DATASET_MAX_TIME_STEPS`)
+- decompressed bytes of one HDF5 chunk: {_LIMITS.max_chunk_bytes:,}
+  (`DRIFTFLEET_DATASET_MAX_CHUNK_BYTES`)
+
+Reading one file may take 20 s (`DRIFTFLEET_DATASET_READ_TIMEOUT_S`, then 422
+`dataset_read_timeout`). Longitudes and latitudes must be finite, latitudes within +-90.
+Workers apply the same header limits to the datasets jobs name."""
 
 
 def _store(request: Request) -> datasets.DatasetStore:
@@ -48,11 +68,17 @@ def _store(request: Request) -> datasets.DatasetStore:
             503,
             descriptions={
                 413: "File over DRIFTFLEET_MAX_DATASET_BYTES (default 64 MiB)",
-                422: "Not NetCDF, or no recognisable current; the message says what was looked for",
+                422: "Not NetCDF, no recognisable current (the message says what was looked "
+                "for), non-finite or out-of-range coordinates, a header declaring more than "
+                "a limit (code dataset_too_large), or a read over the time budget (code "
+                "dataset_read_timeout)",
+                503: "Every dataset reader busy and the waiting line full; retry after "
+                "Retry-After seconds",
             },
         ),
     },
     summary="Upload ocean currents (NetCDF classic or NetCDF-4)",
+    description=UPLOAD_DESCRIPTION,
     openapi_extra={
         "requestBody": {
             "required": True,
@@ -69,20 +95,26 @@ def _store(request: Request) -> datasets.DatasetStore:
 async def upload(request: Request, response: Response, owner: Owner) -> Any:
     data = await request.body()
     dataset_id = datasets.dataset_id(data)
+    # Read in a reader process, within a time budget (service.dataset_readers): the HDF5
+    # library never runs in the API's process, and a slow file delays no other upload.
+    readers: DatasetReaders = request.app.state.dataset_readers
+    meta = await readers.info(data, dataset_id)
     try:
-        # Decoding a NetCDF file takes a while: off the event loop.
-        meta = await run_in_threadpool(currents.info, data, dataset_id)
-    except currents.DatasetError as exc:
+        # The answer is validated before anything is stored: what cannot be answered (a NaN
+        # bound) is refused now, never stored to fail on every GET.
+        answer = DatasetInfo.model_validate(meta)
+    except ValidationError as exc:
+        message = f"the file's metadata is not valid: {exc.errors()[0].get('msg', '')}"
         raise ServiceError(
             422,
-            exc.code,
-            exc.message,
+            "invalid_dataset",
+            message,
             ["body"],
-            detail=[{"loc": ["body"], "msg": exc.message, "type": exc.code}],
+            detail=[{"loc": ["body"], "msg": message, "type": "invalid_dataset"}],
         ) from None
     await run_in_threadpool(_store(request).put, dataset_id, data, meta, owner)
     response.headers["Location"] = f"/v1/datasets/{dataset_id}"
-    return DatasetInfo.model_validate(meta)
+    return answer
 
 
 @router.get(

@@ -134,4 +134,7 @@ def test_global_grid_with_both_0_and_360_reads() -> None:
     lon = np.linspace(0, 360, ds.sizes["longitude"])
     ds = ds.assign_coords(longitude=("longitude", lon, ds["longitude"].attrs))
     data = currents.read(to_bytes(ds))
-    assert data.lon.size == ds.sizes["longitude"] - 1 and data.lon[0] == -180.0
+    # 0 and 360 are one column; the axis wraps around (its first column again at +360), so
+    # points between its last and first longitude are interpolated too.
+    assert data.lon.size == ds.sizes["longitude"] and data.lon[0] == -180.0
+    assert data.lon[-1] == 180.0 and np.array_equal(data.u[:, 0], data.u[:, -1], equal_nan=True)

@@ -7,6 +7,12 @@ axis (the nearest instant is chosen, default the first) and depth axis (nearest,
 shallowest); units m/s or cm/s. Land is wherever the data has no value (NaN, ``_FillValue``,
 ``missing_value``: xarray masks them all to NaN).
 
+Longitudes may cross the antimeridian (170E..170W): the axis is kept contiguous from the
+west edge of the data (170..190), points are wrapped onto it, and nothing is interpolated
+across a gap in the data; a global axis wraps around. Coordinates must be finite, latitudes
+within +-90. Before anything is read the header's declared sizes are checked
+(`netcdf_limits`), and every netCDF4/HDF5 call holds one process-wide lock.
+
 Sampling is bilinear in longitude/latitude over the four surrounding nodes; nodes without a
 value drop out and the weights of the others are renormalised, so the water next to a coast
 keeps its current instead of being averaged with zeros. A point *is land* when its nearest node
@@ -24,6 +30,13 @@ from typing import Any
 
 import numpy as np
 from driftfleet.workers.errors import InvalidInputError
+from driftfleet.workers.geo.netcdf_limits import (
+    HDF5_LOCK,
+    DatasetLimits,
+    DeclaredSizeError,
+    check_declared,
+    configured,
+)
 
 STANDARD_NAMES = (
     ("eastward_sea_water_velocity", "northward_sea_water_velocity"),
@@ -51,8 +64,9 @@ UNIT_SCALES = {
     "centimeters/second": 0.01,
 }
 """Velocity units understood (lower case), and their factor to m/s; no units means m/s."""
-MAX_SLICE_NODES = 16_000_000
+MAX_SLICE_NODES = DatasetLimits().max_nodes
 """Nodes of one time/depth slice (two float64 arrays of this size, 256 MB)."""
+AXIS_NAMES = {"lon": "longitude", "lat": "latitude"}
 LON_NAMES = ("longitude", "lon", "nav_lon", "x")
 LAT_NAMES = ("latitude", "lat", "nav_lat", "y")
 TIME_NAMES = ("time", "t", "time_counter")
@@ -66,10 +80,17 @@ class DatasetError(InvalidInputError):
     code = "invalid_dataset"
 
 
+class DatasetTooLargeError(DatasetError):
+    """The file's header declares more than a `DatasetLimits` bound (nothing was read)."""
+
+    code = "dataset_too_large"
+
+
 @dataclass(frozen=True, eq=False)
 class CurrentSlice:
     """One time and depth of a dataset: ``u[j, i], v[j, i]`` (m/s, NaN = no data) at
-    ``(lon[i], lat[j])``, both axes strictly increasing, longitudes in [-180, 180)."""
+    ``(lon[i], lat[j])``, both axes strictly increasing; ``lon[0]`` in [-180, 180) and the
+    axis contiguous from there (it passes 180 when the data crosses the antimeridian)."""
 
     lon: np.ndarray
     lat: np.ndarray
@@ -80,9 +101,23 @@ class CurrentSlice:
     def bounds(self) -> tuple[float, float, float, float]:
         return float(self.lon[0]), float(self.lat[0]), float(self.lon[-1]), float(self.lat[-1])
 
+    def wrap(self, lon: np.ndarray) -> np.ndarray:
+        """Longitudes (any turn) as the axis's: in [lon[0], lon[0] + 360)."""
+        x = np.asarray(lon, dtype=float)
+        return self.lon[0] + np.mod(x - self.lon[0], 360.0)
+
+    def covers(self, lonlat: np.ndarray, tol: float = 0.0) -> np.ndarray:
+        """Whether each [lon, lat] point lies within the data's longitudes and latitudes."""
+        p = np.asarray(lonlat, dtype=float).reshape(-1, 2)
+        # Eastward distance from a hair west of the first longitude, whatever the turn.
+        east = np.mod(p[:, 0] - (self.lon[0] - tol), 360.0)
+        y = p[:, 1]
+        span = self.lon[-1] - self.lon[0] + 2 * tol
+        return (east <= span) & (y >= self.lat[0] - tol) & (y <= self.lat[-1] + tol)
+
     def _cells(self, lonlat: np.ndarray) -> tuple[np.ndarray, ...]:
         p = np.asarray(lonlat, dtype=float).reshape(-1, 2)
-        x, y = p[:, 0], p[:, 1]
+        x, y = self.wrap(p[:, 0]), p[:, 1]
         i = np.clip(np.searchsorted(self.lon, x, side="right") - 1, 0, self.lon.size - 2)
         j = np.clip(np.searchsorted(self.lat, y, side="right") - 1, 0, self.lat.size - 2)
         tx = (x - self.lon[i]) / (self.lon[i + 1] - self.lon[i])
@@ -129,29 +164,44 @@ class CurrentSlice:
 
 
 @contextmanager
-def opened(data: bytes) -> Iterator[Any]:
+def opened(
+    data: bytes,
+    limits: DatasetLimits | None = None,
+    named: dict[str, tuple[str | int, ...]] | None = None,
+    path: tuple[str | int, ...] = ("field",),
+) -> Iterator[Any]:
     """The NetCDF bytes (classic or NetCDF-4) as a lazy xarray Dataset: only what is used
-    (coordinates, one slice) is ever read, so a small compressed file cannot balloon."""
+    (coordinates, one slice) is ever read, and only once the header's declared sizes passed
+    ``limits``, so a small compressed file cannot balloon. The HDF5 lock is held throughout.
+
+    ``path`` is where an error points; ``named`` maps variables a request chose by name to
+    their own path (a job's ``field.u``), so a refusal names the field that chose the culprit.
+    """
     import xarray as xr
 
     # The netCDF4 library reads both formats but only from a path: a private temporary file.
-    fd, path = tempfile.mkstemp(suffix=".nc")
+    fd, tmp = tempfile.mkstemp(suffix=".nc")
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
-        try:
-            ds = xr.open_dataset(
-                path, engine="netcdf4", mask_and_scale=True, decode_times=True, cache=False
-            )
-        except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
-            reason = str(exc).replace(repr(path), "the file").replace(path, "the file")
-            raise DatasetError(
-                f"not a readable NetCDF file (classic or NetCDF-4): {reason}"[:300], ("field",)
-            ) from None
-        with ds:
-            yield ds
+        with HDF5_LOCK:
+            try:
+                check_declared(tmp, limits or configured())
+                ds = xr.open_dataset(
+                    tmp, engine="netcdf4", mask_and_scale=True, decode_times=True, cache=False
+                )
+            except DeclaredSizeError as exc:
+                where = (named or {}).get(exc.variable or "", path)
+                raise DatasetTooLargeError(exc.message, where) from None
+            except Exception as exc:  # netCDF4 raises OSError, ValueError, KeyError... on junk
+                reason = str(exc).replace(repr(tmp), "the file").replace(tmp, "the file")
+                raise DatasetError(
+                    f"not a readable NetCDF file (classic or NetCDF-4): {reason}"[:300], path
+                ) from None
+            with ds:
+                yield ds
     finally:
-        os.unlink(path)
+        os.unlink(tmp)
 
 
 def velocity_names(ds: Any, u: str | None = None, v: str | None = None) -> tuple[str, str]:
@@ -222,17 +272,18 @@ def _axes(ds: Any, var: str) -> dict[str, str]:
             )
         roles[role] = str(dim)
     for needed in ("lon", "lat"):
+        axis = AXIS_NAMES[needed]
         if needed in roles and roles[needed] not in ds.coords:
             raise DatasetError(
-                f"variable {var!r} has a {needed}itude dimension {roles[needed]!r} without a 1-D "
-                f"{needed}itude coordinate (curvilinear grids are not supported: regrid to "
+                f"variable {var!r} has a {axis} dimension {roles[needed]!r} without a 1-D "
+                f"{axis} coordinate (curvilinear grids are not supported: regrid to "
                 "1-D longitude/latitude first)",
                 ("field",),
             )
         if needed not in roles:
             raise DatasetError(
-                f"variable {var!r} has no {needed}itude dimension (looked for a 1-D coordinate "
-                f"with standard_name {needed}itude, units degrees_"
+                f"variable {var!r} has no {axis} dimension (looked for a 1-D coordinate "
+                f"with standard_name {axis}, units degrees_"
                 f"{'east' if needed == 'lon' else 'north'} or a name in "
                 f"{LON_NAMES if needed == 'lon' else LAT_NAMES}); dims are {ds[var].dims}",
                 ("field",),
@@ -251,19 +302,46 @@ def _iso(values: Any) -> list[str]:
 
 
 def describe(ds: Any, u: str | None = None, v: str | None = None) -> dict[str, Any]:
-    """The metadata the API answers: variables, bounds, shape, times, depths."""
+    """The metadata the API answers: variables, bounds, shape, times, depths.
+
+    ``bounds`` follow RFC 7946: west above east when the data crosses the antimeridian."""
     east, north = velocity_names(ds, u, v)
     axes = _axes(ds, east)
-    lon, lat = _lon_order(ds[axes["lon"]].values)[0], np.sort(ds[axes["lat"]].values)
+    lon = _lon_axis(_coordinate(ds, axes["lon"], "lon"))[0]
+    lat = np.sort(_coordinate(ds, axes["lat"], "lat"))
     depths = ds[axes["depth"]].values if "depth" in axes else []
+    west, far_east = _wrapped(lon[0]), _wrapped(lon[-1])
+    if lon[-1] - lon[0] >= 360.0 - 1e-9:  # a global axis
+        west, far_east = -180.0, 180.0
     return {
         "u": east,
         "v": north,
-        "bounds": [_shortest(lon[0]), _shortest(lat[0]), _shortest(lon[-1]), _shortest(lat[-1])],
+        "bounds": [_shortest(west), _shortest(lat[0]), _shortest(far_east), _shortest(lat[-1])],
         "shape": [int(lat.size), int(lon.size)],
         "times": _iso(ds[axes["time"]].values) if "time" in axes else [],
         "depths": [_shortest(d) for d in depths],
     }
+
+
+def _wrapped(x: float) -> float:
+    """A longitude in [-180, 180] (180 stays 180: an east edge on the antimeridian)."""
+    return float(x) if -180.0 <= x <= 180.0 else float((x + 180.0) % 360.0 - 180.0)
+
+
+def _coordinate(ds: Any, dim: str, role: str) -> np.ndarray:
+    """A 1-D longitude or latitude coordinate as floats: finite, latitudes within +-90."""
+    values = np.asarray(ds[dim].values, dtype=float).ravel()
+    if not np.all(np.isfinite(values)):
+        raise DatasetError(
+            f"{AXIS_NAMES[role]} coordinate {dim!r} holds NaN or infinite values", ("field",)
+        )
+    if role == "lat" and np.any(np.abs(values) > 90.0):
+        raise DatasetError(
+            f"latitude coordinate {dim!r} holds values outside [-90, 90] "
+            f"(from {values.min():g} to {values.max():g})",
+            ("field",),
+        )
+    return values
 
 
 def _shortest(x: Any) -> float:
@@ -273,12 +351,27 @@ def _shortest(x: Any) -> float:
     return float(str(np.float32(value))) if float(np.float32(value)) == value else value
 
 
-def _lon_order(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Longitudes wrapped to [-180, 180), sorted and without repeats, and the columns that
-    hold them."""
+def _lon_axis(lon: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """A contiguous, increasing longitude axis and the columns that hold it.
+
+    Longitudes are wrapped to [-180, 180) and repeats dropped (a global grid may hold both 0
+    and 360). The axis then starts after the widest gap between neighbouring longitudes, so
+    data over 170E..170W becomes 170..190 (never -180..180 with nothing between -170 and 170).
+    A global axis (no gap wider than 1.5 of its median step) gets its first column again at
+    +360, so points between its last and first longitude are interpolated too."""
     wrapped = (np.asarray(lon, dtype=float) + 180.0) % 360.0 - 180.0
-    # A global grid may hold both 0 and 360 (or -180 and 180): one column each is enough.
     unique, order = np.unique(wrapped, return_index=True)
+    if unique.size < 2:
+        return unique, order
+    gaps = np.diff(np.r_[unique, unique[0] + 360.0])  # the last: across the antimeridian
+    if gaps.max() <= 1.5 * np.median(gaps):
+        return np.r_[unique, unique[0] + 360.0], np.r_[order, order[0]]
+    start = int(np.argmax(gaps)) + 1
+    if start < unique.size:
+        unique = np.r_[unique[start:], unique[:start] + 360.0]
+        order = np.r_[order[start:], order[:start]]
+        if unique[0] >= 180.0:  # keep lon[0] in [-180, 180)
+            unique = unique - 360.0
     return unique, order
 
 
@@ -324,25 +417,27 @@ def select(
     if "depth" in axes:
         depths = np.asarray(ds[axes["depth"]].values, dtype=float)
         pick[axes["depth"]] = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
-    lon, order = _lon_order(ds[axes["lon"]].values)
-    lat = np.asarray(ds[axes["lat"]].values, dtype=float)
-    lat_order = np.argsort(lat, kind="stable")
-    arrays = []
-    for var in (east, north):
-        da = ds[var].isel(pick).transpose(axes["lat"], axes["lon"])
-        values = np.asarray(da.values, dtype=float) * _scale(ds, var)
-        arrays.append(values[np.ix_(lat_order, order)])
-    lat = lat[lat_order]
+    lon, order = _lon_axis(_coordinate(ds, axes["lon"], "lon"))
+    lat = _coordinate(ds, axes["lat"], "lat")
+    # Sizes first, values after: a slice past the limit is refused before it is read.
     if lon.size * lat.size > MAX_SLICE_NODES:
         raise DatasetError(
             f"the grid has {lat.size} x {lon.size} nodes, more than {MAX_SLICE_NODES:,}: crop "
             "it to the region (e.g. with copernicusmarine subset or ncks -d)",
             ("field",),
         )
+    lat_order = np.argsort(lat, kind="stable")
+    lat = lat[lat_order]
     if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
         raise DatasetError(
             "longitude and latitude must each hold at least 2 distinct values", ("field",)
         )
+    scales = [_scale(ds, var) for var in (east, north)]
+    arrays = []
+    for var, scale in zip((east, north), scales, strict=True):
+        da = ds[var].isel(pick).transpose(axes["lat"], axes["lon"])
+        values = np.asarray(da.values, dtype=float) * scale
+        arrays.append(values[np.ix_(lat_order, order)])
     return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1])
 
 
@@ -361,18 +456,24 @@ def read(
     v: str | None = None,
     time: str | None = None,
     depth: float | None = None,
+    limits: DatasetLimits | None = None,
 ) -> CurrentSlice:
-    """`select` on the NetCDF ``data``."""
-    with opened(data) as ds:
+    """`select` on the NetCDF ``data``, once its header passed ``limits`` (a variable chosen
+    by name that breaks one is reported at ``("field", "u")`` or ``("field", "v")``)."""
+    named: dict[str, tuple[str | int, ...]] = {}
+    for key, name in (("u", u), ("v", v)):
+        if name is not None:
+            named.setdefault(name, ("field", key))
+    with opened(data, limits, named) as ds:
         return select(ds, u, v, time, depth)
 
 
-def info(data: bytes, dataset_id: str) -> dict[str, Any]:
+def info(data: bytes, dataset_id: str, limits: DatasetLimits | None = None) -> dict[str, Any]:
     """The API's metadata object for the NetCDF ``data`` (raises DatasetError when unusable).
 
-    The whole read is exercised once (a slice selected) so that a file accepted here also
-    plans later."""
-    with opened(data) as ds:
+    The header is checked against ``limits`` first; then the whole read is exercised once (a
+    slice selected) so that a file accepted here also plans later."""
+    with opened(data, limits) as ds:
         meta = describe(ds)
         select(ds)
     return {"id": dataset_id, **meta, "bytes": len(data)}

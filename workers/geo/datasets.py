@@ -157,6 +157,9 @@ def current_slice(
             "(datasets expire after their TTL)",
             ("field", "id"),
         )
+    # The process's bounds on what the file declares (netcdf_limits.configure), checked before
+    # any data is read: a dataset stored by another version, or a variable the upload never
+    # read (``u`` named by the job), cannot balloon the worker either.
     found = currents.read(data, u, v, time, depth)
     with _SLICES_LOCK:
         _SLICES[key] = found

@@ -134,19 +134,29 @@ def dataset_slice(
 def _check_coverage(
     data: currents.CurrentSlice, inputs: Scenario | PlanningInputs, lonlat: np.ndarray
 ) -> None:
+    """Every planning point (of a geographic scenario: those inside its region) must lie
+    within the data's own longitudes and latitudes. Checked point by point against the
+    contiguous axis, never against wrapped outer bounds: data over 170E..170W covers neither
+    0E nor anything between 170W and 170E."""
+    points = lonlat[_region_contains(inputs, lonlat)] if inputs.crs == "EPSG:4326" else lonlat
+    if points.size == 0 or data.covers(points, COVERAGE_TOLERANCE_DEG).all():
+        return
     lon0, lat0, lon1, lat1 = data.bounds
+    west, east = _wrapped(lon0), _wrapped(lon1)
+    lo, hi = points.min(axis=0), points.max(axis=0)
     if inputs.crs == "EPSG:4326":
         r = inputs.region
         lo, hi = (r.x_min, r.y_min), (r.x_max, r.y_max)
-    else:
-        lo, hi = tuple(lonlat.min(axis=0)), tuple(lonlat.max(axis=0))
-    tol = COVERAGE_TOLERANCE_DEG
-    if lo[0] < lon0 - tol or lo[1] < lat0 - tol or hi[0] > lon1 + tol or hi[1] > lat1 + tol:
-        raise PlanningError(
-            f"the dataset covers lon [{lon0:g}, {lon1:g}], lat [{lat0:g}, {lat1:g}] but the "
-            f"region spans lon [{lo[0]:g}, {hi[0]:g}], lat [{lo[1]:g}, {hi[1]:g}]",
-            ("field",),
-        )
+    raise PlanningError(
+        f"the dataset covers lon [{west:g}, {east:g}]"
+        f"{' (across the antimeridian)' if lon1 > 180 else ''}, lat [{lat0:g}, {lat1:g}] but "
+        f"the region spans lon [{lo[0]:g}, {hi[0]:g}], lat [{lo[1]:g}, {hi[1]:g}]",
+        ("field",),
+    )
+
+
+def _wrapped(lon: float) -> float:
+    return lon if -180.0 <= lon <= 180.0 else (lon + 180.0) % 360.0 - 180.0
 
 
 def planning_spec(
@@ -191,7 +201,7 @@ def planning_spec(
         f = inputs.field
         assert isinstance(f, DatasetField)
         corners_ll = frame.to_lonlat(corners)
-        _check_coverage(data, inputs, corners_ll if not geographic else centres_ll)
+        _check_coverage(data, inputs, np.r_[corners_ll, centres_ll])
         uv = np.nan_to_num(data.sample(corners_ll, land_still=f.land == "still"))
         ny, nx = shape
         uv = _rotate(frame, corners_ll, uv, (ny + 1, nx + 1))

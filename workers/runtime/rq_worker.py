@@ -107,7 +107,12 @@ def _defaults(kwargs: dict[str, Any]) -> float:
     """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
     from driftfleet.workers.runtime.settings import get_worker_settings
 
+    from driftfleet.workers.geo import netcdf_limits
+
     settings = get_worker_settings()
+    # The bounds on what a NetCDF file may declare, for every dataset a job of this worker
+    # reads (its forked work-horses inherit them).
+    netcdf_limits.configure(settings.dataset_limits())
     kwargs.setdefault("job_monitoring_interval", settings.worker_monitor_interval_s)
     kwargs.setdefault("maintenance_interval", settings.maintenance_interval_s)
     return float(settings.heartbeat_grace_s)

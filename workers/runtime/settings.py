@@ -7,6 +7,7 @@ these in `service.settings`, so data and imports flow one way: service -> worker
 from __future__ import annotations
 
 from functools import lru_cache
+from typing import Any
 
 from pydantic import AliasChoices, Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -62,6 +63,32 @@ class WorkerSettings(BaseSettings):
         description="Largest cells x targets x speeds x 12 bytes a job keeps as fields; "
         "above it the job streams (matrix columns only, its legs' fields planned again)",
     )
+
+    dataset_max_nodes: int = Field(
+        16_000_000, gt=0, description="Grid nodes of one time/depth slice of any variable"
+    )
+    dataset_max_variables: int = Field(64, gt=0, description="Variables a NetCDF file may hold")
+    dataset_max_dimension: int = Field(
+        100_000, gt=0, description="Length of any one dimension of a NetCDF file"
+    )
+    dataset_max_time_steps: int = Field(
+        10_000, gt=0, description="Length of a NetCDF file's time dimension"
+    )
+    dataset_max_chunk_bytes: int = Field(
+        64 * 1024 * 1024, gt=0, description="Decompressed bytes of one HDF5 chunk"
+    )
+
+    def dataset_limits(self) -> Any:
+        """The `DatasetLimits` these settings set (checked before any NetCDF data is read)."""
+        from driftfleet.workers.geo.netcdf_limits import DatasetLimits
+
+        return DatasetLimits(
+            max_nodes=self.dataset_max_nodes,
+            max_variables=self.dataset_max_variables,
+            max_dimension=self.dataset_max_dimension,
+            max_time_steps=self.dataset_max_time_steps,
+            max_chunk_bytes=self.dataset_max_chunk_bytes,
+        )
 
 
 @lru_cache
