@@ -42,6 +42,10 @@ def _start_reader() -> None:
     import xarray  # noqa: F401
 
 
+def _ready() -> bool:
+    return True
+
+
 def read_info(data: bytes, dataset_id: str, limits: DatasetLimits) -> tuple[str, Any]:
     """``("ok", metadata)`` or ``("invalid", (code, message))``: plain values for the pipe."""
     import ctypes
@@ -79,14 +83,18 @@ class DatasetReaders:
         self.started = 0
         self._free: asyncio.Semaphore | None = None
 
-    def _executor(self) -> ProcessPoolExecutor:
+    async def _executor(self) -> ProcessPoolExecutor:
         if self.idle:
             return self.idle.pop()
         self.started += 1
         # spawn, not fork: the API's process has threads (and Redis sockets) not to copy.
-        return ProcessPoolExecutor(
+        executor = ProcessPoolExecutor(
             1, mp_context=multiprocessing.get_context("spawn"), initializer=_start_reader
         )
+        # Started (imports done) before the file's time budget begins: a busy machine's slow
+        # start-up is not the file's fault.
+        await asyncio.wrap_future(executor.submit(_ready))
+        return executor
 
     async def info(self, data: bytes, dataset_id: str) -> dict[str, Any]:
         """The upload's metadata; raises the matching ServiceError (422, 503)."""
@@ -102,7 +110,7 @@ class DatasetReaders:
         self.pending += 1
         try:
             async with self._free:
-                executor = self._executor()
+                executor = await self._executor()
                 keep = True
                 try:
                     future = executor.submit(read_info, data, dataset_id, self.limits)

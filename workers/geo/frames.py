@@ -263,6 +263,11 @@ def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
     union = shapely.union_all(shapes) if shapes else None
     data = dataset_slice(scenario, datasets)
     frame = scenario.frame
+    if data is not None and frame is not None:
+        # A region the data does not cover is the field's fault, not its positions' (they
+        # would otherwise read as "on land"). The region's outline is enough: a region is far
+        # narrower than 360 degrees.
+        _check_coverage(data, scenario, _outline_lonlat(scenario, frame))
     land_ok = (
         data is None
         or not isinstance(scenario.field, DatasetField)
@@ -290,6 +295,24 @@ def check_positions(scenario: Scenario, datasets: DatasetStore | None) -> None:
                     "current there",
                     (kind, int(i), "position"),
                 )
+
+
+def _outline_lonlat(scenario: Scenario, frame: Frame, per_side: int = 32) -> np.ndarray:
+    """Points along the region's edges as [lon, lat] (an EPSG:4326 region's own edges, a
+    local region's projected ones)."""
+    r = scenario.region
+    t = np.linspace(0.0, 1.0, per_side)
+    x0, y0, x1, y1 = (r.x_min, r.y_min, r.x_max, r.y_max)
+    if scenario.crs != "EPSG:4326":
+        x0, y0, x1, y1 = metric_bounds(scenario.crs, r)
+    xs, ys = x0 + (x1 - x0) * t, y0 + (y1 - y0) * t
+    edges = np.r_[
+        np.column_stack([xs, np.full_like(xs, y0)]),
+        np.column_stack([xs, np.full_like(xs, y1)]),
+        np.column_stack([np.full_like(ys, x0), ys]),
+        np.column_stack([np.full_like(ys, x1), ys]),
+    ]
+    return edges if scenario.crs == "EPSG:4326" else frame.to_lonlat(edges)
 
 
 def _true_headings(

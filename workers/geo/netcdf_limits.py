@@ -118,16 +118,16 @@ def _check(nc: Any, limits: DatasetLimits) -> None:
         )
     for name, dim in nc.dimensions.items():
         size = len(dim)
-        if size > limits.max_dimension:
-            raise DeclaredSizeError(
-                f"dimension {name!r} declares {size:,} values, more than "
-                f"{limits.max_dimension:,} (DRIFTFLEET_DATASET_MAX_DIMENSION)"
-            )
         if _is_time(nc, name) and size > limits.max_time_steps:
             raise DeclaredSizeError(
                 f"time dimension {name!r} declares {size:,} steps, more than "
                 f"{limits.max_time_steps:,} (DRIFTFLEET_DATASET_MAX_TIME_STEPS): subset the "
                 "time range"
+            )
+        if size > limits.max_dimension:
+            raise DeclaredSizeError(
+                f"dimension {name!r} declares {size:,} values, more than "
+                f"{limits.max_dimension:,} (DRIFTFLEET_DATASET_MAX_DIMENSION)"
             )
     for name, var in nc.variables.items():
         dims = var.dimensions
