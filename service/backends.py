@@ -21,6 +21,7 @@ from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
 from driftfleet.workers.errors import timeout_message
 from driftfleet.workers.geo.datasets import DatasetStore, MemoryDatasets, RedisDatasets
+from driftfleet.workers.runtime.cancels import cancel_key, is_canceled
 from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
 
 # The job states are the contract's (JobState, a str enum): one definition for the API, the
@@ -435,11 +436,22 @@ class RQBackend:
             return None
         if job.meta.get("kind") != "solve":
             return None
-        if job.get_status(refresh=False) == JobStatus.STARTED and self._reap_if_abandoned(job_id):
+        canceled = is_canceled(self.connection, self.settings.queue_name, job_id)
+        if (
+            not canceled
+            and job.get_status(refresh=False) == JobStatus.STARTED
+            and self._reap_if_abandoned(job_id)
+        ):
             return self.get(job_id, with_result, with_request)
-        return self._view(job, with_result, with_request)
+        return self._view(job, with_result, with_request, canceled)
 
-    def _view(self, job: Any, with_result: bool = False, with_request: bool = False) -> JobView:
+    def _view(
+        self,
+        job: Any,
+        with_result: bool = False,
+        with_request: bool = False,
+        canceled: bool = False,
+    ) -> JobView:
         from rq.job import JobStatus
 
         state = job.get_status(refresh=False)
@@ -454,7 +466,9 @@ class RQBackend:
             created=created,
             request=as_dict(job.args[0]) if with_request and job.args else None,
         )
-        if state == JobStatus.FINISHED:
+        if canceled:  # answered canceled once: canceled for good, whatever RQ recorded
+            view.status, view.error = CANCELED, canceled_error(job.id)
+        elif state == JobStatus.FINISHED:
             view.status, view.error, result = outcome(job.return_value())
             view.progress = 1.0 if view.status == SUCCEEDED else progress
             view.result = result if with_result else None
@@ -483,9 +497,12 @@ class RQBackend:
             gone = [job_id for job_id, job in zip(ids, jobs, strict=True) if job is None]
             if gone:  # expired since: forget them
                 self.connection.zrem(index, *gone)
+            flags = self.connection.mget(
+                [cancel_key(self.settings.queue_name, job_id) for job_id in ids]
+            )
             page += [
-                (self._view(job), micros)
-                for job, (_, micros) in zip(jobs, entries, strict=True)
+                (self._view(job, canceled=flag is not None), micros)
+                for job, flag, (_, micros) in zip(jobs, flags, entries, strict=True)
                 if job is not None
             ]
             after = (entries[-1][1], entries[-1][0])
@@ -529,6 +546,10 @@ class RQBackend:
             job = Job.fetch(job_id, connection=self.connection, serializer=self.serializer)
         except NoSuchJobError:
             return None
+        # The flag first: from here on the job reads canceled, and a worker that already took
+        # it off the queue does not start it, or stops at its next progress report.
+        keep = max(self.settings.result_ttl_s, self.settings.failure_ttl_s)
+        self.connection.set(cancel_key(self.settings.queue_name, job_id), 1, ex=keep)
         if job.get_status(refresh=False) not in (
             JobStatus.STARTED,
             JobStatus.FINISHED,
@@ -551,7 +572,7 @@ class RQBackend:
                 asked = time.monotonic()
             time.sleep(0.02)
         job.refresh()
-        return self._view(job)
+        return self._view(job, canceled=True)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
         """Retry (or fail) a ``started`` job whose heartbeat expired, i.e. whose worker died.

@@ -29,6 +29,7 @@ from driftfleet.workers.pipeline import (
 )
 from driftfleet.workers.pipeline.batches import plan_items
 from driftfleet.workers.runtime import cache
+from driftfleet.workers.runtime.cancels import JobCanceledError, is_canceled
 from pydantic import ValidationError
 
 PROGRESS_MIN_INTERVAL_S = 0.25
@@ -86,11 +87,14 @@ def cache_store(job: Any, settings: Any) -> cache.RedisStore:
 
 
 def rq_context(job: Any) -> Context:
-    """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out."""
+    """Context of a job running in an RQ worker: Redis cache, progress in job.meta, fan-out;
+    a progress report of a canceled job raises JobCanceledError (workers.runtime.cancels)."""
     from driftfleet.workers.runtime.fanout import RQFanout
     from driftfleet.workers.runtime.settings import get_worker_settings
 
     def write(fraction: float) -> None:
+        if is_canceled(job.connection, job.origin, job.id):
+            raise JobCanceledError(job.id)
         job.meta["progress"] = fraction
         job.save_meta()
 
@@ -111,7 +115,14 @@ def solve(payload: dict[str, Any] | str) -> dict[str, Any]:
 
     job = get_current_job()
     assert job is not None, "workers.jobs.solve runs inside an RQ worker"
-    return execute(payload, rq_context(job))
+    # Canceled after a worker took it off the queue: never start (nor serve a result).
+    canceled = {"canceled": True, "error": {"code": "canceled", "message": "job canceled"}}
+    if is_canceled(job.connection, job.origin, job.id):
+        return canceled
+    try:
+        return execute(payload, rq_context(job))
+    except JobCanceledError:
+        return canceled
 
 
 def plan_batches(payload: dict[str, Any]) -> dict[str, Any]:

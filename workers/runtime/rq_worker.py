@@ -105,9 +105,8 @@ class _Resilient(_Mixin):
 
 def _defaults(kwargs: dict[str, Any]) -> float:
     """Fill rq's monitoring and maintenance intervals from the settings; return the grace."""
-    from driftfleet.workers.runtime.settings import get_worker_settings
-
     from driftfleet.workers.geo import netcdf_limits
+    from driftfleet.workers.runtime.settings import get_worker_settings
 
     settings = get_worker_settings()
     # The bounds on what a NetCDF file may declare, for every dataset a job of this worker
