@@ -192,10 +192,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from driftfleet.service.app import create_app
-    from driftfleet.service.connections import guarded_protocol
+    from driftfleet.service.connections import guarded_protocol, raise_descriptor_limit
     from driftfleet.service.settings import get_settings
 
     settings = get_settings()
+    # Room for the connection cap plus the process's own files (Redis, readers, logs).
+    raise_descriptor_limit(settings.max_connections + 256)
     # Slow or idle clients cannot hold connections: deadlines for headers, bodies and
     # keep-alive, and a cap on open connections (README, Operating).
     uvicorn.run(
@@ -204,7 +206,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
         port=args.port,
         log_level=args.log_level,
         http=guarded_protocol(
-            settings.headers_timeout_s, settings.body_timeout_s, settings.max_connections
+            settings.headers_timeout_s,
+            settings.body_timeout_s,
+            settings.max_connections,
+            settings.max_connections_per_client,
         ),
         timeout_keep_alive=settings.keep_alive_s,
     )

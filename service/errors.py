@@ -16,11 +16,12 @@ from driftfleet.schemas.jobs import ErrorResponse
 from driftfleet.workers.errors import issues_message
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
 
 CODE_BY_STATUS = {
     400: "bad_request",
@@ -171,6 +172,12 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
         path = _where(issues[0]["loc"]) if issues else []
         message = issues_message([{**e, "loc": _where(e["loc"])} for e in issues])
         return _answer(422, error_body("invalid_input", message, path, detail=issues))
+
+    @app.exception_handler(ClientDisconnect)
+    async def gone(request: Request, exc: ClientDisconnect) -> Response:
+        # The client left (or its connection was shed, service.connections) while its body
+        # was read: nobody reads an answer, and this is no server fault to log.
+        return Response(status_code=400, headers={"Connection": "close"})
 
     @app.exception_handler(ArithmeticError)
     async def out_of_range(request: Request, exc: ArithmeticError) -> JSONResponse:

@@ -64,7 +64,14 @@ class Settings(WorkerSettings):
     )
     keep_alive_s: int = Field(5, gt=0, description="Idle time before a keep-alive closes")
     max_connections: int = Field(
-        200, gt=0, description="Open connections beyond which new ones are closed at once"
+        4096,
+        gt=0,
+        description="Open connections; beyond, the one waiting longest for its client is shed",
+    )
+    max_connections_per_client: int = Field(
+        1024,
+        gt=0,
+        description="Open connections from one address; beyond, its longest-waiting is shed",
     )
 
     @property

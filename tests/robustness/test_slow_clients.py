@@ -1,7 +1,7 @@
 """Slow and idle clients against a real server: a connection that never sends its headers,
 trickles its body, or idles after a response is closed by the server within its deadlines;
-over the connection cap new connections are closed at once; a keyless body is refused 401
-before it is read."""
+over the connection cap the connection waiting longest is shed for a new one; a keyless body
+is refused 401 before it is read."""
 
 from __future__ import annotations
 
@@ -137,18 +137,20 @@ def test_keyless_body_is_refused_before_it_is_read(server: str) -> None:
     print(f"\nkeyless 401 with the body unsent: {[round(t * 1000, 1) for t in timings]} ms")
 
 
-def test_connection_cap(server: str) -> None:
-    held = [connect(server) for _ in range(20)]  # the cap: 20 open connections
+def test_connection_cap_sheds_the_longest_waiting(server: str) -> None:
+    """At the cap (20 here) a new connection is not refused: the one that has waited longest
+    for its client (here the first silent one) is closed to make room, and the newcomer is
+    answered."""
+    held = [connect(server) for _ in range(20)]  # the cap: 20 open connections, all silent
     try:
         time.sleep(0.2)  # let the server accept them all
-        extra = connect(server)
-        took, data = closed_after(extra, 2)
-        assert data == b"" and took < 1, took
+        fresh = connect(server)
+        fresh.sendall(b"GET /v1/health HTTP/1.1\r\nHost: test\r\nConnection: close\r\n\r\n")
+        took, data = closed_after(fresh, 2)
+        assert data.startswith(b"HTTP/1.1 200"), data[:100]
+        assert took < 1, took
+        shed, _ = closed_after(held[0], 1)  # the oldest silent one was closed
+        assert shed < 1
     finally:
         for sock in held:
             sock.close()
-    time.sleep(0.2)  # the server notices the closes
-    fresh = connect(server)
-    fresh.sendall(b"GET /v1/health HTTP/1.1\r\nHost: test\r\nConnection: close\r\n\r\n")
-    _, data = closed_after(fresh, 2)
-    assert data.startswith(b"HTTP/1.1 200"), data[:100]
