@@ -6,7 +6,11 @@ reads it).
   the bytes are counted as they arrive, and the 413 comes as soon as they pass the limit.
 - **Encoding.** ``Content-Encoding: gzip`` bodies are decompressed as they arrive, and the
   limit applies to the *decompressed* bytes, never producing more than the limit plus one
-  chunk: a gzip bomb costs the limit in memory and is refused at once. Other encodings: 415.
+  chunk: a gzip bomb costs the limit in memory and is refused at once. The *compressed* bytes
+  count against the limit too (empty members decode to nothing), a body holds at most
+  MAX_GZIP_MEMBERS members, each member's header (FEXTRA, FNAME, FCOMMENT) at most
+  MAX_GZIP_HEADER_BYTES, and decoding runs in steps of bounded input and output with the
+  event loop free between them. Other encodings: 415.
 - **Deadline.** The whole body must arrive within ``timeout_s`` of the app's first read, else
   408: a client trickling its body cannot hold a request (and its memory) open. The server
   (`service.connections`) closes connections whose headers or body stall as a backstop.
@@ -22,6 +26,7 @@ import zlib
 from typing import Any
 
 import anyio
+import anyio.lowlevel
 from driftfleet.service.errors import ServiceError, error_json
 
 Scope = dict[str, Any]
@@ -30,28 +35,100 @@ IDENTITY = (b"", b"identity")
 GZIP = (b"gzip", b"x-gzip")
 
 
+MAX_GZIP_MEMBERS = 64
+"""gzip members per body: a client compresses its body once (one member), a few at most."""
+MAX_GZIP_HEADER_BYTES = 4096
+"""Bytes of one member's header (FEXTRA, FNAME and FCOMMENT included)."""
+STEP_IN = 64 * 1024
+STEP_OUT = 1024 * 1024
+"""Compressed bytes fed, and decompressed bytes taken, per decoding step: the event loop runs
+other connections between two steps."""
+
+
+class GzipError(ValueError):
+    """The body is not gzip as we accept it (malformed, too many members, header too long)."""
+
+
+def _header_length(buf: bytes) -> int | None:
+    """Length of the gzip member header at the start of ``buf``; None while incomplete."""
+    if len(buf) < 10:
+        return None
+    if buf[:2] != b"\x1f\x8b" or buf[2] != 8:
+        raise GzipError("not a gzip member (bad magic or method)")
+    flags, pos = buf[3], 10
+    if flags & 4:  # FEXTRA: a 2-byte length, then that many bytes
+        if len(buf) < pos + 2:
+            return None
+        pos += 2 + int.from_bytes(buf[pos : pos + 2], "little")
+    for flag in (8, 16):  # FNAME, FCOMMENT: zero-terminated
+        if flags & flag:
+            end = buf.find(b"\0", pos)
+            if end < 0:
+                return None
+            pos = end + 1
+    if flags & 2:  # FHCRC
+        pos += 2
+    return pos if len(buf) >= pos else None
+
+
 class _Gunzip:
-    """Incremental gzip decoding (several members too) that never outputs past a budget."""
+    """Incremental gzip decoding of a body, member by member, in bounded steps: each member's
+    header is parsed (and bounded) here, the members are counted, and zlib decodes at most
+    STEP_IN compressed and STEP_OUT decompressed bytes per step."""
 
     def __init__(self) -> None:
-        self.decoder = zlib.decompressobj(16 + zlib.MAX_WBITS)
+        self.decoder: Any = None  # the current member's, once its header is complete
+        self.pending = b""  # a member header still arriving
+        self.members = 0
 
-    def feed(self, data: bytes, room: int) -> bytes:
-        """Up to ``room + 1`` decompressed bytes of ``data`` (more than ``room`` means over
-        the limit: the caller refuses, so what was not decoded does not matter)."""
-        out = b""
-        while data:
-            out += self.decoder.decompress(data, room + 1 - len(out))
-            if len(out) > room or not self.decoder.eof:
-                break
-            data = self.decoder.unused_data  # a further gzip member
-            if data:
-                self.decoder = zlib.decompressobj(16 + zlib.MAX_WBITS)
-        return out
+    def step(self, data: bytes, room: int) -> tuple[bytes, bytes]:
+        """Decode a step of ``data``: (output, input left). Output past ``room`` means the
+        body is over the limit (the caller refuses it)."""
+        if self.decoder is None:
+            buf = self.pending + data
+            length = _header_length(buf)
+            if length is None:
+                if len(buf) > MAX_GZIP_HEADER_BYTES:
+                    raise GzipError(f"a gzip header longer than {MAX_GZIP_HEADER_BYTES} bytes")
+                self.pending = buf
+                return b"", b""
+            if length > MAX_GZIP_HEADER_BYTES:
+                raise GzipError(f"a gzip header longer than {MAX_GZIP_HEADER_BYTES} bytes")
+            self.members += 1
+            if self.members > MAX_GZIP_MEMBERS:
+                raise GzipError(f"more than {MAX_GZIP_MEMBERS} gzip members")
+            self.pending, data = b"", buf
+            self.decoder = zlib.decompressobj(16 + zlib.MAX_WBITS)  # parses the header again
+        head, rest = data[:STEP_IN], data[STEP_IN:]
+        try:
+            out = self.decoder.decompress(head, max(1, min(room + 1, STEP_OUT)))
+        except zlib.error as exc:
+            raise GzipError(str(exc)) from None
+        if self.decoder.eof:
+            rest = self.decoder.unused_data + rest
+            self.decoder = None  # the next bytes start a member
+        else:
+            rest = self.decoder.unconsumed_tail + rest
+        return out, rest
 
     @property
     def complete(self) -> bool:
-        return bool(self.decoder.eof)
+        """Whether the body so far ends at the end of a member."""
+        return self.members > 0 and self.decoder is None and not self.pending
+
+
+async def _gunzip(gunzip: _Gunzip, data: bytes, room: int) -> bytes:
+    """Decode ``data`` (up to ``room + 1`` bytes of output), yielding to the event loop
+    between steps."""
+    out: list[bytes] = []
+    size = 0
+    while data and size <= room:
+        piece, data = gunzip.step(data, room - size)
+        out.append(piece)
+        size += len(piece)
+        if data:
+            await anyio.lowlevel.checkpoint()
+    return b"".join(out)
 
 
 class BodyLimits:
@@ -106,10 +183,11 @@ class BodyLimits:
     def _reader(self, receive: Any, gunzip: _Gunzip | None, limit: int) -> Any:
         deadline: float | None = None
         size = 0
+        received = 0
         finished = False
 
         async def read() -> dict[str, Any]:
-            nonlocal deadline, size, finished
+            nonlocal deadline, size, received, finished
             if finished:  # after the body: only a disconnect can come
                 message: dict[str, Any] = await receive()
                 return message
@@ -129,12 +207,17 @@ class BodyLimits:
             chunk = message.get("body", b"")
             more = message.get("more_body", False)
             if gunzip is not None:
+                # Compressed bytes count too: empty members or an endless header field
+                # decode to nothing, and must not be read without end.
+                received += len(chunk)
+                if received > limit:
+                    raise ServiceError(413, "payload_too_large", too_large(limit), headers=CLOSE)
                 try:
-                    chunk = gunzip.feed(chunk, limit - size)
-                except zlib.error as exc:
+                    chunk = await _gunzip(gunzip, chunk, limit - size)
+                except GzipError as exc:
                     raise ServiceError(
                         400, "invalid_gzip", f"invalid gzip body: {exc}", headers=CLOSE
-                    ) from exc
+                    ) from None
                 if not more and not gunzip.complete and size + len(chunk) <= limit:
                     raise ServiceError(400, "invalid_gzip", "truncated gzip body", headers=CLOSE)
             size += len(chunk)
