@@ -77,6 +77,11 @@ class Backend(Protocol):
         first job's id, False). Raises IdempotencyConflictError for another payload."""
         ...
 
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        """Whether ``job_id`` is one of ``owner``'s jobs, without reading the job itself (so
+        the time taken does not tell another key's job from a missing one)."""
+        ...
+
     def get(
         self, job_id: str, with_result: bool = False, with_request: bool = False
     ) -> JobView | None: ...
@@ -192,6 +197,11 @@ class EmbeddedBackend:
         self.idempotent: dict[str, str] = {}
         """Idempotency slot -> job id."""
         self.lock = threading.Lock()
+        self.request_bytes = 0
+        """Length of every kept job's request text."""
+        self.max_request_bytes = settings.embedded_max_request_bytes
+        """Past it the oldest finished jobs are forgotten (1000 finished jobs of 4 MiB
+        requests would otherwise hold 4 GiB)."""
 
     def submit(
         self, payload: Payload, owner: str | None, idempotency_key: str | None = None
@@ -207,21 +217,36 @@ class EmbeddedBackend:
                         raise IdempotencyConflictError(self.idempotent[idempotency[0]])
                     return self.idempotent[idempotency[0]], False
                 self.idempotent[idempotency[0]] = job_id
+            text = as_text(payload)
             self.jobs[job_id] = _Record(
                 owner=owner,
                 submitted=time.monotonic(),
-                request=as_text(payload),
+                request=text,
                 created=time.time(),
                 idempotency=idempotency,
             )
-            if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
-                done = [k for k, r in self.jobs.items() if r.status in FINISHED]
-                for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
-                    forgotten = self.jobs.pop(k)
-                    if forgotten.idempotency is not None:
-                        self.idempotent.pop(forgotten.idempotency[0], None)
+            self.request_bytes += len(text)
+            self._forget_oldest()
         self.pool.submit(self._run, job_id, payload)
         return job_id, True
+
+    def _forget_oldest(self) -> None:
+        """Forget the oldest finished jobs while more than EMBEDDED_MAX_JOBS are kept or
+        their requests' text passes the byte budget (jobs not finished are never forgotten)."""
+        if len(self.jobs) <= EMBEDDED_MAX_JOBS and self.request_bytes <= self.max_request_bytes:
+            return
+        for k in [k for k, r in self.jobs.items() if r.status in FINISHED]:
+            if len(self.jobs) <= EMBEDDED_MAX_JOBS and self.request_bytes <= self.max_request_bytes:
+                break
+            forgotten = self.jobs.pop(k)
+            self.request_bytes -= len(forgotten.request or "")
+            if forgotten.idempotency is not None:
+                self.idempotent.pop(forgotten.idempotency[0], None)
+
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        with self.lock:
+            record = self.jobs.get(job_id)
+            return record is not None and record.owner == owner
 
     def _run(self, job_id: str, payload: Payload) -> None:
         from driftfleet.workers.pipeline import Context
@@ -423,6 +448,11 @@ class RQBackend:
         pipe.zremrangebyscore(index, "-inf", micros - keep * 10**6)
         pipe.expire(index, keep)
         return job_id
+
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        # One ZSCORE on the owner's index, the same small reply for a missing id and another
+        # key's job: the job (whose body may be megabytes) is never read to find out.
+        return self.connection.zscore(self._index(owner), job_id) is not None
 
     def get(
         self, job_id: str, with_result: bool = False, with_request: bool = False

@@ -13,7 +13,9 @@ few milliseconds and a process round trip would only add latency.
 
 The outcome is the same as FastAPI's own body handling: 400 for bytes that are not text,
 422 ``json_invalid`` at ``["body", offset]`` for malformed JSON, 422 with each culprit's
-``loc`` for an invalid request.
+``loc`` for an invalid request; and 422 ``json_too_deep`` for JSON nested deeper than Python's
+recursion limit lets it parse (about 1000 levels; a scenario needs fewer than 10), whether
+validated inline or in a validation process.
 """
 
 from __future__ import annotations
@@ -59,6 +61,13 @@ def validate_job_request(body: bytes) -> tuple[str, Any]:
     ``"out_of_range"`` (a message). Plain values only: it runs in a worker process."""
     from driftfleet.schemas.jobs import JobRequest
 
+    too_deep = [
+        {
+            "loc": ["body"],
+            "msg": "JSON nested too deeply (arrays and objects within each other)",
+            "type": "json_too_deep",
+        }
+    ]
     try:
         data = json.loads(body)  # as Starlette parses JSON (NaN tokens reach the schema)
     except json.JSONDecodeError as exc:
@@ -67,8 +76,12 @@ def validate_job_request(body: bytes) -> tuple[str, Any]:
         ]
     except ValueError:  # not UTF-8/16/32 text
         return "undecodable", "There was an error parsing the body"
+    except RecursionError:  # json's C parser counts its depth against the recursion limit
+        return "invalid", too_deep
     try:
         return "ok", JobRequest.model_validate(data).model_dump_json()
+    except RecursionError:  # a depth json accepted, validated or dumped recursively
+        return "invalid", too_deep
     except ValidationError as exc:
         return "invalid", [
             {"loc": ["body", *e.get("loc", ())], "msg": e.get("msg", ""), "type": e.get("type", "")}

@@ -36,6 +36,12 @@ class Settings(WorkerSettings):
     dataset_ttl_s: int = Field(30 * 24 * 3600, gt=0, description="How long Redis keeps a dataset")
     retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
     embedded_workers: int = Field(1, gt=0, le=32)
+    embedded_max_request_bytes: int = Field(
+        256 * 1024 * 1024,
+        gt=0,
+        description="Request text the embedded executor keeps; past it the oldest finished "
+        "jobs are forgotten",
+    )
     redis_read_timeout_s: float = Field(
         DEFAULT_REDIS_READ_TIMEOUT_S,
         gt=0,

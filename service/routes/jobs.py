@@ -51,10 +51,14 @@ def find(
     with_result: bool = False,
     with_request: bool = False,
 ) -> JobView:
-    """The caller's job ``job_id``, or 404 (also for another API key's job)."""
+    """The caller's job ``job_id``, or 404 (also for another API key's job).
+
+    Ownership is checked first, without reading the job: a missing job and another key's take
+    the same time to refuse."""
+    backend = _backend(request)
     view = (
-        _backend(request).get(job_id, with_result=with_result, with_request=with_request)
-        if JOB_ID.match(job_id)
+        backend.get(job_id, with_result=with_result, with_request=with_request)
+        if JOB_ID.match(job_id) and backend.owns(job_id, owner)
         else None
     )
     # Another key's job is indistinguishable from a missing one.

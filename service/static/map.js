@@ -289,7 +289,9 @@
   el("rect", { x: 6, y: 47, width: 16, height: 12, fill: "#8c8c8c", stroke: "#4d4d4d" }, key);
   el("text", { x: 28, y: 58, "font-size": 12 }, key).textContent = "obstacle or land";
   // A link can open the map with one vehicle's ETAs shown: .../map#vehicle=V3
-  var wanted = decodeURIComponent(location.hash.replace(/^#vehicle=/, ""));
-  if (groups[wanted]) { select(wanted, true); }
+  // A malformed hash (bad %-escape, "__proto__") selects nothing instead of throwing.
+  var wanted = "";
+  try { wanted = decodeURIComponent(location.hash.replace(/^#vehicle=/, "")); } catch (e) { wanted = ""; }
+  if (Object.prototype.hasOwnProperty.call(groups, wanted)) { select(wanted, true); }
   document.body.setAttribute("data-rendered", "true");
 })();

@@ -159,6 +159,14 @@ def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
     assert 'class="route-group selected"' in dom
 
 
+@pytest.mark.parametrize("fragment", ["%E0%A4%A", "__proto__", "constructor"])
+def test_malformed_vehicle_hash_does_not_throw(map_url: str, tmp_path: Path, fragment: str) -> None:
+    # A bad %-escape made decodeURIComponent throw before the page finished (issue 24).
+    dom = browse(f"{map_url}#vehicle={fragment}", tmp_path, "--dump-dom").stdout
+    assert 'data-rendered="true"' in dom
+    assert 'class="route-group selected"' not in dom
+
+
 def test_geographic_map_draws_on_lon_lat_axes(tmp_path: Path) -> None:
     # A geographic job cannot be submitted before the planner knows frames; its page is the
     # same function of its layers, so render those from a file.
