@@ -89,7 +89,7 @@ def server() -> Any:
 
     settings = Settings(redis_url=TEST_REDIS_URL, queue_name="dataset-attacks")
     with (
-        serve(settings, DRIFTFLEET_DATASET_READ_TIMEOUT_S="5") as (url, process),
+        serve(settings) as (url, process),
         httpx.Client(base_url=url, timeout=30) as client,
     ):
         # Warm the readers up (the first spawn imports xarray: seconds, not the attack).
@@ -103,16 +103,20 @@ def server() -> Any:
 
 
 def test_concurrent_corrupted_netcdf4_uploads(server: Any) -> None:
-    """Attack 1: 8 copies of the example NetCDF-4 file with 8 random bytes appended, uploaded
-    at once, in 5 rounds. Each is answered (201 if HDF5 still reads it, else 422), never a
-    crash: the API never runs HDF5 itself, and readers run one file each."""
+    """Attack 1: 8 copies of the example NetCDF-4 file with 8 random bytes appended (or, for
+    half of them, written over its middle), uploaded at once, in 5 rounds. Each is answered
+    (201 if HDF5 still reads it, else 422), never a crash: the API never runs HDF5 itself,
+    and readers run one file each."""
     client, process = server
     good = (ROOT / "examples" / "gulf_currents.nc").read_bytes()
     rng = np.random.default_rng(0)
     statuses = []
     started = time.monotonic()
     for _ in range(5):
-        files = [good + rng.bytes(8) for _ in range(8)]
+        files = [good + rng.bytes(8) for _ in range(4)]
+        for _ in range(4):  # and 8 random bytes written over the file's middle
+            at = int(rng.integers(len(good) // 4, len(good) - 8))
+            files.append(good[:at] + rng.bytes(8) + good[at + 8 :])
         with ThreadPoolExecutor(8) as pool:
             answers = list(
                 pool.map(lambda f: client.post("/v1/datasets", content=f, headers=NC), files)
@@ -122,7 +126,10 @@ def test_concurrent_corrupted_netcdf4_uploads(server: Any) -> None:
     took = time.monotonic() - started
     assert process.poll() is None
     assert client.get("/v1/health").status_code == 200
-    print(f"\n40 corrupted uploads (8 at a time): {took:.1f} s, statuses {sorted(set(statuses))}")
+    print(
+        f"\n40 corrupted uploads (8 at a time): {took:.1f} s, "
+        f"{statuses.count(201)} x 201, {statuses.count(422)} x 422"
+    )
     assert took < 60
 
 
@@ -205,8 +212,31 @@ def test_amplification_refused_fast(server: Any, build: Any, needle: str) -> Non
     assert ok.status_code == 201
     print(f"\n{len(data) / 1e3:.0f} kB file, {needle}: refused in {took * 1000:.0f} ms")
     # Opening a header of 3,000 variables costs the NetCDF C library itself about 1.1 s (of
-    # the 30-40 s it took before); the bound leaves room for a loaded 2-core machine.
-    assert took < 6, took
+    # the 30-40 s it took before); the bound leaves room for a loaded 2-core machine (seen:
+    # up to 5 s at a load average of 6).
+    assert took < 10, took
+
+
+def test_read_time_budget_kills_the_reader() -> None:
+    """A read over DRIFTFLEET_DATASET_READ_TIMEOUT_S (here 0.3 s: the 3,000-variable header
+    takes longer) is 422 dataset_read_timeout; its reader is killed and replaced, and the
+    next upload is read as usual."""
+    from driftfleet.service.settings import Settings
+
+    settings = Settings(redis_url=TEST_REDIS_URL, queue_name="dataset-budget")
+    slow = written(many_variables)
+    good = (ROOT / "examples" / "gulf_currents.nc").read_bytes()
+    with (
+        serve(settings, DRIFTFLEET_DATASET_READ_TIMEOUT_S="0.3") as (url, process),
+        httpx.Client(base_url=url, timeout=30) as client,
+    ):
+        started = time.monotonic()
+        r = client.post("/v1/datasets", content=slow, headers=NC)
+        took = time.monotonic() - started
+        assert r.status_code == 422 and r.json()["code"] == "dataset_read_timeout", r.text
+        assert client.post("/v1/datasets", content=good, headers=NC).status_code == 201
+        assert process.poll() is None
+    print(f"\nread budget 0.3 s: 422 after {took:.1f} s (the reader's start-up included)")
 
 
 def test_non_finite_coordinates_are_never_stored(server: Any) -> None:
