@@ -89,7 +89,7 @@ def responses(
     return {status: {"model": ErrorResponse, "description": wording[status]} for status in statuses}
 
 
-def refuse_unknown_query(request: Request) -> None:
+async def refuse_unknown_query(request: Request) -> None:
     """A route dependency: a query parameter the route does not declare is a 422 (as unknown
     body members are), not silently ignored, so a misspelt ``limt=5`` cannot go unnoticed."""
     route = request.scope.get("route")

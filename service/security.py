@@ -45,7 +45,12 @@ def check_key(given: str | None, keys: tuple[str, ...]) -> str | None:
     return owner_of(given)
 
 
-def _owner(request: Request, key: Annotated[str | None, Security(API_KEY_HEADER)]) -> str | None:
+async def _owner(
+    request: Request, key: Annotated[str | None, Security(API_KEY_HEADER)]
+) -> str | None:
+    # async: the check is a few microseconds of hashing, so it runs on the event loop. A sync
+    # dependency would queue every request for the threadpool, and a burst of slow requests
+    # (2,000 trickled bodies) would make /v1/health wait behind them for seconds.
     settings: Settings = request.app.state.settings
     return check_key(key, settings.keys)
 
