@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import logging
 import threading
 import time
 import uuid
@@ -40,6 +41,8 @@ EMBEDDED_MAX_JOBS = 1000
 """Finished jobs the embedded executor remembers before forgetting the oldest."""
 CANCEL_WAIT_S = 2.0
 """How long a DELETE waits for a worker to confirm that it stopped a running job."""
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass
@@ -157,7 +160,6 @@ class JobCanceledError(Exception):
 @dataclass
 class _Record:
     owner: str | None
-    submitted: float
     created: float
     status: str = QUEUED
     progress: float = 0.0
@@ -185,7 +187,7 @@ class EmbeddedBackend:
     kind = "embedded"
 
     def __init__(self, settings: Settings) -> None:
-        from driftfleet.workers.runtime.cache import MemoryStore
+        from driftfleet.workers.pipeline.cache import MemoryStore
 
         self.settings = settings
         self.store = MemoryStore()
@@ -220,7 +222,6 @@ class EmbeddedBackend:
             text = as_text(payload)
             self.jobs[job_id] = _Record(
                 owner=owner,
-                submitted=time.monotonic(),
                 request=text,
                 created=time.time(),
                 idempotency=idempotency,
@@ -274,6 +275,7 @@ class EmbeddedBackend:
         try:
             returned = execute(payload, ctx)
         except Exception as exc:
+            logger.exception("embedded job %s crashed", job_id)
             returned = {"error": {"code": "internal_error", "message": repr(exc), "path": []}}
         with self.lock:
             if record.status != RUNNING:  # timed out or canceled meanwhile: keep that
@@ -601,7 +603,7 @@ class RQBackend:
                 send_stop_job_command(self.connection, job_id, serializer=self.serializer)
                 asked = time.monotonic()
             time.sleep(0.02)
-        job.refresh()
+        job.refresh()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return self._view(job, canceled=True)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
@@ -621,7 +623,7 @@ class RQBackend:
         try:
             registry.cleanup()
         finally:
-            self.queue.release_maintenance_lock()
+            self.queue.release_maintenance_lock()  # type: ignore[no-untyped-call]  # rq leaves it untyped
         return True
 
     @staticmethod

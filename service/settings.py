@@ -27,15 +27,25 @@ __all__ = [
 
 class Settings(WorkerSettings):
     api_keys: str = Field("", description="Comma-separated API keys; empty = open")
-    max_body_bytes: int = Field(limits.DEFAULT_MAX_BODY_BYTES, gt=0)
+    max_body_bytes: int = Field(
+        limits.DEFAULT_MAX_BODY_BYTES,
+        gt=0,
+        description="Largest request body, decompressed for gzip; more: 413 before parsing",
+    )
     max_dataset_bytes: int = Field(
         limits.DEFAULT_MAX_DATASET_BYTES,
         gt=0,
         description="Largest NetCDF upload to POST /v1/datasets",
     )
     dataset_ttl_s: int = Field(30 * 24 * 3600, gt=0, description="How long Redis keeps a dataset")
-    retry_after_s: int = Field(DEFAULT_RETRY_AFTER_S, gt=0)
-    embedded_workers: int = Field(1, gt=0, le=32)
+    retry_after_s: int = Field(
+        DEFAULT_RETRY_AFTER_S,
+        gt=0,
+        description="Retry-After of a 503 (Redis unreachable, validation busy)",
+    )
+    embedded_workers: int = Field(
+        1, gt=0, le=32, description="Job threads of the embedded executor (no REDIS_URL)"
+    )
     embedded_max_request_bytes: int = Field(
         256 * 1024 * 1024,
         gt=0,
@@ -78,6 +88,19 @@ class Settings(WorkerSettings):
         1024,
         gt=0,
         description="Open connections from one address; beyond, its longest-waiting is shed",
+    )
+    map_tile_url: str | None = Field(
+        None,
+        pattern=r"^https?://[^/\s]+/\S*$",
+        description="Basemap tiles of the job map (a Leaflet URL template, e.g. "
+        "https://tile.openstreetmap.org/{z}/{x}/{y}.png); default none: the map then requests "
+        "nothing from any host",
+    )
+    map_tile_attribution: str = Field(
+        "",
+        max_length=500,
+        description="Attribution shown under the tiles (plain text), e.g. "
+        "'© OpenStreetMap contributors'; tile providers require one",
     )
 
     @property

@@ -3,6 +3,7 @@ chunk jobs included, and plans exactly as in-process."""
 
 from __future__ import annotations
 
+import json
 import uuid
 from typing import Any
 
@@ -40,6 +41,12 @@ def test_dataset_upload_and_job_through_real_workers(rq_settings: Any, redis_con
             parent = Job.fetch(job["id"], connection=redis_conn, serializer=JSONSerializer)
             assert parent.meta["fanout"]["chunks"] >= 2, parent.meta
             assert client.get(f"/v1/datasets/{dataset_id}").status_code == 200
+            # The map reads the dataset back through the RQ backend's store (Redis): the
+            # currents and the land are drawn.
+            page = client.get(f"/v1/jobs/{job['id']}/map").text
+            layers = json.loads(page.split('id="map-data">', 1)[1].split("</script>", 1)[0])
+            assert layers["field"] is not None and len(layers["field"]["points"]) > 100
+            assert layers["land"] and layers["land_is"] == "obstacle"
     finally:
         for worker in workers:
             stop(worker)
@@ -55,8 +62,9 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     leaves the matrix columns (and fields) of its batches in the cache."""
     from driftfleet.schemas.scenario import Scenario
     from driftfleet.workers.geo.datasets import RedisDatasets
-    from driftfleet.workers.pipeline import convert, planning_inputs
-    from driftfleet.workers.runtime import cache
+    from driftfleet.workers.pipeline import cache, mission_of
+    from driftfleet.workers.pipeline.convert import planning_inputs
+    from driftfleet.workers.pipeline.graphs import clear_graphs
     from driftfleet.workers.runtime.rq_worker import PromptSimpleWorker
     from rq import Queue
     from rq.serializers import JSONSerializer
@@ -66,8 +74,9 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
     RedisDatasets(redis_conn).put(dataset_id, data, {"id": dataset_id}, None)
     scenario = Scenario.model_validate(scenario_with(dataset_id))
     inputs = planning_inputs(scenario)
-    points = convert.target_points(scenario)[:2]
-    sources = convert.vehicle_points(scenario)
+    mission = mission_of(scenario, _store)
+    points = mission.targets[:2]
+    sources = mission.vehicles
     keys = [cache.field_key(cache.graph_key(inputs, 1.5), p) for p in points]
     todo = "driftfleet:fanout:test:batches"
     redis_conn.rpush(todo, 0, 1)
@@ -86,9 +95,7 @@ def test_chunk_job_reads_the_dataset_from_redis(rq_settings: Any, redis_conn: An
             },
         ),
     )
-    from driftfleet.workers import pipeline
-
-    pipeline._GRAPHS.clear()  # this test process may hold the graph from an earlier test
+    clear_graphs()  # this test process may hold the graph from an earlier test
     PromptSimpleWorker([queue], connection=redis_conn, serializer=JSONSerializer).work(burst=True)
     job.refresh()
     # A simple (non-forking) worker runs the job in its own process: no preload, it builds.
