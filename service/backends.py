@@ -22,6 +22,7 @@ from driftfleet.schemas.jobs import FINISHED_STATES, JobState
 from driftfleet.service.settings import Settings
 from driftfleet.workers.errors import timeout_message
 from driftfleet.workers.geo.datasets import DatasetStore, MemoryDatasets, RedisDatasets
+from driftfleet.workers.runtime.cancels import cancel_key, is_canceled
 from driftfleet.workers.runtime.settings import RQ_TIMEOUT_MARKER
 
 # The job states are the contract's (JobState, a str enum): one definition for the API, the
@@ -77,6 +78,11 @@ class Backend(Protocol):
     ) -> tuple[str, bool]:
         """Queue a job; (its id, True) or, for a key seen before with the same payload, (the
         first job's id, False). Raises IdempotencyConflictError for another payload."""
+        ...
+
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        """Whether ``job_id`` is one of ``owner``'s jobs, without reading the job itself (so
+        the time taken does not tell another key's job from a missing one)."""
         ...
 
     def get(
@@ -193,6 +199,11 @@ class EmbeddedBackend:
         self.idempotent: dict[str, str] = {}
         """Idempotency slot -> job id."""
         self.lock = threading.Lock()
+        self.request_bytes = 0
+        """Length of every kept job's request text."""
+        self.max_request_bytes = settings.embedded_max_request_bytes
+        """Past it the oldest finished jobs are forgotten (1000 finished jobs of 4 MiB
+        requests would otherwise hold 4 GiB)."""
 
     def submit(
         self, payload: Payload, owner: str | None, idempotency_key: str | None = None
@@ -208,20 +219,35 @@ class EmbeddedBackend:
                         raise IdempotencyConflictError(self.idempotent[idempotency[0]])
                     return self.idempotent[idempotency[0]], False
                 self.idempotent[idempotency[0]] = job_id
+            text = as_text(payload)
             self.jobs[job_id] = _Record(
                 owner=owner,
-                request=as_text(payload),
+                request=text,
                 created=time.time(),
                 idempotency=idempotency,
             )
-            if len(self.jobs) > EMBEDDED_MAX_JOBS:  # forget the oldest finished jobs
-                done = [k for k, r in self.jobs.items() if r.status in FINISHED]
-                for k in done[: len(self.jobs) - EMBEDDED_MAX_JOBS]:
-                    forgotten = self.jobs.pop(k)
-                    if forgotten.idempotency is not None:
-                        self.idempotent.pop(forgotten.idempotency[0], None)
+            self.request_bytes += len(text)
+            self._forget_oldest()
         self.pool.submit(self._run, job_id, payload)
         return job_id, True
+
+    def _forget_oldest(self) -> None:
+        """Forget the oldest finished jobs while more than EMBEDDED_MAX_JOBS are kept or
+        their requests' text passes the byte budget (jobs not finished are never forgotten)."""
+        if len(self.jobs) <= EMBEDDED_MAX_JOBS and self.request_bytes <= self.max_request_bytes:
+            return
+        for k in [k for k, r in self.jobs.items() if r.status in FINISHED]:
+            if len(self.jobs) <= EMBEDDED_MAX_JOBS and self.request_bytes <= self.max_request_bytes:
+                break
+            forgotten = self.jobs.pop(k)
+            self.request_bytes -= len(forgotten.request or "")
+            if forgotten.idempotency is not None:
+                self.idempotent.pop(forgotten.idempotency[0], None)
+
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        with self.lock:
+            record = self.jobs.get(job_id)
+            return record is not None and record.owner == owner
 
     def _run(self, job_id: str, payload: Payload) -> None:
         from driftfleet.workers.pipeline import Context
@@ -427,6 +453,11 @@ class RQBackend:
         pipe.expire(index, keep)
         return job_id
 
+    def owns(self, job_id: str, owner: str | None) -> bool:
+        # One ZSCORE on the owner's index, the same small reply for a missing id and another
+        # key's job: the job (whose body may be megabytes) is never read to find out.
+        return self.connection.zscore(self._index(owner), job_id) is not None
+
     def get(
         self, job_id: str, with_result: bool = False, with_request: bool = False
     ) -> JobView | None:
@@ -439,11 +470,22 @@ class RQBackend:
             return None
         if job.meta.get("kind") != "solve":
             return None
-        if job.get_status(refresh=False) == JobStatus.STARTED and self._reap_if_abandoned(job_id):
+        canceled = is_canceled(self.connection, self.settings.queue_name, job_id)
+        if (
+            not canceled
+            and job.get_status(refresh=False) == JobStatus.STARTED
+            and self._reap_if_abandoned(job_id)
+        ):
             return self.get(job_id, with_result, with_request)
-        return self._view(job, with_result, with_request)
+        return self._view(job, with_result, with_request, canceled)
 
-    def _view(self, job: Any, with_result: bool = False, with_request: bool = False) -> JobView:
+    def _view(
+        self,
+        job: Any,
+        with_result: bool = False,
+        with_request: bool = False,
+        canceled: bool = False,
+    ) -> JobView:
         from rq.job import JobStatus
 
         state = job.get_status(refresh=False)
@@ -458,7 +500,9 @@ class RQBackend:
             created=created,
             request=as_dict(job.args[0]) if with_request and job.args else None,
         )
-        if state == JobStatus.FINISHED:
+        if canceled:  # answered canceled once: canceled for good, whatever RQ recorded
+            view.status, view.error = CANCELED, canceled_error(job.id)
+        elif state == JobStatus.FINISHED:
             view.status, view.error, result = outcome(job.return_value())
             view.progress = 1.0 if view.status == SUCCEEDED else progress
             view.result = result if with_result else None
@@ -487,9 +531,12 @@ class RQBackend:
             gone = [job_id for job_id, job in zip(ids, jobs, strict=True) if job is None]
             if gone:  # expired since: forget them
                 self.connection.zrem(index, *gone)
+            flags = self.connection.mget(
+                [cancel_key(self.settings.queue_name, job_id) for job_id in ids]
+            )
             page += [
-                (self._view(job), micros)
-                for job, (_, micros) in zip(jobs, entries, strict=True)
+                (self._view(job, canceled=flag is not None), micros)
+                for job, flag, (_, micros) in zip(jobs, flags, entries, strict=True)
                 if job is not None
             ]
             after = (entries[-1][1], entries[-1][0])
@@ -533,6 +580,10 @@ class RQBackend:
             job = Job.fetch(job_id, connection=self.connection, serializer=self.serializer)
         except NoSuchJobError:
             return None
+        # The flag first: from here on the job reads canceled, and a worker that already took
+        # it off the queue does not start it, or stops at its next progress report.
+        keep = max(self.settings.result_ttl_s, self.settings.failure_ttl_s)
+        self.connection.set(cancel_key(self.settings.queue_name, job_id), 1, ex=keep)
         if job.get_status(refresh=False) not in (
             JobStatus.STARTED,
             JobStatus.FINISHED,
@@ -555,7 +606,7 @@ class RQBackend:
                 asked = time.monotonic()
             time.sleep(0.02)
         job.refresh()  # type: ignore[no-untyped-call]  # rq leaves it untyped
-        return self._view(job)
+        return self._view(job, canceled=True)
 
     def _reap_if_abandoned(self, job_id: str) -> bool:
         """Retry (or fail) a ``started`` job whose heartbeat expired, i.e. whose worker died.

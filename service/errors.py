@@ -18,11 +18,12 @@ from driftfleet.workers.errors import issues_message
 from driftfleet_client.models import ErrorCode
 from fastapi import FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import OutOfMemoryError, ReadOnlyError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
 
 logger = logging.getLogger(__name__)
 
@@ -92,7 +93,7 @@ def responses(
     return {status: {"model": ErrorResponse, "description": wording[status]} for status in statuses}
 
 
-def refuse_unknown_query(request: Request) -> None:
+async def refuse_unknown_query(request: Request) -> None:
     """A route dependency: a query parameter the route does not declare is a 422 (as unknown
     body members are), not silently ignored, so a misspelt ``limt=5`` cannot go unnoticed."""
     route = request.scope.get("route")
@@ -175,6 +176,12 @@ def install_error_handlers(app: FastAPI, retry_after_s: int) -> None:
         path = _where(issues[0]["loc"]) if issues else []
         message = issues_message([{**e, "loc": _where(e["loc"])} for e in issues])
         return _answer(422, error_body("invalid_input", message, path, detail=issues))
+
+    @app.exception_handler(ClientDisconnect)
+    async def gone(request: Request, exc: ClientDisconnect) -> Response:
+        # The client left (or its connection was shed, service.connections) while its body
+        # was read: nobody reads an answer, and this is no server fault to log.
+        return Response(status_code=400, headers={"Connection": "close"})
 
     @app.exception_handler(ArithmeticError)
     async def arithmetic(request: Request, exc: ArithmeticError) -> JSONResponse:

@@ -46,6 +46,12 @@ class Settings(WorkerSettings):
     embedded_workers: int = Field(
         1, gt=0, le=32, description="Job threads of the embedded executor (no REDIS_URL)"
     )
+    embedded_max_request_bytes: int = Field(
+        256 * 1024 * 1024,
+        gt=0,
+        description="Request text the embedded executor keeps; past it the oldest finished "
+        "jobs are forgotten",
+    )
     redis_read_timeout_s: float = Field(
         DEFAULT_REDIS_READ_TIMEOUT_S,
         gt=0,
@@ -57,6 +63,15 @@ class Settings(WorkerSettings):
     validation_queue: int = Field(
         16, ge=0, le=1024, description="Large bodies that may wait for one; more: 503"
     )
+    dataset_processes: int = Field(
+        2, gt=0, le=64, description="Processes reading uploaded NetCDF files (one file each)"
+    )
+    dataset_queue: int = Field(
+        8, ge=0, le=1024, description="Uploads that may wait for a reader; more: 503"
+    )
+    dataset_read_timeout_s: float = Field(
+        20.0, gt=0, description="Time budget of reading one upload (then 422; reader killed)"
+    )
     headers_timeout_s: float = Field(
         10.0, gt=0, description="Time a connection has to send a request's headers"
     )
@@ -65,7 +80,14 @@ class Settings(WorkerSettings):
     )
     keep_alive_s: int = Field(5, gt=0, description="Idle time before a keep-alive closes")
     max_connections: int = Field(
-        200, gt=0, description="Open connections beyond which new ones are closed at once"
+        4096,
+        gt=0,
+        description="Open connections; beyond, the one waiting longest for its client is shed",
+    )
+    max_connections_per_client: int = Field(
+        1024,
+        gt=0,
+        description="Open connections from one address; beyond, its longest-waiting is shed",
     )
     map_tile_url: str | None = Field(
         None,

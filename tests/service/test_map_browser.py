@@ -231,7 +231,9 @@ def test_selecting_a_route_shows_its_etas(map_url: str, tmp_path: Path) -> None:
     assert dom.count('class="vehicle selected"') == 1
 
 
-@pytest.mark.parametrize("fragment", ["#vehicle=%E0%A4%A", "#vehicle=nobody", "#vehicle="])
+@pytest.mark.parametrize(
+    "fragment", ["#vehicle=%E0%A4%A", "#vehicle=nobody", "#vehicle=", "#vehicle=__proto__"]
+)
 def test_a_malformed_vehicle_hash_selects_nothing_and_throws_nothing(
     map_url: str, tmp_path: Path, fragment: str
 ) -> None:
