@@ -85,17 +85,24 @@ def summary_table(fc: dict[str, Any]) -> str:
         f"planned again for legs {rt.get('fields_replanned', 0)})",
         f"assignment         {_fmt(rt['assignment'], 3)} s",
         "",
-        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time':>10} {'waits':>9}  route",
     ]
-    for feature in fc["features"]:
-        p = feature["properties"]
-        if p.get("role") in ("route", "idle_vehicle"):
-            route = " ".join(p["targets"]) or "(idle)"
-            waits = sum(p.get("waits") or [])
-            lines.append(
-                f"{p['vehicle']:<12} {p['capability']:<11} {len(p['targets']):>7} "
-                f"{hms(p['travel_time']):>10} {hms(waits):>9}  {route}"
-            )
+    routes = [
+        f["properties"]
+        for f in fc["features"]
+        if f["properties"].get("role") in ("route", "idle_vehicle")
+    ]
+    scheduled = any(p.get("waits") is not None for p in routes)  # a scheduled mission
+    waits_head = f" {'waits':>9}" if scheduled else ""
+    lines.append(
+        f"{'vehicle':<12} {'capability':<11} {'targets':>7} {'time':>10}{waits_head}  route"
+    )
+    for p in routes:
+        route = " ".join(p["targets"]) or "(idle)"
+        waits = f" {hms(sum(p.get('waits') or [])):>9}" if scheduled else ""
+        lines.append(
+            f"{p['vehicle']:<12} {p['capability']:<11} {len(p['targets']):>7} "
+            f"{hms(p['travel_time']):>10}{waits}  {route}"
+        )
     if s.get("skipped"):
         lines.append(
             f"skipped            {' '.join(s['skipped'])}  (prizes lost "
