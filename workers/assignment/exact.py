@@ -137,7 +137,7 @@ def exact_routes(costs: SubCosts, cap: float = np.inf) -> tuple[list[list[int]],
     subsets = [0] * mq
     rest = full
     for v in range(mq - 1, 0, -1):
-        cand = _submasks(rest)
+        cand = submasks(rest)
         vals = tables[v - 1][rest ^ cand] + g[v][cand]
         pick = int(cand[int(np.argmin(vals))])
         subsets[v] = pick
@@ -147,7 +147,8 @@ def exact_routes(costs: SubCosts, cap: float = np.inf) -> tuple[list[list[int]],
     return routes, best
 
 
-def _submasks(mask: int) -> np.ndarray:
+def submasks(mask: int) -> np.ndarray:
+    """Every submask of ``mask`` (itself and 0 included), largest first."""
     out = []
     sub = mask
     while True:

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from driftfleet.workers.assignment.schedule import ScheduleFlags
 from driftfleet.workers.errors import AssignmentError
 
 Objective = Literal["total_time", "makespan"]
@@ -41,7 +42,7 @@ def _frozen(array: np.ndarray) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class Problem:
+class Problem(ScheduleFlags):
     """One assignment instance: travel times, demands, capabilities and the radio network.
 
     Parameters
@@ -289,21 +290,6 @@ class Problem:
                 ("vehicles", int(k), "available_from"),
             )
         return earliest, latest, prize, release
-
-    @property
-    def timed(self) -> bool:
-        """Whether some target has a time window: route durations may then include waits."""
-        return bool((self.earliest > 0).any() or np.isfinite(self.latest).any())
-
-    @property
-    def has_prizes(self) -> bool:
-        """Whether some target is optional (a finite prize)."""
-        return bool(np.isfinite(self.prize).any())
-
-    @property
-    def scheduled(self) -> bool:
-        """Whether windows, prizes or release times are set (the scheduling extension)."""
-        return self.timed or self.has_prizes or bool(self.release.any())
 
     @property
     def constrained(self) -> bool:

@@ -101,3 +101,28 @@ def chain(
 def within(value: float, limit: float) -> bool:
     """``value <= limit`` up to a relative 1e-9, as solvers sum legs in their own order."""
     return value <= limit + 1e-9 * max(1.0, abs(limit))
+
+
+class ScheduleFlags:
+    """What a problem (or one capability's costs) asks beyond the paper: ``earliest``,
+    ``latest`` and ``prize`` per target, ``release`` per vehicle."""
+
+    earliest: np.ndarray
+    latest: np.ndarray
+    prize: np.ndarray
+    release: np.ndarray
+
+    @property
+    def timed(self) -> bool:
+        """Whether some target has a time window: route durations may then include waits."""
+        return bool((self.earliest > 0).any() or np.isfinite(self.latest).any())
+
+    @property
+    def has_prizes(self) -> bool:
+        """Whether some target is optional (a finite prize)."""
+        return bool(np.isfinite(self.prize).any())
+
+    @property
+    def scheduled(self) -> bool:
+        """Whether windows, prizes or release times are set (the scheduling extension)."""
+        return self.timed or self.has_prizes or bool(self.release.any())

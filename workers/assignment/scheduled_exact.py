@@ -25,6 +25,7 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
+from driftfleet.workers.assignment.exact import submasks
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -107,23 +108,12 @@ def _split_subset(tables: list[np.ndarray], g: np.ndarray, mask: int, combine: s
     subsets = [0] * g.shape[0]
     rest = mask
     for v in range(g.shape[0] - 1, 0, -1):
-        cand = _submasks(rest)
+        cand = submasks(rest)
         pick = int(cand[int(np.argmin(op(tables[v - 1][rest ^ cand], g[v][cand])))])
         subsets[v] = pick
         rest ^= pick
     subsets[0] = rest
     return subsets
-
-
-def _submasks(mask: int) -> np.ndarray:
-    out = []
-    sub = mask
-    while True:
-        out.append(sub)
-        if sub == 0:
-            break
-        sub = (sub - 1) & mask
-    return np.asarray(out, dtype=np.int64)
 
 
 def _path(dp: np.ndarray, mask: int, costs: SubCosts, v: int) -> list[int]:

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.schedule import Schedule, chain
+from driftfleet.workers.assignment.schedule import Schedule, ScheduleFlags, chain
 from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, csgraph_from_dense, shortest_path
@@ -36,7 +36,7 @@ class SubProblem:
 
 
 @dataclass(frozen=True)
-class SubCosts:
+class SubCosts(ScheduleFlags):
     """Travel times of one sub-problem in local indices (targets ``0..nq-1``, vehicles
     ``0..mq-1``), kept per speed profile so that large fleets do not copy a matrix per
     vehicle.
@@ -88,21 +88,6 @@ class SubCosts:
         ):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
-
-    @property
-    def timed(self) -> bool:
-        """Whether some target has a time window (durations may include waits)."""
-        return bool((self.earliest > 0).any() or np.isfinite(self.latest).any())
-
-    @property
-    def has_prizes(self) -> bool:
-        """Whether some target is optional."""
-        return bool(np.isfinite(self.prize).any())
-
-    @property
-    def scheduled(self) -> bool:
-        """Whether windows, prizes or release times are set."""
-        return self.timed or self.has_prizes or bool(self.release.any())
 
     def schedule(self, v: int, route: tuple[int, ...] | list[int]) -> Schedule:
         """The timed visit of local vehicle ``v`` along ``route`` (local target indices)."""
