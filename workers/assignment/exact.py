@@ -81,7 +81,9 @@ def _legs(costs: SubCosts) -> np.ndarray:
 
 
 @lru_cache(maxsize=4)
-def _subset_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def subset_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair (S, U) of target sets with U a subset of S, sorted by S, and where each S
+    starts: the transitions of the subset dynamic programmes."""
     # All (S, U) with U a subset of S, built digit by digit in base 3 (element absent, in
     # S \ U, in U), then sorted by S so that a reduceat takes the min over each S.
     s = np.zeros(1, dtype=np.int64)
@@ -102,7 +104,7 @@ def optimal_makespan(costs: SubCosts) -> float:
     if n == 0:
         return 0.0
     _, g = open_path_table(costs)
-    s, u, starts = _subset_pairs(n)
+    s, u, starts = subset_pairs(n)
     table = g[0]
     for v in range(1, costs.m):
         table = np.minimum.reduceat(np.maximum(table[s ^ u], g[v][u]), starts)
@@ -124,7 +126,7 @@ def exact_routes(costs: SubCosts, cap: float = np.inf) -> tuple[list[list[int]],
     dp, g = open_path_table(costs)
     if np.isfinite(cap):
         g[g > cap] = np.inf
-    s, u, starts = _subset_pairs(n)
+    s, u, starts = subset_pairs(n)
     tables = [g[0]]
     for v in range(1, mq):
         vals = tables[-1][s ^ u] + g[v][u]

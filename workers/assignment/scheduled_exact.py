@@ -22,10 +22,8 @@ step is exact; time and memory grow as ``3^n`` per capability, hence ``max_targe
 
 from __future__ import annotations
 
-from functools import lru_cache
-
 import numpy as np
-from driftfleet.workers.assignment.exact import submasks
+from driftfleet.workers.assignment.exact import submasks, subset_pairs
 from driftfleet.workers.assignment.problem import Problem
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -65,27 +63,11 @@ def durations(costs: SubCosts, dp: np.ndarray) -> np.ndarray:
     return g
 
 
-@lru_cache(maxsize=4)
-def _subset_pairs(n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    # All (S, U) with U a subset of S (base-3 digits: absent, in S \ U, in U), sorted by S so
-    # that a reduceat takes the min over each S.
-    s = np.zeros(1, dtype=np.int64)
-    u = np.zeros(1, dtype=np.int64)
-    for b in range(n):
-        bit = 1 << b
-        s = np.concatenate([s, s | bit, s | bit])
-        u = np.concatenate([u, u, u | bit])
-    order = np.argsort(s, kind="stable")
-    s, u = s[order], u[order]
-    starts = np.flatnonzero(np.r_[True, np.diff(s) != 0])
-    return s, u, starts
-
-
 def convolve(g: np.ndarray, combine: str) -> list[np.ndarray]:
     """Tables ``F_0..F_{mq-1}``: ``F_v(S)`` the best of the first ``v + 1`` vehicles serving
     exactly ``S``, by ``+`` (total time) or ``max`` (makespan)."""
     n = int(g.shape[1]).bit_length() - 1
-    s, u, starts = _subset_pairs(n)
+    s, u, starts = subset_pairs(n)
     op = np.add if combine == "sum" else np.maximum
     tables = [g[0]]
     for v in range(1, g.shape[0]):
