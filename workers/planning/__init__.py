@@ -16,7 +16,14 @@ Examples
 
 from driftfleet.workers.planning.anyangle import AnyAngleGrid, build_anyangle
 from driftfleet.workers.planning.cost_matrix import CostMatrix, cost_matrix
-from driftfleet.workers.planning.fields import Field, GridField, LinearField, UniformField
+from driftfleet.workers.planning.fields import (
+    Field,
+    FrozenField,
+    GridField,
+    LinearField,
+    TimeVaryingField,
+    UniformField,
+)
 from driftfleet.workers.planning.graph import (
     StencilGraph,
     build_graph,
@@ -62,6 +69,7 @@ __all__ = [
     "CellMask",
     "CostMatrix",
     "Field",
+    "FrozenField",
     "GridField",
     "LinearField",
     "Obstacle",
@@ -73,6 +81,7 @@ __all__ = [
     "Route",
     "StencilGraph",
     "TargetFields",
+    "TimeVaryingField",
     "UniformField",
     "build_anyangle",
     "build_graph",

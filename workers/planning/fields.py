@@ -6,6 +6,7 @@ evaluate the current at every move's midpoint in one numpy call instead of a Pyt
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -162,4 +163,103 @@ class GridField:
         return out
 
 
-Field = UniformField | LinearField | GridField
+@dataclass(frozen=True, eq=False)
+class TimeVaryingField:
+    """A current that changes in time: ``frames[k]`` holds at ``times[k]`` (seconds after the
+    mission start, strictly increasing), linear in time between two samples and held before
+    the first and after the last (DESIGN 2c "Time").
+
+    Every frame is of one kind; grid frames share their origin, spacing and shape, so one
+    kernel layout (``kind``, parameters and arrays per time) serves all of them. ``sample``
+    is the current at the mission start (``t = 0``), so code that checks coverage or draws
+    the field without a time sees the field as the mission begins.
+    """
+
+    times: tuple[float, ...]
+    frames: tuple[UniformField | LinearField | GridField, ...]
+
+    def __post_init__(self) -> None:
+        times = tuple(float(t) for t in self.times)
+        frames = tuple(self.frames)
+        if len(times) < 2 or len(times) != len(frames):
+            raise PlanningError(
+                "a time-varying field needs two or more times, one frame each", ("field", "times")
+            )
+        if not all(np.isfinite(times)) or any(b <= a for a, b in itertools.pairwise(times)):
+            raise PlanningError("field times must be finite and increasing", ("field", "times"))
+        kinds = {type(f) for f in frames}
+        if len(kinds) != 1 or not kinds <= {UniformField, LinearField, GridField}:
+            raise PlanningError("every time of a field must be of one kind", ("field",))
+        if isinstance(frames[0], GridField):
+            first = frames[0]
+            for k, f in enumerate(frames):
+                assert isinstance(f, GridField)
+                if (f.origin, f.spacing, f.u.shape) != (first.origin, first.spacing, first.u.shape):
+                    raise PlanningError(
+                        "grid frames must share origin, spacing and shape", ("field", "u", k)
+                    )
+        object.__setattr__(self, "times", times)
+        object.__setattr__(self, "frames", frames)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, TimeVaryingField):
+            return NotImplemented
+        return self.times == other.times and self.frames == other.frames
+
+    def __hash__(self) -> int:
+        return hash((self.times, self.frames))
+
+    @property
+    def bounds(self) -> tuple[float, float, float, float]:
+        """The grid frames' bounds (``GridField.bounds``)."""
+        first = self.frames[0]
+        if not isinstance(first, GridField):
+            raise AttributeError("only grid frames have bounds")
+        return first.bounds
+
+    def bracket(self, t: float) -> tuple[int, int, float]:
+        """``(k0, k1, w)``: the current at ``t`` is ``(1 - w) * frames[k0] + w * frames[k1]``."""
+        times = self.times
+        if t <= times[0]:
+            return 0, 0, 0.0
+        if t >= times[-1]:
+            last = len(times) - 1
+            return last, last, 0.0
+        k1 = int(np.searchsorted(times, t, side="right"))
+        k0 = k1 - 1
+        return k0, k1, (t - times[k0]) / (times[k1] - times[k0])
+
+    def sample_at(self, xy: np.ndarray, t: float) -> np.ndarray:
+        """Current at the ``(k, 2)`` points at time ``t`` (s after the mission start)."""
+        k0, k1, w = self.bracket(float(t))
+        a = self.frames[k0].sample(xy)
+        if w == 0.0:
+            return a
+        return (1.0 - w) * a + w * self.frames[k1].sample(xy)
+
+    def sample(self, xy: np.ndarray) -> np.ndarray:
+        """The current at the mission start (see the class docstring)."""
+        return self.sample_at(xy, 0.0)
+
+    def at(self, t: float) -> UniformField | LinearField | GridField:
+        """The field frozen at time ``t``."""
+        k0, k1, w = self.bracket(float(t))
+        a, b = self.frames[k0], self.frames[k1]
+        if w == 0.0:
+            return a
+        if isinstance(a, UniformField) and isinstance(b, UniformField):
+            return UniformField(
+                tuple((1 - w) * np.asarray(a.velocity) + w * np.asarray(b.velocity))
+            )
+        if isinstance(a, LinearField) and isinstance(b, LinearField):
+            g = (1 - w) * np.asarray(a.gradient) + w * np.asarray(b.gradient)
+            o = (1 - w) * np.asarray(a.offset) + w * np.asarray(b.offset)
+            return LinearField(gradient=(tuple(g[0]), tuple(g[1])), offset=tuple(o))
+        assert isinstance(a, GridField) and isinstance(b, GridField)
+        return GridField(a.origin, a.spacing, (1 - w) * a.u + w * b.u, (1 - w) * a.v + w * b.v)
+
+
+FrozenField = UniformField | LinearField | GridField
+"""A field that does not change in time."""
+Field = UniformField | LinearField | GridField | TimeVaryingField
+"""Any current the planner takes."""
