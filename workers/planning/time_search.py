@@ -1,0 +1,963 @@
+"""Planning in a current that changes in time: forward searches in time from a point at a
+departure time, in both planners (DESIGN 2c "Time").
+
+Why forward: in a time-varying field a leg's time depends on when it sets off, so the
+time-to-go fields of the frozen planner (one backward search per target, reused by every
+source) no longer apply: a backward search would need the *arrival* time. Here one search
+from a source point departing at ``t0`` labels every free cell with its earliest *arrival*
+time (absolute, seconds after the mission start), label-setting like Dijkstra; its lines
+give the leg from that source to every target at that departure. The travel-time
+functions the assignment needs are these lines at a few sampled departure times
+(`pipeline.time_plan`), and every chosen leg is searched again at its real departure to
+draw the route.
+
+* **Segment times integrate the current in space and time.** A straight course ``p -> q``
+  set off at ``t0`` is cut into pieces no longer than ``PIECE_CELLS`` cells and no longer
+  in time than ``TIME_PIECE`` of the field's shortest time step; each piece is timed by
+  eq. (5) at its midpoint, at the time the vehicle is there (one fixed-point step: the
+  piece's time at its start's current, then at its midpoint's). In a uniform, steady
+  current this is exact; elsewhere it is second-order in the piece.
+* **Label-setting is exact for the discretisation when the legs are FIFO** (leaving later
+  never arrives earlier). A vehicle that may hold station (current slower than it) makes
+  every leg FIFO, since it could always wait and then follow the later plan; where the
+  current is faster than the vehicle that can fail and the search is a heuristic (the
+  README says so): it keeps the earliest arrival at each cell and may miss a later, faster
+  passage.
+* **Any-angle** (Theta*-style, as `anyangle`): relaxing a neighbour ``n`` of the settled
+  cell ``u`` offers both the straight segment from ``u``'s parent (the grand-parent rule)
+  and the move ``u -> n``, and keeps the earlier arrival: in a changing current a straight
+  ground track is no longer always the fastest, so the bend is not only a fallback.
+  **Stencil**: the stencil's moves between cell centres (``spec.stencil`` directions,
+  the same move masks as `graph`: no move touches a blocked cell).
+* The exact source and target points join the raster as in the any-angle planner: a
+  straight clear segment to (from) a cell of their 3 x 3 block, or directly.
+
+All kernels are numba-compiled (``cache=True``, ``nogil``), one search per thread.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.planning.anyangle import (
+    _DX,
+    _DY,
+    _GRID,
+    _LINEAR,
+    _UNIFORM,
+    REFINE_CELLS,
+    REFINE_PIECES,
+    REFINE_STEP,
+    REFINE_SWEEPS,
+    REFINE_TOLERANCE,
+    _clear,
+    _current,
+    _pop,
+    _sift_up,
+    _vnet,
+)
+from driftfleet.workers.planning.fields import (
+    GridField,
+    LinearField,
+    TimeVaryingField,
+    UniformField,
+)
+from driftfleet.workers.planning.graph import StencilGraph, _move_masks
+from driftfleet.workers.planning.jit import njit
+from driftfleet.workers.planning.kinematics import heading as heading_of
+from driftfleet.workers.planning.parallel import run_pieces
+from driftfleet.workers.planning.stencil import offsets
+
+#: Longest piece (cells) of a segment timed at one midpoint.
+PIECE_CELLS = 2.0
+#: Longest piece in time, as a fraction of the field's shortest time step.
+TIME_PIECE = 0.25
+#: Most pieces per segment (long any-angle segments in slowly varying fields).
+MAX_PIECES = 64
+#: Pieces of a segment timed in the search, whose times choose parents (legs are timed again).
+SEARCH_PIECES = 1
+
+
+@dataclass(frozen=True)
+class TimeArgs:
+    """A `TimeVaryingField` laid out for the kernels: ``kind``, per-time parameters
+    ``prm`` (K, 6), grids ``uu``/``vv`` (K, ny, nx) (1 x 1 placeholders for uniform and
+    linear frames), the times ``ft`` (K,) and the longest piece in time ``dt`` (s)."""
+
+    kind: int
+    prm: np.ndarray
+    uu: np.ndarray
+    vv: np.ndarray
+    ft: np.ndarray
+    dt: float
+
+
+def time_args(field: TimeVaryingField) -> TimeArgs:
+    """The kernel layout of ``field`` (see `TimeArgs`)."""
+    frames = field.frames
+    k = len(frames)
+    prm = np.zeros((k, 6))
+    first = frames[0]
+    if isinstance(first, GridField):
+        kind = _GRID
+        uu = np.stack([np.asarray(f.u, dtype=float) for f in frames])  # type: ignore[union-attr]
+        vv = np.stack([np.asarray(f.v, dtype=float) for f in frames])  # type: ignore[union-attr]
+        prm[:, :3] = (first.origin[0], first.origin[1], first.spacing)
+    else:
+        uu = np.zeros((k, 2, 2))
+        vv = np.zeros((k, 2, 2))
+        if isinstance(first, UniformField):
+            kind = _UNIFORM
+            for i, f in enumerate(frames):
+                assert isinstance(f, UniformField)
+                prm[i, :2] = f.velocity
+        else:
+            kind = _LINEAR
+            for i, f in enumerate(frames):
+                assert isinstance(f, LinearField)
+                (a, b), (c, d) = f.gradient
+                prm[i] = (a, b, c, d, f.offset[0], f.offset[1])
+    ft = np.asarray(field.times, dtype=float)
+    dt = TIME_PIECE * float(np.min(np.diff(ft)))
+    return TimeArgs(kind, _ro(prm), _ro(uu), _ro(vv), _ro(ft), dt)
+
+
+def _ro(a: np.ndarray, dtype: type | None = None) -> np.ndarray:
+    out = np.ascontiguousarray(a, dtype=dtype).view()
+    out.setflags(write=False)
+    return out
+
+
+# --- kernels ---------------------------------------------------------------------------------
+
+
+@njit
+def _bracket(ft, t):
+    """``(k0, k1, w)``: the field at ``t`` is ``(1 - w) frame[k0] + w frame[k1]``."""
+    last = ft.shape[0] - 1
+    if t <= ft[0]:
+        return 0, 0, 0.0
+    if t >= ft[last]:
+        return last, last, 0.0
+    lo = 0
+    hi = last
+    while hi - lo > 1:
+        mid = (lo + hi) >> 1
+        if ft[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi, (t - ft[lo]) / (ft[hi] - ft[lo])
+
+
+@njit
+def _current_t(kind, prm, uu, vv, ft, x, y, t):
+    k0, k1, w = _bracket(ft, t)
+    ax, ay = _current(kind, prm[k0], uu[k0], vv[k0], x, y)
+    if w == 0.0:
+        return ax, ay
+    bx, by = _current(kind, prm[k1], uu[k1], vv[k1], x, y)
+    return (1.0 - w) * ax + w * bx, (1.0 - w) * ay + w * by
+
+
+@njit
+def _piece_times(px, py, dx, dy, length, ux, uy, n, t0, kind, prm, uu, vv, ft, speed):
+    """The straight course timed in ``n`` equal pieces, each at its midpoint when the vehicle
+    is there (one fixed-point step); ``inf`` if a piece is infeasible."""
+    piece = length / n
+    t = t0
+    for i in range(n):
+        f = (i + 0.5) / n
+        mx = px + f * dx
+        my = py + f * dy
+        wx, wy = _current_t(kind, prm, uu, vv, ft, mx, my, t)
+        s = _vnet(wx, wy, ux, uy, speed)
+        if s <= 0.0:
+            return np.inf
+        h = piece / s
+        wx, wy = _current_t(kind, prm, uu, vv, ft, mx, my, t + 0.5 * h)
+        s = _vnet(wx, wy, ux, uy, speed)
+        if s <= 0.0:
+            return np.inf
+        t += piece / s
+    return t - t0
+
+
+@njit
+def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, most=MAX_PIECES):
+    """Time (s) to hold the straight course ``p -> q`` setting off at ``t0``; ``inf`` where
+    it is infeasible on some piece (module docstring)."""
+    dx = qx - px
+    dy = qy - py
+    length = math.sqrt(dx * dx + dy * dy)
+    if length == 0.0:
+        return 0.0
+    ux = dx / length
+    uy = dy / length
+    if most == 1:
+        return _piece_times(px, py, dx, dy, length, ux, uy, 1, t0, kind, prm, uu, vv, ft, speed)
+    # A first estimate of the time, for the number of pieces in time.
+    wx, wy = _current_t(kind, prm, uu, vv, ft, px + 0.5 * dx, py + 0.5 * dy, t0)
+    s = _vnet(wx, wy, ux, uy, speed)
+    estimate = length / s if s > 0.0 else length / speed
+    n = 1
+    if kind != _UNIFORM:
+        n = max(n, int(math.ceil(length / (PIECE_CELLS * cell))))
+    if t0 < ft[ft.shape[0] - 1] and dt > 0.0:
+        n = max(n, int(math.ceil(estimate / dt)))
+    n = min(n, most)
+    return _piece_times(px, py, dx, dy, length, ux, uy, n, t0, kind, prm, uu, vv, ft, speed)
+
+
+@njit
+def _offer(nb, cand, via, arrive, parent, heap, pos, size):
+    if cand < arrive[nb]:
+        arrive[nb] = cand
+        parent[nb] = via
+        if pos[nb] < 0:
+            heap[size] = nb
+            size += 1
+            _sift_up(heap, pos, arrive, size - 1)
+        else:
+            _sift_up(heap, pos, arrive, pos[nb])
+    return size
+
+
+@njit
+def _search_t(
+    px,
+    py,
+    t0,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    ft,
+    dt,
+    speed,
+    mdx,
+    mdy,
+    allowed,
+    anyangle,
+    arrive,
+    parent,
+    heap,
+    pos,
+    closed,
+    stack,
+):
+    """Earliest arrival (absolute s) at every free cell setting off from ``p`` at ``t0``,
+    into ``arrive``; ``parent``: the vertex the arrival came straight from, -1 = ``p``.
+    ``mdx``/``mdy``/``allowed``: the stencil's moves and their masks (stencil planner)."""
+    ny, nx = index.shape
+    n = arrive.shape[0]
+    for i in range(n):
+        arrive[i] = np.inf
+        parent[i] = -1
+        pos[i] = -1
+        closed[i] = False
+    size = 0
+    cx = min(max(int(math.floor((px - ox) / cell)), 0), nx - 1)
+    cy = min(max(int(math.floor((py - oy) / cell)), 0), ny - 1)
+    for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c = index[jy, jx]
+            if c < 0:
+                continue
+            qx = ox + (jx + 0.5) * cell
+            qy = oy + (jy + 0.5) * cell
+            if not _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
+                continue
+            t = t0 + _segment_time_t(
+                px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+            )
+            size = _offer(c, t, -1, arrive, parent, heap, pos, size)
+    moves = mdx.shape[0]
+    while size > 0:
+        u, size = _pop(heap, pos, arrive, size)
+        closed[u] = True
+        ux = vix[u]
+        uy = viy[u]
+        ucx = ox + (ux + 0.5) * cell
+        ucy = oy + (uy + 0.5) * cell
+        tu = arrive[u]
+        g = parent[u]
+        if g >= 0:
+            gx = ox + (vix[g] + 0.5) * cell
+            gy = oy + (viy[g] + 0.5) * cell
+            tg = arrive[g]
+        else:
+            gx = px
+            gy = py
+            tg = t0
+        for k in range(moves):
+            if not anyangle and not allowed[k, u]:
+                continue
+            jx = ux + mdx[k]
+            jy = uy + mdy[k]
+            if jx < 0 or jx >= nx or jy < 0 or jy >= ny:
+                continue
+            nb = index[jy, jx]
+            if nb < 0 or closed[nb]:
+                continue
+            qx = ox + (jx + 0.5) * cell
+            qy = oy + (jy + 0.5) * cell
+            if anyangle:
+                # The grand-parent rule, and the bend at u: in a changing current a straight
+                # course is not always the faster, so both are offered.
+                if (parent[nb] != g or arrive[nb] == np.inf) and _clear(
+                    gx, gy, qx, qy, blocked, csum, ox, oy, cell, stack
+                ):
+                    cand = tg + _segment_time_t(
+                        gx, gy, qx, qy, tg, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                    )
+                    size = _offer(nb, cand, g, arrive, parent, heap, pos, size)
+                if mdx[k] != 0 and mdy[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
+                    continue  # a diagonal past a blocked corner
+            cand = tu + _segment_time_t(
+                ucx, ucy, qx, qy, tu, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+            )
+            size = _offer(nb, cand, u, arrive, parent, heap, pos, size)
+
+
+@njit
+def _arrival_at(
+    qx,
+    qy,
+    px,
+    py,
+    t0,
+    arrive,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    ft,
+    dt,
+    speed,
+    anyangle,
+    stack,
+):
+    """Earliest arrival at the exact point ``q`` after a search from ``p`` at ``t0``:
+    directly, from a cell of q's 3 x 3 block, or (any-angle) from that cell's parent.
+    Returns ``(arrival, last vertex before q or -1 for p)``."""
+    ny, nx = index.shape
+    best = np.inf
+    last = -2
+    near = abs(qx - px) <= 2.0 * cell and abs(qy - py) <= 2.0 * cell
+    if (anyangle or near) and _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
+        best = t0 + _segment_time_t(
+            px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+        )
+        last = -1
+    cx = min(max(int(math.floor((qx - ox) / cell)), 0), nx - 1)
+    cy = min(max(int(math.floor((qy - oy) / cell)), 0), ny - 1)
+    for jy in range(max(cy - 1, 0), min(cy + 2, ny)):
+        for jx in range(max(cx - 1, 0), min(cx + 2, nx)):
+            c = index[jy, jx]
+            if c < 0 or arrive[c] == np.inf:
+                continue
+            g = parent[c]
+            for step in range(2):
+                cand = c if step == 0 else g
+                if step == 1 and (not anyangle or g < 0):
+                    continue
+                sx = ox + (vix[cand] + 0.5) * cell
+                sy = oy + (viy[cand] + 0.5) * cell
+                ts = arrive[cand]
+                if not _clear(sx, sy, qx, qy, blocked, csum, ox, oy, cell, stack):
+                    continue
+                t = ts + _segment_time_t(
+                    sx, sy, qx, qy, ts, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                )
+                if t < best:
+                    best = t
+                    last = cand
+    return best, last
+
+
+@njit
+def _chain_from(pts, eta, i0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack):
+    """Arrival at the last waypoint when the vehicle is at waypoint ``i0`` at ``eta[i0]`` and
+    holds each straight segment after it; ``eta`` is filled in from ``i0`` on. ``inf`` when a
+    segment is blocked or infeasible."""
+    t = eta[i0]
+    for i in range(i0, pts.shape[0] - 1):
+        ax, ay, bx, by = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
+        if not _clear(ax, ay, bx, by, blocked, csum, ox, oy, cell, stack):
+            return np.inf
+        t += _segment_time_t(ax, ay, bx, by, t, kind, prm, uu, vv, ft, dt, speed, cell)
+        if t == np.inf:
+            return np.inf
+        eta[i + 1] = t
+    return t
+
+
+@njit
+def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack):
+    """Move the inner waypoints of ``pts`` (in place) across the path while the arrival gets
+    earlier, as `anyangle._refine` does for a frozen field, but every trial re-times the
+    rest of the leg from the moved waypoint's predecessor on, in time. Returns the arrival
+    time at every waypoint."""
+    w = pts.shape[0]
+    eta = np.empty(w)
+    eta[0] = t0
+    best = _chain_from(
+        pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+    )
+    if w <= 2 or best == np.inf:
+        return eta
+    trial = np.empty(w)
+    h = 0.0
+    for i in range(w - 1):
+        h = max(h, math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]))
+    h *= REFINE_STEP
+    for _ in range(REFINE_SWEEPS):
+        start = best
+        for i in range(1, w - 1):
+            ax, ay = pts[i - 1, 0], pts[i - 1, 1]
+            bx, by = pts[i + 1, 0], pts[i + 1, 1]
+            nx_ = ay - by
+            ny_ = bx - ax
+            norm = math.hypot(nx_, ny_)
+            if norm == 0.0:
+                continue
+            nx_ /= norm
+            ny_ /= norm
+            px, py = pts[i, 0], pts[i, 1]
+            chosen = 0.0
+            values = np.empty(2)
+            for side in range(2):
+                step = h if side == 0 else -h
+                pts[i, 0] = px + step * nx_
+                pts[i, 1] = py + step * ny_
+                trial[i - 1] = eta[i - 1]
+                values[side] = _chain_from(
+                    pts,
+                    trial,
+                    i - 1,
+                    blocked,
+                    csum,
+                    ox,
+                    oy,
+                    cell,
+                    kind,
+                    prm,
+                    uu,
+                    vv,
+                    ft,
+                    dt,
+                    speed,
+                    stack,
+                )
+            fp, fm = values[0], values[1]
+            cand = best
+            if fp < cand:
+                cand, chosen = fp, h
+            if fm < cand:
+                cand, chosen = fm, -h
+            curv = fp - 2.0 * best + fm
+            if curv > 0.0 and np.isfinite(curv):
+                a = min(max(0.5 * h * (fm - fp) / curv, -2.0 * h), 2.0 * h)
+                pts[i, 0] = px + a * nx_
+                pts[i, 1] = py + a * ny_
+                trial[i - 1] = eta[i - 1]
+                fa = _chain_from(
+                    pts,
+                    trial,
+                    i - 1,
+                    blocked,
+                    csum,
+                    ox,
+                    oy,
+                    cell,
+                    kind,
+                    prm,
+                    uu,
+                    vv,
+                    ft,
+                    dt,
+                    speed,
+                    stack,
+                )
+                if fa < cand:
+                    cand, chosen = fa, a
+            pts[i, 0] = px + chosen * nx_
+            pts[i, 1] = py + chosen * ny_
+            if chosen != 0.0:
+                best = _chain_from(
+                    pts,
+                    eta,
+                    i - 1,
+                    blocked,
+                    csum,
+                    ox,
+                    oy,
+                    cell,
+                    kind,
+                    prm,
+                    uu,
+                    vv,
+                    ft,
+                    dt,
+                    speed,
+                    stack,
+                )
+        if start - best <= REFINE_TOLERANCE * (best - t0) and h <= 0.25 * cell:
+            break
+        h *= 0.5
+    return eta
+
+
+@njit
+def _pieces(pts, cell):
+    """The waypoints cut into equal parts of at most a REFINE_PIECES-th of the leg (at least
+    REFINE_CELLS cells): room for the path to bend."""
+    w = pts.shape[0]
+    total = 0.0
+    for i in range(w - 1):
+        total += math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1])
+    piece = max(REFINE_CELLS * cell, total / REFINE_PIECES)
+    parts = np.empty(w - 1, dtype=np.int64)
+    count = 1
+    for i in range(w - 1):
+        parts[i] = max(
+            1,
+            int(
+                math.ceil(math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]) / piece)
+            ),
+        )
+        count += parts[i]
+    out = np.empty((count, 2))
+    k = 0
+    for i in range(w - 1):
+        for j in range(parts[i]):
+            f = j / parts[i]
+            out[k, 0] = pts[i, 0] + f * (pts[i + 1, 0] - pts[i, 0])
+            out[k, 1] = pts[i, 1] + f * (pts[i + 1, 1] - pts[i, 1])
+            k += 1
+    out[k, 0] = pts[w - 1, 0]
+    out[k, 1] = pts[w - 1, 1]
+    return out
+
+
+@njit
+def _leg_t(
+    qx,
+    qy,
+    px,
+    py,
+    t0,
+    arrive,
+    parent,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    ft,
+    dt,
+    speed,
+    anyangle,
+    stack,
+):
+    """The leg to ``q`` after a search from ``p`` at ``t0``: waypoints (w, 2) and their
+    arrival times (absolute), timed piece by piece in time; any-angle legs refined
+    (`_refine_t`). Empty when unreachable."""
+    a, last = _arrival_at(
+        qx,
+        qy,
+        px,
+        py,
+        t0,
+        arrive,
+        parent,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        prm,
+        uu,
+        vv,
+        ft,
+        dt,
+        speed,
+        anyangle,
+        stack,
+    )
+    if a == np.inf:
+        return np.empty((0, 2)), np.empty(0)
+    count = 2
+    v = last
+    while v >= 0:
+        count += 1
+        v = parent[v]
+    pts = np.empty((count, 2))
+    pts[count - 1, 0] = qx
+    pts[count - 1, 1] = qy
+    v = last
+    i = count - 2
+    while v >= 0:
+        pts[i, 0] = ox + (vix[v] + 0.5) * cell
+        pts[i, 1] = oy + (viy[v] + 0.5) * cell
+        i -= 1
+        v = parent[v]
+    pts[0, 0] = px
+    pts[0, 1] = py
+    if anyangle:
+        pts = _pieces(pts, cell)
+        eta = _refine_t(
+            pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+        )
+    else:
+        eta = np.empty(count)
+        eta[0] = t0
+        _chain_from(
+            pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+        )
+    if not np.isfinite(eta[-1]):
+        return np.empty((0, 2)), np.empty(0)
+    return pts, eta
+
+
+@njit(cache=True, nogil=True)
+def _lines_t(
+    origins,
+    departs,
+    points,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    ft,
+    dt,
+    speed,
+    mdx,
+    mdy,
+    allowed,
+    anyangle,
+    out,
+):
+    """``out[s, k]``: the time (s) from origin ``s`` setting off at ``departs[s]`` to point
+    ``k``, the leg `_route_t` draws; ``inf`` where unreachable."""
+    n = vix.shape[0]
+    arrive = np.empty(n)
+    parent = np.empty(n, dtype=np.int32)
+    heap = np.empty(n, dtype=np.int32)
+    pos = np.empty(n, dtype=np.int32)
+    closed = np.empty(n, dtype=np.bool_)
+    stack = np.empty((64, 2))
+    for s in range(origins.shape[0]):
+        px = origins[s, 0]
+        py = origins[s, 1]
+        t0 = departs[s]
+        _search_t(
+            px,
+            py,
+            t0,
+            index,
+            vix,
+            viy,
+            blocked,
+            csum,
+            ox,
+            oy,
+            cell,
+            kind,
+            prm,
+            uu,
+            vv,
+            ft,
+            dt,
+            speed,
+            mdx,
+            mdy,
+            allowed,
+            anyangle,
+            arrive,
+            parent,
+            heap,
+            pos,
+            closed,
+            stack,
+        )
+        for k in range(points.shape[0]):
+            qx = points[k, 0]
+            qy = points[k, 1]
+            if qx == px and qy == py:
+                out[s, k] = 0.0
+                continue
+            _, eta = _leg_t(
+                qx,
+                qy,
+                px,
+                py,
+                t0,
+                arrive,
+                parent,
+                index,
+                vix,
+                viy,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                ft,
+                dt,
+                speed,
+                anyangle,
+                stack,
+            )
+            out[s, k] = eta[-1] - t0 if eta.shape[0] else np.inf
+
+
+@njit(cache=True)
+def _route_t(
+    px,
+    py,
+    t0,
+    qx,
+    qy,
+    index,
+    vix,
+    viy,
+    blocked,
+    csum,
+    ox,
+    oy,
+    cell,
+    kind,
+    prm,
+    uu,
+    vv,
+    ft,
+    dt,
+    speed,
+    mdx,
+    mdy,
+    allowed,
+    anyangle,
+):
+    """Waypoints (w, 2) and their arrival times (w,) (absolute) of the leg ``p -> q`` set
+    off at ``t0``, the computation `_lines_t` times; empty when unreachable."""
+    n = vix.shape[0]
+    arrive = np.empty(n)
+    parent = np.empty(n, dtype=np.int32)
+    heap = np.empty(n, dtype=np.int32)
+    pos = np.empty(n, dtype=np.int32)
+    closed = np.empty(n, dtype=np.bool_)
+    stack = np.empty((64, 2))
+    _search_t(
+        px,
+        py,
+        t0,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        prm,
+        uu,
+        vv,
+        ft,
+        dt,
+        speed,
+        mdx,
+        mdy,
+        allowed,
+        anyangle,
+        arrive,
+        parent,
+        heap,
+        pos,
+        closed,
+        stack,
+    )
+    return _leg_t(
+        qx,
+        qy,
+        px,
+        py,
+        t0,
+        arrive,
+        parent,
+        index,
+        vix,
+        viy,
+        blocked,
+        csum,
+        ox,
+        oy,
+        cell,
+        kind,
+        prm,
+        uu,
+        vv,
+        ft,
+        dt,
+        speed,
+        anyangle,
+        stack,
+    )
+
+
+# --- the planners' arguments -----------------------------------------------------------------
+
+
+def _grid_args(planner: object) -> tuple:
+    grid = planner.grid  # type: ignore[attr-defined]
+    if isinstance(planner, StencilGraph):
+        moves = offsets(planner.spec.stencil)
+        masks = _move_masks(grid, planner.spec.stencil)
+        allowed = np.stack([m[grid.iy, grid.ix] for m in masks]).astype(np.bool_)
+        csum = np.zeros((grid.shape[0] + 1, grid.shape[1] + 1), dtype=np.int32)
+        csum[1:, 1:] = np.cumsum(np.cumsum(grid.blocked, axis=0, dtype=np.int32), axis=1)
+        mdx, mdy, anyangle = moves[:, 0], moves[:, 1], False
+    else:
+        csum = planner.blocked_sum  # type: ignore[attr-defined]
+        allowed = np.ones((1, 1), dtype=np.bool_)
+        mdx, mdy, anyangle = _DX, _DY, True
+    return (
+        _ro(grid.index),
+        _ro(grid.ix, np.int64),
+        _ro(grid.iy, np.int64),
+        _ro(grid.blocked, np.uint8),
+        _ro(csum, np.int32),
+        float(grid.origin[0]),
+        float(grid.origin[1]),
+        float(grid.cell),
+    ), (_ro(mdx, np.int64), _ro(mdy, np.int64), _ro(allowed, np.bool_), anyangle)
+
+
+def _field_of(planner: object) -> TimeVaryingField:
+    field = planner.spec.field  # type: ignore[attr-defined]
+    if not isinstance(field, TimeVaryingField):
+        raise TypeError("time searches need a TimeVaryingField")
+    return field
+
+
+def kernel_args(planner: object) -> tuple:
+    """Everything the kernels take after the points, in their order (built once per call)."""
+    geo, moves = _grid_args(planner)
+    ta = time_args(_field_of(planner))
+    speed = float(planner.speed)  # type: ignore[attr-defined]
+    return (*geo, ta.kind, ta.prm, ta.uu, ta.vv, ta.ft, ta.dt, speed, *moves)
+
+
+def lines_in_time(
+    planner: object,
+    origins: np.ndarray,
+    departs: np.ndarray,
+    points: np.ndarray,
+    threads: int | None = None,
+    args: tuple | None = None,
+) -> np.ndarray:
+    """``(s, k)``: the time (s) of the leg from each origin, setting off at its ``departs``
+    (seconds after the mission start), to each of the ``(k, 2)`` points; 0 from a point to
+    itself, ``inf`` where unreachable. One search per origin, shared out over ``threads``."""
+    org = _ro(np.reshape(origins, (-1, 2)), np.float64)
+    dep = _ro(np.broadcast_to(np.asarray(departs, dtype=float), (org.shape[0],)), np.float64)
+    pts = _ro(np.reshape(points, (-1, 2)), np.float64)
+    out = np.empty((org.shape[0], pts.shape[0]))
+    a = kernel_args(planner) if args is None else args
+    if org.shape[0] and pts.shape[0]:
+
+        def piece(lo: int, hi: int) -> None:
+            _lines_t(org[lo:hi], dep[lo:hi], pts, *a, out[lo:hi])  # type: ignore[call-arg]
+
+        run_pieces(org.shape[0], piece, threads, per_thread=max(1, org.shape[0]))
+    return out
+
+
+def route_in_time(planner: object, start: np.ndarray, depart: float, end: np.ndarray):  # type: ignore[no-untyped-def]
+    """The leg ``start -> end`` set off at ``depart``, replayed in the moving field: a
+    `routes.Route` whose ``eta`` counts from the departure and whose headings solve eq. (1)
+    with the current where and when each segment starts.
+
+    Raises
+    ------
+    PlanningError
+        If ``end`` cannot be reached from ``start`` at that departure.
+    """
+    from driftfleet.workers.planning.routes import Route, _dedupe, _merge_collinear
+
+    p = np.asarray(start, dtype=float).reshape(2)
+    q = np.asarray(end, dtype=float).reshape(2)
+    args = kernel_args(planner)
+    pts, eta = _route_t(  # type: ignore[call-arg]
+        float(p[0]), float(p[1]), float(depart), float(q[0]), float(q[1]), *args
+    )
+    if pts.shape[0] == 0:
+        raise PlanningError(
+            f"no route from ({p[0]:g}, {p[1]:g}) to ({q[0]:g}, {q[1]:g}) departing at "
+            f"{float(depart):g} s",
+            ("targets",),
+        )
+    eta = eta - float(depart)
+    total = float(eta[-1])
+    if total == 0.0:
+        return Route(pts[[0, -1]], np.array([0.0, 0.0]), np.full(2, np.nan), 0.0)
+    keep = _dedupe(pts)
+    pts, eta = pts[keep], eta[keep]
+    eta[-1] = total
+    # Merging collinear waypoints keeps every ETA of a kept point exact (labels are exact).
+    keep = _merge_collinear(pts)
+    pts, eta = pts[keep], eta[keep]
+    field = _field_of(planner)
+    speed = float(planner.speed)  # type: ignore[attr-defined]
+    heading = np.full(pts.shape[0], np.nan)
+    delta = pts[1:] - pts[:-1]
+    unit = delta / np.hypot(delta[:, 0], delta[:, 1])[:, None]
+    for i in range(pts.shape[0] - 1):
+        w = field.sample_at(pts[i : i + 1], float(depart) + float(eta[i]))
+        heading[i] = heading_of(w, unit[i : i + 1], speed)[0]
+    return Route(pts, eta, heading, total)
