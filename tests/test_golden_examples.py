@@ -1,5 +1,6 @@
 """Every algorithm on the committed examples gives, bit for bit, what it gave before the
-redesign (``tests/golden_examples.py`` wrote the reference)."""
+redesign (``tests/golden_examples.py`` wrote the reference); headings to the last bit or two
+of ``arctan2`` only."""
 
 from __future__ import annotations
 
@@ -28,6 +29,17 @@ def known_members(got: Any, want: Any) -> Any:
     return got
 
 
+def split_headings(features: list[Any]) -> tuple[list[Any], list[float]]:
+    """The features without their ``heading`` lists, and those headings, flattened: headings
+    come from ``arctan2``, whose last bit numpy's SIMD code may change between releases."""
+    rest, headings = [], []
+    for f in features:
+        props = dict(f["properties"])
+        headings.extend(h for h in props.pop("heading", []) or [] if h is not None)
+        rest.append({**f, "properties": props})
+    return rest, headings
+
+
 @pytest.mark.parametrize(
     ("example", "objective", "algorithm"),
     [(e, o, a) for e, o, algorithms in CASES for a in algorithms],
@@ -50,5 +62,8 @@ def test_example_result_unchanged(example: str, objective: str, algorithm: str) 
     assert bound <= got["summary"]["objective"] * (1 + 1e-12)
     assert q == pytest.approx(got["summary"]["objective"] / bound, rel=1e-12)
     assert got["summary"] == want["summary"]
-    assert got["features"] == want["features"]
-    assert got == want
+    got_features, got_headings = split_headings(got["features"])
+    want_features, want_headings = split_headings(want["features"])
+    assert got_features == want_features
+    assert got_headings == pytest.approx(want_headings, rel=1e-13, abs=1e-15)
+    assert {**got, "features": None} == {**want, "features": None}

@@ -12,11 +12,13 @@ import numpy as np
 from driftfleet.workers import planning
 from driftfleet.workers.pipeline import cache
 
-Direction = Literal["to", "from"]
+Direction = Literal["to", "from", "time"]
 """``"to"``: a target's time-to-go field and its matrix *column* (the times from the sources
 to it); ``"from"`` (any-angle planner): a vehicle start's forward field and its matrix *row*
 (the times from it to every target). Moving a vehicle then costs one forward search, where
-columns measured from the vehicles would need every target's field again."""
+columns measured from the vehicles would need every target's field again. ``"time"`` (a
+time-varying current): a forward search in time from the point setting off at the item's
+``depart``, and its line to the task's ``timed_points`` (`pipeline.time_plan`)."""
 
 
 class Item(TypedDict, total=False):
@@ -30,6 +32,7 @@ class Item(TypedDict, total=False):
     starts: list[list[float]]
     ends: list[list[float]]
     legs: list[str]
+    depart: float
 
 
 def plan_fields(
@@ -99,6 +102,8 @@ def plan_items(
     order: dict[Direction, list[int]] = {}
     for i, item in enumerate(items):
         order.setdefault(item.get("direction", default), []).append(i)
+    if "time" in order:
+        return _timed_items(graph, [items[i] for i in order["time"]], task, store)
     k = len(items)
     times = np.empty((k, 0))
     hops = np.empty((k, 0), dtype=np.int32)
@@ -157,3 +162,22 @@ def _item_legs(
         for i, item in enumerate(items)
         for end in item["ends"]
     }
+
+
+def _timed_items(
+    graph: planning.Planner, items: list[Item], task: dict[str, Any], store: cache.Store
+) -> tuple[planning.TargetFields, list[np.ndarray] | None, dict[str, planning.Route], int]:
+    """Lines in time (a batch of ``"time"`` items only): each item's line to the task's
+    ``timed_points``, stored under the item's key."""
+    from driftfleet.workers.planning.time_search import lines_in_time
+
+    points = np.asarray([item["point"] for item in items], dtype=float).reshape(-1, 2)
+    departs = np.asarray([float(item["depart"]) for item in items])
+    dest = np.asarray(task["timed_points"], dtype=float).reshape(-1, 2)
+    lines = lines_in_time(graph, points, departs, dest)
+    encoded = {
+        item["key"]: cache.encode_arrays({"times": lines[i]}) for i, item in enumerate(items)
+    }
+    store.set_many(encoded)
+    empty = planning.TargetFields(np.empty((0, 0)), np.empty((0, 0), dtype=np.int32), points)
+    return empty, list(lines), {}, sum(len(v) for v in encoded.values())

@@ -166,6 +166,22 @@ def out_leg_key(
     )
 
 
+def timed_line_key(
+    graph: str, start: Sequence[float] | np.ndarray, depart: float, points: str
+) -> str:
+    """Key of one line in time: the legs from ``start`` setting off at ``depart`` (s after
+    the mission start) to the points with digest ``points``, on the graph ``graph`` (whose
+    key holds the time-varying field and, for a dataset, the mission start)."""
+    return _digest(
+        {
+            "graph": graph,
+            "from": [float(start[0]), float(start[1])],
+            "at": float(depart),
+            "to": points,
+        }
+    )
+
+
 def encode_arrays(arrays: Mapping[str, np.ndarray]) -> bytes:
     """Arrays to bytes with numpy's own format, pickles refused on both sides."""
     buffer = io.BytesIO()
