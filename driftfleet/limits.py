@@ -33,6 +33,13 @@ DEFAULT_MAX_DATASET_BYTES = 64 * 1024 * 1024
 """A current dataset upload (NetCDF file) may be this large (DRIFTFLEET_MAX_DATASET_BYTES)."""
 MAX_FIELD_NODES_PER_AXIS = 1_000
 """Side of a `grid` current field (u and v are at most this many rows and columns)."""
+MAX_FIELD_TIMES = 1_000
+"""Times of a current that changes in time: a field's ``times``, and the time steps a dataset
+field with ``"time": "varying"`` reads (hourly data for six weeks)."""
+MAX_FIELD_TIME_NODES = 8_000_000
+"""Nodes times times of a current that changes in time: a ``grid`` field's rows x columns x
+times, and for a dataset read in time the planning cells' corners x the steps read. The
+planner holds every frame (u and v in float64: 128 MB at the limit)."""
 MAX_DEMANDS_PER_TARGET = 32
 MAX_ID_LENGTH = 64
 MAX_NAME_LENGTH = 200

@@ -16,16 +16,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from datetime import UTC, datetime, timedelta
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
 from driftfleet.schemas import frames
 from driftfleet_client.models import Model, Platform
 from pydantic import (
     AwareDatetime,
     BeforeValidator,
+    ConfigDict,
     Field,
     Strict,
+    TypeAdapter,
     ValidationError,
+    WrapValidator,
     model_validator,
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
@@ -119,12 +122,72 @@ class GridSpec(Model):
     )
 
 
+def _instant_text(value: Any) -> Any:
+    # pydantic would read a number as a Unix time; the contract's instants are RFC 3339 text.
+    if isinstance(value, str | datetime):
+        return value
+    raise ValueError("must be an RFC 3339 instant, e.g. 2026-06-01T06:00:00Z")
+
+
+Instant = Annotated[AwareDatetime, BeforeValidator(_instant_text)]
+"""An RFC 3339 instant with an offset (``Z`` or ``+hh:mm``)."""
+TimeValue = Annotated[float, Strict(), Field(ge=-limits.MAX_TIME, le=limits.MAX_TIME)] | Instant
+"""A time: seconds after the mission start, or an RFC 3339 instant when ``start_time`` is set
+(the scenario turns every instant into seconds once it is validated)."""
+
+
+FIELD_TIMES_DESCRIPTION = (
+    "A current that changes in time: its times, strictly increasing, in seconds after the "
+    "mission start or as RFC 3339 instants when start_time is set. Every value of the field is "
+    "then a list with one entry per time; the current is linear in time between two times and "
+    "held before the first and after the last. One time is a current that does not change. "
+    f"At most {limits.MAX_FIELD_TIMES:,} times; omit for a current that does not change"
+)
+FieldTimes = Annotated[list[TimeValue], Field(min_length=1, max_length=limits.MAX_FIELD_TIMES)]
+
+_VALUES = ConfigDict(allow_inf_nan=False)
+
+
+def is_per_time(value: Any, depth: int) -> bool:
+    """Whether ``value`` is a list of values, one per time, rather than one value whose lists
+    nest ``depth`` deep ([u, v]: 1; a 2x2 gradient or a grid's rows: 2). Only the first
+    entries are looked at: the value's own validation reports anything else."""
+    for _ in range(depth):
+        if not isinstance(value, list | tuple) or not value:
+            return False
+        value = value[0]
+    return isinstance(value, list | tuple)
+
+
+def one_or_per_time(one: Any, depth: int) -> Any:
+    """A field value given once (``one``, lists nesting ``depth`` deep) or once per time (a
+    list of them, with the field's ``times``).
+
+    Validated as whichever of the two the value's shape is, so an error keeps the path it has
+    without times (``velocity.1``, not a union member's name) and a field without times
+    validates exactly as before; the OpenAPI document shows both shapes."""
+    per_time = Annotated[list[one], Field(min_length=1, max_length=limits.MAX_FIELD_TIMES)]
+    single, series = TypeAdapter(one, config=_VALUES), TypeAdapter(per_time, config=_VALUES)
+
+    def validate(value: Any, _: Any) -> Any:
+        return (series if is_per_time(value, depth) else single).validate_python(value)
+
+    return Annotated[one | per_time, WrapValidator(validate)]
+
+
 class UniformField(Model):
     kind: Literal["uniform"] = "uniform"
-    velocity: Velocity
+    velocity: one_or_per_time(Velocity, 1) = Field(  # type: ignore[valid-type]
+        description="[u, v] in m/s (east, north); with times, one [u, v] per time"
+    )
+    times: FieldTimes | None = Field(None, description=FIELD_TIMES_DESCRIPTION)
+
+    PER_TIME: ClassVar[dict[str, int]] = {"velocity": 1}
+    """The values given once per time with ``times``, and how deep one of them nests."""
 
 
 Gradient = Annotated[float, Strict(), Field(ge=-1e3, le=1e3)]
+GradientMatrix = tuple[tuple[Gradient, Gradient], tuple[Gradient, Gradient]]
 
 
 class LinearField(Model):
@@ -132,10 +195,16 @@ class LinearField(Model):
     gradient [[3e-4, 2e-4], [-2e-4, 3e-4]] and offset 0."""
 
     kind: Literal["linear"] = "linear"
-    gradient: tuple[tuple[Gradient, Gradient], tuple[Gradient, Gradient]] = Field(
-        description="[[du/dx, du/dy], [dv/dx, dv/dy]] in 1/s"
+    gradient: one_or_per_time(GradientMatrix, 2) = Field(  # type: ignore[valid-type]
+        description="[[du/dx, du/dy], [dv/dx, dv/dy]] in 1/s; with times, one matrix per time"
     )
-    offset: Velocity = (0.0, 0.0)
+    offset: one_or_per_time(Velocity, 1) = Field(  # type: ignore[valid-type]
+        (0.0, 0.0),
+        description="[u, v] in m/s; with times, one [u, v] per time (omitted: 0 at every time)",
+    )
+    times: FieldTimes | None = Field(None, description=FIELD_TIMES_DESCRIPTION)
+
+    PER_TIME: ClassVar[dict[str, int]] = {"gradient": 2, "offset": 1}
 
 
 FieldRow = Annotated[
@@ -145,20 +214,38 @@ FieldRow = Annotated[
 FieldArray = Annotated[
     list[FieldRow], Field(min_length=2, max_length=limits.MAX_FIELD_NODES_PER_AXIS)
 ]
+MAX_SHAPE_ERRORS = 10
+"""Shape errors reported of a grid field given per time (its arrays may hold many rows)."""
 
 
 class GridField(Model):
     """Sampled current: u[j][i], v[j][i] at (origin_x + i*spacing, origin_y + j*spacing),
-    interpolated bilinearly. It must cover the whole region: outside it is an error, not zero."""
+    interpolated bilinearly. It must cover the whole region: outside it is an error, not zero.
+    With times, u[k][j][i] and v[k][j][i] at time k, every time of one shape."""
 
     kind: Literal["grid"] = "grid"
     origin: Point = (0.0, 0.0)
     spacing: Real = Field(gt=0, le=1e6)
-    u: FieldArray
-    v: FieldArray
+    u: one_or_per_time(FieldArray, 2) = Field(  # type: ignore[valid-type]
+        description="u[j][i], m/s; with times, u[k][j][i] at time k"
+    )
+    v: one_or_per_time(FieldArray, 2) = Field(  # type: ignore[valid-type]
+        description="v[j][i], m/s; with times, v[k][j][i] at time k"
+    )
+    times: FieldTimes | None = Field(
+        None,
+        description=FIELD_TIMES_DESCRIPTION + "; rows x columns x times at most "
+        f"{limits.MAX_FIELD_TIME_NODES:,}",
+    )
+
+    PER_TIME: ClassVar[dict[str, int]] = {"u": 2, "v": 2}
 
     @model_validator(mode="after")
     def _rectangular(self) -> GridField:
+        timed = is_per_time(self.u, 2), is_per_time(self.v, 2)
+        if any(timed):
+            raise_at(self._per_time_shapes(timed), "GridField")
+            return self
         errors: list[ErrorItem] = []
         width = len(self.u[0])
         for name, rows in (("u", self.u), ("v", self.v)):
@@ -184,13 +271,70 @@ class GridField(Model):
         raise_at(errors, "GridField")
         return self
 
+    def _per_time_shapes(self, timed: tuple[bool, bool]) -> list[ErrorItem]:
+        """u and v given per time: both so, every time of one shape, the nodes bounded."""
+        if not all(timed):
+            return [
+                (
+                    ("v" if timed[0] else "u",),
+                    "grid_shape",
+                    "u and v are both given per time ([time][row][col]) or neither is",
+                    None,
+                )
+            ]
+        errors: list[ErrorItem] = []
+        rows, width = len(self.u[0]), len(self.u[0][0])
+        for name, series in (("u", self.u), ("v", self.v)):
+            for k, frame in enumerate(series):
+                if len(frame) != rows:
+                    errors.append(
+                        (
+                            (name, k),
+                            "grid_shape",
+                            f"{name} at time {k} has {len(frame)} rows, u at time 0 has {rows}",
+                            len(frame),
+                        )
+                    )
+                errors += [
+                    (
+                        (name, k, j),
+                        "ragged_grid",
+                        f"row {j} of {name} at time {k} has {len(row)} values, row 0 of u at "
+                        f"time 0 has {width}",
+                        len(row),
+                    )
+                    for j, row in enumerate(frame)
+                    if len(row) != width
+                ]
+                if len(errors) >= MAX_SHAPE_ERRORS:
+                    return errors[:MAX_SHAPE_ERRORS]
+        if len(self.v) != len(self.u):
+            errors.append(
+                (("v",), "grid_shape", f"v has {len(self.v)} times, u has {len(self.u)}", None)
+            )
+        nodes = rows * width * len(self.u)
+        if nodes > limits.MAX_FIELD_TIME_NODES:
+            errors.append(
+                (
+                    ("u",),
+                    "too_many_nodes",
+                    f"{rows} x {width} nodes at {len(self.u)} times are {nodes:,}, more than "
+                    f"the limit of {limits.MAX_FIELD_TIME_NODES:,} (rows x columns x times)",
+                    nodes,
+                )
+            )
+        return errors
+
     @property
     def extent(self) -> tuple[float, float, float, float]:
-        ny, nx = len(self.u), len(self.u[0])
+        first = self.u[0] if is_per_time(self.u, 2) else self.u
+        ny, nx = len(first), len(first[0])
         x0, y0 = self.origin
         return x0, y0, x0 + (nx - 1) * self.spacing, y0 + (ny - 1) * self.spacing
 
 
+VARYING = "varying"
+"""A dataset field's ``time`` that reads the current in time (DESIGN 2c "Time")."""
 DATASET_ID_PATTERN = r"^[0-9a-f]{64}$"
 """Dataset ids are the SHA-256 of the uploaded file's bytes, in hex."""
 
@@ -213,7 +357,14 @@ class DatasetField(Model):
         description="Northward velocity variable; default as for u",
     )
     time: str | None = Field(
-        None, max_length=64, description="ISO 8601 instant, nearest is used; default the first"
+        None,
+        max_length=64,
+        description="ISO 8601 instant, nearest is used; default the first. "
+        f'"{VARYING}": the current changes in time, read from the file\'s time axis from '
+        "start_time (then required) on: every step from the last at or before start_time (the "
+        "first if all are later) to the end of the data, at most "
+        f"{limits.MAX_FIELD_TIMES:,} steps, and planning cell corners x steps at most "
+        f"{limits.MAX_FIELD_TIME_NODES:,}",
     )
     depth: Annotated[float, Strict(), Field(ge=-1e5, le=1e5)] | None = Field(
         None, description="Metres, nearest is used; default the shallowest"
@@ -222,9 +373,14 @@ class DatasetField(Model):
         "obstacle", description="Cells without data: blocked (obstacle) or still water"
     )
 
+    @property
+    def varying(self) -> bool:
+        """Whether the current is read in time (``"time": "varying"``)."""
+        return self.time == VARYING
+
     @model_validator(mode="after")
     def _instant(self) -> DatasetField:
-        if self.time is not None:
+        if self.time is not None and not self.varying:
             try:
                 datetime.fromisoformat(self.time.replace("Z", "+00:00"))
             except ValueError:
@@ -335,20 +491,6 @@ class GeoJSONObstacle(Model):
 Obstacle = Annotated[
     RectangleObstacle | PolygonObstacle | GeoJSONObstacle, Field(discriminator="kind")
 ]
-
-
-def _instant_text(value: Any) -> Any:
-    # pydantic would read a number as a Unix time; the contract's instants are RFC 3339 text.
-    if isinstance(value, str | datetime):
-        return value
-    raise ValueError("must be an RFC 3339 instant, e.g. 2026-06-01T06:00:00Z")
-
-
-Instant = Annotated[AwareDatetime, BeforeValidator(_instant_text)]
-"""An RFC 3339 instant with an offset (``Z`` or ``+hh:mm``)."""
-TimeValue = Annotated[float, Strict(), Field(ge=-limits.MAX_TIME, le=limits.MAX_TIME)] | Instant
-"""A time: seconds after the mission start, or an RFC 3339 instant when ``start_time`` is set
-(the scenario turns every instant into seconds once it is validated)."""
 
 
 class Target(Model):
@@ -507,10 +649,137 @@ class PlanningInputs(Model):
     grid: GridSpec
     field: CurrentField
     obstacles: list[Obstacle] = Field(default_factory=list, max_length=limits.MAX_OBSTACLES)
+    start_time: Instant | None = Field(
+        None, description="The mission start; only when a dataset field is read in time"
+    )
 
     @property
     def frame(self) -> frames.Frame | None:
         return frame_of(self.crs, self.origin, self.region)
+
+    @model_validator(mode="after")
+    def _times(self) -> PlanningInputs:
+        errors: list[ErrorItem] = []
+        normalise_field_times(self.field, self.start_time, errors)
+        raise_at(errors, "PlanningInputs")
+        return self
+
+
+def seconds_after(
+    start: datetime | None,
+    value: float | datetime | None,
+    loc: tuple[str | int, ...],
+    errors: list[ErrorItem],
+) -> float | None:
+    """``value`` in seconds after ``start``: itself when it already is, None (with an error)
+    for an instant without a start or too far from it."""
+    if not isinstance(value, datetime):
+        return value
+    if start is None:
+        errors.append((loc, "needs_start_time", "an RFC 3339 instant needs start_time", str(value)))
+        return None
+    out = (value - start).total_seconds()
+    if abs(out) > limits.MAX_TIME:
+        errors.append((loc, "time_range", "instant too far from start_time", str(value)))
+        return None
+    return out
+
+
+def field_seconds(field: UniformField | LinearField | GridField) -> tuple[float, ...] | None:
+    """A field's ``times`` in seconds after the mission start (valid once the scenario has
+    normalised its instants); None for a current that does not change."""
+    if field.times is None:
+        return None
+    return tuple(float(t) for t in field.times)  # type: ignore[arg-type]
+
+
+PER_TIME_NOUNS = {
+    "velocity": "[u, v]",
+    "offset": "[u, v]",
+    "gradient": "2x2 matrix",
+    "u": "array [row][col]",
+    "v": "array [row][col]",
+}
+
+
+def normalise_field_times(
+    field: CurrentField | None, start: datetime | None, errors: list[ErrorItem]
+) -> None:
+    """A current that changes in time, checked and its times made seconds after ``start``
+    (in place, as every time of the scenario): increasing times, one value per time, values
+    per time only with times; a dataset read in time needs ``start``."""
+    if field is None:
+        return
+    if isinstance(field, DatasetField):
+        if field.varying and start is None:
+            errors.append(
+                (
+                    ("start_time",),
+                    "needs_start_time",
+                    f'a dataset field with "time": "{VARYING}" needs start_time: the file\'s '
+                    "time axis is read from the mission start on",
+                    None,
+                )
+            )
+        return
+    given = {
+        name: is_per_time(getattr(field, name), depth)
+        for name, depth in field.PER_TIME.items()
+        if name in field.model_fields_set
+    }
+    if field.times is None:
+        errors.extend(
+            (
+                ("field", name),
+                "needs_times",
+                f"{name} is given per time (a list of {PER_TIME_NOUNS[name]}): give the "
+                "field's times too, one per value",
+                None,
+            )
+            for name, per_time in given.items()
+            if per_time
+        )
+        return
+    seconds = [
+        seconds_after(start, t, ("field", "times", k), errors) for k, t in enumerate(field.times)
+    ]
+    if all(t is not None for t in seconds):
+        # Frozen models: replaced in place, before anyone else sees it (as time windows).
+        object.__setattr__(field, "times", seconds)
+        for k in range(1, len(seconds)):
+            if seconds[k] <= seconds[k - 1]:  # type: ignore[operator]
+                errors.append(
+                    (
+                        ("field", "times", k),
+                        "times_order",
+                        f"times must increase: times[{k}] = {seconds[k]:g} s is not after "
+                        f"times[{k - 1}] = {seconds[k - 1]:g} s",
+                        seconds[k],
+                    )
+                )
+                break
+    n = len(field.times)
+    for name, per_time in given.items():
+        count = len(getattr(field, name))
+        if not per_time:
+            errors.append(
+                (
+                    ("field", name),
+                    "per_time",
+                    f"with times, {name} is a list of {PER_TIME_NOUNS[name]}, one per time "
+                    f"(expected {n})",
+                    None,
+                )
+            )
+        elif count != n:
+            errors.append(
+                (
+                    ("field", name),
+                    "per_time",
+                    f"{name} has {count} values, expected {n}: one per time",
+                    count,
+                )
+            )
 
 
 def frame_of(crs: str, origin: tuple[float, float] | None, region: Region) -> frames.Frame | None:
@@ -591,19 +860,9 @@ class Scenario(Model):
         happens: downstream, every time is seconds) and check the time rules."""
 
         def seconds(value: float | datetime | None, loc: tuple[str | int, ...]) -> float | None:
-            if not isinstance(value, datetime):
-                return value
-            if self.start_time is None:
-                errors.append(
-                    (loc, "needs_start_time", "an RFC 3339 instant needs start_time", str(value))
-                )
-                return None
-            out = (value - self.start_time).total_seconds()
-            if abs(out) > limits.MAX_TIME:
-                errors.append((loc, "time_range", "instant too far from start_time", str(value)))
-                return None
-            return out
+            return seconds_after(self.start_time, value, loc, errors)
 
+        normalise_field_times(self.field, self.start_time, errors)
         for i, target in enumerate(self.targets):
             if target.time_window is not None:
                 loc = ("targets", i, "time_window")

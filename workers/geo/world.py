@@ -4,6 +4,8 @@ geographic, has a dataset field or GeoJSON obstacles)."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from driftfleet.schemas.scenario import (
     DatasetField,
@@ -15,6 +17,7 @@ from driftfleet.schemas.scenario import (
     RectangleObstacle,
     Scenario,
     UniformField,
+    field_seconds,
 )
 from driftfleet.workers import planning
 from driftfleet.workers.geo import frames
@@ -49,15 +52,36 @@ def planning_spec(
 
 
 def _field(field: UniformField | LinearField | GridField) -> planning.Field:
+    """The planning field: frozen without ``times`` or with one time (the same field either
+    way), else a `planning.TimeVaryingField` of one frozen frame per time."""
+    values = {name: getattr(field, name) for name in field.PER_TIME}
+    times = field_seconds(field)
+    if times is None:
+        return _frame(field, values)
+    if isinstance(field, LinearField) and "offset" not in field.model_fields_set:
+        values["offset"] = [(0.0, 0.0)] * len(times)
+    frames = tuple(
+        _frame(field, {name: per_time[k] for name, per_time in values.items()})
+        for k in range(len(times))
+    )
+    if len(frames) == 1:
+        return frames[0]
+    return planning.TimeVaryingField(times=times, frames=frames)
+
+
+def _frame(
+    field: UniformField | LinearField | GridField, values: dict[str, Any]
+) -> planning.FrozenField:
+    """The frozen planning field of ``field``'s kind with ``values`` (one time's)."""
     if isinstance(field, UniformField):
-        return planning.UniformField(velocity=field.velocity)
+        return planning.UniformField(velocity=values["velocity"])
     if isinstance(field, LinearField):
-        return planning.LinearField(gradient=field.gradient, offset=field.offset)
+        return planning.LinearField(gradient=values["gradient"], offset=values["offset"])
     return planning.GridField(
         origin=field.origin,
         spacing=field.spacing,
-        u=np.asarray(field.u, dtype=float),
-        v=np.asarray(field.v, dtype=float),
+        u=np.asarray(values["u"], dtype=float),
+        v=np.asarray(values["v"], dtype=float),
     )
 
 

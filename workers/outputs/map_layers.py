@@ -159,7 +159,7 @@ def _planning_inputs(scenario: dict[str, Any]) -> PlanningInputs | None:
         return PlanningInputs.model_validate(
             {
                 k: scenario[k]
-                for k in ("crs", "origin", "region", "grid", "field", "obstacles")
+                for k in ("crs", "origin", "region", "grid", "field", "obstacles", "start_time")
                 if scenario.get(k) is not None
             }
         )

@@ -12,9 +12,11 @@ from typing import Any
 
 import numpy as np
 from driftfleet.schemas.scenario import (
+    DatasetField,
     PlanningInputs,
     Scenario,
     end_node,
+    start_time_text,
 )
 from driftfleet.workers.geo import frames, world
 from driftfleet.workers.geo.datasets import DatasetStore
@@ -77,10 +79,17 @@ def mission_of(scenario: Scenario, datasets: DatasetStore | None = None) -> Miss
 def planning_inputs(scenario: Scenario | PlanningInputs) -> dict[str, Any]:
     """Exactly what determines the planner's graph, as canonical wire dicts (the cache key).
 
-    The frame joins only when it is not the default, so local scenarios keep their keys."""
+    The frame joins only when it is not the default, and a field's ``times`` only when given,
+    so scenarios that do not use them keep their keys. A field's times are already seconds
+    after the start; a dataset read in time depends on the start itself (which steps, and
+    their times after it), so it joins then."""
     inputs = scenario.model_dump(mode="json", include={"region", "grid", "field", "obstacles"})
+    if inputs["field"].get("times", ()) is None:
+        del inputs["field"]["times"]
     if scenario.crs != "local" or scenario.origin is not None:
         inputs.update(crs=scenario.crs, origin=scenario.model_dump(mode="json")["origin"])
+    if isinstance(scenario.field, DatasetField) and scenario.field.varying:
+        inputs["start_time"] = start_time_text(scenario.start_time)
     return inputs
 
 
