@@ -112,11 +112,15 @@ def summary_table(fc: dict[str, Any]) -> str:
         lines.insert(2, f"start              {s['start_time']}")
     dataset = s.get("dataset")
     if dataset:
+        times = dataset.get("time") or "-"
+        if dataset.get("last_time"):  # read in time
+            times = f"{times} to {dataset['last_time']}"
         lines.insert(
             2,
             f"currents           dataset {str(dataset.get('id'))[:12]}, time "
-            f"{dataset.get('time') or '-'}, depth {_fmt(dataset.get('depth'), 2)} m",
+            f"{times}, depth {_fmt(dataset.get('depth'), 2)} m",
         )
+    lines += [f"warning: {w}" for w in s.get("warnings") or []]
     return "\n".join(lines)
 
 
@@ -530,7 +534,8 @@ def build_parser(with_bench: bool = True) -> argparse.ArgumentParser:
         p.add_argument(
             "--time",
             help="ISO 8601 instant of the currents (nearest; default the first; refused "
-            "beyond one time step outside the file)",
+            "beyond one time step outside the file), or 'varying': currents that change in "
+            "time, every step of the file from the scenario's start_time on",
         )
         p.add_argument(
             "--depth",

@@ -75,7 +75,8 @@ def solve(
         Called with the fraction done, from 0 to 1.
     currents : path or bytes, optional
         A NetCDF file of currents (CMEMS, HYCOM, ...) replacing the scenario's field, at the
-        instant nearest ``time`` (ISO 8601) and the depth nearest ``depth`` (m).
+        instant nearest ``time`` (ISO 8601; ``"varying"``: every step from the scenario's
+        ``start_time`` on, a current that changes in time) and the depth nearest ``depth`` (m).
     threads : int, optional
         Threads the planning runs on; default ``DRIFTFLEET_THREADS``, else every core. The
         result is the same on any count.

@@ -135,6 +135,28 @@ class Mission:
         """Whether travel times come from path planning (not from the caller)."""
         return self.spec is not None
 
+    @property
+    def time_dependent(self) -> bool:
+        """Whether the current changes in time: the spec's field is a `TimeVaryingField` (a
+        field with two or more times, or a dataset read in time over two or more steps).
+        False for a current that does not change and for caller-given travel times."""
+        return self.field_times is not None
+
+    @property
+    def field_times(self) -> tuple[float, ...] | None:
+        """The times of a current that changes in time, seconds after the mission start (the
+        current is held at the last after it); None otherwise."""
+        from driftfleet.workers.planning import TimeVaryingField
+
+        field = self.spec.field if self.spec is not None else None
+        return field.times if isinstance(field, TimeVaryingField) else None
+
+    @property
+    def field_from_dataset(self) -> bool:
+        """Whether the current is a dataset's (its times are the file's time steps)."""
+        field = (self.planning_inputs or {}).get("field") or {}
+        return bool(field.get("kind") == "dataset")
+
     def end_of(self, k: int) -> np.ndarray | None:
         """Vehicle ``k``'s recovery point in planning metres, or None (an open route)."""
         e = int(self.end_index[k])

@@ -240,6 +240,17 @@ class Summary(Model):
     start_time: str | None = Field(
         None, description="RFC 3339 UTC instant of the mission start; null when not set"
     )
+    time_dependent: bool = Field(
+        False,
+        description="Whether the current changes in time (a field with two or more times, or "
+        'a dataset read with "time": "varying"); false for a current that does not change '
+        "and for caller-given travel times",
+    )
+    warnings: list[str] = Field(
+        default_factory=list,
+        description="What to know about this result, in words: e.g. that the mission outlasts "
+        "the current's data (past its last time the current is held as it is then)",
+    )
     skipped: list[str] = Field(
         default_factory=list, description="Optional targets (with a prize) no route visits"
     )

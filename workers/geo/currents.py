@@ -3,9 +3,10 @@
 Reads what CMEMS / Copernicus Marine (``uo``/``vo``), HYCOM (``water_u``/``water_v``) and
 regional models write: velocity variables found by CF ``standard_name``, else by their usual
 names; 1-D longitude/latitude coordinates (longitudes -180..180 or 0..360); an optional time
-axis (the nearest instant is chosen, default the first) and depth axis (nearest, default the
-shallowest); units m/s or cm/s. Land is wherever the data has no value (NaN, ``_FillValue``,
-``missing_value``: xarray masks them all to NaN).
+axis (the nearest instant is chosen, default the first; or, read in time, every step from a
+start on: `select_series`) and depth axis (nearest, default the shallowest); units m/s or
+cm/s. Land is wherever the data has no value (NaN, ``_FillValue``, ``missing_value``: xarray
+masks them all to NaN; read in time, wherever it has none at any step read).
 
 Longitudes may cross the antimeridian (170E..170W): the axis is kept contiguous from the
 west edge of the data (170..190), points are wrapped onto it, and nothing is interpolated
@@ -25,7 +26,7 @@ import os
 import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -37,6 +38,8 @@ from driftfleet.workers.geo.netcdf_limits import (
     check_declared,
     configured,
 )
+
+from driftfleet.limits import MAX_FIELD_TIMES
 
 STANDARD_NAMES = (
     ("eastward_sea_water_velocity", "northward_sea_water_velocity"),
@@ -65,7 +68,10 @@ UNIT_SCALES = {
 }
 """Velocity units understood (lower case), and their factor to m/s; no units means m/s."""
 MAX_SLICE_NODES = DatasetLimits().max_nodes
-"""Nodes of one time/depth slice (two float64 arrays of this size, 256 MB)."""
+"""Nodes of one time/depth slice (two float64 arrays of this size, 256 MB); also of every
+slice together of a dataset read in time, so that holds no more than one slice may."""
+MAX_SERIES_STEPS = MAX_FIELD_TIMES
+"""Time steps of a dataset read in time (``"time": "varying"``)."""
 AXIS_NAMES = {"lon": "longitude", "lat": "latitude"}
 LON_NAMES = ("longitude", "lon", "nav_lon", "x")
 LAT_NAMES = ("latitude", "lat", "nav_lat", "y")
@@ -394,6 +400,15 @@ def _nearest(values: np.ndarray, wanted: Any) -> int:
     return int(np.argmin(diff))
 
 
+def _variables(ds: Any, u: str | None, v: str | None) -> tuple[str, str, dict[str, str]]:
+    """The velocity variables and the roles of their dimensions (both the same)."""
+    east, north = velocity_names(ds, u, v)
+    axes = _axes(ds, east)
+    if _axes(ds, north) != axes:
+        raise DatasetError(f"{east!r} and {north!r} have different dimensions", ("field",))
+    return east, north, axes
+
+
 def select(
     ds: Any,
     u: str | None = None,
@@ -403,54 +418,177 @@ def select(
 ) -> CurrentSlice:
     """The current at one time (nearest to ``time``, default the first) and depth (nearest
     to ``depth``, default the shallowest), as a ``CurrentSlice`` in m/s."""
-    east, north = velocity_names(ds, u, v)
-    axes = _axes(ds, east)
-    if _axes(ds, north) != axes:
-        raise DatasetError(f"{east!r} and {north!r} have different dimensions", ("field",))
-    pick: dict[str, int] = {}
-    selected: dict[str, Any] = {"u": east, "v": north, "time": None, "depth": None}
+    east, north, axes = _variables(ds, u, v)
+    at: int | None = None
+    selected_time = None
     if "time" in axes:
         times = ds[axes["time"]].values
         if time is None or not np.issubdtype(times.dtype, np.datetime64):
-            pick[axes["time"]] = 0
+            at = 0
         else:
             seconds = times.astype("datetime64[s]").astype(np.int64)
             wanted = np.datetime64(_utc_naive(time), "s").astype(np.int64)
-            _check_time_range(seconds, int(wanted), time)
-            pick[axes["time"]] = _nearest(seconds, wanted)
-        selected["time"] = _iso(times)[pick[axes["time"]]]
-    if "depth" in axes:
-        depths = np.asarray(ds[axes["depth"]].values, dtype=float)
-        pick[axes["depth"]] = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
-        selected["depth"] = _shortest(depths[pick[axes["depth"]]])
-    lon, order = _lon_axis(_coordinate(ds, axes["lon"], "lon"))
-    lat = _coordinate(ds, axes["lat"], "lat")
-    # Sizes first, values after: a slice past the limit is refused before it is read.
-    if lon.size * lat.size > MAX_SLICE_NODES:
-        raise DatasetError(
-            f"the grid has {lat.size} x {lon.size} nodes, more than {MAX_SLICE_NODES:,}: crop "
-            "it to the region (e.g. with copernicusmarine subset or ncks -d)",
-            ("field",),
-        )
-    lat_order = np.argsort(lat, kind="stable")
-    lat = lat[lat_order]
-    if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
-        raise DatasetError(
-            "longitude and latitude must each hold at least 2 distinct values", ("field",)
-        )
-    scales = [_scale(ds, var) for var in (east, north)]
-    arrays = []
-    for var, scale in zip((east, north), scales, strict=True):
-        da = ds[var].isel(pick).transpose(axes["lat"], axes["lon"])
-        values = np.asarray(da.values, dtype=float) * scale
-        arrays.append(values[np.ix_(lat_order, order)])
-    return CurrentSlice(lon=lon, lat=lat, u=arrays[0], v=arrays[1], selected=selected)
+            _check_time_range(seconds, int(wanted), f"time {time!r}", ("field", "time"))
+            at = _nearest(seconds, wanted)
+        selected_time = _iso(times)[at]
+    layout = _Layout.of(ds, east, north, axes, depth)
+    layout.check_nodes(1)
+    return layout.read(ds, at, selected_time)
 
 
-def _check_time_range(seconds: np.ndarray, wanted: int, text: str) -> None:
-    """Refuse a ``time`` further outside the file's time axis than one step of it: the nearest
-    slice would silently stand for an instant the file does not cover. A file with a single
-    time has no step; its one slice is used whatever the time."""
+@dataclass(frozen=True)
+class _Layout:
+    """How one slice of the velocity variables is read: the depth index, the contiguous
+    longitude axis and its columns, the increasing latitude axis and its rows."""
+
+    east: str
+    north: str
+    axes: dict[str, str]
+    depth_at: int | None
+    depth: float | None
+    lon: np.ndarray
+    order: np.ndarray
+    lat: np.ndarray
+    lat_order: np.ndarray
+
+    @staticmethod
+    def of(ds: Any, east: str, north: str, axes: dict[str, str], depth: float | None) -> _Layout:
+        depth_at = selected_depth = None
+        if "depth" in axes:
+            depths = np.asarray(ds[axes["depth"]].values, dtype=float)
+            depth_at = _nearest(np.abs(depths), 0.0 if depth is None else abs(depth))
+            selected_depth = _shortest(depths[depth_at])
+        lon, order = _lon_axis(_coordinate(ds, axes["lon"], "lon"))
+        lat = _coordinate(ds, axes["lat"], "lat")
+        lat_order = np.argsort(lat, kind="stable")
+        return _Layout(
+            east, north, axes, depth_at, selected_depth, lon, order, lat[lat_order], lat_order
+        )
+
+    def check_nodes(self, steps: int) -> None:
+        """Sizes first, values after: ``steps`` slices past the limit are refused before any
+        is read. Each axis must hold two distinct values."""
+        lon, lat = self.lon, self.lat
+        if lon.size * lat.size > MAX_SLICE_NODES:
+            raise DatasetError(
+                f"the grid has {lat.size} x {lon.size} nodes, more than {MAX_SLICE_NODES:,}: "
+                "crop it to the region (e.g. with copernicusmarine subset or ncks -d)",
+                ("field",),
+            )
+        if steps * lon.size * lat.size > MAX_SLICE_NODES:
+            raise DatasetTooLargeError(
+                f"reading the current in time takes {steps} time steps of {lat.size} x "
+                f"{lon.size} nodes, {steps * lon.size * lat.size:,} nodes, more than "
+                f"{MAX_SLICE_NODES:,}: crop the grid to the region or subset the time range "
+                "(e.g. with copernicusmarine subset or ncks -d)",
+                ("field", "time"),
+            )
+        if lon.size < 2 or lat.size < 2 or np.any(np.diff(lon) <= 0) or np.any(np.diff(lat) <= 0):
+            raise DatasetError(
+                "longitude and latitude must each hold at least 2 distinct values", ("field",)
+            )
+
+    def read(self, ds: Any, time_at: int | None, selected_time: str | None) -> CurrentSlice:
+        """The slice at time index ``time_at`` (None: the file has no time axis)."""
+        pick: dict[str, int] = {}
+        if time_at is not None:
+            pick[self.axes["time"]] = time_at
+        if self.depth_at is not None:
+            pick[self.axes["depth"]] = self.depth_at
+        scales = [_scale(ds, var) for var in (self.east, self.north)]
+        arrays = []
+        for var, scale in zip((self.east, self.north), scales, strict=True):
+            da = ds[var].isel(pick).transpose(self.axes["lat"], self.axes["lon"])
+            values = np.asarray(da.values, dtype=float) * scale
+            arrays.append(values[np.ix_(self.lat_order, self.order)])
+        selected = {"u": self.east, "v": self.north, "time": selected_time, "depth": self.depth}
+        return CurrentSlice(lon=self.lon, lat=self.lat, u=arrays[0], v=arrays[1], selected=selected)
+
+
+@dataclass(frozen=True, eq=False)
+class CurrentSeries:
+    """A dataset read in time: one `CurrentSlice` per time step, ``seconds`` after the mission
+    start (increasing; the first is at or before the start unless the data begins later).
+
+    A node without a value at any of the steps has none at every step (NaN in every slice):
+    land does not move with the tide, and the planner's obstacles cannot change in time."""
+
+    slices: tuple[CurrentSlice, ...]
+    seconds: tuple[float, ...]
+
+    @property
+    def first(self) -> CurrentSlice:
+        """The current at the mission start (the land of every step)."""
+        return self.slices[0]
+
+
+def select_series(
+    ds: Any,
+    u: str | None,
+    v: str | None,
+    start: str,
+    depth: float | None = None,
+    max_steps: int = MAX_SERIES_STEPS,
+) -> CurrentSeries:
+    """Every time step from the last at or before ``start`` (an ISO 8601 instant; the first
+    step if all are later) to the end of the data, at the depth nearest ``depth``. A file
+    without a time axis is its one slice (a current that does not change)."""
+    east, north, axes = _variables(ds, u, v)
+    layout = _Layout.of(ds, east, north, axes, depth)
+    if "time" not in axes:
+        layout.check_nodes(1)
+        return CurrentSeries((layout.read(ds, None, None),), (0.0,))
+    times = ds[axes["time"]].values
+    if not np.issubdtype(times.dtype, np.datetime64):
+        raise DatasetError(
+            f"the time axis {axes['time']!r} does not hold instants (CF units 'seconds|hours|"
+            "days since ...'), so the current cannot be read in time; name one instant instead",
+            ("field", "time"),
+        )
+    instants = times.astype("datetime64[ns]")
+    if np.any(np.diff(instants) <= np.timedelta64(0, "ns")):
+        raise DatasetError(
+            f"the time axis {axes['time']!r} does not increase, so the current cannot be read "
+            "in time",
+            ("field", "time"),
+        )
+    wanted = np.datetime64(_utc_naive(start), "ns")
+    _check_time_range(
+        instants.astype("datetime64[s]").astype(np.int64),
+        int(wanted.astype("datetime64[s]").astype(np.int64)),
+        f"start_time {start!r}",
+        ("start_time",),
+    )
+    first = max(int(np.searchsorted(instants, wanted, side="right")) - 1, 0)
+    steps = instants.size - first
+    if steps > max_steps:
+        raise DatasetTooLargeError(
+            f"reading the current in time takes {steps} time steps from start_time on, more "
+            f"than {max_steps:,}: subset the file's time range to the mission (e.g. "
+            "copernicusmarine subset --end-datetime, or ncks -d time,...)",
+            ("field", "time"),
+        )
+    layout.check_nodes(steps)
+    labels = _iso(times)
+    slices = [layout.read(ds, k, labels[k]) for k in range(first, instants.size)]
+    land = np.zeros(slices[0].u.shape, dtype=bool)
+    for s in slices:
+        land |= ~(np.isfinite(s.u) & np.isfinite(s.v))
+    for s in slices:
+        s.u[land] = np.nan
+        s.v[land] = np.nan
+    seconds = (instants[first:] - wanted) / np.timedelta64(1, "s")
+    # What the result's summary says was read: from the first step to the data's last.
+    slices[0] = replace(slices[0], selected={**slices[0].selected, "last_time": labels[-1]})
+    return CurrentSeries(tuple(slices), tuple(float(t) for t in seconds))
+
+
+def _check_time_range(
+    seconds: np.ndarray, wanted: int, what: str, path: tuple[str | int, ...]
+) -> None:
+    """Refuse an instant (``what``: ``time '...'``) further outside the file's time axis than
+    one step of it: the nearest slice would silently stand for an instant the file does not
+    cover. A file with a single time has no step; its one slice is used whatever the time."""
     if seconds.size < 2:
         return
     step = float(np.median(np.diff(np.sort(seconds))))
@@ -458,9 +596,9 @@ def _check_time_range(seconds: np.ndarray, wanted: int, text: str) -> None:
     if wanted < first - step or wanted > last + step:
         iso = _iso(np.array([first, last], dtype="datetime64[s]"))
         raise DatasetError(
-            f"time {text!r} is outside the dataset's times {iso[0]} to {iso[1]} (steps of "
+            f"{what} is outside the dataset's times {iso[0]} to {iso[1]} (steps of "
             f"{step / 3600:g} h) by more than one step; choose a time the file covers",
-            ("field", "time"),
+            path,
         )
 
 
@@ -489,6 +627,24 @@ def read(
             named.setdefault(name, ("field", key))
     with opened(data, limits, named) as ds:
         return select(ds, u, v, time, depth)
+
+
+def read_series(
+    data: bytes,
+    u: str | None,
+    v: str | None,
+    start: str,
+    depth: float | None = None,
+    limits: DatasetLimits | None = None,
+) -> CurrentSeries:
+    """`select_series` on the NetCDF ``data`` from the instant ``start`` on, once its header
+    passed ``limits`` (as `read`)."""
+    named: dict[str, tuple[str | int, ...]] = {}
+    for key, name in (("u", u), ("v", v)):
+        if name is not None:
+            named.setdefault(name, ("field", key))
+    with opened(data, limits, named) as ds:
+        return select_series(ds, u, v, start, depth)
 
 
 def info(data: bytes, dataset_id: str, limits: DatasetLimits | None = None) -> dict[str, Any]:

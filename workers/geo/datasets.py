@@ -14,6 +14,7 @@ import hashlib
 import json
 import threading
 from collections import OrderedDict
+from collections.abc import Callable
 from typing import Any, Protocol
 
 from driftfleet.workers.errors import PlanningError
@@ -123,7 +124,9 @@ def with_currents(
     return {**scenario, "field": field}, store
 
 
-_SLICES: OrderedDict[tuple[Any, ...], currents.CurrentSlice] = OrderedDict()
+_SLICES: OrderedDict[tuple[Any, ...], currents.CurrentSlice | currents.CurrentSeries] = (
+    OrderedDict()
+)
 _SLICES_LOCK = threading.Lock()
 
 
@@ -144,7 +147,49 @@ def current_slice(
     DatasetError
         The dataset holds no usable current for this selection.
     """
-    key = (dataset_id, u, v, time, depth)
+    found = _cached(
+        (dataset_id, u, v, time, depth),
+        store,
+        dataset_id,
+        lambda data: currents.read(data, u, v, time, depth),
+    )
+    assert isinstance(found, currents.CurrentSlice)
+    return found
+
+
+def current_series(
+    store: DatasetStore | None,
+    dataset_id: str,
+    u: str | None,
+    v: str | None,
+    start: str,
+    depth: float | None,
+) -> currents.CurrentSeries:
+    """A stored dataset read in time from the instant ``start`` on (decoded once per process
+    and selection; the slices together hold no more nodes than one slice may).
+
+    Raises
+    ------
+    PlanningError, DatasetError
+        As `current_slice`; also too many time steps (path ``("field", "time")``) or a
+        ``start`` outside the file's times (``("start_time",)``).
+    """
+    found = _cached(
+        (dataset_id, u, v, ("from", start), depth),
+        store,
+        dataset_id,
+        lambda data: currents.read_series(data, u, v, start, depth),
+    )
+    assert isinstance(found, currents.CurrentSeries)
+    return found
+
+
+def _cached(
+    key: tuple[Any, ...],
+    store: DatasetStore | None,
+    dataset_id: str,
+    decode: Callable[[bytes], currents.CurrentSlice | currents.CurrentSeries],
+) -> currents.CurrentSlice | currents.CurrentSeries:
     with _SLICES_LOCK:
         hit = _SLICES.get(key)
         if hit is not None:
@@ -160,7 +205,7 @@ def current_slice(
     # The process's bounds on what the file declares (netcdf_limits.configure), checked before
     # any data is read: a dataset stored by another version, or a variable the upload never
     # read (``u`` named by the job), cannot balloon the worker either.
-    found = currents.read(data, u, v, time, depth)
+    found = decode(data)
     with _SLICES_LOCK:
         _SLICES[key] = found
         while len(_SLICES) > SLICE_CACHE_ENTRIES:

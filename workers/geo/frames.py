@@ -27,11 +27,15 @@ from driftfleet.schemas.scenario import (
     RectangleObstacle,
     Scenario,
     metric_bounds,
+    start_time_text,
 )
 from driftfleet.workers import planning
 from driftfleet.workers.errors import PlanningError
 from driftfleet.workers.geo import currents
-from driftfleet.workers.geo.datasets import DatasetStore, current_slice
+from driftfleet.workers.geo.currents import DatasetTooLargeError
+from driftfleet.workers.geo.datasets import DatasetStore, current_series, current_slice
+
+from driftfleet import limits
 
 COVERAGE_TOLERANCE_DEG = 1e-5
 """Slack of the coverage check: metadata shows float32 bounds as their shortest decimal."""
@@ -75,11 +79,13 @@ def _shapes(inputs: Scenario | PlanningInputs, geographic: bool) -> list[Any]:
     return out
 
 
-def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """East/north vectors at the ``shape`` lattice of [lon, lat] points ``lonlat`` in the
-    projection's x/y axes. The local directions of true east and north vary smoothly, so they
-    are computed exactly on at most ROTATION_NODES x ROTATION_NODES of the points and
-    interpolated bilinearly in between (projecting costs ~1 us a point)."""
+def _true_axes(
+    frame: Frame, lonlat: np.ndarray, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The directions of true east and north in the projection's x/y axes at the ``shape``
+    lattice of [lon, lat] points ``lonlat``. They vary smoothly, so they are computed exactly
+    on at most ROTATION_NODES x ROTATION_NODES of the points and interpolated bilinearly in
+    between (projecting costs ~1 us a point)."""
     from scipy.interpolate import RegularGridInterpolator
 
     rows, cols = shape
@@ -103,9 +109,7 @@ def _rotate(frame: Frame, lonlat: np.ndarray, uv: np.ndarray, shape: tuple[int, 
                 continue
             grid = vec[:, c].reshape(jj.size, ii.size)
             components.append(RegularGridInterpolator((jj, ii), grid)(at))
-    east = np.column_stack(components[:2])
-    north = np.column_stack(components[2:])
-    return uv[:, :1] * east + uv[:, 1:] * north
+    return np.column_stack(components[:2]), np.column_stack(components[2:])
 
 
 def _corner_and_centre_points(
@@ -124,11 +128,28 @@ def _corner_and_centre_points(
 def dataset_slice(
     inputs: Scenario | PlanningInputs, datasets: DatasetStore | None
 ) -> currents.CurrentSlice | None:
-    """The scenario's dataset slice, or None when its field is not a dataset."""
+    """The scenario's dataset slice, or None when its field is not a dataset; of a dataset
+    read in time, the slice at the mission start with the land of every step."""
+    series = dataset_series(inputs, datasets)
+    if series is not None:
+        return series.first
     f = inputs.field
     if not isinstance(f, DatasetField):
         return None
     return current_slice(datasets, f.id, f.u, f.v, f.time, f.depth)
+
+
+def dataset_series(
+    inputs: Scenario | PlanningInputs, datasets: DatasetStore | None
+) -> currents.CurrentSeries | None:
+    """The scenario's dataset read in time from its start on, or None when its field is not
+    a dataset read in time (``"time": "varying"``)."""
+    f = inputs.field
+    if not isinstance(f, DatasetField) or not f.varying:
+        return None
+    start = start_time_text(inputs.start_time)
+    assert start is not None, "schemas require start_time with a dataset read in time"
+    return current_series(datasets, f.id, f.u, f.v, start, f.depth)
 
 
 def _check_coverage(
@@ -202,15 +223,13 @@ def planning_spec(
         assert isinstance(f, DatasetField)
         corners_ll = frame.to_lonlat(corners)
         _check_coverage(data, inputs, np.r_[corners_ll, centres_ll])
-        uv = np.nan_to_num(data.sample(corners_ll, land_still=f.land == "still"))
-        ny, nx = shape
-        uv = _rotate(frame, corners_ll, uv, (ny + 1, nx + 1))
-        field = planning.GridField(
-            origin=(region.x_min, region.y_min),
-            spacing=cell,
-            u=uv[:, 0].reshape(ny + 1, nx + 1),
-            v=uv[:, 1].reshape(ny + 1, nx + 1),
-        )
+        series = dataset_series(inputs, datasets)
+        if series is None:
+            field = _resampled(frame, data, corners_ll, region, cell, shape, f.land == "still")
+        else:
+            field = _resampled_in_time(
+                frame, series, corners_ll, region, cell, shape, f.land == "still"
+            )
         if f.land == "obstacle":
             blocked |= land_cells(data, corners_ll, centres_ll, shape)
     obstacles = kept
@@ -222,6 +241,61 @@ def planning_spec(
     return planning.PlanningSpec(
         region=region, cell_size=cell, stencil=inputs.grid.stencil, field=field, obstacles=obstacles
     )
+
+
+def _resampled(
+    frame: Frame,
+    data: currents.CurrentSlice,
+    corners_ll: np.ndarray,
+    region: planning.Region,
+    cell: float,
+    shape: tuple[int, int],
+    land_still: bool,
+    axes: tuple[np.ndarray, np.ndarray] | None = None,
+) -> planning.GridField:
+    """One dataset slice on the planning cells' corners, in the projection's axes (``axes``:
+    `_true_axes` at the corners, when already known)."""
+    ny, nx = shape
+    uv = np.nan_to_num(data.sample(corners_ll, land_still=land_still))
+    east, north = axes if axes is not None else _true_axes(frame, corners_ll, (ny + 1, nx + 1))
+    uv = uv[:, :1] * east + uv[:, 1:] * north
+    return planning.GridField(
+        origin=(region.x_min, region.y_min),
+        spacing=cell,
+        u=uv[:, 0].reshape(ny + 1, nx + 1),
+        v=uv[:, 1].reshape(ny + 1, nx + 1),
+    )
+
+
+def _resampled_in_time(
+    frame: Frame,
+    series: currents.CurrentSeries,
+    corners_ll: np.ndarray,
+    region: planning.Region,
+    cell: float,
+    shape: tuple[int, int],
+    land_still: bool,
+) -> planning.GridField | planning.TimeVaryingField:
+    """Every step of a dataset read in time, each resampled as a single slice is, as one
+    field in time (a single step: that step's frozen field)."""
+    ny, nx = shape
+    nodes = (ny + 1) * (nx + 1) * len(series.slices)
+    if nodes > limits.MAX_FIELD_TIME_NODES:
+        raise DatasetTooLargeError(
+            f"reading the current in time takes {len(series.slices)} time steps of "
+            f"{ny + 1} x {nx + 1} planning cell corners, {nodes:,} nodes, more than "
+            f"{limits.MAX_FIELD_TIME_NODES:,}: use a larger cell_size or subset the file's "
+            "time range to the mission",
+            ("field", "time"),
+        )
+    axes = _true_axes(frame, corners_ll, (ny + 1, nx + 1))
+    fields = tuple(
+        _resampled(frame, s, corners_ll, region, cell, shape, land_still, axes)
+        for s in series.slices
+    )
+    if len(fields) == 1:
+        return fields[0]
+    return planning.TimeVaryingField(times=series.seconds, frames=fields)
 
 
 def land_cells(

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from driftfleet.schemas.result import GEO_UNITS, UNITS
-from driftfleet.schemas.scenario import start_time_text
+from driftfleet.schemas.scenario import instant_after, start_time_text
 from driftfleet.workers import assignment, planning
 from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.geo import frames
@@ -46,6 +46,10 @@ def summary(
         "paper_q": finite_or_none(solution.paper_q),
         "routes": solution.routes_by_id(problem),
         "start_time": start_time_text(mission.start_time),
+        "time_dependent": mission.time_dependent,
+        "warnings": data_warnings(mission, route_finishes(problem, solution.routes))
+        if mission.time_dependent
+        else [],
         "skipped": [problem.target_ids[t] for t in solution.skipped],
         "prizes_lost": solution.prizes_lost,
         "runtime_s": {
@@ -65,6 +69,36 @@ def summary(
         "units": UNITS if mission.frame is None else GEO_UNITS,
         "crs": "local" if mission.frame is None else "EPSG:4326",
     }
+
+
+def route_finishes(problem: assignment.Problem, routes: Sequence[Sequence[int]]) -> list[float]:
+    """When each route with a target finishes, seconds after the mission start (departure,
+    travel, waits, service and the final leg)."""
+    return [route_schedule(problem, k, r).finish for k, r in enumerate(routes) if len(r)]
+
+
+def data_warnings(mission: Mission, finishes: Sequence[float]) -> list[str]:
+    """What the summary warns of: a mission whose latest route finish (``finishes``, seconds
+    after the start) comes after the last time of a current that changes in time, past which
+    the current is held at its last time (for a dataset: the data's last time step)."""
+    times = mission.field_times
+    if times is None or not finishes or max(finishes) <= times[-1]:
+        return []
+    end, last = max(finishes), times[-1]
+    start = mission.start_time
+
+    def when(seconds: float) -> str:
+        utc = f" ({instant_after(start, seconds)})" if start is not None else ""
+        return f"{seconds:.0f} s after the start{utc}"
+
+    if mission.field_from_dataset and start is not None:
+        data = f"the dataset's last time step, {instant_after(start, last)}"
+    else:
+        data = f"the current's last time, {when(last)}"
+    return [
+        f"the mission outlasts the current: its last route finishes {when(end)}, after "
+        f"{data}; the current is held as it is then for the rest of the mission"
+    ]
 
 
 def collection(
