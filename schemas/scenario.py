@@ -5,8 +5,9 @@ Units are metres, seconds and m/s in a local east/north frame (x east, y north),
 `schemas.frames` defines the local projection the planner then works in). Every number
 must be finite; every size is capped by a constant of `driftfleet.limits`, so the OpenAPI document
 states the limits. Cross-field rules (ids unique, positions inside the region, capabilities
-available, grid fields rectangular and covering the region, cost matrices complete) are checked
-here too and reported with the exact path of the culprit, e.g. ``scenario.targets.3.position``.
+available, grid fields rectangular and covering the region, cost matrices complete, a field
+that changes in time holding one value per increasing time) are checked here too and reported
+with the exact path of the culprit, e.g. ``scenario.targets.3.position``.
 Rules that need the planner (a position inside an obstacle cell, a demand nobody can reach) are
 checked by the job layer and reported with the same kind of path.
 """
@@ -759,6 +760,9 @@ def normalise_field_times(
                 )
                 break
     n = len(field.times)
+    if isinstance(field, LinearField) and "offset" not in given:
+        # Omitted: 0 at every time, written out so that a dump validates again.
+        object.__setattr__(field, "offset", [(0.0, 0.0)] * n)
     for name, per_time in given.items():
         count = len(getattr(field, name))
         if not per_time:

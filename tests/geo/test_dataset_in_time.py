@@ -283,3 +283,27 @@ def test_copies_are_independent() -> None:
     at_six = scenario_with(dataset_id, time="2024-06-01T06:00:00Z")
     one = frames.dataset_slice(Scenario.model_validate(copy.deepcopy(at_six)), store)
     assert one is not None and not one.is_land(np.array([SANDBANK]))[0]
+
+
+def test_the_api_takes_an_uploaded_file_read_in_time() -> None:
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+    from fastapi.testclient import TestClient
+
+    with TestClient(create_app(Settings(redis_url=None))) as client:
+        upload = client.post(
+            "/v1/datasets",
+            content=to_bytes(hycom_layout(cmems())),
+            headers={"Content-Type": "application/x-netcdf"},
+        )
+        assert upload.status_code == 201, upload.text
+        meta = upload.json()
+        assert meta["times"] == [f"2024-06-01T{h:02.0f}:00:00Z" for h in HOURS[:-1]] + [
+            "2024-06-02T00:00:00Z"
+        ]
+        scenario = varying(meta["id"])
+        assert client.post("/v1/jobs", json={"scenario": scenario}).status_code == 202
+        del scenario["start_time"]
+        refused = client.post("/v1/jobs", json={"scenario": scenario})
+        assert refused.status_code == 422
+        assert refused.json()["path"] == ["scenario", "start_time"]

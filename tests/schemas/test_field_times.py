@@ -123,7 +123,9 @@ def test_uniform_linear_grid_with_times_hold_one_value_per_time() -> None:
 def test_linear_offset_may_be_omitted_with_times() -> None:
     field = {k: v for k, v in LINEAR.items() if k != "offset"}
     s = Scenario.model_validate(with_field(field))
-    assert s.field is not None and s.field.offset == (0.0, 0.0)  # type: ignore[union-attr]
+    assert s.field is not None and s.field.offset == [(0.0, 0.0)] * 2  # type: ignore[union-attr]
+    again = Scenario.model_validate(s.model_dump(mode="json"))
+    assert again.field == s.field
 
 
 def test_one_time_is_accepted() -> None:

@@ -110,7 +110,8 @@ def test_one_time_gives_bit_for_bit_the_results_without_times() -> None:
 
 def test_fields_with_times_survive_the_fan_out_inputs() -> None:
     """A fan-out chunk rebuilds the world from ``planning_inputs``: the same field."""
-    for field in (UNIFORM, LINEAR, GRID):
+    no_offset = {k: v for k, v in LINEAR.items() if k != "offset"}
+    for field in (UNIFORM, LINEAR, no_offset, GRID):
         s = Scenario.model_validate(small_scenario(field=copy.deepcopy(field)))
         inputs = planning_inputs(s)
         assert inputs["field"]["times"] == [float(t) for t in field["times"]]

@@ -58,8 +58,6 @@ def _field(field: UniformField | LinearField | GridField) -> planning.Field:
     times = field_seconds(field)
     if times is None:
         return _frame(field, values)
-    if isinstance(field, LinearField) and "offset" not in field.model_fields_set:
-        values["offset"] = [(0.0, 0.0)] * len(times)
     frames = tuple(
         _frame(field, {name: per_time[k] for name, per_time in values.items()})
         for k in range(len(times))
