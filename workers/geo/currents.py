@@ -436,7 +436,7 @@ def select(
     return layout.read(ds, at, selected_time)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Layout:
     """How one slice of the velocity variables is read: the depth index, the contiguous
     longitude axis and its columns, the increasing latitude axis and its rows."""
