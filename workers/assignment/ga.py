@@ -8,6 +8,10 @@ operators; we use binary tournaments (size overridable), order crossover (the se
 parent kept in place, the other genes in the second parent's order), swap mutation and one
 elite, the textbook choices for permutation-coded VRPs. The whole population is evaluated,
 crossed and mutated as arrays, one generation at a time.
+
+With legs in time (a time-varying current) the fitness chains every route at the moments its
+legs set off (:func:`fitness_in_time`): the same search, scored in time. The GA still refuses
+every other mission constraint.
 """
 
 from __future__ import annotations
@@ -87,6 +91,32 @@ def fitness(pop: np.ndarray, costs: SubCosts) -> np.ndarray:
     return np.where(marker, 0.0, leg).sum(axis=1)
 
 
+def fitness_in_time(pop: np.ndarray, costs: SubCosts) -> np.ndarray:
+    """Total travel time of every chromosome with legs in time: each route chained gene by
+    gene from its vehicle's release, every leg at the moment it sets off, vectorised over
+    the population (one step per gene)."""
+    n = costs.n
+    size, length = pop.shape
+    vehicle = np.zeros(size, dtype=np.int64)
+    node = np.full(size, n)  # vehicle 0's start
+    clock = np.full(size, float(costs.release[0]))
+    total = np.zeros(size)
+    for col in range(length + 1):
+        gene = pop[:, col] if col < length else np.full(size, n)  # a last marker closes up
+        marker = gene >= n
+        target = np.where(marker, 0, gene)
+        arrive = costs.arrival(vehicle, node, target, clock)
+        ready = np.maximum(arrive, costs.earliest[target]) + costs.service[target]
+        home = costs.end_arrival(vehicle, np.where(node < n, node, 0), clock)
+        # A marker ends the route: its finish (the final leg, none for an empty route).
+        done = np.where(node < n, home, clock) - costs.release[vehicle]
+        total += np.where(marker, done, 0.0)
+        vehicle = np.where(marker, np.minimum(vehicle + 1, costs.m - 1), vehicle)
+        node = np.where(marker, n + vehicle, target)
+        clock = np.where(marker, costs.release[vehicle], ready)
+    return total
+
+
 def _order_crossover(p1: np.ndarray, p2: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     # Keep p1[a:b] in place; fill the other slots left to right with the remaining genes in
     # p2's order. Done for all pairs at once by sorting genes and slots on composite keys.
@@ -125,7 +155,8 @@ def ga_routes(
     length = n + mq - 1
     size = params.population or 3 * (n + mq)
     pop = np.argsort(rng.random((size, length)), axis=1)
-    fit = fitness(pop, costs)
+    score = fitness if costs.legs is None else fitness_in_time
+    fit = score(pop, costs)
     for _ in range(params.generations):
         elite = pop[np.argmin(fit)].copy()
         parents = pop[_tournament(fit, 2 * size, params.tournament, rng)]
@@ -142,7 +173,7 @@ def ga_routes(
             children[mutate, i], children[mutate, j] = b, a
         children[0] = elite  # elitism: the best never gets lost
         pop = children
-        fit = fitness(pop, costs)
+        fit = score(pop, costs)
         if on_generation is not None:
             on_generation()
     best = pop[np.argmin(fit)]

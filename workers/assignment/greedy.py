@@ -22,7 +22,8 @@ is refused. The cost of an append is the increase of the route's duration (trave
 service, change of the final leg), or for the ``makespan`` the route's finish after it. The
 cheapest append wins; if it would raise the objective by more than the target's prize (the
 increase itself, or for the makespan how far the finish passes the current makespan) the
-target is skipped for good instead.
+target is skipped for good instead. In time (legs as functions of their departure) each
+append's leg is taken at the vehicle's clock: the nearest target is the one reached first.
 """
 
 from __future__ import annotations
@@ -92,16 +93,13 @@ def scheduled_greedy_routes(costs: SubCosts, objective: str) -> tuple[list[list[
     clock = costs.release.astype(float).copy()  # when each vehicle leaves its current end
     duration = np.zeros(mq)
     span = 0.0
+    vehicles = np.arange(mq)[:, None]
+    targets = np.arange(costs.n)[None, :]
     for _ in range(costs.n):
-        rows = np.vstack(
-            [
-                costs.start[v] if not routes[v] else costs.vehicle_between(v)[routes[v][-1]]
-                for v in range(mq)
-            ]
-        )
-        arrive = clock[:, None] + rows
+        ends = np.array([routes[v][-1] if routes[v] else costs.n + v for v in range(mq)])
+        arrive = costs.arrival(vehicles, ends[:, None], targets, clock[:, None])
         leave = np.maximum(arrive, costs.earliest[None, :]) + costs.service[None, :]
-        after = leave + costs.end - costs.release[:, None]
+        after = costs.end_arrival(vehicles, targets, leave) - costs.release[:, None]
         rise = after - duration[:, None]
         key = costs.release[:, None] + after if objective == "makespan" else rise
         ok = free[None, :] & (arrive <= costs.latest[None, :])

@@ -34,6 +34,16 @@ found and stop once ``hi - lo <= MAKESPAN_GAP * hi``. PyVRP failing at ``L`` is 
 smaller total time, because every step minimises the total time under the limit. With several
 capabilities the sub-problems not setting the overall makespan are re-solved once more for
 the least total time within it (a tenth of the time limit is kept for that).
+
+In time (legs as functions of their departure, a time-varying current) PyVRP optimises a
+static surrogate, the lower envelope of the leg functions (the problem's ``times``), through
+the scheduled model above. The surrogate is a relaxation: every leg is at least as quick as in
+time at any departure, so routes feasible in time stay feasible for PyVRP (the warm start
+is) and PyVRP's windows and limits only err on the optimistic side. Every candidate is then
+scored chained in time (the float check of windows and endurances included); the insertion
+auction's routes, built in time, are always a candidate; and the answer is improved in time
+by the relocate, insert and exchange moves of :mod:`workers.assignment.route_search`, until
+no move helps (with a time limit, for at most as long again as the limit).
 """
 
 from __future__ import annotations
@@ -49,6 +59,11 @@ from driftfleet.workers.assignment.bounds import makespan_bound
 from driftfleet.workers.assignment.dtaa import centralised_assignment, order_assignment
 from driftfleet.workers.assignment.insertion import insertion_routes
 from driftfleet.workers.assignment.problem import Problem
+from driftfleet.workers.assignment.route_search import (
+    departure_surrogate,
+    improve_routes,
+    repair_routes,
+)
 from driftfleet.workers.assignment.scheduled_insertion import scheduled_insertion_routes
 from driftfleet.workers.assignment.split import SubCosts, SubProblem, infeasible, sub_costs
 from driftfleet.workers.errors import AssignmentError
@@ -333,6 +348,7 @@ def scheduled_routes(
     time_limit: float,
     objective: str,
     report: Callable[[float], None] | None = None,
+    initial: list[list[int]] | None = None,
 ) -> tuple[list[list[int]] | None, int]:
     """Solve one sub-problem with time windows, release times or prizes through PyVRP's own
     client time windows, vehicle shifts and prize-collecting clients; local routes (``None``
@@ -354,10 +370,13 @@ def scheduled_routes(
     """
     runs = 1 + (MAKESPAN_STEPS + 1 if objective == "makespan" else 0)
     share = time_limit / runs
-    start = None
-    if params.warm_start:
-        grown, _, left = scheduled_insertion_routes(costs, objective)
-        start = grown if not left else None
+    grown = initial  # given routes (in time: the best so far) start the search
+    if grown is None and (params.warm_start or costs.time_dependent):
+        # In time the insertion auction's routes (built in time) are always a candidate:
+        # PyVRP's routes on the surrogate may miss a window once chained in time.
+        auction, _, left = scheduled_insertion_routes(costs, objective)
+        grown = auction if not left else None
+    start = grown if params.warm_start or initial is not None else None
     done = [0]
 
     def attempt(
@@ -377,14 +396,17 @@ def scheduled_routes(
         if not (best.is_complete() and best.is_feasible()):
             return None, iters
         found = _local_routes(best, costs.m)
-        return (found if _meets_schedule(costs, found) else None), iters
+        if not _meets_schedule(costs, found):
+            # In time PyVRP's optimistic surrogate may miss a window: repair in time.
+            return (repair_routes(costs, found) if costs.time_dependent else None), iters
+        return found, iters
 
     routes, iterations = attempt(np.inf, start)
-    if start is not None and (
+    if grown is not None and (
         routes is None
-        or _scheduled_value(costs, start, objective) < _scheduled_value(costs, routes, objective)
+        or _scheduled_value(costs, grown, objective) < _scheduled_value(costs, routes, objective)
     ):
-        routes = start  # PyVRP's integers can rank two close solutions the other way
+        routes = grown  # PyVRP's integers can rank two close solutions the other way
     if routes is None or objective != "makespan":
         return routes, iterations
     best = _scheduled_value(costs, routes, objective)
@@ -417,6 +439,57 @@ def scheduled_routes(
         else:
             lo = limit
     return routes, iterations
+
+
+SURROGATE_ROUNDS = 3
+"""PyVRP runs per sub-problem in time: on the lower envelope, then on the legs at the
+departures of the best routes so far (:func:`in_time_routes`)."""
+
+
+def in_time_routes(
+    costs: SubCosts,
+    params: HGSParams,
+    seed: int,
+    time_limit: float,
+    objective: str,
+    report: Callable[[float], None] | None = None,
+) -> tuple[list[list[int]] | None, int]:
+    """Solve one sub-problem whose legs are functions of their departure time (module
+    docstring): :func:`scheduled_routes` on the lower envelope, scored in time; then up to
+    ``SURROGATE_ROUNDS - 1`` more runs on the surrogate whose legs take their time at the
+    departures of the best routes so far (:func:`workers.assignment.route_search.
+    departure_surrogate`), warm-started from them, while that helps; every answer repaired
+    and improved in time by :mod:`workers.assignment.route_search`. Local routes (``None``
+    when nothing feasible was found) and the iterations run."""
+    share = time_limit / SURROGATE_ROUNDS
+    t0 = time.perf_counter()
+
+    def deadline() -> float | None:
+        # Local search may take as long again as the time limit; iterations are deterministic.
+        return None if params.max_iterations is not None else t0 + 2 * time_limit
+
+    def step(k: int) -> Callable[[float], None]:
+        return lambda f: report(min(1.0, (k + f) / SURROGATE_ROUNDS)) if report else None
+
+    best, iterations = scheduled_routes(costs, params, seed, share, objective, step(0))
+    if best is None:
+        return None, iterations
+    best = improve_routes(costs, best, objective, deadline=deadline())
+    value = _scheduled_value(costs, best, objective)
+    for k in range(1, SURROGATE_ROUNDS):
+        surrogate = departure_surrogate(costs, best)
+        found, iters = scheduled_routes(surrogate, params, seed, share, objective, step(k), best)
+        iterations += iters
+        if found is not None and not _meets_schedule(costs, found):
+            found = repair_routes(costs, found)
+        if found is None:
+            break
+        found = improve_routes(costs, found, objective, deadline=deadline())
+        found_value = _scheduled_value(costs, found, objective)
+        if not found_value < value - 1e-9 * max(1.0, value):
+            break
+        best, value = found, found_value
+    return best, iterations
 
 
 def hgs_routes(
@@ -609,6 +682,7 @@ def solve_hgs(
         costs = sub_costs(problem, sub)
         if problem.constrained:
             solver = scheduled_routes if problem.scheduled else constrained_routes
+            solver = in_time_routes if problem.time_dependent else solver
             found, iters = solver(costs, params, seed, budget * share, problem.objective, report)
             if found is None:
                 raise infeasible(
@@ -630,6 +704,13 @@ def solve_hgs(
         )
     elif polish:
         iterations += _share_makespan(solved, params, seed, (params.time_limit - budget) / total)
+    if problem.time_dependent and polish:
+        # The polish ran PyVRP on the lower envelope again: improve its answers in time.
+        deadline = None if params.max_iterations is not None else time.perf_counter() + 1.0
+        solved = [
+            (sub, costs, improve_routes(costs, local, problem.objective, deadline=deadline))
+            for sub, costs, local in solved
+        ]
     for sub, _, local in solved:
         for v, route in enumerate(local):
             routes[sub.vehicles[v]] = [sub.targets[r] for r in route]

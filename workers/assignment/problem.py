@@ -19,6 +19,11 @@ optional: skipping it adds the prize to the objective; ``inf`` means required) a
 time per vehicle (when it sets off). All times are seconds after the mission start. A route's
 duration is then its finish less its departure (travel, waits, service, final leg); the
 makespan is the latest finish after the mission start.
+
+In time (``in_time``, :mod:`workers.assignment.leg_functions`) every leg's travel time depends
+on when it sets off; ``times`` and ``end_times`` are then the functions' lower envelope
+(:meth:`LegFunctions.lower`), which keeps every bound and every reachability check valid
+unchanged, and every solver chains the legs at their actual departure times.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from driftfleet.workers.assignment.leg_functions import LegFunctions
 from driftfleet.workers.assignment.schedule import ScheduleFlags
 from driftfleet.workers.errors import AssignmentError
 
@@ -83,6 +89,12 @@ class Problem(ScheduleFlags):
         Only a target with a single demand may have a finite prize.
     release : numpy.ndarray, optional
         ``(m,)`` seconds after the mission start at which each vehicle sets off (default 0).
+    in_time : LegFunctions, optional
+        Travel times as functions of the departure time (a time-varying current). The caller
+        passes their lower envelope as ``times`` (``in_time.lower()``, checked) and may leave
+        ``end_times`` out (it defaults to ``in_time.lower_end()``, checked when given). With
+        more than one sampled departure the problem is :attr:`time_dependent`; with one it
+        is the frozen problem those times describe.
 
     Raises
     ------
@@ -107,6 +119,7 @@ class Problem(ScheduleFlags):
     latest: np.ndarray = None  # type: ignore[assignment]
     prize: np.ndarray = None  # type: ignore[assignment]
     release: np.ndarray = None  # type: ignore[assignment]
+    in_time: LegFunctions | None = None
 
     def __post_init__(self) -> None:
         target_ids = tuple(str(t) for t in self.target_ids)
@@ -190,6 +203,8 @@ class Problem(ScheduleFlags):
                     ("communication_range",),
                 )
 
+        if self.in_time is not None:
+            self._check_in_time(times)
         service, endurance, end_times = self._mission_arrays(n, m, vehicle_ids)
         if self.objective not in OBJECTIVES:
             raise AssignmentError(
@@ -218,6 +233,39 @@ class Problem(ScheduleFlags):
             ("communication_range", rng),
         ):
             object.__setattr__(self, name, value)
+
+    def _check_in_time(self, times: np.ndarray) -> None:
+        legs = self.in_time
+        if not isinstance(legs, LegFunctions):
+            raise AssignmentError(
+                f"in_time must be LegFunctions, got {type(legs).__name__}", ("in_time",)
+            )
+        n, m = len(self.target_ids), len(self.vehicle_ids)
+        want = (times.shape[0], n, m)
+        if legs.shape != want:
+            raise AssignmentError(
+                f"in_time has (profiles, targets, vehicles) {legs.shape}, the problem {want}",
+                ("in_time",),
+            )
+        # The lower envelope as the static times is what keeps the bounds certified.
+        if not np.array_equal(times, legs.lower()):
+            raise AssignmentError(
+                "times must be in_time.lower(), the least sampled time of every leg",
+                ("cost_matrix", "times"),
+            )
+        if self.end_times is None:
+            object.__setattr__(self, "end_times", legs.lower_end())
+        elif not np.array_equal(np.asarray(self.end_times, float), legs.lower_end()):
+            raise AssignmentError(
+                "end_times must be in_time.lower_end(), the least sampled time of every final leg",
+                ("vehicles",),
+            )
+
+    @property
+    def time_dependent(self) -> bool:
+        """Whether legs take different times at different departures (``in_time`` with more
+        than one sample): every solver then chains them at their actual departure times."""
+        return self.in_time is not None and self.in_time.n_departures > 1
 
     def _mission_arrays(
         self, n: int, m: int, vehicle_ids: tuple[str, ...]

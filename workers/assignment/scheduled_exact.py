@@ -18,6 +18,13 @@ the finishes gives the least latest finish ``M_q(S)`` per capability ``q``; the 
 of the ``M_q``, and within the chosen subsets the routes are those of least total time whose
 every finish is at most ``c`` (ties in the makespan broken by the total time, exactly). Every
 step is exact; time and memory grow as ``3^n`` per capability, hence ``max_targets``.
+
+In time (legs as functions of their departure, :mod:`workers.assignment.leg_functions`) the
+recursion reads ``F_v(S + j, j) = max(min_i A_ij(F_v(S, i)), e_j) + s_j`` with ``A_ij`` the
+arrival of leg ``i -> j`` ready at ``F_v(S, i)``, and the final leg likewise. The arrival
+functions are non-decreasing (FIFO: holding station is allowed), so the earliest finish still
+dominates and the programme is exact for the sampled functions. Problems in time always come
+here (the branch-and-cut models no clock), within the same ``max_targets``.
 """
 
 from __future__ import annotations
@@ -37,10 +44,11 @@ def finish_table(costs: SubCosts) -> np.ndarray:
     full = 1 << n
     dp = np.full((mq, full, n), np.inf)
     bits = 1 << np.arange(n)
-    arrive = costs.release[:, None] + costs.start
+    vehicles = np.arange(mq)[:, None]
+    targets = np.arange(n)
+    arrive = costs.arrival(vehicles, n + vehicles, targets[None, :], costs.release[:, None])
     first = np.maximum(arrive, costs.earliest[None, :]) + costs.service[None, :]
-    dp[:, bits, np.arange(n)] = np.where(arrive <= costs.latest[None, :], first, np.inf)
-    between = costs.between[costs.profile]  # (mq, n, n)
+    dp[:, bits, targets] = np.where(arrive <= costs.latest[None, :], first, np.inf)
     popcount = np.array([bin(s).count("1") for s in range(full)])
     for size in range(1, n):
         masks = np.flatnonzero(popcount == size)
@@ -49,7 +57,9 @@ def finish_table(costs: SubCosts) -> np.ndarray:
             free = (masks & bits[j]) == 0
             if not free.any():
                 continue
-            reach = (layer[:, free, :] + between[:, None, :, j]).min(axis=2)  # (mq, L')
+            # Every predecessor i leaves at its own finish; FIFO makes the earliest the best.
+            into = costs.arrival(vehicles[:, :, None], targets, j, layer[:, free, :])
+            reach = into.min(axis=2)  # (mq, L')
             done = np.maximum(reach, costs.earliest[j]) + costs.service[j]
             dp[:, masks[free] | bits[j], j] = np.where(reach <= costs.latest[j], done, np.inf)
     return dp
@@ -57,7 +67,8 @@ def finish_table(costs: SubCosts) -> np.ndarray:
 
 def durations(costs: SubCosts, dp: np.ndarray) -> np.ndarray:
     """``(mq, 2^n)`` least duration of vehicle ``v`` serving exactly ``S`` (0 for none)."""
-    g = (dp + costs.end[:, None, :]).min(axis=2) - costs.release[:, None]
+    home = costs.end_arrival(np.arange(costs.m)[:, None, None], np.arange(costs.n), dp)
+    g = home.min(axis=2) - costs.release[:, None]
     g[g > costs.endurance[:, None]] = np.inf
     g[:, 0] = 0.0
     return g
@@ -102,12 +113,12 @@ def _path(dp: np.ndarray, mask: int, costs: SubCosts, v: int) -> list[int]:
     # Reverse Held-Karp: the last target, then a predecessor reproducing each finish.
     if mask == 0:
         return []
-    between = costs.vehicle_between(v)
-    j = int(np.argmin(dp[mask] + costs.end[v]))
+    targets = np.arange(costs.n)
+    j = int(np.argmin(costs.end_arrival(v, targets, dp[mask])))
     path = [j]
     while mask != (1 << j):
         prev = mask ^ (1 << j)
-        reach = dp[prev] + between[:, j]
+        reach = costs.arrival(v, targets, j, dp[prev])
         done = np.where(
             reach <= costs.latest[j],
             np.maximum(reach, costs.earliest[j]) + costs.service[j],

@@ -7,7 +7,10 @@ for a target is, over every insertion position, the least increase of its route'
 window after it* are still met and the endurance holds (``total_time``), or its route's finish
 after that insertion (``makespan``); ``inf`` when no position works. The schedule after each
 candidate insertion is recomputed exactly (vectorised over the candidate targets), so an
-accepted insertion never breaks a window.
+accepted insertion never breaks a window. In time (legs as functions of their departure) the
+legs after an insertion are chained at their new departure times, so a bid is the marginal
+time in time: an insertion that delays the rest of the route into a slower current pays for
+it.
 
 Optional targets: the lowest bid of the auction wins as before, but the winner *declines* the
 target, which is then skipped for good, when the insertion would raise the objective by more
@@ -42,38 +45,7 @@ class ScheduledInsertion:
         self._best = [self._insertions(v) for v in range(costs.m)]
 
     def _insertions(self, v: int) -> tuple[np.ndarray, np.ndarray]:
-        c = self.costs
-        between = c.vehicle_between(v)
-        route = self.routes[v]
-        plan = c.schedule(v, route)
-        leave = [plan.departure] + [
-            b + c.service[t] for b, t in zip(plan.starts, route, strict=True)
-        ]
-        best = np.full(c.n, np.inf)
-        pos = np.zeros(c.n, dtype=np.int64)
-        for p in range(len(route) + 1):
-            into = c.start[v] if p == 0 else between[route[p - 1]]
-            arrive = leave[p] + into  # (nq,) arrival at each candidate
-            ok = arrive <= c.latest
-            now = np.maximum(arrive, c.earliest) + c.service
-            last = np.arange(c.n)  # the node each candidate's chain has reached
-            for t in route[p:]:
-                arrive = now + between[last, t]
-                ok &= arrive <= c.latest[t]
-                now = np.maximum(arrive, c.earliest[t]) + c.service[t]
-                last = np.full(c.n, t)
-            with np.errstate(invalid="ignore"):
-                after = now + c.end[v, last] - plan.departure
-                delta = after - self.duration[v]
-            ok &= after <= c.endurance[v]
-            delta = np.where(ok & ~np.isnan(delta), delta, np.inf)
-            better = delta < best  # the lowest position on ties
-            best = np.where(better, delta, best)
-            pos = np.where(better, p, pos)
-        taken = np.zeros(c.n, dtype=bool)
-        taken[route] = True
-        best[taken] = np.inf
-        return best, pos
+        return insertion_costs(self.costs, v, self.routes[v], float(self.duration[v]))
 
     def bids(self, v: int) -> np.ndarray:
         """``(nq,)`` bid of local vehicle ``v`` for every target (``inf``: it cannot fit)."""
@@ -95,6 +67,42 @@ class ScheduledInsertion:
         self.duration[v] = self.costs.route_duration(v, self.routes[v])
         self.span = max(self.span, float(self.costs.release[v] + self.duration[v]))
         self._best[v] = self._insertions(v)
+
+
+def insertion_costs(
+    costs: SubCosts, v: int, route: list[int], duration: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """For every target, the least increase of local vehicle ``v``'s route duration
+    (``duration`` now) over the insertion positions that keep every window and the
+    endurance, and that position (the lowest on ties); ``inf`` where none works or the target
+    is on the route. In time every leg after the insertion is chained at its new departure."""
+    c = costs
+    plan = c.schedule(v, route)
+    leave = [plan.departure] + [b + c.service[t] for b, t in zip(plan.starts, route, strict=True)]
+    best = np.full(c.n, np.inf)
+    pos = np.zeros(c.n, dtype=np.int64)
+    targets = np.arange(c.n)
+    for p in range(len(route) + 1):
+        node = c.n + v if p == 0 else route[p - 1]
+        arrive = c.arrival(v, node, targets, leave[p])  # (nq,) arrival at each candidate
+        ok = arrive <= c.latest
+        now = np.maximum(arrive, c.earliest) + c.service
+        last = targets  # the node each candidate's chain has reached
+        for t in route[p:]:
+            arrive = c.arrival(v, last, t, now)
+            ok &= arrive <= c.latest[t]
+            now = np.maximum(arrive, c.earliest[t]) + c.service[t]
+            last = np.full(c.n, t)
+        with np.errstate(invalid="ignore"):
+            after = c.end_arrival(v, last, now) - plan.departure
+            delta = after - duration
+        ok &= after <= c.endurance[v]
+        delta = np.where(ok & ~np.isnan(delta), delta, np.inf)
+        better = delta < best  # the lowest position on ties
+        best = np.where(better, delta, best)
+        pos = np.where(better, p, pos)
+    best[list(route)] = np.inf
+    return best, pos
 
 
 def scheduled_insertion_routes(

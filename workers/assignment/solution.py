@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.schedule import Schedule, chain
+from driftfleet.workers.assignment.schedule import Schedule, chain, chain_at
 from driftfleet.workers.errors import AssignmentError
 
 
@@ -84,9 +84,13 @@ class Solution:
 
 
 def route_time(problem: Problem, k: int, route: Sequence[int]) -> float:
-    """Travel time of vehicle ``k`` along ``route`` (global target indices), own profile."""
+    """Travel time of vehicle ``k`` along ``route`` (global target indices), own profile; in
+    time, each leg's from its set-off to its arrival (holds and waits left out)."""
     if len(route) == 0:
         return 0.0
+    if problem.time_dependent:
+        plan = route_schedule(problem, k, route)
+        return float(sum(a - s for a, s in zip(plan.arrivals, plan.set_offs, strict=True)))
     times = problem.times[problem.profiles[k]]
     r = np.asarray(route, dtype=np.int64)
     return float(times[problem.vehicle_node(k), r[0]] + times[r[:-1], r[1:]].sum())
@@ -94,11 +98,14 @@ def route_time(problem: Problem, k: int, route: Sequence[int]) -> float:
 
 def route_schedule(problem: Problem, k: int, route: Sequence[int]) -> Schedule:
     """Arrivals, waits and finish of vehicle ``k`` along ``route`` (global target indices),
-    from its release time (:func:`workers.assignment.schedule.chain`)."""
+    from its release time (:func:`workers.assignment.schedule.chain`); in time, every leg at
+    its actual departure (:func:`workers.assignment.schedule.chain_at`)."""
     times = problem.times[problem.profiles[k]]
     r = np.asarray(route, dtype=np.int64)
     if r.size == 0:
         return chain(float(problem.release[k]), [], [], [], [], 0.0)
+    if problem.time_dependent:
+        return _schedule_in_time(problem, k, [int(t) for t in r])
     legs = np.concatenate([[times[problem.vehicle_node(k), r[0]]], times[r[:-1], r[1:]]])
     return chain(
         float(problem.release[k]),
@@ -110,13 +117,33 @@ def route_schedule(problem: Problem, k: int, route: Sequence[int]) -> Schedule:
     )
 
 
+def _schedule_in_time(problem: Problem, k: int, route: list[int]) -> Schedule:
+    legs = problem.in_time
+    assert legs is not None
+    p = int(problem.profiles[k])
+    nodes = [problem.vehicle_node(k), *route[:-1]]
+    last = route[-1]
+    return chain_at(
+        float(problem.release[k]),
+        len(route),
+        lambda i, now: legs.arrive(p, nodes[i], route[i], now),
+        problem.service[route],
+        problem.earliest[route],
+        problem.latest[route],
+        lambda now: legs.arrive_end(k, last, now),
+        lambda i, now: legs.set_off(p, nodes[i], route[i], now),
+        lambda now: legs.end_set_off(k, last, now),
+    )
+
+
 def route_duration(problem: Problem, k: int, route: Sequence[int]) -> float:
-    """Travel plus service time (and waits, with time windows) of vehicle ``k`` along
+    """Travel plus service time (and waits, with time windows; in time, every leg at its
+    actual departure) of vehicle ``k`` along
     ``route``, including the final leg to its recovery point; 0 for an empty route (the
     vehicle stays put)."""
     if len(route) == 0:
         return 0.0
-    if problem.timed:
+    if problem.clocked:
         return route_schedule(problem, k, route).duration
     r = np.asarray(route, dtype=np.int64)
     return (

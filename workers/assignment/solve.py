@@ -42,7 +42,8 @@ from driftfleet.workers.errors import AssignmentError
 
 UNCONSTRAINED_ONLY = ("ga",)
 """Algorithms that refuse every mission constraint and the makespan objective (the GA's
-chromosome decoding knows only open routes and total travel time)."""
+chromosome decoding knows only open routes and total travel time); legs in time they take
+(the GA scores its chromosomes in time)."""
 
 # Accepted options per algorithm and their types; bool is checked apart because it is an int.
 # This table is where an algorithm is declared (the wire's list, driftfleet_client.models
@@ -113,7 +114,7 @@ def solve(
             ("algorithm",),
         )
     opts = _check_options(algorithm, dict(options or {}))
-    if algorithm in UNCONSTRAINED_ONLY and problem.constrained:
+    if algorithm in UNCONSTRAINED_ONLY and problem.constraints_used():
         raise AssignmentError(
             f"{algorithm} does not support mission constraints; this problem sets "
             f"{', '.join(problem.constraints_used())} (use dtaa, greedy, exact or hgs)",

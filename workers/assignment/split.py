@@ -8,10 +8,12 @@ capabilities appears in several sub-problems (Remark 2).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+from driftfleet.workers.assignment.leg_functions import LegFunctions
 from driftfleet.workers.assignment.problem import Problem
-from driftfleet.workers.assignment.schedule import Schedule, ScheduleFlags, chain
+from driftfleet.workers.assignment.schedule import Schedule, ScheduleFlags, chain, chain_at
 from driftfleet.workers.errors import AssignmentError, InfeasibleError, UnreachableError
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import breadth_first_order, csgraph_from_dense, shortest_path
@@ -61,6 +63,15 @@ class SubCosts(ScheduleFlags):
         ``(nq,)`` prize of each target, ``inf`` when required (default).
     release : numpy.ndarray
         ``(mq,)`` release time of each vehicle (default 0).
+    legs : LegFunctions or None
+        In time: the legs as functions of the departure in local numbering (targets
+        ``0..nq-1``, then vehicle ``v``'s start at ``nq + v``, whose row holds ``v``'s own
+        profile in every slice of ``between``'s profiles), end legs per local vehicle.
+        ``start``, ``between`` and ``end`` are then its lower envelope. ``None``: frozen.
+
+    Every solver reaches a leg through :meth:`arrival` and :meth:`end_arrival` (arrays) or
+    :meth:`schedule` (one route), which chain the legs in time when ``legs`` is set and add
+    the fixed times otherwise, float for float as before.
     """
 
     start: np.ndarray
@@ -74,6 +85,7 @@ class SubCosts(ScheduleFlags):
     latest: np.ndarray = None  # type: ignore[assignment]
     prize: np.ndarray = None  # type: ignore[assignment]
     release: np.ndarray = None  # type: ignore[assignment]
+    legs: LegFunctions | None = None
 
     def __post_init__(self) -> None:
         mq, nq = self.start.shape
@@ -89,11 +101,60 @@ class SubCosts(ScheduleFlags):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
 
+    @property
+    def time_dependent(self) -> bool:
+        """Whether the legs are functions of the departure time."""
+        return self.legs is not None
+
+    @cached_property
+    def _static(self) -> np.ndarray:
+        # (Pq, nq + mq, nq): the fixed legs in the numbering of `legs` (starts as rows).
+        starts = np.broadcast_to(self.start, (self.between.shape[0], self.m, self.n))
+        return np.concatenate([self.between, starts], axis=1)
+
+    def arrival(
+        self,
+        v: int | np.ndarray,
+        i: int | np.ndarray,
+        j: int | np.ndarray,
+        t: float | np.ndarray,
+    ) -> np.ndarray:
+        """Arrival at local target ``j`` of local vehicle ``v`` leaving node ``i`` (a local
+        target, or ``nq + v`` for its start) when ready at ``t``; arguments broadcast."""
+        p = self.profile[v]
+        if self.legs is None:
+            return np.asarray(t) + self._static[p, i, j]
+        return self.legs.arrival(p, i, j, t)
+
+    def end_arrival(
+        self, v: int | np.ndarray, j: int | np.ndarray, t: float | np.ndarray
+    ) -> np.ndarray:
+        """Arrival of local vehicle ``v`` at its recovery point leaving target ``j`` at ``t``
+        (``t`` itself for an open route)."""
+        if self.legs is None:
+            return np.asarray(t) + self.end[v, j]
+        return self.legs.end_arrival(v, j, t)
+
+    def arrive(self, v: int, i: int, j: int, t: float) -> float:
+        """:meth:`arrival` of one leg at one time, as a float (the scalar path)."""
+        p = int(self.profile[v])
+        if self.legs is None:
+            return float(t) + float(self._static[p, i, j])
+        return self.legs.arrive(p, i, j, t)
+
+    def arrive_end(self, v: int, j: int, t: float) -> float:
+        """:meth:`end_arrival` of one final leg at one time, as a float."""
+        if self.legs is None:
+            return float(t) + float(self.end[v, j])
+        return self.legs.arrive_end(v, j, t)
+
     def schedule(self, v: int, route: tuple[int, ...] | list[int]) -> Schedule:
         """The timed visit of local vehicle ``v`` along ``route`` (local target indices)."""
         r = np.asarray(route, dtype=np.int64)
         if r.size == 0:
             return chain(float(self.release[v]), [], [], [], [], 0.0)
+        if self.legs is not None:
+            return self._schedule_in_time(v, [int(x) for x in r])
         between = self.vehicle_between(v)
         legs = np.concatenate([[self.start[v, r[0]]], between[r[:-1], r[1:]]])
         return chain(
@@ -103,6 +164,24 @@ class SubCosts(ScheduleFlags):
             self.earliest[r],
             self.latest[r],
             float(self.end[v, r[-1]]),
+        )
+
+    def _schedule_in_time(self, v: int, route: list[int]) -> Schedule:
+        legs = self.legs
+        assert legs is not None
+        p = int(self.profile[v])
+        nodes = [self.n + v, *route[:-1]]
+        last = route[-1]
+        return chain_at(
+            float(self.release[v]),
+            len(route),
+            lambda i, now: legs.arrive(p, nodes[i], route[i], now),
+            self.service[route],
+            self.earliest[route],
+            self.latest[route],
+            lambda now: legs.arrive_end(v, last, now),
+            lambda i, now: legs.set_off(p, nodes[i], route[i], now),
+            lambda now: legs.end_set_off(v, last, now),
         )
 
     @property
@@ -130,7 +209,7 @@ class SubCosts(ScheduleFlags):
         recovery point included; 0 for an empty route (the vehicle stays put)."""
         if len(route) == 0:
             return 0.0
-        if self.timed:
+        if self.clocked:
             return self.schedule(v, route).duration
         r = np.asarray(route, dtype=np.int64)
         return self.route_time(v, route) + float(self.service[r].sum()) + float(self.end[v, r[-1]])
@@ -297,6 +376,18 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
     rows = problem.n_targets + vehicles
     start = problem.times[vprof[:, None], rows[:, None], targets[None, :]]
     between = problem.times[used][:, targets][:, :, targets]
+    legs = None
+    if problem.time_dependent:
+        assert problem.in_time is not None
+        timed = problem.in_time.times  # (J, P, n + m, n)
+        btw = timed[:, used][:, :, targets][:, :, :, targets]
+        own = timed[:, vprof, rows][:, :, targets]  # (J, mq, nq), each start its own profile
+        own = np.broadcast_to(own[:, None], (own.shape[0], len(used), *own.shape[1:]))
+        legs = LegFunctions(
+            problem.in_time.departures,
+            np.concatenate([btw, own], axis=2),
+            problem.in_time.end_times[:, vehicles][:, :, targets],
+        )
     return SubCosts(
         start=np.ascontiguousarray(start, dtype=np.float64).reshape(len(vehicles), len(targets)),
         between=np.ascontiguousarray(between, dtype=np.float64).reshape(
@@ -310,6 +401,7 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
         latest=problem.latest[targets],
         prize=problem.prize[targets],
         release=problem.release[vehicles],
+        legs=legs,
     )
 
 

@@ -1,0 +1,282 @@
+"""Travel times that depend on when a leg sets off: the assignment's view of a time-varying
+current.
+
+The planner samples every leg at a few departure times ``d_0 < ... < d_{J-1}`` (seconds after
+the mission start). Between samples a leg's travel time ``tau(t)`` is linear in ``t``, held
+before the first sample and after the last. A vehicle may hold station where it is (at a
+target or at its start) before setting off, so the arrival of a leg ready to leave at ``t`` is
+
+``A(t) = min(t + tau(t), min over d_k > t of (d_k + tau_k))``
+
+and its duration ``A(t) - t``. Because ``t + tau(t)`` is linear between samples and increasing
+after the last, ``A(t) = min over s >= t of (s + tau(s))``: ``A`` is non-decreasing (FIFO, the
+first-in-first-out property), so leaving as early as possible is optimal for a fixed order,
+and dynamic programmes on earliest arrival times stay exact. The minimum over later samples
+is precomputed as a suffix minimum of ``d_k + tau_k``, so one evaluation is a binary search
+and a few reads.
+
+An unreachable sample (``inf``) makes the leg unreachable on the open intervals next to it;
+holding until a later reachable sample is still allowed. ``lower()`` (the minimum over the
+samples) bounds every leg's duration at every departure from below, since ``A(t) - t >=
+min_k tau_k``: it is the static surrogate the bounds and the reachability checks use.
+"""
+
+from __future__ import annotations
+
+from bisect import bisect_right
+from dataclasses import dataclass, field
+
+import numpy as np
+from driftfleet.workers.errors import AssignmentError
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    out = np.ascontiguousarray(array, dtype=np.float64).copy()
+    out.setflags(write=False)
+    return out
+
+
+def _suffix_arrivals(departures: np.ndarray, samples: np.ndarray) -> np.ndarray:
+    """``(J + 1, ...)``: row ``k`` is ``min over k' >= k of (d_k' + tau_k')``, row ``J`` inf."""
+    shape = (-1,) + (1,) * (samples.ndim - 1)
+    arrive = departures.reshape(shape) + samples
+    out = np.full((samples.shape[0] + 1, *samples.shape[1:]), np.inf)
+    out[:-1] = np.minimum.accumulate(arrive[::-1], axis=0)[::-1]
+    out.setflags(write=False)
+    return out
+
+
+@dataclass(frozen=True)
+class LegFunctions:
+    """Travel times of every leg sampled at departure times (module docstring).
+
+    Parameters
+    ----------
+    departures : numpy.ndarray
+        ``(J,)`` strictly increasing seconds after the mission start, ``J >= 1``.
+    times : numpy.ndarray
+        ``(J, P, n + m, n)``: travel time of leg ``i -> j`` with speed profile ``p`` setting
+        off at ``departures[k]`` (node numbering of :class:`workers.assignment.Problem`:
+        targets, then vehicle starts); ``inf`` marks an unreachable leg, the diagonal of the
+        target block is 0.
+    end_times : numpy.ndarray
+        ``(J, m, n)``: from target ``j`` to vehicle ``k``'s recovery point (``k``'s profile)
+        setting off at ``departures[k]``; 0 for an open route.
+
+    Raises
+    ------
+    AssignmentError
+        On an inconsistent shape or value, path ``("in_time", name, ...)``.
+    """
+
+    departures: np.ndarray
+    times: np.ndarray
+    end_times: np.ndarray
+    # Derived in __post_init__: the suffix minima of d_k + tau_k and the departures as floats.
+    _later: np.ndarray = field(init=False, repr=False, compare=False)
+    _end_later: np.ndarray = field(init=False, repr=False, compare=False)
+    _d: list[float] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        d = np.asarray(self.departures, dtype=np.float64)
+        if d.ndim != 1 or d.size < 1 or not np.isfinite(d).all():
+            raise AssignmentError(
+                f"departures must be at least one finite number of seconds, got shape "
+                f"{np.shape(self.departures)}",
+                ("in_time", "departures"),
+            )
+        steps = np.flatnonzero(np.diff(d) <= 0)
+        if steps.size:
+            k = int(steps[0]) + 1
+            raise AssignmentError(
+                f"departures must be strictly increasing: {d[k - 1]:g} s then {d[k]:g} s",
+                ("in_time", "departures", k),
+            )
+        times = np.asarray(self.times, dtype=np.float64)
+        if times.ndim != 4 or times.shape[0] != d.size or times.shape[2] < times.shape[3]:
+            raise AssignmentError(
+                f"times must have shape ({d.size}, P, n + m, n), got {np.shape(self.times)}",
+                ("in_time", "times"),
+            )
+        _, _, rows, n = times.shape
+        m = rows - n
+        bad = np.isnan(times) | (times < 0)
+        if bad.any():
+            at = tuple(int(x) for x in np.argwhere(bad)[0])
+            raise AssignmentError(
+                f"travel time {times[at]} of leg {at[2]} -> {at[3]} (profile {at[1]}, "
+                f"departure {d[at[0]]:g} s) is not a non-negative number",
+                ("in_time", "times", *at),
+            )
+        diag = times[:, :, np.arange(n), np.arange(n)]
+        if (diag != 0).any():
+            k, p, i = (int(x) for x in np.argwhere(diag != 0)[0])
+            raise AssignmentError(
+                f"time from target {i} to itself must be 0, got {diag[k, p, i]} (profile {p}, "
+                f"departure {d[k]:g} s)",
+                ("in_time", "times", k, p, i, i),
+            )
+        end = np.asarray(self.end_times, dtype=np.float64)
+        if end.shape != (d.size, m, n):
+            raise AssignmentError(
+                f"end_times must have shape ({d.size}, {m}, {n}), got {np.shape(self.end_times)}",
+                ("in_time", "end_times"),
+            )
+        bad = np.isnan(end) | (end < 0)
+        if bad.any():
+            at = tuple(int(x) for x in np.argwhere(bad)[0])
+            raise AssignmentError(
+                f"end time {end[at]} of vehicle {at[1]} from target {at[2]} is not a "
+                "non-negative number",
+                ("in_time", "end_times", *at),
+            )
+        d_ro, times_ro, end_ro = _read_only(d), _read_only(times), _read_only(end)
+        for name, value in (
+            ("departures", d_ro),
+            ("times", times_ro),
+            ("end_times", end_ro),
+            ("_later", _suffix_arrivals(d_ro, times_ro)),
+            ("_end_later", _suffix_arrivals(d_ro, end_ro)),
+            ("_d", [float(x) for x in d_ro]),
+        ):
+            object.__setattr__(self, name, value)
+
+    @property
+    def n_departures(self) -> int:
+        """Number of sampled departures ``J``."""
+        return int(self.departures.size)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(P, n, m)``: profiles, targets and vehicles."""
+        _, p, rows, n = self.times.shape
+        return p, n, rows - n
+
+    def lower(self) -> np.ndarray:
+        """``(P, n + m, n)``: every leg's least sampled time, a lower bound of its duration at
+        any departure; the ``times`` a :class:`workers.assignment.Problem` in time carries."""
+        return self.times.min(axis=0)
+
+    def lower_end(self) -> np.ndarray:
+        """``(m, n)``: the least sampled time of every final leg (``Problem.end_times``)."""
+        return self.end_times.min(axis=0)
+
+    # Evaluation. The scalar path (a bisection and three reads) is what route chains call
+    # leg by leg; the array path evaluates many legs at many departures at once, for the
+    # dynamic programmes and the insertion bids. Both compute the same floats in the same
+    # order, so a route chained either way has the same schedule.
+
+    def arrival(
+        self, p: int | np.ndarray, i: int | np.ndarray, j: int | np.ndarray, t: float | np.ndarray
+    ) -> np.ndarray:
+        """Arrival ``A(t)`` at target ``j`` of the leg from node ``i`` with profile ``p``
+        ready to set off at ``t`` (module docstring); arguments broadcast."""
+        return _arrival(self.departures, self.times, self._later, (p, i, j), t)
+
+    def end_arrival(
+        self, k: int | np.ndarray, j: int | np.ndarray, t: float | np.ndarray
+    ) -> np.ndarray:
+        """Arrival of vehicle ``k`` at its recovery point from target ``j`` ready at ``t``."""
+        return _arrival(self.departures, self.end_times, self._end_later, (k, j), t)
+
+    def arrive(self, p: int, i: int, j: int, t: float) -> float:
+        """:meth:`arrival` for one leg at one time, as a float (the fast scalar path)."""
+        return _arrive(self._d, self.times, self._later, (p, i, j), t)
+
+    def arrive_end(self, k: int, j: int, t: float) -> float:
+        """:meth:`end_arrival` for one final leg at one time, as a float."""
+        return _arrive(self._d, self.end_times, self._end_later, (k, j), t)
+
+    def leg(self, p: int, i: int, j: int, t: float) -> float:
+        """Duration ``A(t) - t`` of leg ``i -> j`` with profile ``p`` ready at ``t`` (holding
+        station included)."""
+        return self.arrive(p, i, j, t) - float(t)
+
+    def end_leg(self, k: int, j: int, t: float) -> float:
+        """Duration of vehicle ``k``'s final leg from target ``j`` ready at ``t``."""
+        return self.arrive_end(k, j, t) - float(t)
+
+    def set_off(self, p: int, i: int, j: int, t: float) -> float:
+        """When the vehicle actually leaves on leg ``i -> j`` ready at ``t``: ``t`` itself, or
+        the later sample it holds station for (the one that attains ``A(t)``)."""
+        return _set_off(self._d, self.times, self._later, (p, i, j), t)
+
+    def end_set_off(self, k: int, j: int, t: float) -> float:
+        """:meth:`set_off` for vehicle ``k``'s final leg from target ``j``."""
+        return _set_off(self._d, self.end_times, self._end_later, (k, j), t)
+
+
+def _tau(
+    samples: np.ndarray, d: np.ndarray, k: np.ndarray, index: tuple[object, ...], t: np.ndarray
+) -> np.ndarray:
+    # tau(t) by linear interpolation between the samples around t, held outside.
+    last = d.size - 1
+    lo = np.clip(k, 0, last)
+    hi = np.minimum(lo + 1, last)
+    a = samples[(lo, *index)]
+    if last == 0:
+        return a
+    b = samples[(hi, *index)]
+    inside = (k >= 0) & (k < last)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(inside, (t - d[lo]) / (d[hi] - d[lo]), 0.0)
+        mid = a + w * (b - a)
+    # Next to an unreachable sample the leg is unreachable, except exactly at a sample.
+    return np.where(np.isfinite(a) & np.isfinite(b), mid, np.where(w == 0, a, np.inf))
+
+
+def _arrival(
+    d: np.ndarray,
+    samples: np.ndarray,
+    later: np.ndarray,
+    index: tuple[int | np.ndarray, ...],
+    t: float | np.ndarray,
+) -> np.ndarray:
+    t_arr = np.asarray(t, dtype=np.float64)
+    idx = np.broadcast_arrays(*(np.asarray(x) for x in index), t_arr)
+    t_b = idx[-1]
+    k = np.searchsorted(d, t_b, side="right") - 1
+    legs = tuple(idx[:-1])
+    own = t_b + _tau(samples, d, k, legs, t_b)
+    return np.minimum(own, later[(k + 1, *legs)])
+
+
+def _tau_scalar(
+    d: list[float], samples: np.ndarray, k: int, index: tuple[int, ...], t: float
+) -> float:
+    last = len(d) - 1
+    lo = min(max(k, 0), last)
+    a = float(samples[(lo, *index)])
+    if k < 0 or k >= last:
+        return a
+    b = float(samples[(lo + 1, *index)])
+    w = (t - d[lo]) / (d[lo + 1] - d[lo])
+    if a != np.inf and b != np.inf:
+        return a + w * (b - a)
+    return a if w == 0 else np.inf
+
+
+def _arrive(
+    d: list[float], samples: np.ndarray, later: np.ndarray, index: tuple[int, ...], t: float
+) -> float:
+    t = float(t)
+    k = bisect_right(d, t) - 1
+    own = t + _tau_scalar(d, samples, k, index, t)
+    wait = float(later[(k + 1, *index)])
+    return own if own <= wait else wait
+
+
+def _set_off(
+    d: list[float], samples: np.ndarray, later: np.ndarray, index: tuple[int, ...], t: float
+) -> float:
+    t = float(t)
+    k = bisect_right(d, t) - 1
+    own = t + _tau_scalar(d, samples, k, index, t)
+    wait = float(later[(k + 1, *index)])
+    if own <= wait:
+        return t
+    # The earliest later sample attaining the suffix minimum.
+    for q in range(k + 1, len(d)):
+        if d[q] + float(samples[(q, *index)]) == wait:
+            return d[q]
+    return t  # unreachable: inf either way
