@@ -1,5 +1,6 @@
 """Pure task assignment (Bai et al. 2019): split by capability, DTAA, GA, greedy, exact, HGS
-and lower bounds. Depends on numpy, scipy and pyvrp only.
+and lower bounds, with legs fixed or in time (:class:`LegFunctions`). Depends on numpy, scipy
+and pyvrp only.
 
 Example
 -------
@@ -13,6 +14,7 @@ Example
 """
 
 from driftfleet.workers.assignment.bounds import lower_bound, paper_lower_bound
+from driftfleet.workers.assignment.leg_functions import LegFunctions
 from driftfleet.workers.assignment.problem import OBJECTIVES, Problem
 from driftfleet.workers.assignment.solution import (
     Solution,
@@ -30,6 +32,7 @@ __all__ = [
     "ALGORITHMS",
     "OBJECTIVES",
     "UNCONSTRAINED_ONLY",
+    "LegFunctions",
     "Problem",
     "Solution",
     "SubProblem",
