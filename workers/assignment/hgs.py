@@ -42,8 +42,10 @@ time at any departure, so routes feasible in time stay feasible for PyVRP (the w
 is) and PyVRP's windows and limits only err on the optimistic side. Every candidate is then
 scored chained in time (the float check of windows and endurances included); the insertion
 auction's routes, built in time, are always a candidate; and the answer is improved in time
-by the relocate, insert and exchange moves of :mod:`workers.assignment.route_search`, until
-no move helps (with a time limit, for at most as long again as the limit).
+by the moves of :mod:`workers.assignment.route_search` until no move helps (within the time
+limit, which PyVRP and the local search share; without a clock under ``max_iterations``).
+Then (:func:`in_time_routes`) PyVRP runs again on the legs as they are at the departures of
+the best routes so far, warm-started from them, while that improves them in time.
 """
 
 from __future__ import annotations
@@ -461,12 +463,15 @@ def in_time_routes(
     departure_surrogate`), warm-started from them, while that helps; every answer repaired
     and improved in time by :mod:`workers.assignment.route_search`. Local routes (``None``
     when nothing feasible was found) and the iterations run."""
-    share = time_limit / SURROGATE_ROUNDS
+    # Each round: half its share of the time limit to PyVRP, the rest (at most) to the local
+    # search; with max_iterations there is no clock and the result is deterministic.
+    share = time_limit / (2 * SURROGATE_ROUNDS)
     t0 = time.perf_counter()
 
-    def deadline() -> float | None:
-        # Local search may take as long again as the time limit; iterations are deterministic.
-        return None if params.max_iterations is not None else t0 + 2 * time_limit
+    def deadline(k: int) -> float | None:
+        if params.max_iterations is not None:
+            return None
+        return t0 + (k + 1) * time_limit / SURROGATE_ROUNDS
 
     def step(k: int) -> Callable[[float], None]:
         return lambda f: report(min(1.0, (k + f) / SURROGATE_ROUNDS)) if report else None
@@ -474,7 +479,7 @@ def in_time_routes(
     best, iterations = scheduled_routes(costs, params, seed, share, objective, step(0))
     if best is None:
         return None, iterations
-    best = improve_routes(costs, best, objective, deadline=deadline())
+    best = improve_routes(costs, best, objective, deadline=deadline(0))
     value = _scheduled_value(costs, best, objective)
     for k in range(1, SURROGATE_ROUNDS):
         surrogate = departure_surrogate(costs, best)
@@ -484,7 +489,7 @@ def in_time_routes(
             found = repair_routes(costs, found)
         if found is None:
             break
-        found = improve_routes(costs, found, objective, deadline=deadline())
+        found = improve_routes(costs, found, objective, deadline=deadline(k))
         found_value = _scheduled_value(costs, found, objective)
         if not found_value < value - 1e-9 * max(1.0, value):
             break
@@ -706,7 +711,8 @@ def solve_hgs(
         iterations += _share_makespan(solved, params, seed, (params.time_limit - budget) / total)
     if problem.time_dependent and polish:
         # The polish ran PyVRP on the lower envelope again: improve its answers in time.
-        deadline = None if params.max_iterations is not None else time.perf_counter() + 1.0
+        seconds = params.time_limit - budget
+        deadline = None if params.max_iterations is not None else time.perf_counter() + seconds
         solved = [
             (sub, costs, improve_routes(costs, local, problem.objective, deadline=deadline))
             for sub, costs, local in solved

@@ -72,10 +72,12 @@ class LegFunctions:
     departures: np.ndarray
     times: np.ndarray
     end_times: np.ndarray
-    # Derived in __post_init__: the suffix minima of d_k + tau_k and the departures as floats.
+    # Derived in __post_init__: the suffix minima of d_k + tau_k, the departures as
+    # floats and the gaps between them (inf after the last).
     _later: np.ndarray = field(init=False, repr=False, compare=False)
     _end_later: np.ndarray = field(init=False, repr=False, compare=False)
     _d: list[float] = field(init=False, repr=False, compare=False)
+    _gap: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         d = np.asarray(self.departures, dtype=np.float64)
@@ -138,6 +140,7 @@ class LegFunctions:
             ("_later", _suffix_arrivals(d_ro, times_ro)),
             ("_end_later", _suffix_arrivals(d_ro, end_ro)),
             ("_d", [float(x) for x in d_ro]),
+            ("_gap", np.append(np.diff(d_ro), np.inf)),
         ):
             object.__setattr__(self, name, value)
 
@@ -171,13 +174,13 @@ class LegFunctions:
     ) -> np.ndarray:
         """Arrival ``A(t)`` at target ``j`` of the leg from node ``i`` with profile ``p``
         ready to set off at ``t`` (module docstring); arguments broadcast."""
-        return _arrival(self.departures, self.times, self._later, (p, i, j), t)
+        return _arrival(self.departures, self._gap, self.times, self._later, (p, i, j), t)
 
     def end_arrival(
         self, k: int | np.ndarray, j: int | np.ndarray, t: float | np.ndarray
     ) -> np.ndarray:
         """Arrival of vehicle ``k`` at its recovery point from target ``j`` ready at ``t``."""
-        return _arrival(self.departures, self.end_times, self._end_later, (k, j), t)
+        return _arrival(self.departures, self._gap, self.end_times, self._end_later, (k, j), t)
 
     def arrive(self, p: int, i: int, j: int, t: float) -> float:
         """:meth:`arrival` for one leg at one time, as a float (the fast scalar path)."""
@@ -206,39 +209,33 @@ class LegFunctions:
         return _set_off(self._d, self.end_times, self._end_later, (k, j), t)
 
 
-def _tau(
-    samples: np.ndarray, d: np.ndarray, k: np.ndarray, index: tuple[object, ...], t: np.ndarray
-) -> np.ndarray:
-    # tau(t) by linear interpolation between the samples around t, held outside.
-    last = d.size - 1
-    lo = np.clip(k, 0, last)
-    hi = np.minimum(lo + 1, last)
-    a = samples[(lo, *index)]
-    if last == 0:
-        return a
-    b = samples[(hi, *index)]
-    inside = (k >= 0) & (k < last)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.where(inside, (t - d[lo]) / (d[hi] - d[lo]), 0.0)
-        mid = a + w * (b - a)
-    # Next to an unreachable sample the leg is unreachable, except exactly at a sample.
-    return np.where(np.isfinite(a) & np.isfinite(b), mid, np.where(w == 0, a, np.inf))
-
-
 def _arrival(
     d: np.ndarray,
+    gap: np.ndarray,
     samples: np.ndarray,
     later: np.ndarray,
     index: tuple[int | np.ndarray, ...],
     t: float | np.ndarray,
 ) -> np.ndarray:
-    t_arr = np.asarray(t, dtype=np.float64)
-    idx = np.broadcast_arrays(*(np.asarray(x) for x in index), t_arr)
-    t_b = idx[-1]
-    k = np.searchsorted(d, t_b, side="right") - 1
-    legs = tuple(idx[:-1])
-    own = t_b + _tau(samples, d, k, legs, t_b)
-    return np.minimum(own, later[(k + 1, *legs)])
+    # A(t) for arrays: tau by interpolation between the samples around t, held outside (the
+    # weight is 0 before the first sample, where (t - d_0) < 0, and after the last, whose gap
+    # is inf), then the least of leaving now and holding for a later sample.
+    t = np.asarray(t, dtype=np.float64)
+    k = np.searchsorted(d, t, side="right") - 1
+    lo = np.maximum(k, 0)
+    a = samples[(lo, *index)]
+    if d.size == 1:
+        tau = a
+    else:
+        b = samples[(np.minimum(lo + 1, d.size - 1), *index)]
+        with np.errstate(invalid="ignore"):
+            w = np.fmax((t - d[lo]) / gap[lo], 0.0)  # fmax: t = inf gives inf / inf, 0
+            tau = a + w * (b - a)
+        bad = np.isnan(tau)
+        if bad.any():
+            # Next to an unreachable sample the leg is unreachable, except exactly at one.
+            tau = np.where(bad, np.where(w == 0, a, np.inf), tau)
+    return np.minimum(t + tau, later[(k + 1, *index)])
 
 
 def _tau_scalar(
