@@ -18,7 +18,9 @@ from driftfleet.workers.assignment import (
     route_duration,
     solve,
 )
+from driftfleet.workers.assignment.ga import fitness_in_time
 from driftfleet.workers.assignment.solution import route_schedule
+from driftfleet.workers.assignment.split import split, sub_costs
 from driftfleet.workers.errors import AssignmentError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -278,6 +280,23 @@ def test_ga_scores_in_time(seed: int) -> None:
     with pytest.raises(AssignmentError, match="time_window") as err:
         solve(replace(p, latest=np.full(6, 1e6)), "ga")
     assert err.value.path == ("algorithm",)
+
+
+@pytest.mark.parametrize("m", [1, 3])
+def test_ga_fitness_is_the_chained_total(m: int) -> None:
+    p = in_time(random_problem(5, m, 1, seed=m, multi_demand=0.0), seed=m)
+    costs = sub_costs(p, split(p)[0])
+    pop = np.argsort(np.random.default_rng(m).random((30, 5 + m - 1)), axis=1)
+    for chromosome, fit in zip(pop, fitness_in_time(pop, costs), strict=True):
+        routes: list[list[int]] = [[] for _ in range(m)]
+        v = 0
+        for gene in chromosome:
+            if gene >= 5:
+                v += 1
+            else:
+                routes[v].append(int(gene))
+        total = sum(costs.route_duration(k, r) for k, r in enumerate(routes))
+        assert fit == pytest.approx(total, rel=1e-12)
 
 
 def test_exact_refuses_beyond_its_programme_in_time() -> None:

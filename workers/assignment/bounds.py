@@ -25,6 +25,10 @@ a route of its own, travel, service and final leg) and the total-time bound shar
 ``|R_q|`` vehicles (the longest route is at least the mean). Endurances only remove solutions,
 so both stay below the constrained optimum. The overall makespan bound is the largest over
 capabilities, the total-time bound the sum.
+
+In time (legs as functions of their departure) the costs are the lower envelope of the leg
+functions, and a leg's duration at any departure is at least its envelope: every route takes
+at least as long in time as on the envelope, so every bound here stays certified unchanged.
 """
 
 from __future__ import annotations

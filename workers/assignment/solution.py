@@ -24,7 +24,8 @@ class Solution:
         Per vehicle index ``k``, the ordered global target indices it visits.
     objective : float
         The chosen objective in seconds: eq. (2) plus service time (``total_time``), or the
-        latest route finish (``makespan``); each leg uses the vehicle's own speed profile.
+        latest route finish (``makespan``); each leg uses the vehicle's own speed profile
+        (in time, its time at its actual departure).
     lower_bound, q : float
         Certified bound of the chosen objective (never above the optimum) and
         ``objective / lower_bound``.

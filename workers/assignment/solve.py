@@ -93,6 +93,11 @@ def solve(
     progress : callable, optional
         Called with a fraction in ``[0, 1]``; always called with 1.0 at the end.
 
+    With legs in time (``problem.time_dependent``) every algorithm chains the legs at their
+    actual departures and the objective is that of the chained routes; ``exact`` then runs the
+    scheduled dynamic programme (at most 14 targets per capability), exact for the sampled
+    functions; the bound is computed on the lower envelope, ``problem.times``.
+
     Returns
     -------
     Solution
