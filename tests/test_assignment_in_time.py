@@ -21,7 +21,7 @@ from driftfleet.workers.assignment import (
 from driftfleet.workers.assignment.ga import fitness_in_time
 from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.assignment.split import split, sub_costs
-from driftfleet.workers.errors import AssignmentError
+from driftfleet.workers.errors import AssignmentError, InfeasibleError
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -268,6 +268,38 @@ def test_every_algorithm_chains_in_time(seed: int, objective_kind: str) -> None:
         assert s.prizes_lost == pytest.approx(sum(p.prize[t] for t in s.skipped))
     hgs = solve(p, "hgs", options=HGS)
     assert hgs.objective <= 1.15 * optimum
+
+
+@pytest.mark.parametrize(
+    ("seed", "objective_kind"), [(2, "total_time"), (3, "total_time"), (3, "makespan")]
+)
+def test_a_binding_endurance_in_time(seed: int, objective_kind: str) -> None:
+    # An endurance of 2000 s changes these optima (measured in time): the longest route in
+    # time, waits and holds included, must fit.
+    free = in_time(scheduled_problem(seed, objective_kind, n=6, m=2), seed=seed, end=True)
+    p = in_time(
+        scheduled_problem(seed, objective_kind, n=6, m=2, endurance=2000.0), seed=seed, end=True
+    )
+    optimum = brute_force_scheduled(p)
+    assert optimum > brute_force_scheduled(free) * (1 + 1e-6)
+    assert solve(p, "exact").objective == pytest.approx(optimum, rel=1e-9)
+    for algorithm in HEURISTICS:
+        try:
+            s = solve(p, algorithm, options=options(algorithm))
+        except InfeasibleError as err:
+            assert not err.proven  # a heuristic may miss it, never claim none exists
+            continue
+        check_routes(p, s.routes)
+        assert all(route_duration(p, k, r) <= 2000.0 * (1 + 1e-9) for k, r in enumerate(s.routes))
+        assert s.objective == pytest.approx(oracle_objective(p, s.routes), rel=1e-9)
+        assert s.objective >= optimum * (1 - 1e-9)
+
+
+def test_no_plan_fits_a_short_endurance_in_time() -> None:
+    p = in_time(scheduled_problem(0, "total_time", n=6, m=2, endurance=2000.0), seed=0, end=True)
+    with pytest.raises(InfeasibleError) as err:
+        solve(p, "exact")
+    assert err.value.proven
 
 
 @pytest.mark.parametrize("seed", range(3))
