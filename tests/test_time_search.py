@@ -3,6 +3,7 @@ an independent simulation of the routes, frozen fields as a special case."""
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -70,7 +71,7 @@ def simulate(
     fails if a segment needs more than the vehicle's speed."""
     t = depart
     out = [t]
-    for p, q in zip(points[:-1], points[1:], strict=True):
+    for p, q in itertools.pairwise(points):
         d = q - p
         length = float(np.hypot(*d))
         unit = d / length

@@ -25,7 +25,7 @@ from driftfleet.workers.assignment.solution import (
     route_time,
     total_time,
 )
-from driftfleet.workers.assignment.solve import ALGORITHMS, UNCONSTRAINED_ONLY, solve
+from driftfleet.workers.assignment.solve import ALGORITHMS, UNCONSTRAINED_ONLY, evaluate, solve
 from driftfleet.workers.assignment.split import SubProblem, split
 
 __all__ = [
@@ -37,6 +37,7 @@ __all__ = [
     "Solution",
     "SubProblem",
     "check_routes",
+    "evaluate",
     "lower_bound",
     "makespan",
     "objective",

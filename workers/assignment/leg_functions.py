@@ -277,3 +277,59 @@ def _set_off(
         if d[q] + float(samples[(q, *index)]) == wait:
             return d[q]
     return t  # unreachable: inf either way
+
+
+Replayed = dict[tuple[int, ...], tuple[float, float, float]]
+"""Legs executed at their real departures: key -> (ready, set off, arrival), keyed
+``(p, i, j)`` for a leg to target ``j`` and ``(k, j)`` for vehicle ``k``'s final leg."""
+
+
+@dataclass(frozen=True)
+class ReplayedLegs(LegFunctions):
+    """`LegFunctions` with the legs a plan uses replaced by their replay: the planner searched
+    each again at its real departure, so a route chained through this object takes exactly
+    the times its drawn legs take (the reported objective is the routes' own time). Every
+    other leg, and a replayed one asked at another time, keeps the sampled function.
+    ``lower()`` includes the replayed travel times, so the bounds stay below them."""
+
+    legs: Replayed = field(default_factory=dict)
+    ends: Replayed = field(default_factory=dict)
+
+    def _hit(self, table: Replayed, key: tuple[int, ...], t: float) -> tuple[float, float] | None:
+        got = table.get(key)
+        if got is None or abs(float(t) - got[0]) > 1e-6 * max(1.0, abs(got[0])):
+            return None
+        return got[1], got[2]
+
+    def arrive(self, p: int, i: int, j: int, t: float) -> float:
+        hit = self._hit(self.legs, (p, i, j), t)
+        return super().arrive(p, i, j, t) if hit is None else hit[1]
+
+    def arrive_end(self, k: int, j: int, t: float) -> float:
+        hit = self._hit(self.ends, (k, j), t)
+        return super().arrive_end(k, j, t) if hit is None else hit[1]
+
+    def set_off(self, p: int, i: int, j: int, t: float) -> float:
+        hit = self._hit(self.legs, (p, i, j), t)
+        return super().set_off(p, i, j, t) if hit is None else hit[0]
+
+    def end_set_off(self, k: int, j: int, t: float) -> float:
+        hit = self._hit(self.ends, (k, j), t)
+        return super().end_set_off(k, j, t) if hit is None else hit[0]
+
+    def lower(self) -> np.ndarray:
+        out = super().lower().copy()
+        for (p, i, j), (_, off, arrive) in self.legs.items():
+            out[p, i, j] = min(out[p, i, j], arrive - off)
+        return out
+
+    def lower_end(self) -> np.ndarray:
+        out = super().lower_end().copy()
+        for (k, j), (_, off, arrive) in self.ends.items():
+            out[k, j] = min(out[k, j], arrive - off)
+        return out
+
+
+def with_replayed(functions: LegFunctions, legs: Replayed, ends: Replayed) -> ReplayedLegs:
+    """``functions`` with the replayed ``legs`` and final legs ``ends`` (see `ReplayedLegs`)."""
+    return ReplayedLegs(functions.departures, functions.times, functions.end_times, legs, ends)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from numbers import Integral, Real
 from typing import Any
 
@@ -162,12 +162,42 @@ def solve(
     runtime = time.perf_counter() - t0
 
     check_routes(problem, routes)
+    if progress is not None:
+        progress(1.0)
+    return evaluate(
+        problem,
+        routes,
+        algorithm,
+        seed,
+        runtime,
+        proof=proof,
+        iterations=iterations,
+        rounds=rounds,
+        messages=messages,
+    )
+
+
+def evaluate(
+    problem: Problem,
+    routes: Sequence[Sequence[int]],
+    algorithm: str,
+    seed: int,
+    runtime: float,
+    proof: ExactResult | None = None,
+    iterations: int | None = None,
+    rounds: int | None = None,
+    messages: int | None = None,
+) -> Solution:
+    """The `Solution` of ``routes`` on ``problem``: objective, totals and bounds recomputed.
+
+    `solve` ends here; a mission in time calls it again with the problem whose legs were
+    replayed at their real departures, so the reported objective is the routes' own time."""
     value = objective(problem, routes)
     if value == float("inf"):
         raise AssignmentError(
             f"{algorithm} found no solution with finite travel time", ("targets",)
         )
-    costs = [sub_costs(problem, s) for s in subs]
+    costs = [sub_costs(problem, s) for s in split(problem)]
     lb, method = best_bound(costs, problem.objective)
     optimal = proven_optimal(value, lb)
     if proof is not None and proof.optimal:
@@ -180,8 +210,6 @@ def solve(
     # counterpart adds what every solution adds (nothing without constraints).
     plb = float(sum(prim_bound(c) + mission_extra(c) for c in costs))
     paper_q = ratio(value, plb) if problem.objective == "total_time" else float("nan")
-    if progress is not None:
-        progress(1.0)
     return Solution(
         algorithm=algorithm,
         seed=int(seed),

@@ -14,9 +14,11 @@ def problem_of(
     times: np.ndarray,
     end_times: np.ndarray | None = None,
     objective: Objective = "total_time",
+    in_time: assignment.LegFunctions | None = None,
 ) -> assignment.Problem:
     """The assignment problem of ``mission`` with its travel times (and the legs to the
-    recovery points, when any)."""
+    recovery points, when any); in a time-varying current ``in_time`` holds the legs'
+    travel-time functions and ``times`` / ``end_times`` their lower envelopes."""
     return assignment.Problem(
         times=times,
         target_ids=mission.target_ids,
@@ -34,6 +36,7 @@ def problem_of(
         release=mission.release,
         end_times=np.zeros((mission.m, mission.n)) if end_times is None else end_times,
         objective=objective,
+        in_time=in_time,
     )
 
 

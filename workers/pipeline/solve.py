@@ -6,7 +6,9 @@ from typing import Any
 
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.workers import assignment
+from driftfleet.workers.assignment.leg_functions import with_replayed
 from driftfleet.workers.errors import InvalidInputError, UnreachableError, issues_message
+from driftfleet.workers.mission import Mission
 from driftfleet.workers.outputs import scenario_layers
 from driftfleet.workers.pipeline.context import COST_MATRIX_SHARE, Context, PlanStats
 from driftfleet.workers.pipeline.convert import mission_of
@@ -15,6 +17,7 @@ from driftfleet.workers.pipeline.matrix import plan
 from driftfleet.workers.pipeline.problem import explain_unreachable, problem_of
 from driftfleet.workers.pipeline.result import collection, summary
 from driftfleet.workers.pipeline.route_legs import route_legs
+from driftfleet.workers.pipeline.time_plan import plan_in_time, replay
 from pydantic import ValidationError
 
 
@@ -22,6 +25,8 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     """Run a whole job and return the contract's FeatureCollection (summary included)."""
     ctx = ctx or Context()
     mission = mission_of(request.scenario, ctx.datasets)
+    if mission.time_dependent:
+        return _solve_in_time(request, mission, ctx)
     stats = PlanStats()
     times, planned = plan(mission, ctx, stats)
     ends = plan_ends(mission, ctx, stats, planned)
@@ -44,6 +49,57 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     summary_ = summary(mission, problem, solution, stats, bool(planned))
     ctx.progress(1.0)
     result = collection(mission, problem, legs, solution.routes, summary_)
+    return scenario_layers.complete(result, request.scenario, ctx.datasets)
+
+
+def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[str, Any]:
+    """A mission in a time-varying current: travel-time functions at sampled departures,
+    the assignment in time, every leg replayed at its real departure, and the result timed
+    by the replayed legs (`pipeline.time_plan`)."""
+    stats = PlanStats()
+    plan = plan_in_time(mission, ctx, stats, request.objective)
+    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+    problem = problem_of(
+        mission, functions.lower(), functions.lower_end(), request.objective, functions
+    )
+
+    def assignment_progress(fraction: float) -> None:
+        ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * fraction)
+
+    try:
+        solution = assignment.solve(
+            problem,
+            request.algorithm,
+            seed=request.seed,
+            options=dict(request.options),
+            progress=assignment_progress,
+        )
+    except UnreachableError as exc:
+        raise explain_unreachable(mission, exc) from None
+    replayed = replay(mission, plan, problem, solution.routes)
+    exact = with_replayed(functions, replayed.exact, replayed.exact_ends)
+    final = problem_of(mission, exact.lower(), exact.lower_end(), request.objective, exact)
+    model_objective = solution.objective
+    solution = assignment.evaluate(
+        final,
+        solution.routes,
+        solution.algorithm,
+        solution.seed,
+        solution.runtime_s,
+        iterations=solution.iterations,
+        rounds=solution.rounds,
+        messages=solution.messages,
+    )
+    summary_ = summary(mission, final, solution, stats, True)
+    summary_["time_model"] = {
+        "departures": len(plan.departures),
+        "horizon_s": float(plan.departures[-1]),
+        "lines_computed": plan.lines_computed,
+        "lines_reused": plan.lines_reused,
+        "model_objective": model_objective,
+    }
+    ctx.progress(1.0)
+    result = collection(mission, final, replayed.legs, solution.routes, summary_)
     return scenario_layers.complete(result, request.scenario, ctx.datasets)
 
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -266,19 +267,50 @@ def _check_ends(mission: Mission, spec: planning.PlanningSpec) -> None:
 
 @dataclass
 class Replay:
-    """The plan executed in the moving field: each vehicle's legs as drawn, and per leg its
-    departure and exact time, keyed as the assignment names legs: ``(p, i, k)`` for the leg
-    from node ``i`` to target ``k`` with profile ``p``, ``(v, k)`` for vehicle ``v``'s final
-    leg from target ``k``."""
+    """The plan executed in the moving field: each vehicle's legs as drawn, and per leg when
+    it was ready, when it set off (after holding station) and when it arrived, keyed as
+    `assignment.ReplayedLegs` wants them."""
 
     legs: list[list[planning.Route]]
-    exact: dict[tuple[int, int, int], tuple[float, float]]
-    exact_ends: dict[tuple[int, int], tuple[float, float]]
+    exact: assignment.leg_functions.Replayed
+    exact_ends: assignment.leg_functions.Replayed
 
 
-def replay(mission: Mission, plan: TimePlan, routes: list[list[int]] | tuple) -> Replay:
+def _timed(
+    planner: planning.Planner, start: np.ndarray, ready: float, set_off: float, end: np.ndarray
+) -> tuple[planning.Route, float]:
+    """The leg searched at ``ready`` and, when the functions say holding station pays, at
+    ``set_off``: the earlier arrival, with the hold drawn as a stationary first waypoint.
+    Returns the route (its ``eta`` from ``ready``) and its set-off time."""
+    leg = route_in_time(planner, start, ready, end)
+    if set_off > ready:
+        later = route_in_time(planner, start, set_off, end)
+        if set_off + later.travel_time < ready + leg.travel_time:
+            return held(later, set_off - ready), set_off
+    return leg, ready
+
+
+def held(leg: planning.Route, hold: float) -> planning.Route:
+    """``leg`` after holding station ``hold`` seconds at its start."""
+    return planning.Route(
+        np.vstack([leg.points[:1], leg.points]),
+        np.concatenate([[0.0], leg.eta + hold]),
+        np.concatenate([[np.nan], leg.heading]),
+        leg.travel_time + hold,
+    )
+
+
+def replay(
+    mission: Mission,
+    plan: TimePlan,
+    problem: assignment.Problem,
+    routes: Sequence[Sequence[int]],
+) -> Replay:
     """Search every leg of ``routes`` again at its real departure: the vehicle sets off at its
-    release, waits at a target until its window opens, serves, and leaves (schedule.py)."""
+    release, holds station where the functions say waiting pays, waits at a target until its
+    window opens, serves, and leaves (`assignment.schedule`)."""
+    functions = problem.in_time
+    assert functions is not None
     n = mission.n
     out = Replay([], {}, {})
     for k, route in enumerate(routes):
@@ -288,16 +320,18 @@ def replay(mission: Mission, plan: TimePlan, routes: list[list[int]] | tuple) ->
         here, node = mission.vehicles[k], n + k
         legs: list[planning.Route] = []
         for j in route:
-            leg = route_in_time(planner, here, t, mission.targets[j])
+            off = functions.set_off(p, node, int(j), t)
+            leg, off = _timed(planner, here, t, off, mission.targets[j])
             legs.append(leg)
-            out.exact[(p, node, int(j))] = (t, leg.travel_time)
+            out.exact[(p, node, int(j))] = (t, off, t + leg.travel_time)
             begin = max(t + leg.travel_time, float(mission.earliest[j]))
             t = begin + float(mission.service[j])
             here, node = mission.targets[j], int(j)
         e = int(mission.end_index[k])
         if route and e >= 0:
-            leg = route_in_time(planner, here, t, mission.ends[e])
+            off = functions.end_set_off(k, int(route[-1]), t)
+            leg, off = _timed(planner, here, t, off, mission.ends[e])
             legs.append(leg)
-            out.exact_ends[(k, int(route[-1]))] = (t, leg.travel_time)
+            out.exact_ends[(k, int(route[-1]))] = (t, off, t + leg.travel_time)
         out.legs.append(legs)
     return out

@@ -69,6 +69,7 @@ from driftfleet.workers.planning.graph import StencilGraph, _move_masks
 from driftfleet.workers.planning.jit import njit
 from driftfleet.workers.planning.kinematics import heading as heading_of
 from driftfleet.workers.planning.parallel import run_pieces
+from driftfleet.workers.planning.routes import Route, _dedupe, _merge_collinear
 from driftfleet.workers.planning.stencil import offsets
 
 #: Longest piece (cells) of a segment timed at one midpoint.
@@ -918,7 +919,7 @@ def lines_in_time(
     return out
 
 
-def route_in_time(planner: object, start: np.ndarray, depart: float, end: np.ndarray):  # type: ignore[no-untyped-def]
+def route_in_time(planner: object, start: np.ndarray, depart: float, end: np.ndarray) -> Route:
     """The leg ``start -> end`` set off at ``depart``, replayed in the moving field: a
     `routes.Route` whose ``eta`` counts from the departure and whose headings solve eq. (1)
     with the current where and when each segment starts.
@@ -928,14 +929,10 @@ def route_in_time(planner: object, start: np.ndarray, depart: float, end: np.nda
     PlanningError
         If ``end`` cannot be reached from ``start`` at that departure.
     """
-    from driftfleet.workers.planning.routes import Route, _dedupe, _merge_collinear
-
     p = np.asarray(start, dtype=float).reshape(2)
     q = np.asarray(end, dtype=float).reshape(2)
     args = kernel_args(planner)
-    pts, eta = _route_t(  # type: ignore[call-arg]
-        float(p[0]), float(p[1]), float(depart), float(q[0]), float(q[1]), *args
-    )
+    pts, eta = _route_t(float(p[0]), float(p[1]), float(depart), float(q[0]), float(q[1]), *args)
     if pts.shape[0] == 0:
         raise PlanningError(
             f"no route from ({p[0]:g}, {p[1]:g}) to ({q[0]:g}, {q[1]:g}) departing at "
