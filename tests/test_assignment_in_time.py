@@ -32,6 +32,7 @@ from tests.assignment.time_cases import (
     in_time,
     oracle_arrival,
     oracle_objective,
+    per_source,
 )
 
 HGS = {"max_iterations": 300}
@@ -235,6 +236,10 @@ def test_exact_equals_brute_force_in_time(seed, n, m, objective_kind, amplitude,
     departures = np.unique(departures)
     p = in_time(base, departures, seed=seed, amplitude=amplitude, end=seed % 2 == 0)
     optimum = brute_force_in_time(p)
+    if optimum == math.inf:  # no order meets the windows in this current: exact proves it
+        with pytest.raises(InfeasibleError):
+            solve(p, "exact")
+        return
     s = solve(p, "exact")
     assert s.objective == pytest.approx(optimum, rel=1e-9)
     assert s.objective == pytest.approx(oracle_objective(p, s.routes), rel=1e-9)
@@ -381,3 +386,43 @@ def test_deterministic_in_time() -> None:
     p = in_time(scheduled_problem(2, "makespan", n=6, m=2), seed=2)
     a, b = (solve(p, "hgs", seed=4, options=HGS) for _ in range(2))
     assert a.routes == b.routes and a.objective == b.objective
+
+
+# --- Departures per source -------------------------------------------------------------------
+
+
+def test_shared_departures_per_source_give_the_same_floats() -> None:
+    base = in_time(scheduled_problem(1, "total_time", n=5, m=2), seed=1, end=True)
+    legs = base.in_time
+    rows = np.broadcast_to(legs.departures, (legs.times.shape[2], legs.departures.size))
+    same = LegFunctions(rows.copy(), legs.times, legs.end_times)
+    t = np.linspace(-100.0, 4000.0, 57)
+    for p_, i, j in [(0, 0, 1), (0, 5, 3), (0, 6, 4)]:
+        np.testing.assert_array_equal(same.arrival(p_, i, j, t), legs.arrival(p_, i, j, t))
+        assert [same.arrive(p_, i, j, x) for x in t] == [legs.arrive(p_, i, j, x) for x in t]
+        assert [same.set_off(p_, i, j, x) for x in t] == [legs.set_off(p_, i, j, x) for x in t]
+    np.testing.assert_array_equal(same.end_arrival(1, 2, t), legs.end_arrival(1, 2, t))
+    p = replace(base, in_time=same)
+    for algorithm in ("exact", "dtaa", "greedy"):
+        assert solve(p, algorithm).routes == solve(base, algorithm).routes
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.sampled_from(OBJECTIVES))
+def test_exact_equals_brute_force_with_departures_per_source(seed, objective_kind) -> None:
+    base = replace(
+        scheduled_problem(seed % 1000, objective_kind, n=4, m=2), objective=objective_kind
+    )
+    p = per_source(in_time(base, seed=seed, end=seed % 2 == 0), seed=seed)
+    assert p.in_time.per_source
+    optimum = brute_force_in_time(p)
+    if optimum == math.inf:
+        with pytest.raises(InfeasibleError):
+            solve(p, "exact")
+        return
+    s = solve(p, "exact")
+    assert s.objective == pytest.approx(optimum, rel=1e-9)
+    for algorithm in ("exact", *HEURISTICS):
+        got = solve(p, algorithm, options=options(algorithm))
+        assert got.objective == pytest.approx(oracle_objective(p, got.routes), rel=1e-9)
+        assert got.lower_bound <= optimum * (1 + 1e-9) <= got.objective * (1 + 2e-9)

@@ -58,13 +58,17 @@ def oracle_schedule(problem: Problem, k: int, route: list[int]) -> tuple[float, 
     now = float(problem.release[k])
     node = problem.n_targets + k
     ok = True
+
+    def row(i: int) -> np.ndarray:
+        return d[i] if d.ndim == 2 else d
+
     for t in route:
-        arrive = oracle_arrival(d, legs.times[:, p, node, t], now)
+        arrive = oracle_arrival(row(node), legs.times[:, p, node, t], now)
         ok &= arrive <= problem.latest[t] * (1 + 1e-9) + 1e-9
         now = max(arrive, float(problem.earliest[t])) + float(problem.service[t])
         node = t
     if route:
-        now = oracle_arrival(d, legs.end_times[:, k, route[-1]], now)
+        now = oracle_arrival(row(route[-1]), legs.end_times[:, k, route[-1]], now)
     return now, ok
 
 
@@ -106,3 +110,18 @@ def brute_force_in_time(problem: Problem) -> float:
                 routes[k] = list(r)
             best = min(best, oracle_objective(problem, routes))
     return best
+
+
+def per_source(problem: Problem, seed: int = 0) -> Problem:
+    """``problem`` (in time) with each source node's own departure times: its shared ones
+    jittered by up to a third of their spacing (the samples keep their values, so the
+    functions move)."""
+    legs = problem.in_time
+    assert legs is not None and legs.departures.ndim == 1
+    d = legs.departures
+    rows = legs.times.shape[2]
+    spacing = float(np.min(np.diff(d))) if d.size > 1 else 1.0
+    rng = np.random.default_rng(seed)
+    jitter = rng.uniform(-spacing / 3, spacing / 3, (rows, d.size))
+    moved = LegFunctions(d[None, :] + jitter, legs.times, legs.end_times)
+    return replace(problem, times=moved.lower(), end_times=None, in_time=moved)

@@ -37,9 +37,11 @@ def _read_only(array: np.ndarray) -> np.ndarray:
 
 
 def _suffix_arrivals(departures: np.ndarray, samples: np.ndarray) -> np.ndarray:
-    """``(J + 1, ...)``: row ``k`` is ``min over k' >= k of (d_k' + tau_k')``, row ``J`` inf."""
+    """``(J + 1, ...)``: row ``k`` is ``min over k' >= k of (d_k' + tau_k')``, row ``J`` inf;
+    ``departures`` is ``(J,)`` or already shaped to broadcast against ``samples``."""
     shape = (-1,) + (1,) * (samples.ndim - 1)
-    arrive = departures.reshape(shape) + samples
+    d = departures.reshape(shape) if departures.ndim == 1 else departures
+    arrive = d + samples
     out = np.full((samples.shape[0] + 1, *samples.shape[1:]), np.inf)
     out[:-1] = np.minimum.accumulate(arrive[::-1], axis=0)[::-1]
     out.setflags(write=False)
@@ -53,7 +55,9 @@ class LegFunctions:
     Parameters
     ----------
     departures : numpy.ndarray
-        ``(J,)`` strictly increasing seconds after the mission start, ``J >= 1``.
+        ``(J,)`` strictly increasing seconds after the mission start, ``J >= 1``; or
+        ``(n + m, J)``, each source node its own increasing times (a final leg from target
+        ``j`` uses row ``j``): the planner samples each source where its legs set off.
     times : numpy.ndarray
         ``(J, P, n + m, n)``: travel time of leg ``i -> j`` with speed profile ``p`` setting
         off at ``departures[k]`` (node numbering of :class:`workers.assignment.Problem`:
@@ -81,33 +85,41 @@ class LegFunctions:
 
     def __post_init__(self) -> None:
         d = np.asarray(self.departures, dtype=np.float64)
-        if d.ndim != 1 or d.size < 1 or not np.isfinite(d).all():
+        if d.ndim not in (1, 2) or d.size < 1 or not np.isfinite(d).all():
             raise AssignmentError(
                 f"departures must be at least one finite number of seconds, got shape "
                 f"{np.shape(self.departures)}",
                 ("in_time", "departures"),
             )
-        steps = np.flatnonzero(np.diff(d) <= 0)
+        steps = np.argwhere(np.diff(d, axis=-1) <= 0)
         if steps.size:
-            k = int(steps[0]) + 1
+            at = tuple(int(x) for x in steps[0])
+            at = (*at[:-1], at[-1] + 1)
             raise AssignmentError(
-                f"departures must be strictly increasing: {d[k - 1]:g} s then {d[k]:g} s",
-                ("in_time", "departures", k),
+                f"departures must be strictly increasing: {d[(*at[:-1], at[-1] - 1)]:g} s "
+                f"then {d[at]:g} s",
+                ("in_time", "departures", *at),
             )
         times = np.asarray(self.times, dtype=np.float64)
-        if times.ndim != 4 or times.shape[0] != d.size or times.shape[2] < times.shape[3]:
+        j_count = d.shape[-1]
+        if times.ndim != 4 or times.shape[0] != j_count or times.shape[2] < times.shape[3]:
             raise AssignmentError(
-                f"times must have shape ({d.size}, P, n + m, n), got {np.shape(self.times)}",
+                f"times must have shape ({j_count}, P, n + m, n), got {np.shape(self.times)}",
                 ("in_time", "times"),
             )
         _, _, rows, n = times.shape
         m = rows - n
+        if d.ndim == 2 and d.shape[0] != rows:
+            raise AssignmentError(
+                f"departures per source must have shape ({rows}, {j_count}), got {d.shape}",
+                ("in_time", "departures"),
+            )
         bad = np.isnan(times) | (times < 0)
         if bad.any():
             at = tuple(int(x) for x in np.argwhere(bad)[0])
             raise AssignmentError(
                 f"travel time {times[at]} of leg {at[2]} -> {at[3]} (profile {at[1]}, "
-                f"departure {d[at[0]]:g} s) is not a non-negative number",
+                f"departure {at[0]}) is not a non-negative number",
                 ("in_time", "times", *at),
             )
         diag = times[:, :, np.arange(n), np.arange(n)]
@@ -115,13 +127,13 @@ class LegFunctions:
             k, p, i = (int(x) for x in np.argwhere(diag != 0)[0])
             raise AssignmentError(
                 f"time from target {i} to itself must be 0, got {diag[k, p, i]} (profile {p}, "
-                f"departure {d[k]:g} s)",
+                f"departure {k})",
                 ("in_time", "times", k, p, i, i),
             )
         end = np.asarray(self.end_times, dtype=np.float64)
-        if end.shape != (d.size, m, n):
+        if end.shape != (j_count, m, n):
             raise AssignmentError(
-                f"end_times must have shape ({d.size}, {m}, {n}), got {np.shape(self.end_times)}",
+                f"end_times must have shape ({j_count}, {m}, {n}), got {np.shape(self.end_times)}",
                 ("in_time", "end_times"),
             )
         bad = np.isnan(end) | (end < 0)
@@ -133,21 +145,45 @@ class LegFunctions:
                 ("in_time", "end_times", *at),
             )
         d_ro, times_ro, end_ro = _read_only(d), _read_only(times), _read_only(end)
+        if d.ndim == 1:
+            later = _suffix_arrivals(d_ro, times_ro)
+            end_later = _suffix_arrivals(d_ro, end_ro)
+            listed: list[float] | list[list[float]] = [float(x) for x in d_ro]
+            gap = np.append(np.diff(d_ro), np.inf)
+        else:
+            # Per source row: d[i, k] is the k-th departure sampled from node i; a final leg
+            # from target j sets off from j, so it uses row j.
+            later = _suffix_arrivals(d_ro.T[:, None, :, None], times_ro)
+            end_later = _suffix_arrivals(d_ro[:n].T[:, None, :], end_ro)
+            listed = [[float(x) for x in row] for row in d_ro]
+            gap = np.concatenate([np.diff(d_ro, axis=1), np.full((rows, 1), np.inf)], axis=1)
         for name, value in (
             ("departures", d_ro),
             ("times", times_ro),
             ("end_times", end_ro),
-            ("_later", _suffix_arrivals(d_ro, times_ro)),
-            ("_end_later", _suffix_arrivals(d_ro, end_ro)),
-            ("_d", [float(x) for x in d_ro]),
-            ("_gap", np.append(np.diff(d_ro), np.inf)),
+            ("_later", later),
+            ("_end_later", end_later),
+            ("_d", listed),
+            ("_gap", gap),
         ):
             object.__setattr__(self, name, value)
 
     @property
     def n_departures(self) -> int:
-        """Number of sampled departures ``J``."""
-        return int(self.departures.size)
+        """Number of sampled departures ``J`` (per source, when each has its own)."""
+        return int(self.departures.shape[-1])
+
+    @property
+    def per_source(self) -> bool:
+        """Whether each source node has its own departure times (``departures`` (n + m, J))."""
+        return self.departures.ndim == 2
+
+    def sources(self, rows: np.ndarray) -> np.ndarray:
+        """The departures of a sub-problem whose node ``r`` is node ``rows[r]`` here: as they
+        are when shared, else those rows."""
+        if not self.per_source:
+            return self.departures
+        return self.departures[np.asarray(rows, dtype=np.int64)]
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -174,21 +210,29 @@ class LegFunctions:
     ) -> np.ndarray:
         """Arrival ``A(t)`` at target ``j`` of the leg from node ``i`` with profile ``p``
         ready to set off at ``t`` (module docstring); arguments broadcast."""
+        if self.per_source:
+            return _arrival_rows(
+                self.departures, self._gap, self.times, self._later, (p, i, j), i, t
+            )
         return _arrival(self.departures, self._gap, self.times, self._later, (p, i, j), t)
 
     def end_arrival(
         self, k: int | np.ndarray, j: int | np.ndarray, t: float | np.ndarray
     ) -> np.ndarray:
         """Arrival of vehicle ``k`` at its recovery point from target ``j`` ready at ``t``."""
+        if self.per_source:
+            return _arrival_rows(
+                self.departures, self._gap, self.end_times, self._end_later, (k, j), j, t
+            )
         return _arrival(self.departures, self._gap, self.end_times, self._end_later, (k, j), t)
 
     def arrive(self, p: int, i: int, j: int, t: float) -> float:
         """:meth:`arrival` for one leg at one time, as a float (the fast scalar path)."""
-        return _arrive(self._d, self.times, self._later, (p, i, j), t)
+        return _arrive(self._row(i), self.times, self._later, (p, i, j), t)
 
     def arrive_end(self, k: int, j: int, t: float) -> float:
         """:meth:`end_arrival` for one final leg at one time, as a float."""
-        return _arrive(self._d, self.end_times, self._end_later, (k, j), t)
+        return _arrive(self._row(j), self.end_times, self._end_later, (k, j), t)
 
     def leg(self, p: int, i: int, j: int, t: float) -> float:
         """Duration ``A(t) - t`` of leg ``i -> j`` with profile ``p`` ready at ``t`` (holding
@@ -202,11 +246,14 @@ class LegFunctions:
     def set_off(self, p: int, i: int, j: int, t: float) -> float:
         """When the vehicle actually leaves on leg ``i -> j`` ready at ``t``: ``t`` itself, or
         the later sample it holds station for (the one that attains ``A(t)``)."""
-        return _set_off(self._d, self.times, self._later, (p, i, j), t)
+        return _set_off(self._row(i), self.times, self._later, (p, i, j), t)
 
     def end_set_off(self, k: int, j: int, t: float) -> float:
         """:meth:`set_off` for vehicle ``k``'s final leg from target ``j``."""
-        return _set_off(self._d, self.end_times, self._end_later, (k, j), t)
+        return _set_off(self._row(j), self.end_times, self._end_later, (k, j), t)
+
+    def _row(self, i: int) -> list[float]:
+        return self._d[int(i)] if self.per_source else self._d  # type: ignore[return-value]
 
 
 def _arrival(
@@ -234,6 +281,38 @@ def _arrival(
         bad = np.isnan(tau)
         if bad.any():
             # Next to an unreachable sample the leg is unreachable, except exactly at one.
+            tau = np.where(bad, np.where(w == 0, a, np.inf), tau)
+    return np.minimum(t + tau, later[(k + 1, *index)])
+
+
+def _arrival_rows(
+    d: np.ndarray,
+    gap: np.ndarray,
+    samples: np.ndarray,
+    later: np.ndarray,
+    index: tuple[int | np.ndarray, ...],
+    row: int | np.ndarray,
+    t: float | np.ndarray,
+) -> np.ndarray:
+    # `_arrival` with departures per source row: each leg interpolates on its source's own
+    # times (the same arithmetic, row by row).
+    t, row = np.broadcast_arrays(np.asarray(t, dtype=np.float64), np.asarray(row, dtype=np.int64))
+    drow = d[row]  # (..., J)
+    size = d.shape[1]
+    k = (drow <= t[..., None]).sum(axis=-1) - 1
+    lo = np.maximum(k, 0)
+    a = samples[(lo, *index)]
+    if size == 1:
+        tau = a
+    else:
+        b = samples[(np.minimum(lo + 1, size - 1), *index)]
+        d_lo = np.take_along_axis(drow, lo[..., None], axis=-1)[..., 0]
+        g_lo = np.take_along_axis(gap[row], lo[..., None], axis=-1)[..., 0]
+        with np.errstate(invalid="ignore"):
+            w = np.fmax((t - d_lo) / g_lo, 0.0)
+            tau = a + w * (b - a)
+        bad = np.isnan(tau)
+        if bad.any():
             tau = np.where(bad, np.where(w == 0, a, np.inf), tau)
     return np.minimum(t + tau, later[(k + 1, *index)])
 

@@ -384,7 +384,7 @@ def sub_costs(problem: Problem, sub: SubProblem) -> SubCosts:
         own = timed[:, vprof, rows][:, :, targets]  # (J, mq, nq), each start its own profile
         own = np.broadcast_to(own[:, None], (own.shape[0], len(used), *own.shape[1:]))
         legs = LegFunctions(
-            problem.in_time.departures,
+            problem.in_time.sources(np.concatenate([targets, rows])),
             np.concatenate([btw, own], axis=2),
             problem.in_time.end_times[:, vehicles][:, :, targets],
         )

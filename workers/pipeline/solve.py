@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.workers import assignment
 from driftfleet.workers.assignment.leg_functions import with_replayed
@@ -17,7 +18,7 @@ from driftfleet.workers.pipeline.matrix import plan
 from driftfleet.workers.pipeline.problem import explain_unreachable, problem_of
 from driftfleet.workers.pipeline.result import collection, summary
 from driftfleet.workers.pipeline.route_legs import route_legs
-from driftfleet.workers.pipeline.time_plan import plan_in_time, replay
+from driftfleet.workers.pipeline.time_plan import plan_in_time, refine, replay
 from pydantic import ValidationError
 
 
@@ -58,24 +59,33 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     by the replayed legs (`pipeline.time_plan`)."""
     stats = PlanStats()
     plan = plan_in_time(mission, ctx, stats, request.objective)
-    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
-    problem = problem_of(
-        mission, functions.lower(), functions.lower_end(), request.objective, functions
-    )
-
-    def assignment_progress(fraction: float) -> None:
-        ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * fraction)
-
-    try:
-        solution = assignment.solve(
-            problem,
-            request.algorithm,
-            seed=request.seed,
-            options=dict(request.options),
-            progress=assignment_progress,
+    solution = problem = None
+    for round_ in range(2):
+        # Round 1 on the shared samples; round 2 on samples refined where round 1's routes
+        # set off (`time_plan.refine`).
+        if round_:
+            plan = refine(mission, plan, problem, solution.routes, ctx)
+        functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+        problem = problem_of(
+            mission, functions.lower(), functions.lower_end(), request.objective, functions
         )
-    except UnreachableError as exc:
-        raise explain_unreachable(mission, exc) from None
+
+        def assignment_progress(fraction: float, round_: int = round_) -> None:
+            share = (round_ + fraction) / 2
+            ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * share)
+
+        try:
+            solution = assignment.solve(
+                problem,
+                request.algorithm,
+                seed=request.seed,
+                options=dict(request.options),
+                progress=assignment_progress,
+            )
+        except UnreachableError as exc:
+            raise explain_unreachable(mission, exc) from None
+    assert solution is not None and problem is not None
+    stats.fields_computed = plan.lines_computed
     replayed = replay(mission, plan, problem, solution.routes)
     exact = with_replayed(functions, replayed.exact, replayed.exact_ends)
     final = problem_of(mission, exact.lower(), exact.lower_end(), request.objective, exact)
@@ -92,8 +102,8 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     )
     summary_ = summary(mission, final, solution, stats, True)
     summary_["time_model"] = {
-        "departures": len(plan.departures),
-        "horizon_s": float(plan.departures[-1]),
+        "departures": int(plan.departures.shape[-1]),
+        "horizon_s": float(np.max(plan.departures)),
         "lines_computed": plan.lines_computed,
         "lines_reused": plan.lines_reused,
         "model_objective": model_objective,

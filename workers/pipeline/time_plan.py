@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from driftfleet.workers import assignment, planning
+from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.errors import (
     AssignmentError,
     InfeasibleError,
@@ -71,12 +72,15 @@ def _lines(
     departs: np.ndarray,
     ctx: Context,
     progress: tuple[float, float],
+    wanted: np.ndarray | None = None,
 ) -> np.ndarray:
-    """``(J, P, n + m, n + E)``: every source's line at every departure of ``departs`` (a
-    vehicle's only with its own profile; ``inf`` elsewhere), cached lines taken."""
+    """``(J, P, n + m, n + E)``: every source's line at each of its departures (``departs``
+    ``(J,)`` shared, or ``(n + m, J)`` per source; a vehicle's only with its own profile,
+    ``inf`` elsewhere), cached lines taken; with ``wanted`` ``(J, n + m)`` only those."""
     n, m = mission.n, mission.m
     dest = _destinations(mission)
-    out = np.full((len(departs), len(plan.planners), n + m, len(dest)), np.inf)
+    rows_departs = np.broadcast_to(departs, (n + m, departs.shape[-1]))
+    out = np.full((departs.shape[-1], len(plan.planners), n + m, len(dest)), np.inf)
     for p in range(len(plan.planners)):
         rows = list(range(n)) + [n + k for k in range(m) if mission.profiles[k] == p]
         lo, hi = progress
@@ -84,7 +88,7 @@ def _lines(
             lo + (hi - lo) * p / len(plan.planners),
             lo + (hi - lo) * (p + 1) / len(plan.planners),
         )
-        _ProfileLines(mission, plan, p, dest, out[:, p], ctx, share).run(departs, rows)
+        _ProfileLines(mission, plan, p, dest, out[:, p], ctx, share).run(rows_departs, rows, wanted)
     return out
 
 
@@ -113,10 +117,12 @@ class _ProfileLines:
         self.done = 0
         self.total = 1
 
-    def run(self, departs: np.ndarray, rows: list[int]) -> None:
-        pairs = [(j, i) for j in range(len(departs)) for i in rows]
+    def run(self, departs: np.ndarray, rows: list[int], wanted: np.ndarray | None) -> None:
+        pairs = [
+            (j, i) for j in range(departs.shape[1]) for i in rows if wanted is None or wanted[j, i]
+        ]
         keys = [
-            cache.timed_line_key(self.gkey, self.sources[i], float(departs[j]), self.digest)
+            cache.timed_line_key(self.gkey, self.sources[i], float(departs[i, j]), self.digest)
             for j, i in pairs
         ]
         items: list[Item] = []
@@ -131,7 +137,7 @@ class _ProfileLines:
                     "point": self.sources[i].tolist(),
                     "key": key,
                     "direction": "time",
-                    "depart": float(departs[j]),
+                    "depart": float(departs[i, j]),
                 }
             )
         self.total = max(1, len(items))
@@ -197,21 +203,26 @@ def _split(mission: Mission, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]
     return times, ends
 
 
-def _horizon(mission: Mission, times: np.ndarray, ends: np.ndarray, objective: str) -> float:
-    """The latest finish of a quick plan (greedy) on the functions at the mission start,
-    stretched by HORIZON_MARGIN; where greedy finds nothing, the work shared out evenly."""
+def _quick_plan(
+    mission: Mission, times: np.ndarray, ends: np.ndarray, objective: str
+) -> tuple[np.ndarray, float]:
+    """When each node's leg out is ready in a quick plan on the legs as they are at the
+    mission start (dtaa, else greedy), and the plan's latest finish; where neither finds a
+    plan, no ready times and the work shared out evenly."""
     from driftfleet.workers.pipeline.problem import problem_of
 
-    try:
-        problem = problem_of(mission, times[0], ends[0], objective)  # type: ignore[arg-type]
-        solution = assignment.solve(problem, "greedy")
-        finish = float(solution.makespan)
-    except (AssignmentError, InfeasibleError, PlanningError, UnreachableError):
-        cheapest = np.where(np.isfinite(times[0]), times[0], np.nan)
-        legs = np.nan_to_num(np.nanmin(cheapest, axis=(0, 1)), nan=0.0)
-        work = float(legs.sum() + mission.service.sum())
-        finish = float(mission.release.max(initial=0.0)) + work / max(1, mission.m)
-    return HORIZON_MARGIN * max(finish, 1.0)
+    problem = problem_of(mission, times[0], ends[0], objective)  # type: ignore[arg-type]
+    for algorithm in ("dtaa", "greedy"):
+        try:
+            solution = assignment.solve(problem, algorithm)
+        except (AssignmentError, InfeasibleError, PlanningError, UnreachableError):
+            continue
+        return ready_times(problem, solution.routes), float(solution.makespan)
+    cheapest = np.where(np.isfinite(times[0]), times[0], np.nan)
+    legs = np.nan_to_num(np.nanmin(cheapest, axis=(0, 1)), nan=0.0)
+    work = float(legs.sum() + mission.service.sum())
+    finish = float(mission.release.max(initial=0.0)) + work / max(1, mission.m)
+    return np.full(mission.n + mission.m, np.nan), finish
 
 
 def plan_in_time(
@@ -219,9 +230,10 @@ def plan_in_time(
     ctx: Context,
     stats: PlanStats,
     objective: str = "total_time",
-    samples: int = DEPARTURES,
 ) -> TimePlan:
-    """The mission's travel-time functions (module docstring)."""
+    """The mission's travel-time functions, sampled at shared departures over the horizon
+    of a quick plan (module docstring; `refine` samples them again where the plan sets
+    off)."""
     started = time.perf_counter()
     spec = mission.spec
     assert spec is not None and isinstance(spec.field, planning.TimeVaryingField)
@@ -230,23 +242,135 @@ def plan_in_time(
 
     check_positions(mission, spec, planners[0].grid)
     _check_ends(mission, spec)
-    plan = TimePlan(np.zeros(0), np.zeros(0), np.zeros(0), planners, 0.0)
+    plan = TimePlan(np.zeros(1), np.zeros(0), np.zeros(0), planners, 0.0)
     plan.args = [kernel_args(p) for p in planners]
-    releases = np.unique(np.concatenate([[0.0], mission.release]))
-    first = _lines(mission, plan, releases[:1], ctx, (0.0, 0.2 * COST_MATRIX_SHARE))
-    times0, ends0 = _split(mission, first)
-    last_field = float(spec.field.times[-1])
-    plan.horizon = _horizon(mission, times0, ends0, objective)
-    grid = np.linspace(0.0, min(plan.horizon, last_field), max(2, samples))
-    departs = np.unique(np.concatenate([grid, np.minimum(releases, last_field)]))
+    start = _lines(mission, plan, np.zeros(1), ctx, (0.0, 0.2 * COST_MATRIX_SHARE))
+    times0, ends0 = _split(mission, start)
+    plan.times, plan.end_times = times0, ends0
+    _, finish = _quick_plan(mission, times0, ends0, objective)
+    plan.horizon = HORIZON_MARGIN * max(finish, 1.0)
+    top = min(plan.horizon, float(spec.field.times[-1]))
+    count = int(np.clip(math.ceil(top / SAMPLE_SPACING) + 1, MIN_SAMPLES, MAX_SAMPLES))
+    grid = np.linspace(0.0, max(top, 1.0), count)
+    releases = np.minimum(np.unique(mission.release), max(top, 1.0))
+    departs = np.unique(np.concatenate([grid, releases]))
     rest = _lines(mission, plan, departs[1:], ctx, (0.2 * COST_MATRIX_SHARE, COST_MATRIX_SHARE))
     plan.departures = departs
-    plan.times, plan.end_times = _split(mission, np.concatenate([first, rest]))
+    plan.times, plan.end_times = _split(mission, np.concatenate([start, rest]))
     plan.seconds = time.perf_counter() - started
     stats.seconds = plan.seconds
     stats.fields_computed += plan.lines_computed
     stats.fields_reused += plan.lines_reused
     return plan
+
+
+SAMPLE_SPACING = 7200.0
+"""Seconds between the shared departure samples over the horizon, ..."""
+MIN_SAMPLES, MAX_SAMPLES = 4, 12
+"""... but at least and at most this many of them (the cost grows with their number)."""
+LOCAL_SAMPLES = 3
+"""Departures added around each source's ready time in the plan, ..."""
+LOCAL_SPREAD = 0.5
+"""... spread over this fraction of the shared spacing."""
+
+
+def ready_times(problem: assignment.Problem, routes: Sequence[Sequence[int]]) -> np.ndarray:
+    """``(n + m,)``: when each node's leg out of it is ready to set off in ``routes`` (a
+    vehicle's start: its release; a target: the end of its service), NaN where none is."""
+    n = problem.n_targets
+    ready = np.full(n + problem.n_vehicles, np.nan)
+    for k, route in enumerate(routes):
+        if not route:
+            continue
+        plan = route_schedule(problem, k, route)
+        ready[n + k] = plan.departure
+        for begin, j in zip(plan.starts, route, strict=True):
+            ready[j] = begin + float(problem.service[j])
+    return ready
+
+
+def refine(
+    mission: Mission,
+    plan: TimePlan,
+    problem: assignment.Problem,
+    routes: Sequence[Sequence[int]],
+    ctx: Context,
+) -> TimePlan:
+    """The functions refined where ``routes`` set off: every source keeps its samples and
+    gains LOCAL_SAMPLES around its ready time, so the assignment run again sees its own
+    legs' times accurately, and a leg moved a little stays accurate too."""
+    shared = np.asarray(plan.departures, dtype=float)
+    spacing = float(np.max(np.diff(shared))) if shared.size > 1 else SAMPLE_SPACING
+    return _sampled(
+        mission,
+        plan,
+        ready_times(problem, routes),
+        LOCAL_SPREAD * spacing,
+        LOCAL_SAMPLES,
+        ctx,
+        (COST_MATRIX_SHARE, COST_MATRIX_SHARE),
+    )
+
+
+def _sampled(
+    mission: Mission,
+    plan: TimePlan,
+    ready: np.ndarray,
+    spread: float,
+    count: int,
+    ctx: Context,
+    progress: tuple[float, float],
+) -> TimePlan:
+    """``plan`` with ``count`` more departures per source: evenly over ``spread`` centred
+    on its ``ready`` time (evenly over the horizon where it has none), the lines planned
+    for the new ones only."""
+    n, m = mission.n, mission.m
+    old = np.broadcast_to(plan.departures, (n + m, plan.departures.shape[-1]))
+    last = float(mission.field_times[-1]) if mission.field_times else plan.horizon
+    top = max(min(plan.horizon, last), 1.0)
+    size = old.shape[1] + count
+    rows = np.empty((n + m, size))
+    for i in range(n + m):
+        if np.isfinite(ready[i]):
+            offsets = np.linspace(-0.5, 0.5, count) if count > 1 else np.zeros(1)
+            local = np.clip(ready[i] + spread * offsets, 0.0, max(top, ready[i]))
+        else:
+            local = np.linspace(0.0, top, count + 1)[1:]
+        rows[i] = _merged(old[i], local, size)
+    known = np.zeros((size, n + m), dtype=bool)
+    for i in range(n + m):
+        known[:, i] = np.isin(rows[i], old[i])
+    lines = _lines(mission, plan, rows, ctx, progress, ~known)
+    times, ends = _split(mission, lines)
+    for i in range(n + m):
+        for j_new in np.flatnonzero(known[:, i]):
+            k = int(np.flatnonzero(old[i] == rows[i, j_new])[0])
+            times[j_new, :, i] = plan.times[k, :, i]
+            if i < n:
+                ends[j_new, :, i] = plan.end_times[k, :, i]
+    out = TimePlan(rows, times, ends, plan.planners, plan.horizon, args=plan.args)
+    out.lines_computed = plan.lines_computed
+    out.lines_reused = plan.lines_reused
+    out.seconds = plan.seconds
+    return out
+
+
+def _merged(old: np.ndarray, new: np.ndarray, size: int) -> np.ndarray:
+    """``size`` strictly increasing departures: the old ones, the new ones not within a
+    second of another, then midpoints of the widest gaps (or a later time) to fill up."""
+    out = sorted(float(x) for x in old)
+    for t in new:
+        if min(abs(float(t) - x) for x in out) > 1.0:
+            out.append(float(t))
+            out.sort()
+    while len(out) < size:
+        if len(out) == 1:
+            out.append(out[0] + 60.0)
+            continue
+        gaps = np.diff(out)
+        g = int(np.argmax(gaps))
+        out.insert(g + 1, 0.5 * (out[g] + out[g + 1]))
+    return np.array(out[:size])
 
 
 def _check_ends(mission: Mission, spec: planning.PlanningSpec) -> None:
