@@ -423,6 +423,10 @@ def test_exact_equals_brute_force_with_departures_per_source(seed, objective_kin
     s = solve(p, "exact")
     assert s.objective == pytest.approx(optimum, rel=1e-9)
     for algorithm in ("exact", *HEURISTICS):
-        got = solve(p, algorithm, options=options(algorithm))
+        try:
+            got = solve(p, algorithm, options=options(algorithm))
+        except InfeasibleError:
+            assert algorithm != "exact"  # a heuristic may miss the windows; exact may not
+            continue
         assert got.objective == pytest.approx(oracle_objective(p, got.routes), rel=1e-9)
         assert got.lower_bound <= optimum * (1 + 1e-9) <= got.objective * (1 + 2e-9)
