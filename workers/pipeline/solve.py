@@ -7,7 +7,6 @@ from typing import Any
 import numpy as np
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.workers import assignment
-from driftfleet.workers.assignment.leg_functions import with_replayed
 from driftfleet.workers.errors import InvalidInputError, UnreachableError, issues_message
 from driftfleet.workers.mission import Mission
 from driftfleet.workers.outputs import scenario_layers
@@ -18,7 +17,7 @@ from driftfleet.workers.pipeline.matrix import plan
 from driftfleet.workers.pipeline.problem import explain_unreachable, problem_of
 from driftfleet.workers.pipeline.result import collection, summary
 from driftfleet.workers.pipeline.route_legs import route_legs
-from driftfleet.workers.pipeline.time_plan import plan_in_time, refine, replay
+from driftfleet.workers.pipeline.time_plan import flown, plan_in_time, refine
 from pydantic import ValidationError
 
 
@@ -86,9 +85,7 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
             raise explain_unreachable(mission, exc) from None
     assert solution is not None and problem is not None
     stats.fields_computed = plan.lines_computed
-    replayed = replay(mission, plan, problem, solution.routes)
-    exact = with_replayed(functions, replayed.exact, replayed.exact_ends)
-    final = problem_of(mission, exact.lower(), exact.lower_end(), request.objective, exact)
+    final, replayed = flown(mission, plan, solution.routes, request.objective)
     model_objective = solution.objective
     solution = assignment.evaluate(
         final,

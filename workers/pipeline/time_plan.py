@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from driftfleet.workers import assignment, planning
+from driftfleet.workers.assignment.leg_functions import with_replayed
 from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.errors import (
     AssignmentError,
@@ -459,3 +460,28 @@ def replay(
             out.exact_ends[(k, int(route[-1]))] = (t, off, t + leg.travel_time)
         out.legs.append(legs)
     return out
+
+
+def flown(
+    mission: Mission,
+    plan: TimePlan,
+    routes: Sequence[Sequence[int]],
+    objective: str = "total_time",
+) -> tuple[assignment.Problem, Replay]:
+    """``routes`` (any plan: one made for a frozen field, say) flown in the moving field: the
+    problem whose legs are the routes' replayed legs, and the replay. ``assignment.objective``
+    of that problem is what the routes really take."""
+    from driftfleet.workers.pipeline.problem import problem_of
+
+    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+    problem = problem_of(
+        mission,
+        functions.lower(),
+        functions.lower_end(),
+        objective,
+        functions,  # type: ignore[arg-type]
+    )
+    done = replay(mission, plan, problem, routes)
+    exact = with_replayed(functions, done.exact, done.exact_ends)
+    final = problem_of(mission, exact.lower(), exact.lower_end(), objective, exact)  # type: ignore[arg-type]
+    return final, done
