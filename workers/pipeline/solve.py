@@ -17,7 +17,7 @@ from driftfleet.workers.pipeline.matrix import plan
 from driftfleet.workers.pipeline.problem import explain_unreachable, problem_of
 from driftfleet.workers.pipeline.result import collection, summary
 from driftfleet.workers.pipeline.route_legs import route_legs
-from driftfleet.workers.pipeline.time_plan import flown, plan_in_time, refine
+from driftfleet.workers.pipeline.time_plan import TimePlan, flown, plan_in_time, refine
 from pydantic import ValidationError
 
 
@@ -58,32 +58,10 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     by the replayed legs (`pipeline.time_plan`)."""
     stats = PlanStats()
     plan = plan_in_time(mission, ctx, stats, request.objective)
-    solution = problem = None
-    for round_ in range(2):
-        # Round 1 on the shared samples; round 2 on samples refined where round 1's routes
-        # set off (`time_plan.refine`).
-        if round_:
-            plan = refine(mission, plan, problem, solution.routes, ctx)
-        functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
-        problem = problem_of(
-            mission, functions.lower(), functions.lower_end(), request.objective, functions
-        )
-
-        def assignment_progress(fraction: float, round_: int = round_) -> None:
-            share = (round_ + fraction) / 2
-            ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * share)
-
-        try:
-            solution = assignment.solve(
-                problem,
-                request.algorithm,
-                seed=request.seed,
-                options=dict(request.options),
-                progress=assignment_progress,
-            )
-        except UnreachableError as exc:
-            raise explain_unreachable(mission, exc) from None
-    assert solution is not None and problem is not None
+    # Once on the shared samples, once more on samples refined where those routes set off.
+    problem, solution = _assign_in_time(request, mission, plan, ctx, 0)
+    plan = refine(mission, plan, problem, solution.routes, ctx)
+    problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
     stats.fields_computed = plan.lines_computed
     final, replayed = flown(mission, plan, solution.routes, request.objective)
     model_objective = solution.objective
@@ -108,6 +86,33 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     ctx.progress(1.0)
     result = collection(mission, final, replayed.legs, solution.routes, summary_)
     return scenario_layers.complete(result, request.scenario, ctx.datasets)
+
+
+def _assign_in_time(
+    request: JobRequest, mission: Mission, plan: TimePlan, ctx: Context, round_: int
+) -> tuple[assignment.Problem, assignment.Solution]:
+    """The problem of ``plan``'s travel-time functions and its solution (round 0 or 1 of
+    two, for the progress bar)."""
+    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+    problem = problem_of(
+        mission, functions.lower(), functions.lower_end(), request.objective, functions
+    )
+
+    def progress(fraction: float) -> None:
+        share = (round_ + fraction) / 2
+        ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * share)
+
+    try:
+        solution = assignment.solve(
+            problem,
+            request.algorithm,
+            seed=request.seed,
+            options=dict(request.options),
+            progress=progress,
+        )
+    except UnreachableError as exc:
+        raise explain_unreachable(mission, exc) from None
+    return problem, solution
 
 
 def invalid_input(exc: ValidationError) -> InvalidInputError:

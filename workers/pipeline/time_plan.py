@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from driftfleet.workers import assignment, planning
 from driftfleet.workers.assignment.leg_functions import with_replayed
+from driftfleet.workers.assignment.problem import Objective
 from driftfleet.workers.assignment.solution import route_schedule
 from driftfleet.workers.errors import (
     AssignmentError,
@@ -205,14 +206,14 @@ def _split(mission: Mission, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 
 def _quick_plan(
-    mission: Mission, times: np.ndarray, ends: np.ndarray, objective: str
+    mission: Mission, times: np.ndarray, ends: np.ndarray, objective: Objective
 ) -> tuple[np.ndarray, float]:
     """When each node's leg out is ready in a quick plan on the legs as they are at the
     mission start (dtaa, else greedy), and the plan's latest finish; where neither finds a
     plan, no ready times and the work shared out evenly."""
     from driftfleet.workers.pipeline.problem import problem_of
 
-    problem = problem_of(mission, times[0], ends[0], objective)  # type: ignore[arg-type]
+    problem = problem_of(mission, times[0], ends[0], objective)
     for algorithm in ("dtaa", "greedy"):
         try:
             solution = assignment.solve(problem, algorithm)
@@ -230,7 +231,7 @@ def plan_in_time(
     mission: Mission,
     ctx: Context,
     stats: PlanStats,
-    objective: str = "total_time",
+    objective: Objective = "total_time",
 ) -> TimePlan:
     """The mission's travel-time functions, sampled at shared departures over the horizon
     of a quick plan (module docstring; `refine` samples them again where the plan sets
@@ -466,7 +467,7 @@ def flown(
     mission: Mission,
     plan: TimePlan,
     routes: Sequence[Sequence[int]],
-    objective: str = "total_time",
+    objective: Objective = "total_time",
 ) -> tuple[assignment.Problem, Replay]:
     """``routes`` (any plan: one made for a frozen field, say) flown in the moving field: the
     problem whose legs are the routes' replayed legs, and the replay. ``assignment.objective``
@@ -479,9 +480,9 @@ def flown(
         functions.lower(),
         functions.lower_end(),
         objective,
-        functions,  # type: ignore[arg-type]
+        functions,
     )
     done = replay(mission, plan, problem, routes)
     exact = with_replayed(functions, done.exact, done.exact_ends)
-    final = problem_of(mission, exact.lower(), exact.lower_end(), objective, exact)  # type: ignore[arg-type]
+    final = problem_of(mission, exact.lower(), exact.lower_end(), objective, exact)
     return final, done
