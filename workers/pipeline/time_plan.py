@@ -403,17 +403,48 @@ class Replay:
 
 
 def _timed(
-    planner: planning.Planner, start: np.ndarray, ready: float, set_off: float, end: np.ndarray
+    planner: planning.Planner,
+    start: np.ndarray,
+    ready: float,
+    set_off: float,
+    end: np.ndarray,
+    later: Sequence[float] = (),
 ) -> tuple[planning.Route, float]:
     """The leg searched at ``ready`` and, when the functions say holding station pays, at
     ``set_off``: the earlier arrival, with the hold drawn as a stationary first waypoint.
-    Returns the route (its ``eta`` from ``ready``) and its set-off time."""
-    leg = route_in_time(planner, start, ready, end)
-    if set_off > ready:
-        later = route_in_time(planner, start, set_off, end)
-        if set_off + later.travel_time < ready + leg.travel_time:
-            return held(later, set_off - ready), set_off
-    return leg, ready
+    Where neither can be held (the current outruns the vehicle then), the first of the
+    ``later`` departures that can. Returns the route (its ``eta`` from ``ready``) and its
+    set-off time.
+
+    Raises
+    ------
+    PlanningError
+        If no departure tried reaches ``end``.
+    """
+    best: tuple[planning.Route, float] | None = None
+    tried = [ready] + ([set_off] if set_off > ready else [])
+    tried += [t for t in later if t > max(tried)]
+    failure: PlanningError | None = None
+    for i, t in enumerate(tried):
+        if best is not None and i >= 2:
+            break  # the later departures are only for legs that cannot set off sooner
+        try:
+            leg = route_in_time(planner, start, t, end)
+        except PlanningError as exc:
+            failure = failure or exc
+            continue
+        if best is None or t + leg.travel_time < best[1] + best[0].travel_time:
+            best = (leg, t)
+    if best is None:
+        assert failure is not None
+        raise failure
+    leg, t = best
+    return (held(leg, t - ready), t) if t > ready else (leg, ready)
+
+
+def _row(plan: TimePlan, node: int) -> list[float]:
+    d = np.asarray(plan.departures, dtype=float)
+    return [float(x) for x in (d[node] if d.ndim == 2 else d)]
 
 
 def held(leg: planning.Route, hold: float) -> planning.Route:
@@ -447,7 +478,7 @@ def replay(
         legs: list[planning.Route] = []
         for j in route:
             off = functions.set_off(p, node, int(j), t)
-            leg, off = _timed(planner, here, t, off, mission.targets[j])
+            leg, off = _timed(planner, here, t, off, mission.targets[j], _row(plan, node))
             legs.append(leg)
             out.exact[(p, node, int(j))] = (t, off, t + leg.travel_time)
             begin = max(t + leg.travel_time, float(mission.earliest[j]))
@@ -456,7 +487,7 @@ def replay(
         e = int(mission.end_index[k])
         if route and e >= 0:
             off = functions.end_set_off(k, int(route[-1]), t)
-            leg, off = _timed(planner, here, t, off, mission.ends[e])
+            leg, off = _timed(planner, here, t, off, mission.ends[e], _row(plan, int(route[-1])))
             legs.append(leg)
             out.exact_ends[(k, int(route[-1]))] = (t, off, t + leg.travel_time)
         out.legs.append(legs)

@@ -426,7 +426,10 @@ def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, s
     best = _chain_from(
         pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
     )
-    if w <= 2 or best == np.inf:
+    if best == np.inf:
+        eta[w - 1] = np.inf  # a piece is infeasible: the leg as searched cannot be held
+        return eta
+    if w <= 2:
         return eta
     trial = np.empty(w)
     h = 0.0
@@ -645,9 +648,13 @@ def _leg_t(
     else:
         eta = np.empty(count)
         eta[0] = t0
-        _chain_from(
-            pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
-        )
+        if (
+            _chain_from(
+                pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+            )
+            == np.inf
+        ):
+            eta[count - 1] = np.inf
     if not np.isfinite(eta[-1]):
         return np.empty((0, 2)), np.empty(0)
     return pts, eta
