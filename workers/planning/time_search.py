@@ -143,6 +143,10 @@ def _bracket(ft, t):
         return 0, 0, 0.0
     if t >= ft[last]:
         return last, last, 0.0
+    # Evenly spaced times (hourly data, a sampled tide): the interval at once.
+    guess = min(int((t - ft[0]) / (ft[1] - ft[0])), last - 1)
+    if ft[guess] <= t < ft[guess + 1]:
+        return guess, guess + 1, (t - ft[guess]) / (ft[guess + 1] - ft[guess])
     lo = 0
     hi = last
     while hi - lo > 1:
