@@ -4,7 +4,9 @@ simulation in the moving field."""
 
 from __future__ import annotations
 
+import json
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -162,3 +164,23 @@ def test_steady_frames_in_time_match_the_frozen_plan() -> None:
     assert b["time_dependent"] and not a["time_dependent"]
     assert a["routes"] == b["routes"]
     assert b["objective"] == pytest.approx(a["objective"], rel=1e-3)
+
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_the_tide_example_is_planned_in_time() -> None:
+    scenario = json.loads((ROOT / "examples" / "tide.json").read_text())
+    s = summary(solve(scenario, "dtaa"))
+    assert s["time_dependent"] and s["start_time"] == "2026-03-20T04:00:00Z"
+    assert s["lower_bound"] <= s["objective"]
+
+
+def test_the_gulf_example_read_in_time() -> None:
+    scenario = json.loads((ROOT / "examples" / "gulf_in_time.json").read_text())
+    nc = ROOT / "examples" / "gulf_currents.nc"
+    timed = summary(solve(scenario, "dtaa", currents=nc, time="varying"))
+    assert timed["time_dependent"]
+    assert any("outlasts" in w for w in timed["warnings"])
+    frozen = summary(solve(scenario, "dtaa", currents=nc))
+    assert not frozen["time_dependent"] and not frozen["warnings"]
