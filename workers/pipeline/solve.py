@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import numpy as np
@@ -59,18 +60,23 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     stats = PlanStats()
     plan = plan_in_time(mission, ctx, stats, request.objective)
     # Once on the shared samples, once more on samples refined where those routes set off.
-    problem, solution = _assign_in_time(request, mission, plan, ctx, 0)
-    plan = refine(mission, plan, problem, solution.routes, ctx)
+    problem, first = _assign_in_time(request, mission, plan, ctx, 0)
+    started = time.perf_counter()
+    plan = refine(mission, plan, problem, first.routes, ctx)
+    planning_s = stats.seconds + time.perf_counter() - started
     problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
-    stats.fields_computed = plan.lines_computed
+    started = time.perf_counter()
     final, replayed = flown(mission, plan, solution.routes, request.objective)
+    # Planning time: the lines, their refinement and the replay; assignment: both rounds.
+    stats.seconds = planning_s + time.perf_counter() - started
+    stats.fields_computed = plan.lines_computed
     model_objective = solution.objective
     solution = assignment.evaluate(
         final,
         solution.routes,
         solution.algorithm,
         solution.seed,
-        solution.runtime_s,
+        first.runtime_s + solution.runtime_s,
         iterations=solution.iterations,
         rounds=solution.rounds,
         messages=solution.messages,
