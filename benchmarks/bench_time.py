@@ -72,7 +72,7 @@ def tidal_dataset(path: Path, hours: int = 72) -> None:
     import sys
 
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "examples"))
-    import make_geo_example as geo
+    import make_geo_example as geo  # type: ignore[import-not-found]
 
     steps = tuple(float(h) for h in range(hours + 1))
     ds = geo.cmems_dataset(steps)
@@ -113,6 +113,7 @@ def run(label: str, scenario: dict, frozen: dict, algorithm: str, **kw: Any) -> 
     from driftfleet.workers import assignment
     from driftfleet.workers.assignment.solution import route_schedule
     from driftfleet.workers.geo import datasets
+    from driftfleet.workers.pipeline import cache
     from driftfleet.workers.pipeline.context import Context, PlanStats
     from driftfleet.workers.pipeline.convert import mission_of
     from driftfleet.workers.pipeline.solve import solve_request
@@ -128,11 +129,12 @@ def run(label: str, scenario: dict, frozen: dict, algorithm: str, **kw: Any) -> 
         if currents is not None:
             plain, store_ds = datasets.with_currents(plain, currents, when, None)
         request = job_request(plain, algorithm, 0)
-        ctx = Context(datasets=store_ds)
+        store = cache.MemoryStore()
+        ctx = Context(store=store, datasets=store_ds)
         started = time.perf_counter()
         result = solve_request(request, ctx)
         elapsed = time.perf_counter() - started
-        size = ctx.store._size  # bytes the job left in its cache
+        size = store.size  # bytes the job left in its cache
         from driftfleet.schemas.result import FeatureCollection
 
         return FeatureCollection.model_validate(result), elapsed, size

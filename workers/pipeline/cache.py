@@ -92,6 +92,11 @@ class MemoryStore:
         self._size = 0
         self._lock = threading.Lock()
 
+    @property
+    def size(self) -> int:
+        """Bytes held."""
+        return self._size
+
     def get_many(self, keys: Sequence[str]) -> list[bytes | None]:
         with self._lock:
             out = []
