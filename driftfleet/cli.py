@@ -267,10 +267,17 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
-    from driftfleet.plot import draw
+    from driftfleet.plot import PlotTimeError, at_seconds, draw
     from driftfleet.workers.outputs.map_layers import map_layers
 
     request = _load_request(args.file, args.algorithm, args.seed, args.option or [], args.objective)
+    at = None
+    if args.at is not None:
+        try:
+            at = at_seconds(args.at, request["scenario"].get("start_time"))
+        except PlotTimeError as exc:
+            print(f"error ({exc.code}) at --at: {exc.message}", file=sys.stderr)
+            return EXIT_INVALID
     store = None
     if args.currents:
         # The map draws the file's currents and land, as the planner read them.
@@ -291,7 +298,7 @@ def cmd_plot(args: argparse.Namespace) -> int:
         if fc is None:
             return EXIT_INVALID
     out = draw(
-        map_layers(request["scenario"], fc, store),
+        map_layers(request["scenario"], fc, store, at=at),
         args.out,
         size_px=(args.width, args.height),
         dpi=args.dpi,
@@ -568,6 +575,13 @@ def build_parser(with_bench: bool = True) -> argparse.ArgumentParser:
     )
     add_currents_args(p)
     p.add_argument("--out", required=True, help="the PNG to write")
+    p.add_argument(
+        "--at",
+        metavar="T",
+        help="draw the current at this time and a dot where each vehicle is then: seconds "
+        "after the mission start, or an RFC 3339 instant when the scenario has a start_time "
+        "(default: no dots; a current that changes in time is drawn at the mission start)",
+    )
     p.add_argument("--width", type=int, default=1600, help="pixels (default 1600)")
     p.add_argument("--height", type=int, default=1200, help="pixels (default 1200)")
     p.add_argument("--dpi", type=int, default=200, help="dots per inch (default 200)")

@@ -5,16 +5,24 @@ arrows coloured by speed (a dataset's too), the dataset's land, obstacles, every
 vehicle's colour with arrowheads along it, the vehicles' starts, targets labelled with their
 ids and demands (skipped optional targets hollow and grey), and a legend with the objective,
 the bound and q. Default size: 1600 x 1200 px at 200 dpi (8 x 6 in).
+
+With a time (``--at``, layers built with ``at``) it draws the current at that time and a dot
+per vehicle where it is then; a current that changes in time, drawn without one, is the
+current at the mission start, and the title says so.
 """
 
 from __future__ import annotations
 
+import math
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from matplotlib import colormaps
 from matplotlib.colors import ListedColormap
+
+from driftfleet import limits
 
 DEFAULT_SIZE_PX = (1600, 1200)
 DEFAULT_DPI = 200
@@ -35,6 +43,89 @@ _LABEL_OFFSETS = (
 
 LEGEND_VEHICLES = 20
 """Vehicles named in the legend; more would run off the picture (the map shows them all)."""
+
+
+class PlotTimeError(ValueError):
+    """A ``--at`` that names no time of the mission; ``code`` says what is wrong."""
+
+    def __init__(self, code: str, message: str) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+
+
+def _instant(text: str) -> datetime | None:
+    try:
+        return datetime.fromisoformat(text)
+    except ValueError:
+        return None
+
+
+def at_seconds(text: str, start_time: str | None) -> float:
+    """``--at`` in seconds after the mission start: a number of seconds, or an RFC 3339
+    instant when the mission has a ``start_time``.
+
+    Raises
+    ------
+    PlotTimeError
+        ``invalid_time`` (neither), ``needs_start_time`` (an instant without a start),
+        ``before_start`` or ``time_range`` (beyond the contract's time limit).
+    """
+    try:
+        seconds = float(text)
+    except ValueError:
+        instant = _instant(text.strip())
+        if instant is None or instant.tzinfo is None:
+            raise PlotTimeError(
+                "invalid_time",
+                f"{text!r} is neither seconds after the mission start nor an RFC 3339 instant "
+                "with an offset (e.g. 2026-06-01T06:30:00Z)",
+            ) from None
+        start = _instant(start_time) if start_time else None
+        if start is None:
+            raise PlotTimeError(
+                "needs_start_time",
+                f"the instant {text!r} needs the scenario's start_time; give seconds after the "
+                "mission start instead",
+            ) from None
+        seconds = (instant - start).total_seconds()
+    if not math.isfinite(seconds):
+        raise PlotTimeError("invalid_time", f"{text!r} is not a finite number of seconds")
+    if seconds < 0:
+        raise PlotTimeError("before_start", f"{text!r} is before the mission start")
+    if seconds > limits.MAX_TIME:
+        raise PlotTimeError(
+            "time_range", f"{text!r} is more than {limits.MAX_TIME:.0e} s after the start"
+        )
+    return seconds
+
+
+def _when(seconds: float, start_time: str | None) -> str:
+    """``t = h:mm:ss``, with the UTC instant when the mission has a ``start_time``."""
+    text = f"t = {_clock(seconds)}"
+    start = _instant(start_time) if start_time else None
+    if start is not None:
+        instant = start + timedelta(seconds=seconds)
+        text += f" ({_utc(instant)})"
+    return text
+
+
+def _utc(instant: datetime) -> str:
+    return instant.astimezone(UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def _title(layers: dict[str, Any]) -> str:
+    """The scenario's name, and at which time the picture is when time matters."""
+    name = layers.get("name") or "driftfleet job"
+    start = layers["legend"].get("start_time")
+    at = layers.get("at")
+    varying = bool(layers.get("time_dependent")) and layers.get("field") is not None
+    if at is not None:
+        what = "currents and vehicles" if varying else "vehicles"
+        return f"{name}: {what} at {_when(at['t'], start)}"
+    if varying:
+        return f"{name}: currents at the mission start, {_when(0.0, start)}"
+    return name
 
 
 def _fmt(x: Any, digits: int) -> str:
@@ -178,6 +269,8 @@ def draw(
         xy = np.asarray(field["points"])
         u, v = np.asarray(field["u"]), np.asarray(field["v"])
         speed = np.hypot(u, v)
+        # Slack water has no arrow (as on the page), not a dot.
+        u, v = np.ma.masked_where(speed == 0, u), np.ma.masked_where(speed == 0, v)
         cell = min(field["spacing"][0], field["spacing"][1] * layers["aspect"])
         quiver = ax.quiver(
             xy[:, 0],
@@ -191,7 +284,9 @@ def draw(
             width=0.0022,
             headwidth=4,
             cmap=SPEED_COLOURS,
-            scale=max(float(speed.max()), 1e-12) / (0.85 * cell),
+            # The scale's top (over every time of a current that changes in time): lengths
+            # compare across pictures of one mission.
+            scale=max(float(field["speed_max"]), 1e-12) / (0.85 * cell),
             clim=(field["speed_min"], field["speed_max"] or 1.0),
         )
         bar_ax = fig.add_axes((0.74, 0.79, 0.22, 0.018))
@@ -306,9 +401,21 @@ def draw(
             ax, fig, targets, vehicle_labels, [r["coordinates"][0] for r in layers["routes"]]
         )
 
+    at = layers.get("at")
+    if at is not None:
+        for p in at["positions"]:
+            ax.scatter(
+                [p["position"][0]],
+                [p["position"][1]],
+                s=64,
+                color=p["colour"],
+                edgecolor="black",
+                lw=0.9,
+                zorder=7,
+            )
+
     legend = layers["legend"]
-    title = layers.get("name") or "driftfleet job"
-    ax.set_title(title, fontsize=8, loc="left")
+    ax.set_title(_title(layers), fontsize=8, loc="left")
     figures = (
         f"{legend['algorithm']} (seed {legend['seed']})\n"
         f"objective {_fmt(legend['objective'], 1)} s "
@@ -359,6 +466,19 @@ def draw(
                 markersize=4,
                 label="skipped target",
             ),
+        )
+    if at is not None:
+        handles.append(
+            Line2D(
+                [],
+                [],
+                marker="o",
+                ls="",
+                color="#888",
+                markeredgecolor="black",
+                markersize=5,
+                label=f"vehicle at {_when(at['t'], legend.get('start_time'))}",
+            )
         )
     if layers.get("land"):
         still = layers.get("land_is") == "still"

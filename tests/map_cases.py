@@ -103,3 +103,27 @@ def dataset_case() -> tuple[dict[str, Any], dict[str, Any], Any]:
     scenario, result = (json.loads(x) for x in _dataset_solved())
     _, store = datasets.with_currents(scenario, GULF_CURRENTS.read_bytes())
     return scenario, result, store
+
+
+TIDE = {"kind": "uniform", "times": [0, 300, 600], "velocity": [[0.3, 0], [0, 0], [-0.3, 0]]}
+"""A tide on the small scenario's 1 km square: east, slack at 300 s, west from 600 s on (held
+after), so a mission of about 24 min sees it turn."""
+
+
+def tide_scenario(**overrides: Any) -> dict[str, Any]:
+    """The small scenario in `TIDE` on a coarse grid (100 m cells: planned in about 0.5 s)."""
+    scenario = small_scenario(field=copy.deepcopy(TIDE), **overrides)
+    scenario["grid"]["cell_size"] = 100
+    return scenario
+
+
+@lru_cache(maxsize=1)
+def _tide_solved() -> str:
+    import driftfleet
+
+    return json.dumps(driftfleet.solve(tide_scenario()).model_dump(mode="json"))
+
+
+def tide_case() -> tuple[dict[str, Any], dict[str, Any]]:
+    """(scenario, result) of `tide_scenario`, solved in-process once per test session."""
+    return tide_scenario(), json.loads(_tide_solved())

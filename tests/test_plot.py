@@ -81,11 +81,17 @@ def test_plot_of_an_invalid_scenario_exits_2_naming_the_field(
     assert not out.exists()
 
 
-def near(path: Path, colour: str, tolerance: int = 3) -> int:
-    """Pixels of ``path`` within ``tolerance`` of ``colour`` (#rrggbb) in every channel."""
+def is_near(path: Path, colour: str, tolerance: int = 3) -> np.ndarray:
+    """Whether each pixel of ``path`` is within ``tolerance`` of ``colour`` (#rrggbb) in every
+    channel."""
     pixels = (image.imread(path)[:, :, :3] * 255).round().astype(np.int16).reshape(-1, 3)
     rgb = np.array([int(colour[i : i + 2], 16) for i in (1, 3, 5)])
-    return int((np.abs(pixels - rgb).max(axis=1) <= tolerance).sum())
+    return np.asarray(np.abs(pixels - rgb).max(axis=1) <= tolerance)
+
+
+def near(path: Path, colour: str, tolerance: int = 3) -> int:
+    """Pixels of ``path`` within ``tolerance`` of ``colour`` (#rrggbb) in every channel."""
+    return int(is_near(path, colour, tolerance).sum())
 
 
 def test_plot_draws_a_dataset_missions_currents_and_land(tmp_path: Path) -> None:
@@ -114,3 +120,107 @@ def test_plot_marks_skipped_targets(tmp_path: Path) -> None:
     marked = plot_result(tmp_path / "skipped", scenario, result)
     # Hollow grey rings, grey italic labels and a legend entry: more of the skipped grey.
     assert near(marked, "#777777", 20) > near(plain, "#777777", 20) + 20
+
+
+START = "2026-06-01T06:00:00Z"
+
+
+def tide_files(tmp_path: Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The tide mission (currents that change in time) with a start_time."""
+    from tests.map_cases import tide_case
+
+    scenario, result = tide_case()
+    scenario["start_time"] = START
+    result["summary"]["start_time"] = START
+    return scenario, result
+
+
+def test_plot_at_a_time_draws_the_current_then_and_every_vehicle(tmp_path: Path) -> None:
+    scenario, result = tide_files(tmp_path)
+    (tmp_path / "start").mkdir()
+    start = plot_result(tmp_path / "start", scenario, result)
+    (tmp_path / "at").mkdir()
+    later = plot_result(tmp_path / "at", scenario, result, "--at", "450")
+    assert image.imread(later).shape[:2] == (1200, 1600)
+    assert colours(later) > MIN_COLOURS
+    # A dot per vehicle in its colour: red pixels (V2's) where the plain picture has none.
+    assert (is_near(later, "#d62728", 10) & ~is_near(start, "#d62728", 10)).sum() > 120
+    # The same time as an RFC 3339 instant draws the same picture.
+    (tmp_path / "instant").mkdir()
+    instant = plot_result(tmp_path / "instant", scenario, result, "--at", "2026-06-01T06:07:30Z")
+    assert np.array_equal(image.imread(instant), image.imread(later))
+    # Slack water at 300 s: no arrow at all, so fewer colours than with the tide running.
+    (tmp_path / "slack").mkdir()
+    slack = plot_result(tmp_path / "slack", scenario, result, "--at", "300")
+    assert not np.array_equal(image.imread(slack), image.imread(later))
+
+
+def test_plot_at_a_time_of_a_frozen_current_places_the_vehicles(tmp_path: Path) -> None:
+    scenario, result = local_case()
+    (tmp_path / "plain").mkdir()
+    plain = plot_result(tmp_path / "plain", scenario, result)
+    (tmp_path / "at").mkdir()
+    later = plot_result(tmp_path / "at", scenario, result, "--at", "200")
+    assert (is_near(later, "#d62728", 10) & ~is_near(plain, "#d62728", 10)).sum() > 120
+
+
+def test_titles_say_when_the_picture_is() -> None:
+    from driftfleet.workers.outputs.map_layers import map_layers
+
+    from driftfleet.plot import _title
+    from tests.map_cases import tide_case
+
+    scenario, result = tide_case()
+    result["summary"]["start_time"] = START
+    assert _title(map_layers(scenario, result)) == (
+        "docs example: currents at the mission start, t = 0:00:00 (2026-06-01T06:00:00Z)"
+    )
+    assert _title(map_layers(scenario, result, at=450)) == (
+        "docs example: currents and vehicles at t = 0:07:30 (2026-06-01T06:07:30Z)"
+    )
+    frozen, plain = local_case()
+    assert _title(map_layers(frozen, plain)) == "docs example"
+    assert _title(map_layers(frozen, plain, at=61)) == "docs example: vehicles at t = 0:01:01"
+
+
+@pytest.mark.parametrize(
+    ("at", "code"),
+    [
+        ("soon", "invalid_time"),
+        ("nan", "invalid_time"),
+        ("inf", "invalid_time"),
+        ("2026-06-01T06:00:00", "invalid_time"),  # an instant needs its offset
+        ("-1", "before_start"),
+        ("2026-06-01T05:59:59Z", "before_start"),
+        ("2e9", "time_range"),
+    ],
+)
+def test_a_bad_at_is_a_named_error_before_any_solve(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], at: str, code: str
+) -> None:
+    scenario, _ = tide_files(tmp_path)
+    (tmp_path / "s.json").write_text(json.dumps(scenario))
+    out = tmp_path / "none.png"
+    assert main(["plot", str(tmp_path / "s.json"), "--at", at, "--out", str(out), "-q"]) == 2
+    assert f"error ({code}) at --at: " in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_instant_without_a_start_time_is_a_named_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scenario, _ = local_case()
+    (tmp_path / "s.json").write_text(json.dumps(scenario))
+    args = ["plot", str(tmp_path / "s.json"), "--at", "2026-06-01T06:00:00Z", "--out", "x.png"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "error (needs_start_time) at --at: " in err and "start_time" in err
+
+
+def test_at_seconds_reads_seconds_and_instants() -> None:
+    from driftfleet.plot import at_seconds
+
+    assert at_seconds("0", None) == 0.0
+    assert at_seconds("1800.5", START) == 1800.5
+    assert at_seconds("2026-06-01T07:00:00Z", START) == 3600.0
+    assert at_seconds("2026-06-01T09:00:00+02:00", START) == 3600.0

@@ -129,28 +129,53 @@
   drawGrid();
 
   // The current: an arrow per lattice node, length (in metres on the ground) and colour by
-  // speed, so arrows keep their meaning when zoomed.
-  var f = data.field;
-  if (f) {
-    var fg = L.layerGroup().addTo(map);
-    var cell = Math.min(Math.abs(f.spacing[0]) * perUnit[0], Math.abs(f.spacing[1]) * perUnit[1]);
+  // speed, so arrows keep their meaning when zoomed. A current that changes in time has
+  // frames (the lattice at a few times): the time slider redraws the arrows at its time,
+  // linear between the two frames around it, as the field itself is between its times.
+  var f = data.field, arrows = [], fg = null, cell = 0;
+  var varying = !!(f && f.frames && f.frames.length > 1);
+  function drawCurrent(u, v) {
     var span = f.speed_max - f.speed_min;
     f.points.forEach(function (p, i) {
-      var u = f.u[i], v = f.v[i], s = Math.hypot(u, v);
-      if (!(s > 0)) { return; }
+      var s = Math.hypot(u[i], v[i]), line = arrows[i];
+      if (!(s > 0)) {  // slack water: no arrow
+        if (line && fg.hasLayer(line)) { fg.removeLayer(line); }
+        return;
+      }
       var len = 0.85 * cell * (f.speed_max > 0 ? s / f.speed_max : 0);
-      var ux = u / s, uy = v / s, h = 0.35 * len;
+      var ux = u[i] / s, uy = v[i] / s, h = 0.35 * len;
       function at(along, side) {  // metres along the arrow and to its left -> map point
         return ll([p[0] + (ux * along - uy * side) / perUnit[0],
                    p[1] + (uy * along + ux * side) / perUnit[1]]);
       }
       var tip = at(len / 2, 0);
-      L.polyline([[at(-len / 2, 0), tip], [at(len / 2 - h, 0.5 * h), tip,
-                   at(len / 2 - h, -0.5 * h)]],
-                  { pane: "field", color: viridis(span > 0 ? (s - f.speed_min) / span : 0.5),
-                    weight: 1.6, opacity: 1, interactive: false, className: "current-arrow" })
-        .addTo(fg);
+      var shape = [[at(-len / 2, 0), tip],
+                   [at(len / 2 - h, 0.5 * h), tip, at(len / 2 - h, -0.5 * h)]];
+      var colour = viridis(span > 0 ? (s - f.speed_min) / span : 0.5);
+      if (!line) {
+        arrows[i] = L.polyline(shape, { pane: "field", color: colour, weight: 1.6, opacity: 1,
+                                        interactive: false, className: "current-arrow" }).addTo(fg);
+        return;
+      }
+      line.setLatLngs(shape);
+      line.setStyle({ color: colour });
+      if (!fg.hasLayer(line)) { fg.addLayer(line); }
     });
+  }
+  function currentAt(t) {
+    // The frames' current at t: linear between the two frames around it, held outside.
+    var times = f.times, k = 0;
+    while (k < times.length - 1 && times[k + 1] <= t) { k++; }
+    var a = f.frames[k];
+    if (k === times.length - 1 || t <= times[0]) { return [a.u, a.v]; }
+    var b = f.frames[k + 1], w = (t - times[k]) / (times[k + 1] - times[k]);
+    var mix = function (x, y) { return x.map(function (xi, i) { return xi + w * (y[i] - xi); }); };
+    return [mix(a.u, b.u), mix(a.v, b.v)];
+  }
+  if (f) {
+    fg = L.layerGroup().addTo(map);
+    cell = Math.min(Math.abs(f.spacing[0]) * perUnit[0], Math.abs(f.spacing[1]) * perUnit[1]);
+    drawCurrent(f.u, f.v);
   }
 
   // Dataset land and obstacles: each polygon's rings together, so holes stay open.
@@ -317,16 +342,28 @@
     if (!pinned) { highlight(null); }
   });
 
-  // Time: where every vehicle is t seconds after the start, from its per-waypoint ETAs.
-  var timed = data.routes.filter(function (r) { return r.etas && r.coordinates.length > 1; });
-  if (timed.length) {
+  // Time: where every vehicle is t seconds after the start, along its track (its waypoints
+  // at their ETAs and its stays at targets; workers/outputs/map_time.py builds it), and the
+  // current then when it changes in time.
+  function positionAt(track, t) {
+    // Linear between the last entry at or before t and the next; held outside the track.
+    var times = track.times, pts = track.points, k = -1;
+    while (k < times.length - 1 && times[k + 1] <= t) { k++; }
+    if (k < 0) { return pts[0]; }
+    if (k === times.length - 1) { return pts[k]; }
+    var w = (t - times[k]) / (times[k + 1] - times[k]), a = pts[k], b = pts[k + 1];
+    return [a[0] + w * (b[0] - a[0]), a[1] + w * (b[1] - a[1])];
+  }
+  var timed = data.routes.filter(function (r) { return r.track && r.coordinates.length > 1; });
+  if (timed.length || varying) {
     html("h2", "Time", legend);
-    var end = Math.max.apply(null, timed.map(function (r) {
-      return r.etas.filter(function (x) { return x !== null; }).slice(-1)[0] || 0;
-    }));
+    var end = Math.max.apply(null, [0].concat(timed.map(function (r) {
+      return r.track.times[r.track.times.length - 1];
+    }), varying ? [f.times[f.times.length - 1]] : []));
     var slider = html("input", null, legend);
     slider.type = "range"; slider.id = "time"; slider.min = 0; slider.max = Math.ceil(end);
     slider.step = Math.max(1, Math.round(end / 1000)); slider.value = 0;
+    slider.setAttribute("aria-label", "time after the mission start (s)");
     var now = html("div", null, legend, "hint");
     now.id = "time-now";
     var dots = {};
@@ -338,14 +375,13 @@
     var place = function (t) {
       now.textContent = "t = " + when(t);
       timed.forEach(function (r) {
-        var c = r.coordinates, k = 1, eta = r.etas;
-        while (k < c.length - 1 && (eta[k] === null || eta[k] < t)) { k++; }
-        var a = eta[k - 1] || 0, b = eta[k] === null ? a : eta[k];
-        var w = b > a ? Math.min(1, Math.max(0, (t - a) / (b - a))) : 1;
-        dots[r.vehicle].setLatLng(ll([c[k - 1][0] + w * (c[k][0] - c[k - 1][0]),
-                                      c[k - 1][1] + w * (c[k][1] - c[k - 1][1])]));
+        dots[r.vehicle].setLatLng(ll(positionAt(r.track, t)));
         if (!map.hasLayer(dots[r.vehicle])) { dots[r.vehicle].addTo(map); }
       });
+      if (varying) {
+        var uv = currentAt(t);
+        drawCurrent(uv[0], uv[1]);
+      }
     };
     slider.addEventListener("input", function () { place(Number(slider.value)); });
     place(0);
@@ -359,6 +395,12 @@
     var ticks = html("div", null, legend, "speed-ticks");
     html("span", fixed(f.speed_min, 3), ticks); html("span", "speed (m/s)", ticks);
     html("span", fixed(f.speed_max, 3), ticks);
+    if (varying) {
+      var note = html("div", "Changes in time: drawn at the slider's time (" + f.frames.length +
+                      " frames from " + clock(f.times[0]) + " to " +
+                      clock(f.times[f.times.length - 1]) + ", linear between).", legend, "hint");
+      note.id = "current-frames";
+    }
   } else {
     html("div", data.field_note || "none", legend, "hint");
   }

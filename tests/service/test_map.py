@@ -58,6 +58,19 @@ def test_map_of_a_finished_job_is_a_self_contained_page(client: TestClient) -> N
     assert data["field"] is not None and data["obstacles"]
 
 
+def test_map_of_a_job_in_a_changing_current_carries_its_frames(client: TestClient) -> None:
+    from tests.map_cases import tide_scenario
+
+    job = client.post("/v1/jobs", json={"scenario": tide_scenario()}).json()
+    assert wait_status(client, job["id"])["status"] == "succeeded"
+    data = embedded_data(client.get(f"/v1/jobs/{job['id']}/map").text)
+    assert data["time_dependent"] is True
+    field = data["field"]
+    assert field["times"][:3] == [0.0, 300.0, 600.0] and len(field["frames"]) == 4
+    assert [set(f["u"]) for f in field["frames"][:3]] == [{0.3}, {0.0}, {-0.3}]
+    assert all(r["track"] for r in data["routes"] if len(r["coordinates"]) > 1)
+
+
 def test_map_is_404_for_unknown_jobs_and_409_for_failed_ones(client: TestClient) -> None:
     assert client.get("/v1/jobs/nope/map").status_code == 404
     scenario = small_scenario()

@@ -38,7 +38,13 @@ from starlette.routing import Route
 
 from tests.clients.servers import LiveServer
 from tests.conftest import small_scenario
-from tests.map_cases import GULF_CURRENTS, dataset_case, dataset_scenario, geographic_case
+from tests.map_cases import (
+    GULF_CURRENTS,
+    dataset_case,
+    dataset_scenario,
+    geographic_case,
+    tide_case,
+)
 
 BROWSER_TIMEOUT_S = 90
 JOB_TIMEOUT_S = 120
@@ -209,6 +215,7 @@ def test_map_script_runs_to_the_end(map_url: str, tmp_path: Path) -> None:
     assert dom.count("leaflet-tooltip target-label") == 4
     assert "T2 A·B" in dom and "objective" in dom
     assert dom.count('class="current-arrow"') == 21 * 21  # the paper field, every node
+    assert 'id="time"' in dom and 'id="current-frames"' not in dom  # a current fixed in time
     # A scale bar, in metres: a local result is drawn on L.CRS.Simple, one unit a metre.
     scale = re.search(r'leaflet-control-scale-line"[^>]*>([^<]+)<', dom)
     assert scale and re.fullmatch(r"\d+ k?m", scale.group(1)), scale
@@ -362,6 +369,67 @@ def test_pan_zoom_scale_and_time_work_under_the_pages_policy(tmp_path: Path) -> 
     h, m, s = map(int, re.search(r'data-time="t = (\d+):(\d\d):(\d\d)"', dom).groups())
     assert abs(3600 * h + 60 * m + s - last) <= max(1, last / 1000)
     assert dom.count('class="vehicle-now"') == sum(1 for r in layers["routes"] if r.get("etas"))
+
+
+SLIDE = """
+(function () {
+  var map = window.driftfleetMap, slider = document.getElementById("time"), seen = {};
+  function look(t) {
+    slider.value = String(t);
+    slider.dispatchEvent(new Event("input"));
+    var arrows = 0, east = 0, dots = {};
+    map.eachLayer(function (layer) {
+      var o = layer.options || {};
+      if (o.className === "current-arrow") {
+        var shaft = layer.getLatLngs()[0];
+        arrows++; east += shaft[1].lng - shaft[0].lng;
+      }
+      if (o.className === "vehicle-now") {
+        var p = layer.getLatLng(); dots[o.fillColor] = [p.lng, p.lat];
+      }
+    });
+    seen[t] = {arrows: arrows, east: east, dots: dots,
+               now: document.getElementById("time-now").textContent};
+  }
+  setTimeout(function () {
+    [0, 150, 300, 450, 1000].forEach(look);
+    document.body.setAttribute("data-seen", JSON.stringify(seen));
+    document.body.setAttribute("data-done", "true");
+  }, 300);
+})();
+"""
+"""Moves the time slider through the tide (east, half, slack, half west, west) and records the
+arrows on the map and every vehicle's dot at each time."""
+
+
+def test_the_time_slider_moves_the_tide_and_the_vehicles(tmp_path: Path) -> None:
+    from driftfleet.workers.outputs.map_time import position_at
+
+    scenario, result = tide_case()
+    layers = map_layers(scenario, result)
+    live = serve_pages({"/map": driven(*map_page(layers), SLIDE)})
+    try:
+        run = browse(live.url + "/map", tmp_path, "--dump-dom")
+    finally:
+        live.stop()
+    dom = run.stdout
+    assert 'data-done="true"' in dom and not console_problems(run), console_problems(run)
+    assert 'id="current-frames"' in dom and "4 frames from 0:00:00" in dom
+    seen = state(dom, "seen")
+    arrows = {int(t): (v["arrows"], v["east"]) for t, v in seen.items()}
+    assert arrows[0][0] == arrows[150][0] == arrows[450][0] == arrows[1000][0] == 21 * 21
+    assert arrows[300][0] == 0  # slack water: no arrow
+    assert arrows[0][1] > 0 and arrows[150][1] == pytest.approx(arrows[0][1] / 2, rel=1e-3)
+    assert arrows[450][1] == pytest.approx(-arrows[150][1], rel=1e-3)
+    assert arrows[1000][1] == pytest.approx(-arrows[0][1], rel=1e-3)
+    assert seen["450"]["now"] == "t = 0:07:30"
+    moving = [r for r in layers["routes"] if r["track"] and len(r["coordinates"]) > 1]
+    for t, v in seen.items():
+        assert len(v["dots"]) == len(moving)
+        for r in moving:
+            expected = position_at(r["track"], r["coordinates"][0], float(t))
+            assert v["dots"][r["colour"]] == pytest.approx(expected, abs=1e-6), (t, r["vehicle"])
+    assert seen["0"]["dots"] != seen["450"]["dots"]
 
 
 def test_a_basemap_setting_draws_tiles_from_that_host_only(tmp_path: Path) -> None:

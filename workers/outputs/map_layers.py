@@ -25,6 +25,8 @@ from driftfleet.schemas.scenario import DatasetField, PlanningInputs
 from driftfleet.workers.errors import MissionError
 from driftfleet.workers.geo import frames, world
 from driftfleet.workers.geo.datasets import DatasetStore
+from driftfleet.workers.outputs import map_time
+from driftfleet.workers.planning import TimeVaryingField
 from pydantic import ValidationError
 
 GEOGRAPHIC = "EPSG:4326"
@@ -181,72 +183,110 @@ def _east_north(planning_frame: Any, lonlat: np.ndarray, uv: np.ndarray) -> np.n
     return np.linalg.solve(basis, uv[:, :, None])[:, :, 0]
 
 
-def _sample_field(
-    scenario: dict[str, Any],
+def _field_samples(
     inputs: PlanningInputs,
     grid: np.ndarray,
     frame: Frame,
     datasets: DatasetStore | None,
-) -> np.ndarray | None:
-    """The current (east, north m/s; NaN on land) at ``grid`` points of the scenario's frame."""
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The current (east, north m/s; NaN on land) at ``grid`` points of the scenario's frame
+    at each of the field's own times: ``(knots, values)``, ``values[k]`` of shape (points, 2)
+    holding at ``knots[k]`` s after the mission start. A current that does not change has one
+    knot, 0."""
     geographic = inputs.crs == GEOGRAPHIC
     data = inputs.field
     if isinstance(data, DatasetField):
         if inputs.frame is None:  # the schemas refuse this; nothing to place the file on
             return None
         try:
-            found = frames.dataset_slice(inputs, datasets)
+            series = frames.dataset_series(inputs, datasets)
+            found = series.first if series is not None else frames.dataset_slice(inputs, datasets)
         except MissionError:  # the dataset expired since the job ran: draw the rest
             return None
         assert found is not None
+        slices, seconds = (series.slices, series.seconds) if series else ((found,), (0.0,))
         # Datasets are east/north on lon/lat nodes: sample them where the map puts each point,
-        # and leave out the points the planner calls land (nearest node without a value).
+        # and leave out the points the planner calls land (nearest node without a value; the
+        # first step holds the land of every step).
         lonlat = frame(grid)
-        current = found.sample(lonlat, land_still=False)
-        current[found.is_land(lonlat)] = np.nan
-        return current
+        land = found.is_land(lonlat)
+        values = []
+        for step in slices:
+            current = step.sample(lonlat, land_still=False)
+            current[land] = np.nan
+            values.append(current)
+        return np.asarray(seconds, dtype=float), np.stack(values)
+    field = world.planning_spec(inputs, datasets).field
+    knots, fields = (
+        (field.times, field.frames) if isinstance(field, TimeVaryingField) else ((0.0,), (field,))
+    )
     if geographic and data.kind != "uniform":
         # Linear and grid fields of a lon/lat scenario live in the planner's projected metres.
         planning_frame = inputs.frame
         assert planning_frame is not None
-        field = world.planning_spec(inputs).field
-        return _east_north(planning_frame, grid, field.sample(planning_frame.to_local(grid)))
-    return np.asarray(world.planning_spec(inputs, datasets).field.sample(grid), dtype=float)
+        local = planning_frame.to_local(grid)
+        values = [_east_north(planning_frame, grid, f.sample(local)) for f in fields]
+    else:
+        values = [np.asarray(f.sample(grid), dtype=float) for f in fields]
+    return np.asarray(knots, dtype=float), np.stack(values)
 
 
 def _field_lattice(
-    scenario: dict[str, Any], frame: Frame, datasets: DatasetStore | None = None
+    scenario: dict[str, Any],
+    frame: Frame,
+    datasets: DatasetStore | None = None,
+    end: float = 0.0,
+    at: float | None = None,
 ) -> dict[str, Any] | None:
     """The current at the nodes of a coarse lattice over the region, or None if not drawable
-    (caller-given travel times, or a dataset no longer stored)."""
+    (caller-given travel times, or a dataset no longer stored).
+
+    ``u``/``v`` are the current at ``at`` (the mission start without it). A current that
+    changes in time also gets ``times`` and ``frames`` (`map_time.frame_times` over [0,
+    ``end``], the mission's latest finish) and ``t``, the time of ``u``/``v``; its speed scale
+    spans every frame, so colours and lengths compare across times."""
     if not scenario.get("field") or scenario.get("cost_matrix") is not None:
         return None
     inputs = _planning_inputs(scenario)
     if inputs is None:
         return None
     grid, nx, _ = _lattice(scenario["region"])
-    current = _sample_field(scenario, inputs, grid, frame, datasets)
-    if current is None:
+    samples = _field_samples(inputs, grid, frame, datasets)
+    if samples is None:
         return None
+    knots, values = samples
+    varying = len(knots) > 1
+    times = map_time.frame_times(knots.tolist(), end) if varying else []
+    shown = map_time.interpolate(knots, values, 0.0 if at is None else at)
+    series = [map_time.interpolate(knots, values, t) for t in times]
     grid = frame(grid)
-    water = np.isfinite(current).all(axis=1)
+    water = np.isfinite(shown).all(axis=1)
     if not water.any():
         return None
-    speed = np.hypot(current[water, 0], current[water, 1])
-    top = float(speed.max())
+    speeds = [np.hypot(c[water, 0], c[water, 1]) for c in [shown, *series]]
+    top = max(float(s.max()) for s in speeds)
+    low = min(float(s.min()) for s in speeds)
     # One speed everywhere (a uniform current): scale the colours from calm water up to it.
-    bottom = float(speed.min()) if top - float(speed.min()) > 1e-9 * max(top, 1.0) else 0.0
+    bottom = low if top - low > 1e-9 * max(top, 1.0) else 0.0
     # Affine frames keep the lattice regular: its steps in the map's units.
     spacing = [float(grid[1, 0] - grid[0, 0]), float(grid[nx, 1] - grid[0, 1])]
-    grid, current = grid[water], current[water]
-    return {
-        "points": grid.round(6).tolist(),
-        "u": current[:, 0].round(6).tolist(),
-        "v": current[:, 1].round(6).tolist(),
+    out: dict[str, Any] = {
+        "points": grid[water].round(6).tolist(),
+        "u": shown[water, 0].round(6).tolist(),
+        "v": shown[water, 1].round(6).tolist(),
         "speed_min": bottom,
         "speed_max": top,
         "spacing": spacing,
     }
+    if varying:
+        digits = map_time.FRAME_DIGITS
+        out["t"] = 0.0 if at is None else float(at)
+        out["times"] = [round(t, 3) for t in times]
+        out["frames"] = [
+            {"u": c[water, 0].round(digits).tolist(), "v": c[water, 1].round(digits).tolist()}
+            for c in series
+        ]
+    return out
 
 
 def _land(
@@ -319,7 +359,7 @@ def _stops(properties: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def _waypoint_etas(properties: dict[str, Any], points: int) -> list[float | None] | None:
-    """The time at each coordinate of a route (s after the start), for a time slider."""
+    """The time at each coordinate of a route (s after the start)."""
     eta = properties.get("eta")
     if not eta or len(eta) != points:
         return None
@@ -378,7 +418,10 @@ LEGEND_FIGURES = (
 
 
 def map_layers(
-    scenario: dict[str, Any], result: dict[str, Any], datasets: DatasetStore | None = None
+    scenario: dict[str, Any],
+    result: dict[str, Any],
+    datasets: DatasetStore | None = None,
+    at: float | None = None,
 ) -> dict[str, Any]:
     """The layers of a job's map from its scenario (wire dict) and result FeatureCollection.
 
@@ -392,12 +435,17 @@ def map_layers(
         Where a ``dataset`` field's file is (the job's store): its currents and land are drawn
         from the same slice the planner used. Without it (or once the dataset expired) the map
         leaves the field and land out rather than guessing.
+    at : float, optional
+        A time (s after the mission start): the field's ``u``/``v`` are the current then, and
+        ``at`` gives every vehicle's position then (`map_time.position_at`).
 
     Returns
     -------
     dict
-        JSON-able layers: ``extent``, ``field``, ``obstacles``, ``land``, ``routes``,
-        ``targets``, ``legend`` and the frame's ``crs``, ``axes`` and ``aspect``.
+        JSON-able layers: ``extent``, ``field``, ``obstacles``, ``land``, ``routes`` (each
+        with its ``track`` in time), ``targets``, ``legend``, the frame's ``crs``, ``axes``
+        and ``aspect``, ``time_dependent`` (the current changes in time: the field has
+        ``frames``) and, with ``at``, ``at``.
     """
     summary = result.get("summary", {})
     skipped = set(summary.get("skipped") or [])
@@ -424,6 +472,7 @@ def map_layers(
                     "travel_time": float(p.get("travel_time", 0.0)),
                     "stops": _stops(p),
                     "etas": _waypoint_etas(p, len(line)),
+                    "track": map_time.track(p, line),
                 }
             )
         elif p.get("role") == "target":
@@ -444,7 +493,8 @@ def map_layers(
     if geographic:
         mid_lat = 0.5 * (extent[1] + extent[3])
     land, land_is = _land(scenario, extent, datasets, geographic)
-    field = _field_lattice(scenario, frame, datasets) if frame else None
+    end = map_time.finish([r["track"] for r in routes])
+    field = _field_lattice(scenario, frame, datasets, end, at) if frame else None
     listed = {t["id"] for t in targets}
     for t in scenario.get("targets", []):
         # A skipped target the result leaves out is still drawn (where the scenario put it).
@@ -458,7 +508,7 @@ def map_layers(
                     "skipped": True,
                 }
             )
-    return {
+    layers = {
         "name": scenario.get("name"),
         "crs": crs,
         "axes": (
@@ -478,4 +528,18 @@ def map_layers(
         "targets": targets,
         "legend": {k: summary.get(k) for k in LEGEND_FIGURES},
         "skipped": sorted(skipped),
+        "time_dependent": bool(summary.get("time_dependent")) or bool(field and "frames" in field),
     }
+    if at is not None:
+        layers["at"] = {
+            "t": float(at),
+            "positions": [
+                {
+                    "vehicle": r["vehicle"],
+                    "colour": r["colour"],
+                    "position": map_time.position_at(r["track"], r["coordinates"][0], at),
+                }
+                for r in routes
+            ],
+        }
+    return layers
