@@ -128,7 +128,8 @@ def map_page(layers: dict[str, Any], tiles: dict[str, str] | None = None) -> tup
             "description": "A self-contained HTML page on Leaflet (pan, zoom, scale bar; no "
             "external requests unless DRIFTFLEET_MAP_TILE_URL sets a basemap): the current "
             "field, obstacles and dataset land, every route with its direction and ETAs, "
-            "targets with ids and demands (skipped ones marked), a time slider, and a legend "
+            "targets with ids and demands (skipped ones marked), a time slider (the vehicles, "
+            "and a current that changes in time, at the chosen time), and a legend "
             "with objective, bound and q",
         },
         # Errors are JSON (ErrorResponse), not the page's text/html.

@@ -3,7 +3,8 @@
 The HTML map (`service/routes/maps.py` + `service/static/map.js`, on Leaflet) and the
 matplotlib plot (`driftfleet/plot.py`) draw exactly these layers, so the two cannot show
 different things: the current field sampled on a coarse lattice (a dataset field through the
-job's dataset store, as the planner read it), obstacles and dataset land as polygon rings,
+job's dataset store, as the planner read it; a current that changes in time at several times,
+`map_time`), obstacles and dataset land as polygon rings,
 every route with its colour, its per-waypoint ETAs and the ETA at each target it visits, the
 targets with their demands (skipped optional targets marked), and the legend's figures
 (objective, bound, q).
