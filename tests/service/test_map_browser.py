@@ -12,6 +12,7 @@ to the app's own policy: the page is exercised under its real CSP.
 from __future__ import annotations
 
 import base64
+import copy
 import hashlib
 import json
 import re
@@ -430,6 +431,35 @@ def test_the_time_slider_moves_the_tide_and_the_vehicles(tmp_path: Path) -> None
             expected = position_at(r["track"], r["coordinates"][0], float(t))
             assert v["dots"][r["colour"]] == pytest.approx(expected, abs=1e-6), (t, r["vehicle"])
     assert seen["0"]["dots"] != seen["450"]["dots"]
+
+
+END = """
+setTimeout(function () {
+  var slider = document.getElementById("time");
+  slider.value = slider.max;
+  slider.dispatchEvent(new Event("input"));
+  document.body.setAttribute("data-done", "true");
+}, 200);
+"""
+
+
+def test_a_dataset_read_in_time_redraws_its_lon_lat_arrows(tmp_path: Path) -> None:
+    scenario, result, store = dataset_case()
+    varying = copy.deepcopy(scenario)
+    varying["field"]["time"] = "varying"
+    varying["start_time"] = "2024-06-01T12:00:00Z"
+    layers = map_layers(varying, result, store)
+    assert len(layers["field"]["frames"]) == 3
+    live = serve_pages({"/map": driven(*map_page(layers), END)})
+    try:
+        run = browse(live.url + "/map", tmp_path, "--dump-dom")
+    finally:
+        live.stop()
+    dom = run.stdout
+    assert 'data-done="true"' in dom and not console_problems(run), console_problems(run)
+    assert "3 frames from 0:00:00" in dom and "EPSG:4326 (lon/lat)" in dom
+    assert dom.count('class="current-arrow"') > 100  # the last frame's, on the water
+    assert len(re.findall(r'<path class="land"', dom)) >= 2
 
 
 def test_a_basemap_setting_draws_tiles_from_that_host_only(tmp_path: Path) -> None:
