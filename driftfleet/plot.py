@@ -115,16 +115,17 @@ def _utc(instant: datetime) -> str:
 
 
 def _title(layers: dict[str, Any]) -> str:
-    """The scenario's name, and at which time the picture is when time matters."""
+    """The scenario's name, and on a second line at which time the picture is when time
+    matters (a long name leaves no room for it on one)."""
     name = layers.get("name") or "driftfleet job"
     start = layers["legend"].get("start_time")
     at = layers.get("at")
     varying = bool(layers.get("time_dependent")) and layers.get("field") is not None
     if at is not None:
         what = "currents and vehicles" if varying else "vehicles"
-        return f"{name}: {what} at {_when(at['t'], start)}"
+        return f"{name}\n{what} at {_when(at['t'], start)}"
     if varying:
-        return f"{name}: currents at the mission start, {_when(0.0, start)}"
+        return f"{name}\ncurrents at the mission start, {_when(0.0, start)}"
     return name
 
 

@@ -173,14 +173,14 @@ def test_titles_say_when_the_picture_is() -> None:
     scenario, result = tide_case()
     result["summary"]["start_time"] = START
     assert _title(map_layers(scenario, result)) == (
-        "docs example: currents at the mission start, t = 0:00:00 (2026-06-01T06:00:00Z)"
+        "docs example\ncurrents at the mission start, t = 0:00:00 (2026-06-01T06:00:00Z)"
     )
     assert _title(map_layers(scenario, result, at=450)) == (
-        "docs example: currents and vehicles at t = 0:07:30 (2026-06-01T06:07:30Z)"
+        "docs example\ncurrents and vehicles at t = 0:07:30 (2026-06-01T06:07:30Z)"
     )
     frozen, plain = local_case()
     assert _title(map_layers(frozen, plain)) == "docs example"
-    assert _title(map_layers(frozen, plain, at=61)) == "docs example: vehicles at t = 0:01:01"
+    assert _title(map_layers(frozen, plain, at=61)) == "docs example\nvehicles at t = 0:01:01"
 
 
 @pytest.mark.parametrize(
