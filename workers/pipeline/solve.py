@@ -8,7 +8,13 @@ from typing import Any
 import numpy as np
 from driftfleet.schemas.jobs import JobRequest
 from driftfleet.workers import assignment
-from driftfleet.workers.errors import InvalidInputError, UnreachableError, issues_message
+from driftfleet.workers.errors import (
+    AssignmentError,
+    InfeasibleError,
+    InvalidInputError,
+    UnreachableError,
+    issues_message,
+)
 from driftfleet.workers.mission import Mission
 from driftfleet.workers.outputs import scenario_layers
 from driftfleet.workers.pipeline.context import COST_MATRIX_SHARE, Context, PlanStats
@@ -18,7 +24,13 @@ from driftfleet.workers.pipeline.matrix import plan
 from driftfleet.workers.pipeline.problem import explain_unreachable, problem_of
 from driftfleet.workers.pipeline.result import collection, summary
 from driftfleet.workers.pipeline.route_legs import route_legs
-from driftfleet.workers.pipeline.time_plan import TimePlan, flown, plan_in_time, refine
+from driftfleet.workers.pipeline.time_plan import (
+    TimePlan,
+    flown,
+    plan_in_time,
+    refine,
+    sampled_where_flown,
+)
 from pydantic import ValidationError
 
 
@@ -67,6 +79,25 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
     started = time.perf_counter()
     final, replayed = flown(mission, plan, solution.routes, request.objective)
+    for _ in range(REPAIRS):
+        if _holds(final, solution.routes):
+            break
+        # The replay misses a window or an endurance the sampled functions just met: sample
+        # every source exactly where the flown plan left it, and assign again on that.
+        plan = sampled_where_flown(mission, plan, replayed, ctx)
+        planning_s += time.perf_counter() - started
+        problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
+        started = time.perf_counter()
+        final, replayed = flown(mission, plan, solution.routes, request.objective)
+    try:
+        assignment.check_routes(final, solution.routes)
+    except AssignmentError as exc:
+        raise InfeasibleError(
+            f"{exc.message} when the plan is flown in the moving field: it met the windows "
+            f"and endurances on the sampled travel times, but not on the legs replayed at "
+            f"their real departures ({REPAIRS} re-plans sampled exactly where it sets off)",
+            exc.path,
+        ) from None
     # Planning time: the lines, their refinement and the replay; assignment: both rounds.
     stats.seconds = planning_s + time.perf_counter() - started
     stats.fields_computed = plan.lines_computed
@@ -92,6 +123,19 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     ctx.progress(1.0)
     result = collection(mission, final, replayed.legs, solution.routes, summary_)
     return scenario_layers.complete(result, request.scenario, ctx.datasets)
+
+
+REPAIRS = 2
+"""Times a plan in time is assigned again when its replay breaks a window or an endurance."""
+
+
+def _holds(problem: assignment.Problem, routes: tuple[tuple[int, ...], ...]) -> bool:
+    """Whether ``routes`` meet every window and endurance of ``problem`` (the replayed one)."""
+    try:
+        assignment.check_routes(problem, routes)
+    except AssignmentError:
+        return False
+    return True
 
 
 def _assign_in_time(

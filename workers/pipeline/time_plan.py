@@ -517,3 +517,16 @@ def flown(
     exact = with_replayed(functions, done.exact, done.exact_ends)
     final = problem_of(mission, exact.lower(), exact.lower_end(), objective, exact)
     return final, done
+
+
+def sampled_where_flown(mission: Mission, plan: TimePlan, flight: Replay, ctx: Context) -> TimePlan:
+    """``plan`` with one more departure per source: when the replayed plan ``flight`` set
+    off from it (sources it left alone get one between their samples). Planned exactly as
+    the replay, so the functions then give the flown plan's own times at its departures."""
+    n, m = mission.n, mission.m
+    off = np.full(n + m, np.nan)
+    for (_, i, _), (_, set_off, _) in flight.exact.items():
+        off[i] = set_off
+    for (_, j), (_, set_off, _) in flight.exact_ends.items():
+        off[j] = set_off if not np.isfinite(off[j]) else off[j]
+    return _sampled(mission, plan, off, 0.0, 1, ctx, (COST_MATRIX_SHARE, COST_MATRIX_SHARE))
