@@ -401,14 +401,16 @@ def _arrival_at(
 def _chain_from(pts, eta, i0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack):
     """Arrival at the last waypoint when the vehicle is at waypoint ``i0`` at ``eta[i0]`` and
     holds each straight segment after it; ``eta`` is filled in from ``i0`` on. ``inf`` when a
-    segment is blocked or infeasible."""
+    segment is blocked or infeasible, and then the last ETA too (callers read it)."""
     t = eta[i0]
     for i in range(i0, pts.shape[0] - 1):
         ax, ay, bx, by = pts[i, 0], pts[i, 1], pts[i + 1, 0], pts[i + 1, 1]
         if not _clear(ax, ay, bx, by, blocked, csum, ox, oy, cell, stack):
+            eta[pts.shape[0] - 1] = np.inf
             return np.inf
         t += _segment_time_t(ax, ay, bx, by, t, kind, prm, uu, vv, ft, dt, speed, cell)
         if t == np.inf:
+            eta[pts.shape[0] - 1] = np.inf
             return np.inf
         eta[i + 1] = t
     return t
