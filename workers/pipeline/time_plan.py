@@ -207,8 +207,15 @@ def _horizon(mission: Mission, times: np.ndarray, ends: np.ndarray, objective: s
         solution = assignment.solve(problem, "greedy")
         finish = float(solution.makespan)
     except (AssignmentError, InfeasibleError, PlanningError, UnreachableError):
-        cheapest = np.where(np.isfinite(times[0]), times[0], np.nan)
-        legs = np.nan_to_num(np.nanmin(cheapest, axis=(0, 1)), nan=0.0)
+        into = np.where(np.isfinite(times[0]), times[0], np.nan)
+        n = into.shape[-1]
+        into[:, np.arange(n), np.arange(n)] = np.nan  # a target's leg to itself is no way in
+        if np.isnan(into).all(axis=(0, 1)).any():
+            # A target no leg reaches at the start (a current faster than the vehicles)
+            # may open up later, the vehicle holding station until then: sample the whole
+            # time the current changes.
+            return math.inf
+        legs = np.nanmin(into, axis=(0, 1))
         work = float(legs.sum() + mission.service.sum())
         finish = float(mission.release.max(initial=0.0)) + work / max(1, mission.m)
     return HORIZON_MARGIN * max(finish, 1.0)
@@ -281,12 +288,19 @@ def _timed(
 ) -> tuple[planning.Route, float]:
     """The leg searched at ``ready`` and, when the functions say holding station pays, at
     ``set_off``: the earlier arrival, with the hold drawn as a stationary first waypoint.
-    Returns the route (its ``eta`` from ``ready``) and its set-off time."""
-    leg = route_in_time(planner, start, ready, end)
+    Returns the route (its ``eta`` from ``ready``) and its set-off time. A leg the current
+    closes at ``ready`` (the functions hold station for a later sample) is the held one."""
+    try:
+        leg: planning.Route | None = route_in_time(planner, start, ready, end)
+    except PlanningError:
+        if set_off <= ready:
+            raise
+        leg = None
     if set_off > ready:
         later = route_in_time(planner, start, set_off, end)
-        if set_off + later.travel_time < ready + leg.travel_time:
+        if leg is None or set_off + later.travel_time < ready + leg.travel_time:
             return held(later, set_off - ready), set_off
+    assert leg is not None
     return leg, ready
 
 
