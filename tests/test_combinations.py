@@ -29,6 +29,7 @@ from fastapi.testclient import TestClient
 
 from driftfleet.plot import draw
 from tests.export_checks import assert_valid_gpx, assert_valid_qgc_plan
+from tests.helpers.covering import pairwise
 from tests.helpers.processes import ROOT, wait_status
 
 FRAMES = ("local", "origin", "EPSG:4326")
@@ -64,30 +65,8 @@ class Case(NamedTuple):
         return "-".join(self)
 
 
-def pairwise(factors: tuple[tuple[str, ...], ...]) -> list[Case]:
-    """A greedy pairwise covering array: cases from the full product, each chosen to cover
-    the most value pairs not yet covered (ties: the product's order), until all are."""
-    product = list(itertools.product(*factors))
-    pairs = {
-        (i, a, j, b)
-        for i, j in itertools.combinations(range(len(factors)), 2)
-        for a in factors[i]
-        for b in factors[j]
-    }
-
-    def covers(case: tuple[str, ...]) -> set[tuple[int, str, int, str]]:
-        return {(i, case[i], j, case[j]) for i, j in itertools.combinations(range(len(case)), 2)}
-
-    chosen: list[Case] = []
-    while pairs:
-        best = max(product, key=lambda c: len(covers(c) & pairs))
-        pairs -= covers(best)
-        chosen.append(Case(*best))
-    return chosen
-
-
 CASES = [
-    *pairwise(FACTORS),
+    *(Case(*c) for c in pairwise(FACTORS)),
     # Recovery points in every frame, beyond what the pairs ask.
     Case("EPSG:4326", "uniform", "ends", "greedy", "qgc"),
     Case("origin", "uniform", "ends", "dtaa", "gpx"),

@@ -1,0 +1,168 @@
+"""Where a current that changes in time meets the planner's edges: a current that becomes
+faster than the vehicle for a while (a tide race), so a leg is closed at some departures and
+open at others, and the vehicle must hold station until it opens.
+
+Each test here failed before its fix: a leg closed by the current timed as a negative or
+garbage number, a mission whose targets are all closed at the start sampled over its first
+second only (and so refused as unreachable), a leg held for a later departure replayed at
+its closed ready time (and so refused)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from driftfleet.workers.errors import MissionError, PlanningError
+from driftfleet.workers.planning import PlanningSpec, Region, TimeVaryingField, UniformField
+from driftfleet.workers.planning.planner import build_planner
+from driftfleet.workers.planning.time_search import lines_in_time, route_in_time
+
+import driftfleet
+
+RACE_TIMES = (0.0, 600.0, 660.0, 1500.0, 1560.0)
+RACE = ((0.0, 0.0), (0.0, 0.0), (-1.5, 0.0), (-1.5, 0.0), (0.3, 0.0))
+"""Slack water for 600 s, then 1.5 m/s westward (faster than the 1 m/s vehicle) from 660 s
+to 1500 s, then 0.3 m/s eastward from 1560 s on."""
+
+
+def race() -> TimeVaryingField:
+    return TimeVaryingField(RACE_TIMES, tuple(UniformField(v) for v in RACE))
+
+
+@pytest.mark.parametrize("planner", ["anyangle", "stencil"])
+def test_a_leg_the_current_closes_is_unreachable_never_negative(planner: str) -> None:
+    spec = PlanningSpec(Region(0, 0, 2000, 2000), 100.0, 16, race(), planner=planner)
+    p = build_planner(spec, 1.0)
+    start, end = np.array([800.0, 1000.0]), np.array([1800.0, 1000.0])
+    departs = np.linspace(0.0, 1700.0, 35)
+    got = lines_in_time(p, np.repeat(start[None], len(departs), 0), departs, end[None])[:, 0]
+    assert ((got > 0) | (got == np.inf)).all(), got
+    # 1000 m at 1 m/s through slack water does not make it before the race sets in...
+    assert (got[departs < 600] == np.inf).all()
+    # ... and once it has turned, the leg takes 1000 m / 1.3 m/s (the stencil's way through
+    # cell centres is a little longer).
+    rel = 1e-6 if planner == "anyangle" else 0.05
+    assert got[departs >= 1560] == pytest.approx(1000 / 1.3, rel=rel)
+    for t, line in zip(departs, got, strict=True):
+        if line == np.inf:
+            with pytest.raises(PlanningError):
+                route_in_time(p, start, float(t), end)
+        else:
+            assert route_in_time(p, start, float(t), end).travel_time == pytest.approx(line)
+
+
+def mission(targets: list[list[float]]) -> dict:
+    return {
+        "name": "tide race",
+        "grid": {"cell_size": 100},
+        "region": {"x_min": 0, "y_min": 0, "x_max": 2000, "y_max": 2000},
+        "targets": [
+            {"id": f"T{k + 1}", "position": p, "demands": ["A"]} for k, p in enumerate(targets)
+        ],
+        "vehicles": [{"id": "V1", "position": [500, 1000], "capability": "A", "speed": 1.0}],
+        "field": {
+            "kind": "uniform",
+            "times": list(RACE_TIMES),
+            "velocity": [list(v) for v in RACE],
+        },
+    }
+
+
+def route_of(fc: dict) -> dict:
+    (route,) = [f["properties"] for f in fc["features"] if f["properties"]["role"] == "route"]
+    return route
+
+
+@pytest.mark.parametrize("algorithm", ["greedy", "exact", "dtaa", "hgs", "ga"])
+def test_a_vehicle_holds_station_at_a_target_until_the_race_turns(algorithm: str) -> None:
+    # T1 is 300 m east (reached in slack water); from there T2 is 1000 m further east, which
+    # no departure before 1560 s makes: the vehicle holds station at T1 until then.
+    options = {"hgs": {"max_iterations": 50}}.get(algorithm)
+    fc = driftfleet.solve(
+        mission([[800, 1000], [1800, 1000]]), algorithm, options=options
+    ).model_dump(mode="json")
+    p = route_of(fc)
+    assert p["targets"] == ["T1", "T2"]
+    assert p["arrival"][0] == pytest.approx(300.0, rel=1e-6)
+    assert p["arrival"][1] == pytest.approx(1560.0 + 1000 / 1.3, rel=1e-6)
+    assert p["leg_times"][1] == pytest.approx(p["arrival"][1] - p["arrival"][0])
+    assert fc["summary"]["objective"] == pytest.approx(p["arrival"][1])
+    assert fc["summary"]["time_model"]["horizon_s"] == RACE_TIMES[-1]
+
+
+def test_a_mission_closed_at_its_start_waits_for_the_current() -> None:
+    # Race from the start: the only target is closed at t = 0, so the quick plan that sets
+    # the horizon finds nothing; the departures must still reach the time the race turns.
+    sc = mission([[1500, 1000]])
+    sc["field"] = {
+        "kind": "uniform",
+        "times": [0, 1000, 1100],
+        "velocity": [[-1.5, 0], [-1.5, 0], [0.5, 0]],
+    }
+    fc = driftfleet.solve(sc, "greedy").model_dump(mode="json")
+    p = route_of(fc)
+    assert p["arrival"] == [pytest.approx(1100.0 + 1000 / 1.5, rel=1e-6)]
+    assert fc["summary"]["time_model"]["horizon_s"] == 1100.0
+
+
+def two_targets() -> dict:
+    return {
+        "name": "replay",
+        "grid": {"cell_size": 100},
+        "region": {"x_min": 0, "y_min": 0, "x_max": 2000, "y_max": 2000},
+        "targets": [
+            {"id": "T1", "position": [400, 1400], "demands": ["A"]},
+            {"id": "T2", "position": [1400, 600], "demands": ["A"]},
+        ],
+        "vehicles": [{"id": "V1", "position": [200, 200], "capability": "A", "speed": 1.0}],
+        "field": {
+            "kind": "uniform",
+            "times": [0, 600, 1800],
+            "velocity": [[0.2, -0.1], [-0.3, 0.2], [0.1, 0.3]],
+        },
+    }
+
+
+def between_model_and_replay() -> tuple[dict, float]:
+    """The mission's best route, and a time between what the sampled functions said it takes
+    and what its replay takes (the replay is a little slower here)."""
+    fc = driftfleet.solve(two_targets(), "exact").model_dump(mode="json")
+    s = fc["summary"]
+    if not s["objective"] > s["time_model"]["model_objective"] + 0.5:
+        pytest.skip("the replay is no slower than the sampled functions here")
+    return route_of(fc), 0.5 * (s["objective"] + s["time_model"]["model_objective"])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the routes are chosen on the sampled functions and then replayed, but the replay is "
+    "not checked against the windows: a window the functions just meet is missed in the "
+    "result (pipeline/solve.py _solve_in_time, no check_routes or re-plan after replay)",
+)
+def test_a_window_the_sampled_functions_just_meet_is_met_in_the_replay() -> None:
+    best, latest = between_model_and_replay()
+    sc = two_targets()
+    last = best["targets"][-1]
+    for t in sc["targets"]:
+        if t["id"] == last:
+            t["time_window"] = [None, latest]
+    p = route_of(driftfleet.solve(sc, "exact").model_dump(mode="json"))
+    k = p["targets"].index(last)
+    assert p["arrival"][k] + p["waits"][k] <= latest + 1e-6
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="as for windows: the replayed route is not checked against the endurance, so a "
+    "route the functions fit in it comes back longer (here no order fits in time: the job "
+    "should fail as infeasible)",
+)
+def test_an_endurance_the_sampled_functions_just_fit_holds_in_the_replay() -> None:
+    _, endurance = between_model_and_replay()
+    sc = two_targets()
+    sc["vehicles"][0]["endurance"] = endurance
+    try:
+        fc = driftfleet.solve(sc, "exact").model_dump(mode="json")
+    except MissionError as exc:
+        assert exc.code == "infeasible"
+        return
+    assert route_of(fc)["travel_time"] <= endurance + 1e-6
