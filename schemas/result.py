@@ -24,6 +24,7 @@ from driftfleet_client.models import (
     Runtime,
     Summary,
     TargetProperties,
+    TimeModel,
 )
 
 __all__ = [
@@ -46,4 +47,5 @@ __all__ = [
     "Runtime",
     "Summary",
     "TargetProperties",
+    "TimeModel",
 ]

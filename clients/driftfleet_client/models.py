@@ -192,6 +192,36 @@ class Runtime(Model):
     cache_bytes: int = Field(0, ge=0, description="Size of this job's cache entries (no graphs)")
 
 
+class TimeModel(Model):
+    """How a mission in a current that changes in time was planned: every leg's travel time
+    sampled at a few departure times (the assignment interpolates between them), then every
+    leg of the chosen routes searched again at its real departure."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
+    departures: int = Field(
+        ge=1,
+        description="Number of departure times every leg was sampled at (from the mission "
+        "start on, the vehicles' launch times among them)",
+    )
+    horizon_s: float = Field(
+        ge=0,
+        description="The last sampled departure, s after the start: a quick plan's latest "
+        "finish with a margin, cut at the current's last time (legs setting off later keep "
+        "their last sample)",
+    )
+    lines_computed: int = Field(
+        ge=0,
+        description="Lines planned in this job: one forward search in time per source "
+        "(target or vehicle start) and departure, to every target and recovery point",
+    )
+    lines_reused: int = Field(ge=0, description="Lines taken from the cache")
+    model_objective: float = Field(
+        description="The objective on the sampled travel-time functions, as the assignment "
+        "saw it, before the routes were replayed at their real departures (objective is the "
+        "replayed routes' own time)"
+    )
+
+
 class Summary(Model):
     model_config = ConfigDict(extra="allow", allow_inf_nan=False, frozen=True)
     algorithm: Algorithm
@@ -250,6 +280,10 @@ class Summary(Model):
         default_factory=list,
         description="What to know about this result, in words: e.g. that the mission outlasts "
         "the current's data (past its last time the current is held as it is then)",
+    )
+    time_model: TimeModel | None = Field(
+        None,
+        description="How the mission was planned in time, when time_dependent; absent otherwise",
     )
     skipped: list[str] = Field(
         default_factory=list, description="Optional targets (with a prize) no route visits"

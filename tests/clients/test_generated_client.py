@@ -184,6 +184,28 @@ def test_downloads_geojson_summary_gpx_and_qgc_plans(client: Any) -> None:
     assert plan.parsed.mission.firmware_type == 12
 
 
+def test_a_mission_in_time_has_typed_time_members(client: Any) -> None:
+    models = _module("models")
+    submit = _module("api.jobs.submit_job")
+    get_job_result = _module("api.jobs.get_job_result")
+
+    scenario = small_scenario()
+    scenario["field"] = {
+        "kind": "uniform",
+        "times": [0, 300],
+        "velocity": [[0.2, 0.0], [-0.2, 0.1]],
+    }
+    job_id = submit.sync(client=client, body=_request(scenario, algorithm="greedy")).id
+    assert _wait(client, job_id).status == models.JobState.SUCCEEDED
+    summary = get_job_result.sync(job_id=job_id, client=client, output=models.ResultFormat.SUMMARY)
+    assert isinstance(summary, models.Summary)
+    assert summary.time_dependent is True
+    assert isinstance(summary.time_model, models.TimeModel)
+    assert summary.time_model.departures >= 2 and summary.time_model.horizon_s <= 300
+    assert summary.time_model.model_objective > 0
+    assert [isinstance(w, str) for w in summary.warnings] == [True]  # it outlasts 300 s
+
+
 def test_error_bodies_parse_as_error_response(client: Any) -> None:
     models = _module("models")
     submit = _module("api.jobs.submit_job")

@@ -24,6 +24,7 @@ RESPONSE_MODELS = [
     sdk.Health,
     sdk.Runtime,
     sdk.Summary,
+    sdk.TimeModel,
     sdk.Point,
     sdk.LineString,
     sdk.RouteProperties,

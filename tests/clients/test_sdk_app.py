@@ -22,6 +22,7 @@ from driftfleet_client import (
     PayloadTooLargeError,
     UnprocessableEntityError,
 )
+from driftfleet_client.models import TimeModel
 from fastapi import FastAPI
 from fastapi.testclient import TestClient
 
@@ -78,6 +79,30 @@ def test_submit_status_result_through_test_client(client: DriftFleetClient) -> N
     summary = client.result(accepted.id, format="summary")
     assert (summary.algorithm, summary.seed, summary.routes) == ("greedy", 3, ROUTES)
     assert client.result(accepted.id).summary == summary
+
+
+def test_a_mission_in_time_parses_its_time_members(client: DriftFleetClient) -> None:
+    # A tide along the way: the summary says the mission was planned in time, how, and that it
+    # outlasts the current's last time (100 s; the route takes several hundred seconds).
+    scenario = {
+        "name": "in time",
+        "region": {"x_min": 0, "y_min": 0, "x_max": 500, "y_max": 200},
+        "grid": {"cell_size": 50},
+        "field": {"kind": "uniform", "times": [0, 100], "velocity": [[0.5, 0], [-0.5, 0]]},
+        "targets": [{"id": "T1", "position": [400, 100], "demands": ["A"]}],
+        "vehicles": [{"id": "V1", "position": [50, 100], "capability": "A", "speed": 1.0}],
+    }
+    summary = client.solve(scenario, poll_interval=POLL, timeout=WAIT_S, progress=False).summary
+    assert summary.time_dependent is True
+    assert isinstance(summary.time_model, TimeModel)
+    assert summary.time_model.departures >= 2
+    assert summary.time_model.lines_computed + summary.time_model.lines_reused > 0
+    assert 0 < summary.time_model.horizon_s <= 100
+    assert summary.time_model.model_objective == pytest.approx(summary.objective, rel=0.05)
+    assert len(summary.warnings) == 1 and "outlasts the current" in summary.warnings[0]
+    frozen = client.solve(TINY_SCENARIO, poll_interval=POLL, timeout=WAIT_S, progress=False)
+    assert frozen.summary.time_dependent is False and frozen.summary.time_model is None
+    assert frozen.summary.warnings == []
 
 
 def test_failed_job_raises_job_failed_with_path(client: DriftFleetClient) -> None:
