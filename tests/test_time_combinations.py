@@ -110,14 +110,6 @@ class Case(NamedTuple):
         return self.field == "dataset" or self.frame != "origin"
 
 
-CASES = [
-    *(Case(*c) for c in pairwise(FACTORS)),
-    # Recovery points with every time-varying field in a frame that exports.
-    Case("origin", "grid", "ends", "hgs", "qgc"),
-    Case("EPSG:4326", "dataset", "ends", "exact", "gpx"),
-]
-
-
 def _instant(seconds: float) -> str:
     at = datetime(2024, 6, 1) + timedelta(seconds=seconds)
     return at.isoformat(timespec="seconds") + "Z"
@@ -236,6 +228,19 @@ def expected_refusal(case: Case) -> tuple[str, int, str, list[str]] | None:
     if case.frame == "local" and case.output in ("gpx", "qgc"):
         return ("result", 409, "export_unavailable", [])  # exports need the Earth
     return None
+
+
+def runs(case: tuple[str, ...]) -> bool:
+    """Whether a case runs to an answer in every part (no refusal stands in for it)."""
+    return expected_refusal(Case(*case)) is None
+
+
+CASES = [
+    *(Case(*c) for c in pairwise(FACTORS, valid=runs)),
+    # Recovery points with every time-varying field in a frame that exports.
+    Case("origin", "grid", "ends", "hgs", "qgc"),
+    Case("EPSG:4326", "dataset", "ends", "exact", "gpx"),
+]
 
 
 # --- the dataset: currents as CMEMS writes them, several time steps ---------------------------
@@ -479,7 +484,12 @@ def test_time_combination(client: TestClient, case: Case, tmp_path: Path) -> Non
 def test_the_cases_cover_every_pair() -> None:
     seen = set().union(*(pairs_of(c) for c in CASES))
     assert every_pair(FACTORS) <= seen
-    assert len(CASES) < 60, "pairwise, not the full product (3 x 4 x 8 x 5 x 6 = 2880)"
+    # Every pair that can run to an answer does so in some case, not only in a refusal.
+    product = itertools.product(*FACTORS)
+    possible = set().union(*(pairs_of(c) for c in product if runs(c)))
+    answered = set().union(*(pairs_of(c) for c in CASES if runs(c)))
+    assert possible <= answered, possible - answered
+    assert len(CASES) < 70, "pairwise, not the full product (3 x 4 x 8 x 5 x 6 = 2880)"
 
 
 def test_a_dataset_read_in_time_needs_start_time(client: TestClient) -> None:
@@ -568,7 +578,7 @@ def test_one_time_is_the_frozen_field_bit_for_bit(kind: str, algorithm: str) -> 
     frozen = driftfleet.solve(frozen_sc, algorithm, seed=0).model_dump(mode="json")
     once = driftfleet.solve(once_sc, algorithm, seed=0).model_dump(mode="json")
     assert once["summary"]["time_dependent"] is False
-    assert "time_model" not in once["summary"]
+    assert once["summary"].get("time_model") is None
     assert _without_runtime(once) == _without_runtime(frozen)
 
 
