@@ -56,6 +56,7 @@ class TimePlan:
     horizon: float
     lines_computed: int = 0
     lines_reused: int = 0
+    cache_bytes: int = 0
     seconds: float = 0.0
     args: list[tuple] = field(default_factory=list, repr=False)
 
@@ -124,6 +125,7 @@ class _ProfileLines:
             if value is not None:
                 self.out[j, i] = cache.decode_arrays(value)["times"]
                 self.plan.lines_reused += 1
+                self.plan.cache_bytes += len(value)
                 continue
             self.where[key] = (j, i)
             items.append(
@@ -166,6 +168,7 @@ class _ProfileLines:
             stored[b["key"]] = cache.encode_arrays({"times": got[r]})
         self.ctx.store.set_many(stored)
         self.plan.lines_computed += len(batch)
+        self.plan.cache_bytes += sum(len(v) for v in stored.values())
         self.done += len(batch)
         lo, hi = self.progress
         self.ctx.report(lo + (hi - lo) * min(1.0, self.done / self.total))
@@ -181,6 +184,7 @@ class _ProfileLines:
             j, i = self.where.pop(b["key"])
             self.out[j, i] = cache.decode_arrays(value)["times"]
             self.plan.lines_computed += 1
+            self.plan.cache_bytes += len(value)
         if lost:
             self.local(lost)
 
@@ -253,6 +257,7 @@ def plan_in_time(
     stats.seconds = plan.seconds
     stats.fields_computed += plan.lines_computed
     stats.fields_reused += plan.lines_reused
+    stats.cache_bytes += plan.cache_bytes
     return plan
 
 
