@@ -407,6 +407,7 @@ def _check_result(case: Case, sc: dict[str, Any], fc: dict[str, Any]) -> None:
     assert 0 < model["horizon_s"] <= LAST_TIME[case.field] + 1e-6
     assert model["lines_computed"] + model["lines_reused"] > 0
     assert model["model_objective"] > 0
+    assert s["runtime_s"]["cache_bytes"] > 0  # the lines in time, in the executor's cache
     # The summary warns exactly when the latest finish comes after the current's last time.
     outlasts = max(finishes) > LAST_TIME[case.field]
     assert bool(s["warnings"]) == outlasts, (s["warnings"], max(finishes))

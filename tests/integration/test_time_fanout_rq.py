@@ -82,4 +82,7 @@ def test_lines_in_time_fan_out_to_a_second_worker_and_are_reused(
     assert again["lines_computed"] == 0
     assert again["lines_reused"] == model["lines_computed"]
     assert warm["summary"]["runtime_s"]["cache_hit"] is True
+    # The job's cache entries, written then read back: the same lines, the same bytes.
+    size = cold["summary"]["runtime_s"]["cache_bytes"]
+    assert size > 0 and warm["summary"]["runtime_s"]["cache_bytes"] == size
     same_solution(warm, cold)
