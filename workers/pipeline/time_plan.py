@@ -246,7 +246,9 @@ def plan_in_time(
     releases = np.unique(np.concatenate([[0.0], mission.release]))
     first = _lines(mission, plan, releases[:1], ctx, (0.0, 0.2 * COST_MATRIX_SHARE))
     times0, ends0 = _split(mission, first)
-    last_field = float(spec.field.times[-1])
+    # The current stops changing at its last time; one before the mission start (a field
+    # whose times all come before it) is held for the whole mission: departures from 0 on.
+    last_field = max(0.0, float(spec.field.times[-1]))
     plan.horizon = _horizon(mission, times0, ends0, objective)
     grid = np.linspace(0.0, min(plan.horizon, last_field), max(2, samples))
     departs = np.unique(np.concatenate([grid, np.minimum(releases, last_field)]))
