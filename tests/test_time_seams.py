@@ -166,3 +166,17 @@ def test_an_endurance_the_sampled_functions_just_fit_holds_in_the_replay() -> No
         assert exc.code == "infeasible"
         return
     assert route_of(fc)["travel_time"] <= endurance + 1e-6
+
+
+def test_a_current_whose_times_all_come_before_the_start_is_sampled_from_the_start() -> None:
+    # Held at its last time (100 s before the start) for the whole mission: one departure,
+    # at 0, and the frozen field's answer (it had sampled departures before the start, the
+    # first labelled -100 s but planned at 0).
+    timed = two_targets()
+    timed["field"]["times"] = [-600, -100]
+    timed["field"]["velocity"] = [[0.2, -0.1], [-0.3, 0.2]]
+    frozen = {**timed, "field": {"kind": "uniform", "velocity": [-0.3, 0.2]}}
+    got = driftfleet.solve(timed, "exact").model_dump(mode="json")["summary"]
+    want = driftfleet.solve(frozen, "exact").model_dump(mode="json")["summary"]
+    assert got["time_model"]["departures"] == 1 and got["time_model"]["horizon_s"] == 0.0
+    assert got["objective"] == pytest.approx(want["objective"], rel=0.01)
