@@ -180,3 +180,40 @@ def test_a_current_whose_times_all_come_before_the_start_is_sampled_from_the_sta
     want = driftfleet.solve(frozen, "exact").model_dump(mode="json")["summary"]
     assert got["time_model"]["departures"] == 1 and got["time_model"]["horizon_s"] == 0.0
     assert got["objective"] == pytest.approx(want["objective"], rel=0.01)
+
+
+def test_exports_put_a_held_target_where_it_is_and_hold_there_until_the_race_turns() -> None:
+    # An island on the way to T1 bends the first leg (a waypoint before T1); the vehicle
+    # serves T1 for 30 s, then holds station there until the race turns at 1560 s. The
+    # target's vertex is T1's position (not the bend, whose ETA is nearer T1's arrival), and
+    # the QGroundControl plan holds there from the arrival until it sets off.
+    from driftfleet.schemas.frames import Frame
+    from driftfleet.workers.outputs import exports
+
+    from tests.export_checks import assert_valid_gpx, assert_valid_qgc_plan
+
+    sc = mission([[800, 1000], [1800, 1000]])
+    sc["grid"]["cell_size"] = 50
+    sc["origin"] = [4.05, 43.15]
+    sc["start_time"] = "2024-06-01T00:00:00Z"
+    sc["obstacles"] = [{"kind": "rectangle", "x": [600, 700], "y": [850, 1150]}]
+    sc["targets"][0]["service_time"] = 30
+    fc = driftfleet.solve(sc, "exact").model_dump(mode="json")
+    p = route_of(fc)
+    t1 = Frame(4.05, 43.15).to_lonlat([[800, 1000]])[0]
+    ns = {"g": "http://www.topografix.com/GPX/1/1"}
+    points = assert_valid_gpx(exports.gpx(fc)).findall(".//g:rte/g:rtept", ns)
+    (named,) = [q for q in points if q.findtext("g:name", namespaces=ns) == "T1"]
+    assert float(named.get("lon")) == pytest.approx(t1[0], abs=1e-7)
+    assert float(named.get("lat")) == pytest.approx(t1[1], abs=1e-7)
+    plan = exports.qgc_plan(fc, "V1")
+    assert_valid_qgc_plan(plan)
+    (at_t1,) = [
+        item["params"]
+        for item in plan["mission"]["items"]
+        if item["params"][5] == pytest.approx(t1[0], abs=1e-7)
+        and item["params"][4] == pytest.approx(t1[1], abs=1e-7)
+    ]
+    assert at_t1[0] == pytest.approx(1560.0 - p["arrival"][0], rel=1e-6)
+    others = [item["params"][0] for item in plan["mission"]["items"] if item["params"] != at_t1]
+    assert others == [0.0] * len(others)

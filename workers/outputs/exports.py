@@ -77,15 +77,20 @@ def arrivals(properties: dict[str, Any]) -> list[float]:
 def target_vertices(properties: dict[str, Any]) -> dict[int, list[str]]:
     """Which vertex of a route reaches which targets.
 
-    A route's ETAs increase along it, and a target's vertex is the one whose ETA is its
-    arrival; the search for each target starts at the previous target's vertex, since two
+    A route's ETAs increase along it, and a target's vertex is the first one reached at its
+    arrival or later: its ETA is the arrival, or when the vehicle sets off again where it
+    holds station there for the current (a route in time; the waypoints before it all come
+    sooner). The search for each target starts at the previous target's vertex, since two
     targets at one spot share a vertex (repeated positions are merged). The route may run on
     past its last target to a recovery point: that leg reaches no target."""
     eta = np.array([np.inf if t is None else t for t in properties["eta"]], dtype=float)
     out: dict[int, list[str]] = {}
     start = min(1, eta.size - 1)
     for target, arrival in zip(properties["targets"], arrivals(properties), strict=True):
-        index = start + int(np.argmin(np.abs(eta[start:] - arrival)))
+        reached = np.flatnonzero(eta[start:] >= arrival - 1e-6 * max(1.0, abs(arrival)))
+        index = start + int(
+            reached[0] if reached.size else np.argmin(np.abs(eta[start:] - arrival))
+        )
         out.setdefault(index, []).append(target)
         start = index
     return out
@@ -158,18 +163,20 @@ def gpx(collection: dict[str, Any]) -> str:
 
 
 def _holds(properties: dict[str, Any]) -> dict[int, float]:
-    """Seconds to hold at each vertex that serves targets (departure less arrival)."""
+    """Seconds to hold at each vertex that serves targets: departure less arrival (waits and
+    service), or, where the vehicle then holds station for the current (a route in time), until
+    it sets off again: the vertex's ETA."""
     arrival = properties.get("arrival") or []
     departure = properties.get("departure") or []
+    eta = properties["eta"]
     vertices = target_vertices(properties)
     order = {t: k for k, t in enumerate(properties["targets"])}
     out: dict[int, float] = {}
     for index, targets in vertices.items():
-        held = sum(
-            float(departure[order[t]]) - float(arrival[order[t]])
-            for t in targets
-            if order[t] < min(len(arrival), len(departure))
-        )
+        timed = [order[t] for t in targets if order[t] < min(len(arrival), len(departure))]
+        held = sum(float(departure[k]) - float(arrival[k]) for k in timed)
+        if timed and eta[index] is not None:
+            held = max(held, float(eta[index]) - min(float(arrival[k]) for k in timed))
         out[index] = max(0.0, held)
     return out
 
