@@ -203,7 +203,8 @@ def _split(mission: Mission, lines: np.ndarray) -> tuple[np.ndarray, np.ndarray]
 
 def _horizon(mission: Mission, times: np.ndarray, ends: np.ndarray, objective: str) -> float:
     """The latest finish of a quick plan (greedy) on the functions at the mission start,
-    stretched by HORIZON_MARGIN; where greedy finds nothing, the work shared out evenly."""
+    stretched by HORIZON_MARGIN; where greedy finds nothing, the work shared out evenly, or
+    no end (the whole time the current changes) when some target is closed at the start."""
     from driftfleet.workers.pipeline.problem import problem_of
 
     try:
