@@ -117,7 +117,7 @@ def _instant(seconds: float) -> str:
 
 def _when(case: Case, seconds: float) -> float | str:
     """A time of the scenario: seconds after the start, or an RFC 3339 instant when the
-    scenario has a start_time (every other time, so both forms meet every field)."""
+    scenario has a start_time (0 stays a number, so a field's times mix both forms)."""
     return _instant(seconds) if case.start_time and seconds > 0 else seconds
 
 
@@ -237,9 +237,10 @@ def runs(case: tuple[str, ...]) -> bool:
 
 CASES = [
     *(Case(*c) for c in pairwise(FACTORS, valid=runs)),
-    # Recovery points with every time-varying field in a frame that exports.
-    Case("origin", "grid", "ends", "hgs", "qgc"),
+    # Recovery points exported with each time-varying field (grid and uniform are above).
+    Case("origin", "linear", "ends", "exact", "qgc"),
     Case("EPSG:4326", "dataset", "ends", "exact", "gpx"),
+    Case("EPSG:4326", "uniform", "ends", "greedy", "qgc"),
 ]
 
 
