@@ -71,12 +71,17 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     by the replayed legs (`pipeline.time_plan`)."""
     stats = PlanStats()
     plan = plan_in_time(mission, ctx, stats, request.objective)
-    # Once on the shared samples, once more on samples refined where those routes set off.
-    problem, first = _assign_in_time(request, mission, plan, ctx, 0)
+    # Once on the shared samples, once more on samples refined where those routes set off
+    # (unless the current holds still for the whole mission: one departure).
+    problem, solution = _assign_in_time(request, mission, plan, ctx, 0)
+    assign_s = solution.runtime_s
     started = time.perf_counter()
-    plan = refine(mission, plan, problem, first.routes, ctx)
-    planning_s = stats.seconds + time.perf_counter() - started
-    problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
+    planning_s = stats.seconds
+    if plan.departures.shape[-1] > 1:
+        plan = refine(mission, plan, problem, solution.routes, ctx)
+        planning_s += time.perf_counter() - started
+        problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
+        assign_s += solution.runtime_s
     started = time.perf_counter()
     final, replayed = flown(mission, plan, solution.routes, request.objective)
     for _ in range(REPAIRS):
@@ -87,6 +92,7 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
         plan = sampled_where_flown(mission, plan, replayed, ctx)
         planning_s += time.perf_counter() - started
         problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
+        assign_s += solution.runtime_s
         started = time.perf_counter()
         final, replayed = flown(mission, plan, solution.routes, request.objective)
     try:
@@ -101,13 +107,15 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     # Planning time: the lines, their refinement and the replay; assignment: both rounds.
     stats.seconds = planning_s + time.perf_counter() - started
     stats.fields_computed = plan.lines_computed
+    stats.fields_reused = plan.lines_reused
+    stats.cache_bytes = plan.cache_bytes
     model_objective = solution.objective
     solution = assignment.evaluate(
         final,
         solution.routes,
         solution.algorithm,
         solution.seed,
-        first.runtime_s + solution.runtime_s,
+        assign_s,
         iterations=solution.iterations,
         rounds=solution.rounds,
         messages=solution.messages,

@@ -59,6 +59,7 @@ class TimePlan:
     horizon: float
     lines_computed: int = 0
     lines_reused: int = 0
+    cache_bytes: int = 0
     seconds: float = 0.0
     args: list[tuple] = field(default_factory=list, repr=False)
 
@@ -132,6 +133,7 @@ class _ProfileLines:
             if value is not None:
                 self.out[j, i] = cache.decode_arrays(value)["times"]
                 self.plan.lines_reused += 1
+                self.plan.cache_bytes += len(value)
                 continue
             self.where[key] = (j, i)
             items.append(
@@ -174,6 +176,7 @@ class _ProfileLines:
             stored[b["key"]] = cache.encode_arrays({"times": got[r]})
         self.ctx.store.set_many(stored)
         self.plan.lines_computed += len(batch)
+        self.plan.cache_bytes += sum(len(v) for v in stored.values())
         self.done += len(batch)
         lo, hi = self.progress
         self.ctx.report(lo + (hi - lo) * min(1.0, self.done / self.total))
@@ -189,6 +192,7 @@ class _ProfileLines:
             j, i = self.where.pop(b["key"])
             self.out[j, i] = cache.decode_arrays(value)["times"]
             self.plan.lines_computed += 1
+            self.plan.cache_bytes += len(value)
         if lost:
             self.local(lost)
 
@@ -220,11 +224,19 @@ def _quick_plan(
         except (AssignmentError, InfeasibleError, PlanningError, UnreachableError):
             continue
         return ready_times(problem, solution.routes), float(solution.makespan)
-    cheapest = np.where(np.isfinite(times[0]), times[0], np.nan)
-    legs = np.nan_to_num(np.nanmin(cheapest, axis=(0, 1)), nan=0.0)
+    none = np.full(mission.n + mission.m, np.nan)
+    into = np.where(np.isfinite(times[0]), times[0], np.nan)
+    n = into.shape[-1]
+    into[:, np.arange(n), np.arange(n)] = np.nan  # a target's leg to itself is no way in
+    if np.isnan(into).all(axis=(0, 1)).any():
+        # A target no leg reaches at the start (a current faster than the vehicles) may
+        # open up later, the vehicle holding station until then: the whole time the
+        # current changes.
+        return none, math.inf
+    legs = np.nanmin(into, axis=(0, 1))
     work = float(legs.sum() + mission.service.sum())
     finish = float(mission.release.max(initial=0.0)) + work / max(1, mission.m)
-    return np.full(mission.n + mission.m, np.nan), finish
+    return none, finish
 
 
 def plan_in_time(
@@ -251,18 +263,24 @@ def plan_in_time(
     plan.times, plan.end_times = times0, ends0
     _, finish = _quick_plan(mission, times0, ends0, objective)
     plan.horizon = HORIZON_MARGIN * max(finish, 1.0)
-    top = min(plan.horizon, float(spec.field.times[-1]))
-    count = int(np.clip(math.ceil(top / SAMPLE_SPACING) + 1, MIN_SAMPLES, MAX_SAMPLES))
-    grid = np.linspace(0.0, max(top, 1.0), count)
-    releases = np.minimum(np.unique(mission.release), max(top, 1.0))
-    departs = np.unique(np.concatenate([grid, releases]))
-    rest = _lines(mission, plan, departs[1:], ctx, (0.2 * COST_MATRIX_SHARE, COST_MATRIX_SHARE))
+    # The current stops changing at its last time; one before the mission start (a field
+    # whose times all come before it) holds for the whole mission: one departure, at 0.
+    top = min(plan.horizon, max(0.0, float(spec.field.times[-1])))
+    departs = np.zeros(1)
+    if top > 0:
+        count = int(np.clip(math.ceil(top / SAMPLE_SPACING) + 1, MIN_SAMPLES, MAX_SAMPLES))
+        grid = np.linspace(0.0, top, count)
+        departs = np.unique(np.concatenate([grid, np.minimum(np.unique(mission.release), top)]))
+        rest = _lines(mission, plan, departs[1:], ctx, (0.2 * COST_MATRIX_SHARE, COST_MATRIX_SHARE))
+        start = np.concatenate([start, rest])
+    plan.horizon = float(top) if not math.isfinite(plan.horizon) else plan.horizon
     plan.departures = departs
-    plan.times, plan.end_times = _split(mission, np.concatenate([start, rest]))
+    plan.times, plan.end_times = _split(mission, start)
     plan.seconds = time.perf_counter() - started
     stats.seconds = plan.seconds
     stats.fields_computed += plan.lines_computed
     stats.fields_reused += plan.lines_reused
+    stats.cache_bytes += plan.cache_bytes
     return plan
 
 
@@ -353,6 +371,7 @@ def _sampled(
     out = TimePlan(rows, times, ends, plan.planners, plan.horizon, args=plan.args)
     out.lines_computed = plan.lines_computed
     out.lines_reused = plan.lines_reused
+    out.cache_bytes = plan.cache_bytes
     out.seconds = plan.seconds
     return out
 
