@@ -122,42 +122,37 @@ def two_targets() -> dict:
     }
 
 
-def between_model_and_replay() -> tuple[dict, float]:
-    """The mission's best route, and a time between what the sampled functions said it takes
-    and what its replay takes (the replay is a little slower here)."""
-    fc = driftfleet.solve(two_targets(), "exact").model_dump(mode="json")
-    s = fc["summary"]
-    if not s["objective"] > s["time_model"]["model_objective"] + 0.5:
-        pytest.skip("the replay is no slower than the sampled functions here")
-    return route_of(fc), 0.5 * (s["objective"] + s["time_model"]["model_objective"])
+def best_route() -> dict:
+    """The mission's best route, as the result reports it (replayed in the moving field)."""
+    return route_of(driftfleet.solve(two_targets(), "exact").model_dump(mode="json"))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the routes are chosen on the sampled functions and then replayed, but the replay is "
-    "not checked against the windows: a window the functions just meet is missed in the "
-    "result (pipeline/solve.py _solve_in_time, no check_routes or re-plan after replay)",
-)
-def test_a_window_the_sampled_functions_just_meet_is_met_in_the_replay() -> None:
-    best, latest = between_model_and_replay()
-    sc = two_targets()
+@pytest.mark.parametrize("slack", [-1.0, -0.01, 0.5])
+def test_a_tight_window_is_met_in_the_replay_or_refused(slack: float) -> None:
+    # A window closing just before (or after) the best route's real arrival at its last
+    # target: whatever the sampled functions say, the result's route meets it when flown,
+    # or the job is refused as infeasible, never a route that breaks it.
+    best = best_route()
     last = best["targets"][-1]
+    latest = best["arrival"][-1] + slack
+    sc = two_targets()
     for t in sc["targets"]:
         if t["id"] == last:
             t["time_window"] = [None, latest]
-    p = route_of(driftfleet.solve(sc, "exact").model_dump(mode="json"))
-    k = p["targets"].index(last)
-    assert p["arrival"][k] + p["waits"][k] <= latest + 1e-6
+    try:
+        fc = driftfleet.solve(sc, "exact").model_dump(mode="json")
+    except MissionError as exc:
+        assert exc.code == "infeasible"
+        return
+    p = route_of(fc)
+    if last in p["targets"]:
+        k = p["targets"].index(last)
+        assert p["arrival"][k] <= latest + 1e-6
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="as for windows: the replayed route is not checked against the endurance, so a "
-    "route the functions fit in it comes back longer (here no order fits in time: the job "
-    "should fail as infeasible)",
-)
-def test_an_endurance_the_sampled_functions_just_fit_holds_in_the_replay() -> None:
-    _, endurance = between_model_and_replay()
+@pytest.mark.parametrize("slack", [-1.0, -0.01, 0.5])
+def test_a_tight_endurance_holds_in_the_replay_or_is_refused(slack: float) -> None:
+    endurance = best_route()["travel_time"] + slack
     sc = two_targets()
     sc["vehicles"][0]["endurance"] = endurance
     try:
@@ -165,7 +160,7 @@ def test_an_endurance_the_sampled_functions_just_fit_holds_in_the_replay() -> No
     except MissionError as exc:
         assert exc.code == "infeasible"
         return
-    assert route_of(fc)["travel_time"] <= endurance + 1e-6
+    assert route_of(fc)["travel_time"] <= endurance * (1 + 1e-9)
 
 
 def test_a_current_whose_times_all_come_before_the_start_is_sampled_from_the_start() -> None:
@@ -217,3 +212,30 @@ def test_exports_put_a_held_target_where_it_is_and_hold_there_until_the_race_tur
     assert at_t1[0] == pytest.approx(1560.0 - p["arrival"][0], rel=1e-6)
     others = [item["params"][0] for item in plan["mission"]["items"] if item["params"] != at_t1]
     assert others == [0.0] * len(others)
+
+
+@pytest.mark.parametrize("order", [[0, 1], [1, 0]])
+def test_sampling_where_a_plan_was_flown_makes_the_functions_exact_for_it(order) -> None:
+    # What a re-plan after a broken replay stands on: once every source is sampled where the
+    # flown plan left it, the sampled functions chain that plan to its flown time exactly.
+    from driftfleet.workers import assignment
+    from driftfleet.workers.pipeline.context import Context, PlanStats
+    from driftfleet.workers.pipeline.convert import mission_of
+    from driftfleet.workers.pipeline.problem import problem_of
+    from driftfleet.workers.pipeline.time_plan import flown, plan_in_time, sampled_where_flown
+
+    from driftfleet.inprocess import job_request
+
+    sc = two_targets()
+    sc["targets"][0]["service_time"] = 45.0
+    m = mission_of(job_request(sc, "exact").scenario, None)
+    plan = plan_in_time(m, Context(), PlanStats())
+    routes = [order]
+    final, flight = flown(m, plan, routes)
+    again = sampled_where_flown(m, plan, flight, Context())
+    assert again.departures.shape == (m.n + m.m, plan.departures.shape[-1] + 1)
+    legs = assignment.LegFunctions(again.departures, again.times, again.end_times)
+    model = problem_of(m, legs.lower(), legs.lower_end(), "total_time", legs)
+    assert assignment.objective(model, routes) == pytest.approx(
+        assignment.objective(final, routes), rel=1e-12
+    )

@@ -353,7 +353,8 @@ def _sampled(
     for i in range(n + m):
         if np.isfinite(ready[i]):
             offsets = np.linspace(-0.5, 0.5, count) if count > 1 else np.zeros(1)
-            local = np.clip(ready[i] + spread * offsets, 0.0, max(top, ready[i]))
+            # After the field's last time the current no longer changes, nor do the legs.
+            local = np.clip(ready[i] + spread * offsets, 0.0, max(last, top))
         else:
             local = np.linspace(0.0, top, count + 1)[1:]
         rows[i] = _merged(old[i], local, size)
