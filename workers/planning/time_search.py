@@ -218,6 +218,30 @@ def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, 
 
 
 @njit
+def _max_current(kind, prm, uu, vv, shape, ox, oy, cell):
+    """The largest current speed anywhere on the raster at any time (m/s): a convex
+    combination in time and space of the frames' values never exceeds their largest."""
+    best = 0.0
+    if kind == _UNIFORM:
+        for k in range(prm.shape[0]):
+            best = max(best, math.hypot(prm[k, 0], prm[k, 1]))
+        return best
+    if kind == _LINEAR:
+        ny, nx = shape
+        for k in range(prm.shape[0]):
+            for cx in (ox, ox + nx * cell):
+                for cy in (oy, oy + ny * cell):
+                    wx, wy = _current(kind, prm[k], uu[k], vv[k], cx, cy)
+                    best = max(best, math.hypot(wx, wy))
+        return best
+    for k in range(uu.shape[0]):
+        for j in range(uu.shape[1]):
+            for i in range(uu.shape[2]):
+                best = max(best, math.hypot(uu[k, j, i], vv[k, j, i]))
+    return best
+
+
+@njit
 def _offer(nb, cand, via, arrive, parent, heap, pos, size):
     if cand < arrive[nb]:
         arrive[nb] = cand
@@ -255,6 +279,7 @@ def _search_t(
     mdy,
     allowed,
     anyangle,
+    wmax,
     arrive,
     parent,
     heap,
@@ -321,8 +346,15 @@ def _search_t(
             if anyangle:
                 # The grand-parent rule, and the bend at u: in a changing current a straight
                 # course is not always the faster, so both are offered.
-                if (parent[nb] != g or arrive[nb] == np.inf) and _clear(
-                    gx, gy, qx, qy, blocked, csum, ox, oy, cell, stack
+                # A candidate that cannot beat nb's label even at the fastest ground speed
+                # any current allows (speed + wmax) is not timed: the same labels, cheaper.
+                reach = tg + math.sqrt((qx - gx) ** 2 + (qy - gy) ** 2) / (
+                    (speed + wmax) * (1.0 + 1e-12)
+                )
+                if (
+                    (parent[nb] != g or arrive[nb] == np.inf)
+                    and reach < arrive[nb]
+                    and _clear(gx, gy, qx, qy, blocked, csum, ox, oy, cell, stack)
                 ):
                     cand = tg + _segment_time_t(
                         gx, gy, qx, qy, tg, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
@@ -330,6 +362,11 @@ def _search_t(
                     size = _offer(nb, cand, g, arrive, parent, heap, pos, size)
                 if mdx[k] != 0 and mdy[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
                     continue  # a diagonal past a blocked corner
+            if (
+                tu + math.sqrt((qx - ucx) ** 2 + (qy - ucy) ** 2) / ((speed + wmax) * (1.0 + 1e-12))
+                >= arrive[nb]
+            ):
+                continue
             cand = tu + _segment_time_t(
                 ucx, ucy, qx, qy, tu, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
             )
@@ -694,6 +731,7 @@ def _lines_t(
 ):
     """``out[s, k]``: the time (s) from origin ``s`` setting off at ``departs[s]`` to point
     ``k``, the leg `_route_t` draws; ``inf`` where unreachable."""
+    wmax = _max_current(kind, prm, uu, vv, index.shape, ox, oy, cell)
     n = vix.shape[0]
     arrive = np.empty(n)
     parent = np.empty(n, dtype=np.int32)
@@ -728,6 +766,7 @@ def _lines_t(
             mdy,
             allowed,
             anyangle,
+            wmax,
             arrive,
             parent,
             heap,
@@ -799,6 +838,7 @@ def _route_t(
 ):
     """Waypoints (w, 2) and their arrival times (w,) (absolute) of the leg ``p -> q`` set
     off at ``t0``, the computation `_lines_t` times; empty when unreachable."""
+    wmax = _max_current(kind, prm, uu, vv, index.shape, ox, oy, cell)
     n = vix.shape[0]
     arrive = np.empty(n)
     parent = np.empty(n, dtype=np.int32)
@@ -829,6 +869,7 @@ def _route_t(
         mdy,
         allowed,
         anyangle,
+        wmax,
         arrive,
         parent,
         heap,
