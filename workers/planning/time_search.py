@@ -458,11 +458,32 @@ def _chain_from(pts, eta, i0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft
 
 
 @njit
+def _pair_t(
+    ax, ay, px, py, bx, by, t, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+):
+    """Arrivals at ``p`` and at ``b`` leaving ``a`` at ``t`` over ``a -> p -> b``; inf when a
+    segment is blocked or infeasible."""
+    if not (
+        _clear(ax, ay, px, py, blocked, csum, ox, oy, cell, stack)
+        and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)
+    ):
+        return np.inf, np.inf
+    at_p = t + _segment_time_t(ax, ay, px, py, t, kind, prm, uu, vv, ft, dt, speed, cell)
+    if at_p == np.inf:
+        return np.inf, np.inf
+    return at_p, at_p + _segment_time_t(
+        px, py, bx, by, at_p, kind, prm, uu, vv, ft, dt, speed, cell
+    )
+
+
+@njit
 def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack):
     """Move the inner waypoints of ``pts`` (in place) across the path while the arrival gets
-    earlier, as `anyangle._refine` does for a frozen field, but every trial re-times the
-    rest of the leg from the moved waypoint's predecessor on, in time. Returns the arrival
-    time at every waypoint."""
+    earlier, as `anyangle._refine` does for a frozen field, in time: a sweep moves each
+    waypoint (normal to its neighbours' chord: ``0, +-h`` and the parabola's vertex) to
+    where the vehicle reaches the *next* waypoint earliest, leaving the previous one when it
+    now does; where the legs are FIFO an earlier arrival there is an earlier arrival at the
+    end. ``h`` halves every sweep. Returns the arrival time at every waypoint."""
     w = pts.shape[0]
     eta = np.empty(w)
     eta[0] = t0
@@ -474,7 +495,6 @@ def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, s
         return eta
     if w <= 2:
         return eta
-    trial = np.empty(w)
     h = 0.0
     for i in range(w - 1):
         h = max(h, math.hypot(pts[i + 1, 0] - pts[i, 0], pts[i + 1, 1] - pts[i, 1]))
@@ -492,47 +512,89 @@ def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, s
             nx_ /= norm
             ny_ /= norm
             px, py = pts[i, 0], pts[i, 1]
-            chosen = 0.0
-            values = np.empty(2)
-            for side in range(2):
-                step = h if side == 0 else -h
-                pts[i, 0] = px + step * nx_
-                pts[i, 1] = py + step * ny_
-                trial[i - 1] = eta[i - 1]
-                values[side] = _chain_from(
-                    pts,
-                    trial,
-                    i - 1,
-                    blocked,
-                    csum,
-                    ox,
-                    oy,
-                    cell,
-                    kind,
-                    prm,
-                    uu,
-                    vv,
-                    ft,
-                    dt,
-                    speed,
-                    stack,
-                )
-            fp, fm = values[0], values[1]
-            cand = best
-            if fp < cand:
-                cand, chosen = fp, h
-            if fm < cand:
-                cand, chosen = fm, -h
-            curv = fp - 2.0 * best + fm
+            t = eta[i - 1]
+            p0, f0 = _pair_t(
+                ax,
+                ay,
+                px,
+                py,
+                bx,
+                by,
+                t,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                ft,
+                dt,
+                speed,
+                stack,
+            )
+            pp, fp = _pair_t(
+                ax,
+                ay,
+                px + h * nx_,
+                py + h * ny_,
+                bx,
+                by,
+                t,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                ft,
+                dt,
+                speed,
+                stack,
+            )
+            pm, fm = _pair_t(
+                ax,
+                ay,
+                px - h * nx_,
+                py - h * ny_,
+                bx,
+                by,
+                t,
+                blocked,
+                csum,
+                ox,
+                oy,
+                cell,
+                kind,
+                prm,
+                uu,
+                vv,
+                ft,
+                dt,
+                speed,
+                stack,
+            )
+            chosen, at_p, at_b = 0.0, p0, f0
+            if fp < at_b:
+                chosen, at_p, at_b = h, pp, fp
+            if fm < at_b:
+                chosen, at_p, at_b = -h, pm, fm
+            curv = fp - 2.0 * f0 + fm
             if curv > 0.0 and np.isfinite(curv):
                 a = min(max(0.5 * h * (fm - fp) / curv, -2.0 * h), 2.0 * h)
-                pts[i, 0] = px + a * nx_
-                pts[i, 1] = py + a * ny_
-                trial[i - 1] = eta[i - 1]
-                fa = _chain_from(
-                    pts,
-                    trial,
-                    i - 1,
+                pa, fa = _pair_t(
+                    ax,
+                    ay,
+                    px + a * nx_,
+                    py + a * ny_,
+                    bx,
+                    by,
+                    t,
                     blocked,
                     csum,
                     ox,
@@ -547,29 +609,18 @@ def _refine_t(pts, t0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, s
                     speed,
                     stack,
                 )
-                if fa < cand:
-                    cand, chosen = fa, a
+                if fa < at_b:
+                    chosen, at_p, at_b = a, pa, fa
             pts[i, 0] = px + chosen * nx_
             pts[i, 1] = py + chosen * ny_
-            if chosen != 0.0:
-                best = _chain_from(
-                    pts,
-                    eta,
-                    i - 1,
-                    blocked,
-                    csum,
-                    ox,
-                    oy,
-                    cell,
-                    kind,
-                    prm,
-                    uu,
-                    vv,
-                    ft,
-                    dt,
-                    speed,
-                    stack,
-                )
+            eta[i] = at_p
+            eta[i + 1] = at_b
+        best = _chain_from(
+            pts, eta, 0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft, dt, speed, stack
+        )
+        if best == np.inf:  # cannot happen where the legs are FIFO; keep what was found
+            eta[w - 1] = np.inf
+            return eta
         if start - best <= REFINE_TOLERANCE * (best - t0) and h <= 0.25 * cell:
             break
         h *= 0.5
