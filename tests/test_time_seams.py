@@ -9,6 +9,8 @@ its closed ready time (and so refused)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from driftfleet.workers.errors import MissionError, PlanningError
@@ -239,3 +241,21 @@ def test_sampling_where_a_plan_was_flown_makes_the_functions_exact_for_it(order)
     assert assignment.objective(model, routes) == pytest.approx(
         assignment.objective(final, routes), rel=1e-12
     )
+
+
+def test_a_departure_no_route_leaves_from_is_bridged_from_its_neighbours() -> None:
+    from driftfleet.workers.pipeline.time_plan import _bridged
+
+    inf = math.inf
+    d = np.array([0.0, 100.0, 200.0, 400.0])
+    samples = np.array([[10.0, inf, inf], [inf, inf, inf], [30.0, inf, 5.0], [inf, inf, 7.0]])
+    got = _bridged(d, samples, 2)
+    # Between two reachable samples: linear in the departure; before or after them: held.
+    np.testing.assert_allclose(got[:, 0], [10.0, 20.0, 30.0, 30.0])
+    assert np.isinf(got[:, 1]).all()  # reachable at no sample: unreachable
+    np.testing.assert_allclose(got[:, 2], [5.0, 5.0, 5.0, 7.0])
+    # Per-source departures: each row on its own times.
+    rows = np.array([[0.0, 10.0, 20.0, 30.0], [0.0, 100.0, 200.0, 300.0], [0.0, 1.0, 2.0, 4.0]])
+    got = _bridged(rows, samples[:, None, :, None].repeat(2, axis=3), 2)
+    np.testing.assert_allclose(got[:, 0, 0, 0], [10.0, 20.0, 30.0, 30.0])
+    np.testing.assert_allclose(got[:, 0, 2, 1], [5.0, 5.0, 5.0, 7.0])

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any
 
@@ -27,6 +28,7 @@ from driftfleet.workers.pipeline.route_legs import route_legs
 from driftfleet.workers.pipeline.time_plan import (
     TimePlan,
     flown,
+    functions_of,
     plan_in_time,
     refine,
     sampled_where_flown,
@@ -80,8 +82,14 @@ def _solve_in_time(request: JobRequest, mission: Mission, ctx: Context) -> dict[
     if plan.departures.shape[-1] > 1:
         plan = refine(mission, plan, problem, solution.routes, ctx)
         planning_s += time.perf_counter() - started
+        first = solution
         problem, solution = _assign_in_time(request, mission, plan, ctx, 1)
         assign_s += solution.runtime_s
+        # The refined functions are exact where the first plan sets off: keep it when the
+        # second round, on them, did not beat it (a heuristic may wander off).
+        again = assignment.objective(problem, first.routes)
+        if again < solution.objective and _holds(problem, first.routes):
+            solution = dataclasses.replace(solution, routes=first.routes, objective=again)
     started = time.perf_counter()
     final, replayed = flown(mission, plan, solution.routes, request.objective)
     for _ in range(REPAIRS):
@@ -151,7 +159,7 @@ def _assign_in_time(
 ) -> tuple[assignment.Problem, assignment.Solution]:
     """The problem of ``plan``'s travel-time functions and its solution (round 0 or 1 of
     two, for the progress bar)."""
-    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+    functions = functions_of(plan)
     problem = problem_of(
         mission, functions.lower(), functions.lower_end(), request.objective, functions
     )

@@ -286,7 +286,7 @@ def plan_in_time(
 
 SAMPLE_SPACING = 7200.0
 """Seconds between the shared departure samples over the horizon, ..."""
-MIN_SAMPLES, MAX_SAMPLES = 4, 12
+MIN_SAMPLES, MAX_SAMPLES = 4, 8
 """... but at least and at most this many of them (the cost grows with their number)."""
 LOCAL_SAMPLES = 3
 """Departures added around each source's ready time in the plan, ..."""
@@ -525,7 +525,7 @@ def flown(
     of that problem is what the routes really take."""
     from driftfleet.workers.pipeline.problem import problem_of
 
-    functions = assignment.LegFunctions(plan.departures, plan.times, plan.end_times)
+    functions = functions_of(plan)
     problem = problem_of(
         mission,
         functions.lower(),
@@ -550,3 +550,53 @@ def sampled_where_flown(mission: Mission, plan: TimePlan, flight: Replay, ctx: C
     for (_, j), (_, set_off, _) in flight.exact_ends.items():
         off[j] = set_off if not np.isfinite(off[j]) else off[j]
     return _sampled(mission, plan, off, 0.0, 1, ctx, (COST_MATRIX_SHARE, COST_MATRIX_SHARE))
+
+
+def _bridged(departures: np.ndarray, samples: np.ndarray, rows_axis: int) -> np.ndarray:
+    """``samples`` (J, ...) with each unreachable sample (``inf``: no route sets off then,
+    the current outrunning the vehicle) filled from the nearest reachable samples of the same
+    leg, linearly in the departure time, held at the ends; legs reachable at no sample stay
+    ``inf``. ``departures`` is (J,) or per source (R, J) with sources on ``rows_axis``."""
+    out = np.array(samples, dtype=float, copy=True)
+    bad = ~np.isfinite(out)
+    if not bad.any():
+        return out
+    j_count = out.shape[0]
+    shape = [1] * out.ndim
+    if departures.ndim == 1:
+        shape[0] = j_count
+        d = np.broadcast_to(departures.reshape(shape), out.shape)
+    else:
+        shape[0], shape[rows_axis] = j_count, departures.shape[0]
+        d = np.broadcast_to(departures.T.reshape(shape), out.shape)
+    idx = np.arange(j_count).reshape([j_count] + [1] * (out.ndim - 1))
+    good = ~bad
+    prev = np.where(good, idx, -1)
+    prev = np.maximum.accumulate(prev, axis=0)
+    nxt = np.where(good, idx, j_count)
+    nxt = np.minimum.accumulate(nxt[::-1], axis=0)[::-1]
+    lo = np.clip(prev, 0, j_count - 1)
+    hi = np.clip(nxt, 0, j_count - 1)
+    a = np.take_along_axis(out, lo, axis=0)
+    b = np.take_along_axis(out, hi, axis=0)
+    da = np.take_along_axis(d, lo, axis=0)
+    db = np.take_along_axis(d, hi, axis=0)
+    both = (prev >= 0) & (nxt < j_count)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(db > da, (d - da) / (db - da), 0.0)
+        fill = np.where(both, a + w * (b - a), np.where(prev >= 0, a, b))
+    out[bad] = fill[bad]  # still inf where the leg has no reachable sample at all
+    return out
+
+
+def functions_of(plan: TimePlan) -> assignment.LegFunctions:
+    """The assignment's travel-time functions of ``plan``. A departure from which no route
+    exists (a current faster than the vehicle, then) is bridged from the departures around
+    it: leaving a little earlier or later may well get through, and the replay of every leg
+    used checks it, holding station for a departure that can be held where need be."""
+    d = np.asarray(plan.departures, dtype=float)
+    return assignment.LegFunctions(
+        d,
+        _bridged(d, plan.times, 2),
+        _bridged(d[: plan.times.shape[3]] if d.ndim == 2 else d, plan.end_times, 2),
+    )
