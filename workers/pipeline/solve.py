@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -46,20 +47,12 @@ def solve_request(request: JobRequest, ctx: Context | None = None) -> dict[str, 
     times, planned = plan(mission, ctx, stats)
     ends = plan_ends(mission, ctx, stats, planned)
     problem = problem_of(mission, times, ends.times, request.objective)
-
-    def assignment_progress(fraction: float) -> None:
-        ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction)
-
-    try:
-        solution = assignment.solve(
-            problem,
-            request.algorithm,
-            seed=request.seed,
-            options=dict(request.options),
-            progress=assignment_progress,
-        )
-    except UnreachableError as exc:
-        raise explain_unreachable(mission, exc) from None
+    solution = _assign(
+        request,
+        mission,
+        problem,
+        lambda fraction: ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * fraction),
+    )
     legs = route_legs(mission, solution, times, planned, stats, ctx, ends)
     summary_ = summary(mission, problem, solution, stats, bool(planned))
     ctx.progress(1.0)
@@ -168,8 +161,18 @@ def _assign_in_time(
         share = (round_ + fraction) / 2
         ctx.report(COST_MATRIX_SHARE + (1 - COST_MATRIX_SHARE) * 0.9 * share)
 
+    return problem, _assign(request, mission, problem, progress)
+
+
+def _assign(
+    request: JobRequest,
+    mission: Mission,
+    problem: assignment.Problem,
+    progress: Callable[[float], None],
+) -> assignment.Solution:
+    """The request's algorithm on ``problem``; an unreachable target explained."""
     try:
-        solution = assignment.solve(
+        return assignment.solve(
             problem,
             request.algorithm,
             seed=request.seed,
@@ -178,7 +181,6 @@ def _assign_in_time(
         )
     except UnreachableError as exc:
         raise explain_unreachable(mission, exc) from None
-    return problem, solution
 
 
 def invalid_input(exc: ValidationError) -> InvalidInputError:
