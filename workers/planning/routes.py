@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,9 +177,21 @@ def route_from(
 
 
 def _timed_route(grid: AnyAngleGrid, points: np.ndarray, seg: np.ndarray) -> Route:
-    """A route from refined waypoints and their segment times: ETAs summed along, collinear
-    waypoints merged, headings by eq. (1) where each segment starts."""
+    """A route from refined waypoints and their segment times: ETAs summed along (see
+    `waypoint_route`), with the frozen field's current."""
     eta = np.concatenate([[0.0], np.cumsum(seg)])
+    return waypoint_route(points, eta, grid.speed, lambda at, _: grid.spec.field.sample(at))
+
+
+def waypoint_route(
+    points: np.ndarray,
+    eta: np.ndarray,
+    speed: float,
+    current: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> Route:
+    """A route from waypoints and their ETAs from the leg start: zero-length moves dropped,
+    collinear waypoints merged (every kept ETA is the waypoint's own), headings by eq. (1)
+    with ``current(points, etas)`` where each segment starts (segments can be long)."""
     total = float(eta[-1])
     if total == 0.0:
         return Route(points[[0, -1]], np.array([0.0, 0.0]), np.full(2, np.nan), 0.0)
@@ -188,10 +201,9 @@ def _timed_route(grid: AnyAngleGrid, points: np.ndarray, seg: np.ndarray) -> Rou
     keep = _merge_collinear(points)
     points, eta = points[keep], eta[keep]
     heading = np.full(points.shape[0], np.nan)
-    # Segments can be long: eq. (1) with the current where each one starts.
     delta = points[1:] - points[:-1]
     unit = delta / np.hypot(delta[:, 0], delta[:, 1])[:, None]
-    heading[:-1] = heading_of(grid.spec.field.sample(points[:-1]), unit, grid.speed)
+    heading[:-1] = heading_of(current(points[:-1], eta[:-1]), unit, speed)
     return Route(points, eta, heading, total)
 
 

@@ -67,9 +67,8 @@ from driftfleet.workers.planning.fields import (
 )
 from driftfleet.workers.planning.graph import StencilGraph, _move_masks
 from driftfleet.workers.planning.jit import njit
-from driftfleet.workers.planning.kinematics import heading as heading_of
 from driftfleet.workers.planning.parallel import run_pieces
-from driftfleet.workers.planning.routes import Route, _dedupe, _merge_collinear
+from driftfleet.workers.planning.routes import Route, waypoint_route
 from driftfleet.workers.planning.stencil import offsets
 
 #: Longest piece (cells) of a segment timed at one midpoint.
@@ -660,6 +659,20 @@ def _pieces(pts, cell):
 
 
 @njit
+def _scratch(n):
+    """One search's working arrays over ``n`` free cells: labels, parents, the indexed heap
+    and its positions, the settled flags, the line-of-sight stack."""
+    return (
+        np.empty(n),
+        np.empty(n, dtype=np.int32),
+        np.empty(n, dtype=np.int32),
+        np.empty(n, dtype=np.int32),
+        np.empty(n, dtype=np.bool_),
+        np.empty((64, 2)),
+    )
+
+
+@njit
 def _leg_t(
     qx,
     qy,
@@ -783,13 +796,7 @@ def _lines_t(
     """``out[s, k]``: the time (s) from origin ``s`` setting off at ``departs[s]`` to point
     ``k``, the leg `_route_t` draws; ``inf`` where unreachable."""
     wmax = _max_current(kind, prm, uu, vv, index.shape, ox, oy, cell)
-    n = vix.shape[0]
-    arrive = np.empty(n)
-    parent = np.empty(n, dtype=np.int32)
-    heap = np.empty(n, dtype=np.int32)
-    pos = np.empty(n, dtype=np.int32)
-    closed = np.empty(n, dtype=np.bool_)
-    stack = np.empty((64, 2))
+    arrive, parent, heap, pos, closed, stack = _scratch(vix.shape[0])
     for s in range(origins.shape[0]):
         px = origins[s, 0]
         py = origins[s, 1]
@@ -890,13 +897,7 @@ def _route_t(
     """Waypoints (w, 2) and their arrival times (w,) (absolute) of the leg ``p -> q`` set
     off at ``t0``, the computation `_lines_t` times; empty when unreachable."""
     wmax = _max_current(kind, prm, uu, vv, index.shape, ox, oy, cell)
-    n = vix.shape[0]
-    arrive = np.empty(n)
-    parent = np.empty(n, dtype=np.int32)
-    heap = np.empty(n, dtype=np.int32)
-    pos = np.empty(n, dtype=np.int32)
-    closed = np.empty(n, dtype=np.bool_)
-    stack = np.empty((64, 2))
+    arrive, parent, heap, pos, closed, stack = _scratch(vix.shape[0])
     _search_t(
         px,
         py,
@@ -1044,22 +1045,13 @@ def route_in_time(planner: object, start: np.ndarray, depart: float, end: np.nda
             f"{float(depart):g} s",
             ("targets",),
         )
-    eta = eta - float(depart)
-    total = float(eta[-1])
-    if total == 0.0:
-        return Route(pts[[0, -1]], np.array([0.0, 0.0]), np.full(2, np.nan), 0.0)
-    keep = _dedupe(pts)
-    pts, eta = pts[keep], eta[keep]
-    eta[-1] = total
-    # Merging collinear waypoints keeps every ETA of a kept point exact (labels are exact).
-    keep = _merge_collinear(pts)
-    pts, eta = pts[keep], eta[keep]
     field = _field_of(planner)
-    speed = float(planner.speed)  # type: ignore[attr-defined]
-    heading = np.full(pts.shape[0], np.nan)
-    delta = pts[1:] - pts[:-1]
-    unit = delta / np.hypot(delta[:, 0], delta[:, 1])[:, None]
-    for i in range(pts.shape[0] - 1):
-        w = field.sample_at(pts[i : i + 1], float(depart) + float(eta[i]))
-        heading[i] = heading_of(w, unit[i : i + 1], speed)[0]
-    return Route(pts, eta, heading, total)
+    t0 = float(depart)
+
+    def current(at: np.ndarray, etas: np.ndarray) -> np.ndarray:
+        # Where and when each segment starts: the field at that point's own time.
+        return np.vstack(
+            [field.sample_at(at[i : i + 1], t0 + float(e)) for i, e in enumerate(etas)]
+        )
+
+    return waypoint_route(pts, eta - t0, float(planner.speed), current)  # type: ignore[attr-defined]
