@@ -30,7 +30,10 @@ What keeps it cheap, and accurate:
   bend (on the paper's field the grand-parent rule alone is up to 1 % slow, refined 0.03 %)
   and corners tighten towards the blocked cells' corners. ``route`` replays exactly this, so
   a matrix entry is its route's ``travel_time``;
-* numba-compiled kernels (``cache=True``, see ``jit``) with an indexed binary heap.
+* numba-compiled kernels (``cache=True``, see ``jit``) with an indexed binary heap that
+  keeps each key beside its vertex (a comparison reads one array, not two), and the small
+  current and line-of-sight helpers compiled into their callers (a numba call passing
+  arrays costs more than their arithmetic); the same results bit for bit.
 
 The result has the stencil planner's shape (``TargetFields``: a time per free cell and the
 cell to head for next, ``-1`` = straight onto the target), so routes, caching, fan-out chunks
@@ -140,7 +143,7 @@ def build_anyangle(spec: PlanningSpec, speed: float, grid: CellGrid | None = Non
 # --- kernels ---------------------------------------------------------------------------------
 
 
-@njit
+@njit(inline="always")
 def _current(kind, prm, uu, vv, x, y):
     if kind == _UNIFORM:
         return prm[0], prm[1]
@@ -162,7 +165,7 @@ def _current(kind, prm, uu, vv, x, y):
     return u, v
 
 
-@njit
+@njit(inline="always")
 def _vnet(wx, wy, ux, uy, speed):
     """Eq. (5), larger root; 0 where the course is infeasible (as ``kinematics.net_speed``)."""
     across = wx * uy - wy * ux
@@ -173,7 +176,7 @@ def _vnet(wx, wy, ux, uy, speed):
     return s if s > 0.0 else 0.0
 
 
-@njit
+@njit(inline="always")
 def _feasible(wx, wy, ux, uy, speed):
     """``_vnet(...) > 0`` without the square root."""
     across = wx * uy - wy * ux
@@ -228,7 +231,7 @@ def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes):
     return length * total
 
 
-@njit
+@njit(inline="always")
 def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):
     """Blocked cells in the cell bounding box of a segment (cell units), and the box."""
     x0 = max(int(math.floor(min(ax, bx) - tol)), 0)
@@ -296,39 +299,46 @@ def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
 
 
 @njit
-def _sift_up(heap, pos, key, i):
+def _ksift_up(heap, hkey, pos, i, k):
+    """Put vertex ``heap[i]`` with key ``k`` in place above ``i``. The keys live in the heap
+    beside the vertices (``hkey``), so a comparison reads no third array."""
     v = heap[i]
     while i > 0:
         p = (i - 1) >> 1
-        if key[heap[p]] <= key[v]:
+        if hkey[p] <= k:
             break
         heap[i] = heap[p]
+        hkey[i] = hkey[p]
         pos[heap[i]] = i
         i = p
     heap[i] = v
+    hkey[i] = k
     pos[v] = i
 
 
 @njit
-def _pop(heap, pos, key, size):
+def _kpop(heap, hkey, pos, size):
     top = heap[0]
     pos[top] = -1
     size -= 1
     if size > 0:
         v = heap[size]
+        k = hkey[size]
         i = 0
         while True:
             c = 2 * i + 1
             if c >= size:
                 break
-            if c + 1 < size and key[heap[c + 1]] < key[heap[c]]:
+            if c + 1 < size and hkey[c + 1] < hkey[c]:
                 c += 1
-            if key[heap[c]] >= key[v]:
+            if hkey[c] >= k:
                 break
             heap[i] = heap[c]
+            hkey[i] = hkey[c]
             pos[heap[i]] = i
             i = c
         heap[i] = v
+        hkey[i] = k
         pos[v] = i
     return top, size
 
@@ -357,6 +367,7 @@ def _search(
     times,
     parent,
     heap,
+    hkey,
     pos,
     closed,
     stack,
@@ -388,9 +399,9 @@ def _search(
                 times[c] = t
                 heap[size] = c
                 size += 1
-                _sift_up(heap, pos, times, size - 1)
+                _ksift_up(heap, hkey, pos, size - 1, t)
     while size > 0:
-        u, size = _pop(heap, pos, times, size)
+        u, size = _kpop(heap, hkey, pos, size)
         closed[u] = True
         ux = vix[u]
         uy = viy[u]
@@ -440,9 +451,9 @@ def _search(
                 if pos[nb] < 0:
                     heap[size] = nb
                     size += 1
-                    _sift_up(heap, pos, times, size - 1)
+                    _ksift_up(heap, hkey, pos, size - 1, best)
                 else:
-                    _sift_up(heap, pos, times, np.int64(pos[nb]))
+                    _ksift_up(heap, hkey, pos, np.int64(pos[nb]), best)
 
 
 @njit(cache=True, nogil=True)
@@ -451,6 +462,7 @@ def _fields(
 ):
     n = times.shape[1]
     heap = np.empty(n, dtype=np.int32)
+    hkey = np.empty(n)
     pos = np.empty(n, dtype=np.int32)
     closed = np.empty(n, dtype=np.bool_)
     stack = np.empty((64, 2))
@@ -474,6 +486,7 @@ def _fields(
             times[k],
             parent[k],
             heap,
+            hkey,
             pos,
             closed,
             stack,

@@ -56,8 +56,8 @@ from driftfleet.workers.planning.anyangle import (
     REFINE_TOLERANCE,
     _clear,
     _current,
-    _pop,
-    _sift_up,
+    _kpop,
+    _ksift_up,
     _vnet,
 )
 from driftfleet.workers.planning.fields import (
@@ -275,16 +275,16 @@ def _max_current(kind, prm, uu, vv, shape, ox, oy, cell):
 
 
 @njit
-def _offer(nb, cand, via, arrive, parent, heap, pos, size):
+def _offer(nb, cand, via, arrive, parent, heap, hkey, pos, size):
     if cand < arrive[nb]:
         arrive[nb] = cand
         parent[nb] = via
         if pos[nb] < 0:
             heap[size] = nb
             size += 1
-            _sift_up(heap, pos, arrive, size - 1)
+            _ksift_up(heap, hkey, pos, size - 1, cand)
         else:
-            _sift_up(heap, pos, arrive, np.int64(pos[nb]))
+            _ksift_up(heap, hkey, pos, np.int64(pos[nb]), cand)
     return size
 
 
@@ -316,6 +316,7 @@ def _search_t(
     arrive,
     parent,
     heap,
+    hkey,
     pos,
     closed,
     stack,
@@ -349,11 +350,11 @@ def _search_t(
             t = t0 + _segment_time_t(
                 px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
             )
-            size = _offer(c, t, -1, arrive, parent, heap, pos, size)
+            size = _offer(c, t, -1, arrive, parent, heap, hkey, pos, size)
     moves = mdx.shape[0]
     left = wanted
     while size > 0:
-        u, size = _pop(heap, pos, arrive, size)
+        u, size = _kpop(heap, hkey, pos, size)
         closed[u] = True
         if need[u]:
             left -= 1
@@ -401,7 +402,7 @@ def _search_t(
                     cand = tg + _segment_time_t(
                         gx, gy, qx, qy, tg, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
                     )
-                    size = _offer(nb, cand, g, arrive, parent, heap, pos, size)
+                    size = _offer(nb, cand, g, arrive, parent, heap, hkey, pos, size)
                 if mdx[k] != 0 and mdy[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
                     continue  # a diagonal past a blocked corner
             if (
@@ -412,7 +413,7 @@ def _search_t(
             cand = tu + _segment_time_t(
                 ucx, ucy, qx, qy, tu, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
             )
-            size = _offer(nb, cand, u, arrive, parent, heap, pos, size)
+            size = _offer(nb, cand, u, arrive, parent, heap, hkey, pos, size)
 
 
 @njit
@@ -723,11 +724,12 @@ def _needed(points, index, n, ox, oy, cell):
 @njit
 def _scratch(n):
     """One search's working arrays over ``n`` free cells: labels, parents, the indexed heap
-    and its positions, the settled flags, the line-of-sight stack."""
+    (vertices and keys) and its positions, the settled flags, the line-of-sight stack."""
     return (
         np.empty(n),
         np.empty(n, dtype=np.int32),
         np.empty(n, dtype=np.int32),
+        np.empty(n),
         np.empty(n, dtype=np.int32),
         np.empty(n, dtype=np.bool_),
         np.empty((64, 2)),
@@ -861,7 +863,7 @@ def _lines_t(
     ``retimes[s, j]``, over the leg `_route_t` draws for a departure at ``departs[s]``
     (one search per origin): at that departure its own time, at the others the same
     waypoints flown then (`_chain_from`); ``inf`` where unreachable or not holdable."""
-    arrive, parent, heap, pos, closed, stack = _scratch(vix.shape[0])
+    arrive, parent, heap, hkey, pos, closed, stack = _scratch(vix.shape[0])
     need, wanted = _needed(points, index, vix.shape[0], ox, oy, cell)
     lost = np.zeros(points.shape[0], dtype=np.bool_)
     for s in range(origins.shape[0]):
@@ -895,6 +897,7 @@ def _lines_t(
             arrive,
             parent,
             heap,
+            hkey,
             pos,
             closed,
             stack,
@@ -1040,6 +1043,7 @@ def _lines_t(
                 arrive,
                 parent,
                 heap,
+                hkey,
                 pos,
                 closed,
                 stack,
@@ -1112,7 +1116,7 @@ def _route_t(
 ):
     """Waypoints (w, 2) and their arrival times (w,) (absolute) of the leg ``p -> q`` set
     off at ``t0``, the computation `_lines_t` times; empty when unreachable."""
-    arrive, parent, heap, pos, closed, stack = _scratch(vix.shape[0])
+    arrive, parent, heap, hkey, pos, closed, stack = _scratch(vix.shape[0])
     need, wanted = _needed(np.array([[qx, qy]]), index, vix.shape[0], ox, oy, cell)
     _search_t(
         px,
@@ -1141,6 +1145,7 @@ def _route_t(
         arrive,
         parent,
         heap,
+        hkey,
         pos,
         closed,
         stack,
