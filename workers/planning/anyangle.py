@@ -205,29 +205,38 @@ def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes):
     if kind == _UNIFORM:
         s = _vnet(prm[0], prm[1], ux, uy, speed)
         return length / s if s > 0.0 else np.inf
-    if length <= MIDPOINT_CELLS * cell:
-        wx, wy = _current(kind, prm, uu, vv, px + 0.5 * dx, py + 0.5 * dy)
-        s = _vnet(wx, wy, ux, uy, speed)
-        return length / s if s > 0.0 else np.inf
-    # Ends first: for a linear field feasibility there is feasibility on the whole segment.
-    wx, wy = _current(kind, prm, uu, vv, px, py)
-    if not _feasible(wx, wy, ux, uy, speed):
-        return np.inf
-    wx, wy = _current(kind, prm, uu, vv, qx, qy)
-    if not _feasible(wx, wy, ux, uy, speed):
-        return np.inf
-    if nodes == 1:
-        wx, wy = _current(kind, prm, uu, vv, px + 0.5 * dx, py + 0.5 * dy)
-        s = _vnet(wx, wy, ux, uy, speed)
-        return length / s if s > 0.0 else np.inf
+    # The samples, in order: a short segment its midpoint; a long one its two ends first
+    # (for a linear field, feasibility there is feasibility on the whole segment), then its
+    # midpoint (``nodes`` 1) or its two Gauss-Legendre nodes. One call site of the inlined
+    # ``_current``: each site is a copy of its code to compile.
+    short = length <= MIDPOINT_CELLS * cell
+    count = 1 if short else (3 if nodes == 1 else 4)
     total = 0.0
-    for i in range(2):
-        t = _GL_NODES[i]
-        wx, wy = _current(kind, prm, uu, vv, px + t * dx, py + t * dy)
+    for k in range(count):
+        if short or (k == 2 and nodes == 1):
+            x = px + 0.5 * dx
+            y = py + 0.5 * dy
+        elif k == 0:
+            x = px
+            y = py
+        elif k == 1:
+            x = qx
+            y = qy
+        else:
+            t = _GL_NODES[k - 2]
+            x = px + t * dx
+            y = py + t * dy
+        wx, wy = _current(kind, prm, uu, vv, x, y)
+        if k < 2 and not short:
+            if not _feasible(wx, wy, ux, uy, speed):
+                return np.inf
+            continue
         s = _vnet(wx, wy, ux, uy, speed)
+        if count != 4:
+            return length / s if s > 0.0 else np.inf
         if s <= 0.0:
             return np.inf
-        total += _GL_WEIGHTS[i] / s
+        total += _GL_WEIGHTS[k - 2] / s
     return length * total
 
 
