@@ -151,17 +151,18 @@ def _solve_locally(
 
     show = not quiet and sys.stderr.isatty()
     with _progress_bar(show) as bar:
-        if _needs_kernels(request["scenario"]):
-            from driftfleet.workers.planning import warm_up
+        in_time = _in_time(request["scenario"])
+        if _needs_kernels(request["scenario"]) or in_time:
+            from driftfleet.workers.pipeline import kernels
 
             # Say what the first run waits for: numba compiles the planner once (then it is
             # loaded from the cache in about a second).
             bar.set_description(
                 "loading the planner"
-                if warm_up.cached()
-                else "compiling the planner (first run only, about 20 s)"
+                if kernels.cached(in_time)
+                else f"compiling the planner (first run only, about {35 if in_time else 8} s)"
             )
-            warm_up.warm_up()
+            kernels.warm_up(time=in_time)
 
         def progress(fraction: float) -> None:
             bar.set_description(
@@ -231,6 +232,18 @@ def write_geojson(fc: dict[str, Any], out: str) -> None:
         print(LOCAL_GEOJSON_WARNING.format(out=out), file=sys.stderr)
 
 
+def _in_time(scenario: Any) -> bool:
+    """Whether ``scenario``'s current changes in time as written (``field.times``): then its
+    planning runs the time kernels, with either planner. (A dataset's times are known only
+    once it is read: its first run compiles them while planning.)"""
+    field = scenario.get("field") if isinstance(scenario, dict) else None
+    return (
+        isinstance(field, dict)
+        and field.get("times") is not None
+        and not (scenario.get("cost_matrix") is not None)
+    )
+
+
 def _needs_kernels(scenario: Any) -> bool:
     """Whether solving ``scenario`` runs the any-angle planner's numba kernels (not for a
     given cost matrix or the stencil planner)."""
@@ -243,16 +256,17 @@ def _needs_kernels(scenario: Any) -> bool:
 def cmd_warm_up(args: argparse.Namespace) -> int:
     import time
 
-    from driftfleet.workers.planning import jit, warm_up
+    from driftfleet.workers import jit
+    from driftfleet.workers.pipeline import kernels
 
     started = time.perf_counter()
-    report = warm_up.warm_up()
+    report = kernels.warm_up(time=True)
     seconds = time.perf_counter() - started
     for name, how in report.items():
         print(f"{name:<12} {how}")
     chosen = getattr(jit.numba.config, "CACHE_DIR", "")
     where = chosen or "(memory only: no writable cache directory)"
-    print(f"planner kernels ready in {seconds:.1f} s; numba cache: {where}")
+    print(f"kernels ready in {seconds:.1f} s; numba cache: {where}")
     return 0
 
 
@@ -409,13 +423,10 @@ def cmd_worker(args: argparse.Namespace) -> int:
     # ~0.5 s of imports and ~1 s of kernel loading.
     import driftfleet.workers.pipeline
     import driftfleet.workers.runtime.jobs  # noqa: F401
+    from driftfleet.workers.pipeline.kernels import warm_up
     from driftfleet.workers.planning.parallel import set_threads
-    from driftfleet.workers.planning.warm_up import warm_up
 
-    warm_up()
-    from driftfleet.workers.assignment.rooted_flow import warm as warm_flow
-
-    warm_flow()  # the bound's cut separation kernel (compiled per process)
+    warm_up(time=True)  # the planner's kernels (in time too) and the bound's cut separation
     # One thread per job unless DRIFTFLEET_THREADS says otherwise: several workers on one
     # machine would otherwise fight over its cores (the fan-out shares a job among them).
     set_threads(settings.threads_or(1))
@@ -670,7 +681,9 @@ def build_parser(with_bench: bool = True) -> argparse.ArgumentParser:
         p.add_argument("--api-key", default=None, help=f"default: ${API_KEY_ENV}")
 
     p = sub.add_parser(
-        "warm-up", help="compile the planner's kernels into numba's cache ahead of the first job"
+        "warm-up",
+        help="compile every kernel a job can use (the planner's, in time too, and the "
+        "bound's) into numba's cache ahead of the first job",
     )
     p.set_defaults(func=cmd_warm_up)
 

@@ -10,10 +10,12 @@ import sys
 from pathlib import Path
 
 import pytest
-from driftfleet.workers.planning import jit, warm_up
+from driftfleet.workers import jit
+from driftfleet.workers.planning import warm_up
 
 from tests.helpers.processes import ROOT
 from tests.helpers.scenarios import small_scenario
+from tests.map_cases import tide_scenario
 
 HEAVY = (
     "matplotlib",
@@ -129,8 +131,42 @@ def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
     assert cached
 
 
+def test_warm_up_covers_missions_in_time_and_the_bound(tmp_path: Path) -> None:
+    """After `driftfleet warm-up`, a fresh process solving a mission in a tide (the time
+    kernels) and computing the LP bound's cuts (the flow kernel) compiles nothing."""
+    r = subprocess.run(
+        [sys.executable, "-m", "driftfleet", "warm-up"],
+        cwd=ROOT,
+        text=True,
+        capture_output=True,
+        timeout=900,
+    )
+    assert r.returncode == 0, r.stderr
+    for name in (*warm_up.TIME_KERNELS, "rooted_flow"):
+        assert name in r.stdout
+    path = tmp_path / "tide.json"
+    path.write_text(json.dumps(tide_scenario()))
+    code = (
+        "import json, numba, numpy as np, driftfleet\n"
+        "from driftfleet.workers.planning import anyangle, time_search\n"
+        "from driftfleet.workers.assignment import rooted_flow\n"
+        f"driftfleet.solve(json.load(open({str(path)!r})))\n"
+        "rooted_flow.warm()\n"
+        "ds = [getattr(m, n) for m in (anyangle, time_search, rooted_flow) for n in dir(m)]\n"
+        "ds = [d for d in ds if isinstance(d, numba.core.registry.CPUDispatcher)]\n"
+        "misses = {d.__name__: sum(d.stats.cache_misses.values()) for d in ds}\n"
+        "hits = {d.__name__: sum(d.stats.cache_hits.values()) for d in ds}\n"
+        "print(json.dumps([misses, hits]))\n"
+    )
+    r = _python(code)
+    assert r.returncode == 0, r.stderr
+    misses, hits = json.loads(r.stdout.strip().splitlines()[-1])
+    assert not {n: c for n, c in misses.items() if c}, misses
+    assert hits["_lines_t"] and hits["_route_t"] and hits["rooted_flow"], hits
+
+
 def test_the_kernel_cache_is_filed_by_content_not_by_path(tmp_path: Path) -> None:
-    source = Path(jit.__file__).with_name("anyangle.py")
+    source = Path(jit.__file__).parent / "planning" / "anyangle.py"
     moved = tmp_path / "elsewhere" / "anyangle.py"
     moved.parent.mkdir()
     shutil.copy(source, moved)

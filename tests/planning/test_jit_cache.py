@@ -5,7 +5,7 @@ import tempfile
 from pathlib import Path
 
 import numba
-from driftfleet.workers.planning import jit
+from driftfleet.workers import jit
 
 
 def test_the_users_numba_cache_dir_wins(monkeypatch, tmp_path):

@@ -11,8 +11,8 @@ conversions per call).
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+from driftfleet.workers.jit import njit
 
 
 def edge_lists(capacity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -35,7 +35,7 @@ def edge_lists(capacity: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return indptr, heads[order].astype(np.int64), caps[order], position[pair[order]]
 
 
-@numba.njit(cache=False)
+@njit(cache=True)
 def rooted_flow(
     indptr: np.ndarray,
     head: np.ndarray,
@@ -99,7 +99,7 @@ def rooted_flow(
 
 
 def warm() -> None:
-    """Compile the kernel now (about 2 s, once per process): a worker does this before it
-    forks, so that a job does not pay it."""
+    """Load the kernel now (compiling it into numba's cache the first time, about 1 s): a
+    worker does this before it forks, so that a job does not pay it."""
     indptr, head, capacity, reverse = edge_lists(np.array([[0, 1], [0, 0]], dtype=np.int64))
     rooted_flow(indptr, head, capacity, reverse, 0, 1, 1)

@@ -49,9 +49,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.jit import njit
 from driftfleet.workers.planning.fields import GridField, LinearField, UniformField
 from driftfleet.workers.planning.grid import CellGrid, OnCellGrid, PlanningSpec, rasterise
-from driftfleet.workers.planning.jit import njit
 from driftfleet.workers.planning.parallel import run_pieces
 
 #: Cell-size units within which a segment grazing a square counts as touching it (as the

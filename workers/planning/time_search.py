@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from driftfleet.workers.errors import PlanningError
+from driftfleet.workers.jit import njit
 from driftfleet.workers.planning.anyangle import (
     _DX,
     _DY,
@@ -67,7 +68,6 @@ from driftfleet.workers.planning.fields import (
     UniformField,
 )
 from driftfleet.workers.planning.graph import StencilGraph, _move_masks
-from driftfleet.workers.planning.jit import njit
 from driftfleet.workers.planning.parallel import run_pieces
 from driftfleet.workers.planning.routes import Route, waypoint_route
 from driftfleet.workers.planning.stencil import offsets
@@ -250,7 +250,7 @@ def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, 
     return _piece_times(px, py, dx, dy, length, ux, uy, n, t0, kind, prm, uu, vv, ft, speed)
 
 
-@njit
+@njit(cache=True)
 def _max_current(kind, prm, uu, vv, shape, ox, oy, cell):
     """The largest current speed anywhere on the raster at any time (m/s): a convex
     combination in time and space of the frames' values never exceeds their largest."""

@@ -24,7 +24,8 @@ import sys
 from typing import Any
 
 import numpy as np
-from driftfleet.workers.planning import anyangle, jit
+from driftfleet.workers import jit
+from driftfleet.workers.planning import anyangle
 from driftfleet.workers.planning.anyangle import AnyAngleGrid
 from driftfleet.workers.planning.fields import LinearField
 from driftfleet.workers.planning.grid import PlanningSpec, Region
@@ -39,22 +40,30 @@ from driftfleet.workers.planning.routes import route, route_from
 
 KERNELS = ("_fields", "_legs", "_chain")
 """The kernels called from Python (their callees are compiled into them)."""
+TIME_KERNELS = ("_lines_t", "_route_t", "_max_current")
+"""The kernels of a mission in a time-varying current (`time_search`; either planner): a
+line's searches and flown legs, a leg's replay, and the fastest current of a field."""
 
 
-def kernels() -> dict[str, Any]:
-    """The numba dispatchers of `KERNELS`, by name."""
-    return {name: getattr(anyangle, name) for name in KERNELS}
+def kernels(time: bool = False) -> dict[str, Any]:
+    """The numba dispatchers of `KERNELS` (and `TIME_KERNELS` with ``time``), by name."""
+    out = {name: getattr(anyangle, name) for name in KERNELS}
+    if time:
+        from driftfleet.workers.planning import time_search
+
+        out.update({name: getattr(time_search, name) for name in TIME_KERNELS})
+    return out
 
 
-def cached() -> bool:
+def cached(time: bool = False) -> bool:
     """Whether numba's cache holds an index for every kernel (then the first job loads them,
     in about a second, instead of compiling them). False when it cannot tell."""
-    return _cached(*kernels().values())
+    return _cached(*kernels(time).values())
 
 
-def _counts() -> dict[str, tuple[int, int]]:
+def _counts(time: bool = False) -> dict[str, tuple[int, int]]:
     out = {}
-    for name, k in kernels().items():
+    for name, k in kernels(time).items():
         stats = k.stats
         out[name] = (sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))
     return out
@@ -90,6 +99,22 @@ def compile_legs() -> None:
     anyangle.out_leg_arrays(planner, times, parent, points, roots)
 
 
+def compile_time() -> None:
+    """Compile (or load) the time kernels: a line in a tide of two frames, flown at a second
+    departure, and a leg's replay (the planners' searches in time share these kernels)."""
+    from driftfleet.workers.planning.fields import TimeVaryingField
+    from driftfleet.workers.planning.time_search import lines_in_time, route_in_time
+
+    frames = tuple(LinearField(((1e-3, 0.0), (0.0, 1e-3)), (c, 0.0)) for c in (0.1, -0.1))
+    spec = PlanningSpec(
+        Region(0.0, 0.0, 60.0, 60.0), 10.0, 16, TimeVaryingField((0.0, 600.0), frames)
+    )
+    planner = build_planner(spec, 1.0)
+    start, end = np.array([[5.0, 5.0]]), np.array([[55.0, 55.0]])
+    lines_in_time(planner, start, np.zeros(1), end, retimes=np.array([[0.0, 300.0]]))
+    route_in_time(planner, start[0], 0.0, end[0])
+
+
 def _idle_cores() -> float:
     cores = os.cpu_count() or 1
     try:
@@ -98,19 +123,25 @@ def _idle_cores() -> float:
         return cores - 1.0
 
 
-def _search_helper() -> subprocess.Popen[bytes] | None:
-    """Start `compile_searches` in a helper process when both halves must be compiled, a
-    disk cache can pass the result on and a second core is idle; None otherwise."""
+SEARCH_HELPER = (
+    "from driftfleet.workers.planning.warm_up import compile_searches; compile_searches()"
+)
+"""What the helper process runs by default: the searches (`warm_up`'s ``helper``)."""
+
+
+def _search_helper(code: str = SEARCH_HELPER) -> subprocess.Popen[bytes] | None:
+    """Start ``code`` (`compile_searches`, and whatever a caller adds) in a helper process
+    when both halves must be compiled, a disk cache can pass the result on and a second core
+    is idle; None otherwise."""
     where = getattr(jit.numba.config, "CACHE_DIR", "")
     k = kernels()
     if not where or _cached(k["_fields"]) or _cached(k["_legs"], k["_chain"]):
         return None
     if _idle_cores() < 1.0:
         return None
-    script = "from driftfleet.workers.planning.warm_up import compile_searches; compile_searches()"
     try:
         return subprocess.Popen(
-            [sys.executable, "-c", script],
+            [sys.executable, "-c", code],
             env={**os.environ, "NUMBA_CACHE_DIR": where},
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -126,7 +157,9 @@ def _cached(*dispatchers: Any) -> bool:
         return False
 
 
-def warm_up(parallel: bool = True) -> dict[str, str]:
+def warm_up(
+    parallel: bool = True, helper: str = SEARCH_HELPER, time: bool = False
+) -> dict[str, str]:
     """Load (or, with an empty cache, compile) every kernel now, on a tiny raster, so that
     the first job (or every RQ work-horse forked afterwards) starts with them in memory.
 
@@ -135,6 +168,13 @@ def warm_up(parallel: bool = True) -> dict[str, str]:
     parallel : bool
         With an empty cache, compile the searches in a helper process meanwhile when a
         second core is idle (see the module doc).
+    helper : str
+        The Python code that helper process runs: `SEARCH_HELPER`, or that and more (the
+        pipeline's `kernels.warm_up` adds the assignment's kernel, which this package may
+        not import).
+    time : bool
+        The kernels of missions in time too (`TIME_KERNELS`; about 25 s to compile, here,
+        after the others), for a worker or an image that may get such a mission.
 
     Returns
     -------
@@ -142,11 +182,11 @@ def warm_up(parallel: bool = True) -> dict[str, str]:
         Per kernel: ``"compiled"`` (and saved in the cache, here or by the helper process),
         ``"loaded"`` (from the cache) or ``"in memory"`` (this process had it already).
     """
-    before = _counts()
-    helper = _search_helper() if parallel else None
-    if helper is not None:
+    before = _counts(time)
+    process = _search_helper(helper) if parallel else None
+    if process is not None:
         compile_legs()
-    helped = helper is not None and helper.wait() == 0
+    helped = process is not None and process.wait() == 0
     planner = _planner()
     fields = target_fields(planner, np.array([[5.0, 5.0]]))
     out = origin_fields(planner, np.array([[55.0, 55.0]]))
@@ -154,9 +194,11 @@ def warm_up(parallel: bool = True) -> dict[str, str]:
     route(planner, fields, 0, np.array([55.0, 55.0]))
     times_to(planner, out, np.array([[5.0, 5.0]]))
     route_from(planner, out, 0, np.array([5.0, 5.0]))
-    after = _counts()
+    if time:
+        compile_time()
+    after = _counts(time)
     report = {}
-    for name in KERNELS:
+    for name in after:
         hits = after[name][0] - before[name][0]
         misses = after[name][1] - before[name][1]
         by_helper = helped and name == "_fields" and hits

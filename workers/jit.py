@@ -86,7 +86,7 @@ def _content_locator() -> type | None:
         @classmethod
         def from_function(cls, py_func: object, py_file: str) -> object:
             try:
-                if Path(py_file).resolve().parent != _HERE:
+                if not Path(py_file).resolve().is_relative_to(_HERE):
                     return None
             except OSError:
                 return None
