@@ -134,6 +134,8 @@ def plan_items(
             legs.update(mine)
             part = sum(len(v) for v in encoded.values())
         size += part
+        if len(order) == 1:  # one direction, in item order: the fields as planned, no copy
+            return planning.TargetFields(fields.times, fields.next_hop, points), lines, legs, size
         if times.shape[1] == 0:
             times = np.empty((k, fields.times.shape[1]))
             hops = np.empty((k, fields.times.shape[1]), dtype=np.int32)
