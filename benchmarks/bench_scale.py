@@ -3,6 +3,7 @@ cold / identical / moved-vehicle jobs and 1 vs 2 workers through the queue, and 
 assignment algorithms at n500 m100.
 
     python -m benchmarks.bench_scale [--section cells|targets|memory|queue|assignment ...]
+    python -m benchmarks.bench_scale --section fanout   # 1 vs 2 workers, 3 pairs (--fanout-pairs)
     python -m benchmarks.bench_scale --section large   # the full-size job, ~15 min
 
 Every solve runs in a child process under ``/usr/bin/time`` so that its peak RSS is measured
@@ -374,11 +375,64 @@ def section_assignment(ga: bool = True) -> str:
     return "\n".join(lines)
 
 
+def section_fanout(side: int = 1000, targets: int = 40, vehicles: int = 10, pairs: int = 3) -> str:
+    """1 worker against 2 on the same cold job, ``pairs`` times in turn (1, 2, 1, 2, ...):
+    the fan-out's speed-up run by run, not only its median (each session flushes the cache
+    and starts its own workers)."""
+    from driftfleet.service.app import create_app
+    from driftfleet.service.settings import Settings
+    from fastapi.testclient import TestClient
+    from redis import Redis
+
+    redis = Redis.from_url(REDIS_URL)
+    request: dict[str, Any] = {
+        "scenario": scale_scenario(side, targets, vehicles),
+        "algorithm": "dtaa",
+    }
+    lines = [
+        f"| pair ({side * side:,} cells, any-angle, {targets} targets, {vehicles} vehicles) | "
+        "1 worker (s) | 2 workers (s) | speed-up | batches (by the other worker) |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    ratios = []
+    for pair in range(pairs):
+        walls, batches = {}, ""
+        for count in (1, 2):
+            redis.flushdb()
+            settings = Settings(
+                redis_url=REDIS_URL,
+                queue_name=f"scale-{uuid.uuid4().hex[:6]}",
+                job_timeout_s=JOB_TIMEOUT_S,
+            )
+            tag = f"{count}-{uuid.uuid4().hex[:4]}"
+            procs = start_workers(settings, count, tag)
+            try:
+                with TestClient(create_app(settings)) as client:
+                    warm_up(client, settings, redis, count)
+                    walls[count], rt = queue_run(client, request)
+            finally:
+                stop_workers(procs, tag)
+            if count == 2:
+                batches = f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)})"
+        ratios.append(walls[1] / walls[2])
+        lines.append(
+            f"| {pair + 1} | {walls[1]:.2f} | {walls[2]:.2f} | {ratios[-1]:.2f}x | {batches} |"
+        )
+    redis.flushdb()
+    lines.append("")
+    lines.append(
+        f"Speed-up of 2 workers over 1: worst {min(ratios):.2f}x, "
+        f"median {sorted(ratios)[len(ratios) // 2]:.2f}x, best {max(ratios):.2f}x."
+    )
+    return "\n".join(lines)
+
+
 SECTIONS = {
     "cells": section_cells,
     "targets": section_targets,
     "memory": section_memory,
     "queue": section_queue,
+    "fanout": section_fanout,
     "assignment": section_assignment,
     "large": section_large,
 }
@@ -406,7 +460,13 @@ def main(argv: list[str] | None = None) -> int:
         action="append",
         help="worker counts to run (repeatable; default 1 and 2)",
     )
+    parser.add_argument(
+        "--fanout-pairs", type=int, default=3, help="1- and 2-worker runs of the fanout section"
+    )
     args = parser.parse_args(argv)
+    SECTIONS["fanout"] = lambda: section_fanout(
+        args.queue_side, args.queue_targets, args.queue_vehicles, args.fanout_pairs
+    )
     SECTIONS["queue"] = lambda: section_queue(
         args.queue_side,
         args.queue_targets,

@@ -34,4 +34,7 @@ fi
 export DRIFTFLEET_TEST_REDIS_URL="redis://$REDIS_HOST:$REDIS_PORT/15"
 
 bash scripts/check.sh
+# Compile every numba kernel into the cache once (about 35 s on an empty cache, 1 s after), as
+# the Docker build does, so that no test's worker or job pays it within its timeout.
+.venv/bin/python -m driftfleet warm-up
 .venv/bin/python -m pytest "$@"
