@@ -242,12 +242,37 @@ def queue_run(client: Any, request: dict[str, Any]) -> tuple[float, dict[str, An
     }
 
 
-def section_queue(
-    side: int = 1000, targets: int = 40, vehicles: int = 10, counts: Sequence[int] = (1, 2)
-) -> str:
+def worker_session(
+    count: int, requests: Sequence[dict[str, Any]]
+) -> tuple[list[tuple[float, dict[str, Any]]], float, float]:
+    """Start ``count`` workers on a queue of their own, run ``requests`` in turn through the
+    API (see `queue_run`), stop the workers: the runs, the workers' peak RSS and CPU."""
     from driftfleet.service.app import create_app
     from driftfleet.service.settings import Settings
     from fastapi.testclient import TestClient
+    from redis import Redis
+
+    redis = Redis.from_url(REDIS_URL)
+    settings = Settings(
+        redis_url=REDIS_URL,
+        queue_name=f"scale-{uuid.uuid4().hex[:6]}",
+        job_timeout_s=JOB_TIMEOUT_S,
+    )
+    tag = f"{count}-{uuid.uuid4().hex[:4]}"
+    procs = start_workers(settings, count, tag)
+    runs = []
+    try:
+        with TestClient(create_app(settings)) as client:
+            warm_up(client, settings, redis, count)
+            runs = [queue_run(client, req) for req in requests]
+    finally:
+        rss, cpu = stop_workers(procs, tag)
+    return runs, rss, cpu
+
+
+def section_queue(
+    side: int = 1000, targets: int = 40, vehicles: int = 10, counts: Sequence[int] = (1, 2)
+) -> str:
     from redis import Redis
 
     redis = Redis.from_url(REDIS_URL)
@@ -278,21 +303,8 @@ def section_queue(
     for count, jobs in sessions:
         if jobs[0][0] == "cold":
             redis.flushdb()
-        settings = Settings(
-            redis_url=REDIS_URL,
-            queue_name=f"scale-{uuid.uuid4().hex[:6]}",
-            job_timeout_s=JOB_TIMEOUT_S,
-        )
-        tag = f"{count}-{uuid.uuid4().hex[:4]}"
-        procs = start_workers(settings, count, tag)
-        runs = []
-        try:
-            with TestClient(create_app(settings)) as client:
-                warm_up(client, settings, redis, count)
-                for label, req in jobs:
-                    runs.append((label, *queue_run(client, req)))
-        finally:
-            rss, cpu = stop_workers(procs, tag)
+        done, rss, cpu = worker_session(count, [req for _, req in jobs])
+        runs = [(label, wall, rt) for (label, _), (wall, rt) in zip(jobs, done, strict=True)]
         for label, wall, rt in runs:
             cold1 = cold1 or wall
             ratio = (
@@ -379,9 +391,6 @@ def section_fanout(side: int = 1000, targets: int = 40, vehicles: int = 10, pair
     """1 worker against 2 on the same cold job, ``pairs`` times in turn (1, 2, 1, 2, ...):
     the fan-out's speed-up run by run, not only its median (each session flushes the cache
     and starts its own workers)."""
-    from driftfleet.service.app import create_app
-    from driftfleet.service.settings import Settings
-    from fastapi.testclient import TestClient
     from redis import Redis
 
     redis = Redis.from_url(REDIS_URL)
@@ -399,19 +408,7 @@ def section_fanout(side: int = 1000, targets: int = 40, vehicles: int = 10, pair
         walls, batches = {}, ""
         for count in (1, 2):
             redis.flushdb()
-            settings = Settings(
-                redis_url=REDIS_URL,
-                queue_name=f"scale-{uuid.uuid4().hex[:6]}",
-                job_timeout_s=JOB_TIMEOUT_S,
-            )
-            tag = f"{count}-{uuid.uuid4().hex[:4]}"
-            procs = start_workers(settings, count, tag)
-            try:
-                with TestClient(create_app(settings)) as client:
-                    warm_up(client, settings, redis, count)
-                    walls[count], rt = queue_run(client, request)
-            finally:
-                stop_workers(procs, tag)
+            [(walls[count], rt)], _, _ = worker_session(count, [request])
             if count == 2:
                 batches = f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)})"
         ratios.append(walls[1] / walls[2])

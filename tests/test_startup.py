@@ -99,7 +99,8 @@ def test_driftfleet_threads_still_reaches_a_local_solve(tmp_path: Path) -> None:
     assert bad.returncode != 0 and "threads" in bad.stderr
 
 
-def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
+def _cli_warm_up() -> str:
+    """Run `driftfleet warm-up` in a fresh process; what it printed."""
     r = subprocess.run(
         [sys.executable, "-m", "driftfleet", "warm-up"],
         cwd=ROOT,
@@ -108,8 +109,13 @@ def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
         timeout=900,
     )
     assert r.returncode == 0, r.stderr
+    return r.stdout
+
+
+def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
+    out = _cli_warm_up()
     for name in warm_up.KERNELS:
-        assert name in r.stdout
+        assert name in out
     path = tmp_path / "s.json"
     path.write_text(json.dumps(small_scenario()))
     # Every numba dispatcher of the planner, top-level or inner: none may compile.
@@ -134,16 +140,9 @@ def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
 def test_warm_up_covers_missions_in_time_and_the_bound(tmp_path: Path) -> None:
     """After `driftfleet warm-up`, a fresh process solving a mission in a tide (the time
     kernels) and computing the LP bound's cuts (the flow kernel) compiles nothing."""
-    r = subprocess.run(
-        [sys.executable, "-m", "driftfleet", "warm-up"],
-        cwd=ROOT,
-        text=True,
-        capture_output=True,
-        timeout=900,
-    )
-    assert r.returncode == 0, r.stderr
+    out = _cli_warm_up()
     for name in (*warm_up.TIME_KERNELS, "rooted_flow"):
-        assert name in r.stdout
+        assert name in out
     path = tmp_path / "tide.json"
     path.write_text(json.dumps(tide_scenario()))
     code = (
