@@ -592,7 +592,10 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
         lengths[i] = math.hypot(
             corners[i + 1, 0] - corners[i, 0], corners[i + 1, 1] - corners[i, 1]
         )
-    piece = max(REFINE_CELLS * cell, lengths.sum() / REFINE_PIECES)
+    total_length = 0.0  # a loop, as numpy's sum adds: one numpy kernel fewer to compile
+    for i in range(count - 1):
+        total_length += lengths[i]
+    piece = max(REFINE_CELLS * cell, total_length / REFINE_PIECES)
     parts = np.empty(count - 1, dtype=np.int64)
     total = 1
     for i in range(count - 1):
@@ -751,7 +754,10 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
                 seg[i - 1] = b1
                 seg[i] = b2
                 gained += f0 - best
-        if gained <= REFINE_TOLERANCE * seg.sum() and h <= 0.25 * cell:
+        total = 0.0
+        for i in range(w - 1):
+            total += seg[i]
+        if gained <= REFINE_TOLERANCE * total and h <= 0.25 * cell:
             break  # converged: smaller steps would change the time by less than that
         h *= 0.5
     return seg
@@ -819,9 +825,15 @@ def _chain(
         return np.empty((0, 2)), np.empty(0), first, join, direct
     pts = _polyline(px, py, roots[b, 0], roots[b, 1], first, parent[b], vix, viy, ox, oy, cell)
     if reverse:
-        pts = pts[::-1].copy()
+        back = np.empty_like(pts)
+        for i in range(pts.shape[0]):
+            back[i, 0] = pts[pts.shape[0] - 1 - i, 0]
+            back[i, 1] = pts[pts.shape[0] - 1 - i, 1]
+        pts = back
     if best == 0.0:
-        return pts, np.zeros(pts.shape[0] - 1), first, join, direct
+        seg = np.empty(pts.shape[0] - 1)
+        seg[:] = 0.0
+        return pts, seg, first, join, direct
     seg = _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack)
     return pts, seg, first, join, direct
 
