@@ -253,9 +253,11 @@ def test_the_search_helper_starts_only_for_an_empty_cache_and_an_idle_core(
     assert warm_up._search_helper() is None  # cached: nothing to compile
     monkeypatch.setattr(warm_up, "_cached", lambda *ks: False)
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
-    monkeypatch.setattr(os, "getloadavg", lambda: (1.5, 1.5, 1.5))
-    assert warm_up._search_helper() is None  # a busy machine: no core to gain
-    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    monkeypatch.setattr(warm_up, "IDLE_SAMPLE_S", 0.0)
+    # The CPUs watched (idle, total jiffies before and after): the other core busy, then idle.
+    samples = iter([(0.0, 0.0), (110.0, 200.0), (0.0, 0.0), (196.0, 200.0)])
+    monkeypatch.setattr(warm_up, "_cpu_times", lambda: next(samples))
+    assert warm_up._search_helper() is None  # another process keeps the second core busy
     monkeypatch.setattr(jit.numba.config, "CACHE_DIR", str(tmp_path / "cache"))
     started: list[list[str]] = []
 
@@ -265,8 +267,21 @@ def test_the_search_helper_starts_only_for_an_empty_cache_and_an_idle_core(
             assert kwargs["env"]["NUMBA_CACHE_DIR"] == str(tmp_path / "cache")  # type: ignore[index]
 
     monkeypatch.setattr(warm_up.subprocess, "Popen", Started)
-    assert warm_up._search_helper() is not None
+    assert warm_up._search_helper() is not None  # both cores idle while it watched
     assert "compile_searches()" in started[0][-1]
+    # Without /proc/stat: the load average (which lags by a minute) decides.
+    monkeypatch.setattr(warm_up, "_cpu_times", lambda: None)
+    monkeypatch.setattr(os, "getloadavg", lambda: (1.5, 1.5, 1.5))
+    assert warm_up._search_helper() is None
+    monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
+    assert warm_up._search_helper() is not None
+
+
+def test_idle_cores_are_watched_on_this_machine() -> None:
+    """On Linux the CPUs' own counters are read: idle within the jiffies counted."""
+    idle, total = warm_up._cpu_times() or (0.0, 1.0)
+    assert 0.0 <= idle <= total
+    assert -1.0 <= warm_up._idle_cores() <= (os.cpu_count() or 1) - 1.0 + 1e-9
 
 
 def test_the_sdk_package_loads_each_part_on_first_use() -> None:

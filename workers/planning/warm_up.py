@@ -12,8 +12,8 @@ helper process compiles the searches (``_fields``, into the cache) while this on
 the leg kernels (``_legs`` and ``_chain``), then loads the searches from the cache. Each
 process compiles the helpers both halves share (segment times, line of sight), so the pair
 costs about a third more CPU than one process, for about a third less waiting; on a busy
-machine (load average above the cores minus one) there is no core to gain and it compiles
-here alone.
+machine (less than half a core idle beside this process, watched for a tenth of a second)
+there is no core to gain and it compiles here alone.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import time
 from typing import Any
 
 import numpy as np
@@ -115,12 +116,38 @@ def compile_time() -> None:
     route_in_time(planner, start[0], 0.0, end[0])
 
 
-def _idle_cores() -> float:
-    cores = os.cpu_count() or 1
+IDLE_SAMPLE_S = 0.1
+"""How long `_idle_cores` watches the CPUs (only with an empty cache, before compiling)."""
+
+
+def _cpu_times() -> tuple[float, float] | None:
+    """(idle, total) jiffies of all CPUs since boot (Linux ``/proc/stat``), or None."""
     try:
-        return cores - os.getloadavg()[0]
+        with open("/proc/stat") as f:
+            fields = [float(x) for x in f.readline().split()[1:]]
+    except (OSError, ValueError):
+        return None
+    if len(fields) < 5:
+        return None
+    return fields[3] + fields[4], sum(fields)  # idle + iowait, all
+
+
+def _idle_cores() -> float:
+    """Cores idle beside this process's own: watched for `IDLE_SAMPLE_S` where the OS tells
+    (Linux; this process sleeps meanwhile, so its own core is among the idle ones), else the
+    cores minus one minus the load average. The load average lags by a minute: a process
+    that has just ended (a previous run, a benchmark) still counts in it as a busy core."""
+    cores = os.cpu_count() or 1
+    first = _cpu_times()
+    if first is not None:
+        time.sleep(IDLE_SAMPLE_S)
+        second = _cpu_times()
+        if second is not None and second[1] > first[1]:
+            return cores * (second[0] - first[0]) / (second[1] - first[1]) - 1.0
+    try:
+        return cores - 1.0 - os.getloadavg()[0]
     except OSError:  # pragma: no cover - no load average on this platform
-        return cores - 1.0
+        return 0.0
 
 
 SEARCH_HELPER = (
@@ -137,7 +164,7 @@ def _search_helper(code: str = SEARCH_HELPER) -> subprocess.Popen[bytes] | None:
     k = kernels()
     if not where or _cached(k["_fields"]) or _cached(k["_legs"], k["_chain"]):
         return None
-    if _idle_cores() < 1.0:
+    if _idle_cores() < 0.5:  # no core to spare: a second process would only add CPU
         return None
     try:
         return subprocess.Popen(
