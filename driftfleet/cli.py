@@ -237,11 +237,8 @@ def _in_time(scenario: Any) -> bool:
     planning runs the time kernels, with either planner. (A dataset's times are known only
     once it is read: its first run compiles them while planning.)"""
     field = scenario.get("field") if isinstance(scenario, dict) else None
-    return (
-        isinstance(field, dict)
-        and field.get("times") is not None
-        and not (scenario.get("cost_matrix") is not None)
-    )
+    given = isinstance(scenario, dict) and scenario.get("cost_matrix") is not None
+    return isinstance(field, dict) and field.get("times") is not None and not given
 
 
 def _needs_kernels(scenario: Any) -> bool:

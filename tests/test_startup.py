@@ -251,7 +251,7 @@ def test_the_search_helper_starts_only_for_an_empty_cache_and_an_idle_core(
 ) -> None:
     warm_up.warm_up()
     assert warm_up._search_helper() is None  # cached: nothing to compile
-    monkeypatch.setattr(warm_up, "_cached", lambda *ks: False)
+    monkeypatch.setattr(warm_up, "in_cache", lambda *ks: False)
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.setattr(warm_up, "IDLE_SAMPLE_S", 0.0)
     # The CPUs watched (idle, total jiffies before and after): the other core busy, then idle.

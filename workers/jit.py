@@ -8,10 +8,11 @@ temporary directory: the first of these that can be created and written.
 
 numba files a kernel's cache under a hash of its source file's absolute path, so a moved or
 second checkout (or a virtualenv at another path) compiled everything again. Here the
-kernels of this package are filed under a hash of the source file's *content* instead
-(`ContentCacheLocator`): any copy of the same code finds the same compiled kernels, and
-copies of different code do not overwrite each other. numba still checks its own key (the
-function's bytecode, the CPU, numba's version) before it loads a kernel.
+kernels of `driftfleet.workers` (planning and assignment alike) are filed under a hash of
+the source file's *content* instead (`ContentCacheLocator`): any copy of the same code finds
+the same compiled kernels, and copies of different code do not overwrite each other. numba
+still checks its own key (the function's bytecode, the CPU, numba's version) before it
+loads a kernel.
 """
 
 from __future__ import annotations

@@ -28,14 +28,14 @@ def _flow_counts() -> tuple[int, int]:
 def cached(time: bool = False) -> bool:
     """Whether numba's cache holds every kernel (then a job loads them in about a second);
     with ``time``, those of missions in time too."""
-    return planner.cached(time) and planner._cached(rooted_flow.rooted_flow)
+    return planner.cached(time) and planner.in_cache(rooted_flow.rooted_flow)
 
 
 def warm_up(parallel: bool = True, time: bool = False) -> dict[str, str]:
     """Load or compile every kernel now (with ``time``, those of missions in time too); per
     kernel ``"compiled"``, ``"loaded"`` or ``"in memory"`` (as `planning.warm_up.warm_up`,
     whose kernels come first)."""
-    flow_cached = planner._cached(rooted_flow.rooted_flow)
+    flow_cached = planner.in_cache(rooted_flow.rooted_flow)
     hits, misses = _flow_counts()
     report = planner.warm_up(parallel, helper=HELPER, time=time)
     rooted_flow.warm()

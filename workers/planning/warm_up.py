@@ -59,7 +59,7 @@ def kernels(time: bool = False) -> dict[str, Any]:
 def cached(time: bool = False) -> bool:
     """Whether numba's cache holds an index for every kernel (then the first job loads them,
     in about a second, instead of compiling them). False when it cannot tell."""
-    return _cached(*kernels(time).values())
+    return in_cache(*kernels(time).values())
 
 
 def _counts(time: bool = False) -> dict[str, tuple[int, int]]:
@@ -162,7 +162,7 @@ def _search_helper(code: str = SEARCH_HELPER) -> subprocess.Popen[bytes] | None:
     is idle; None otherwise."""
     where = getattr(jit.numba.config, "CACHE_DIR", "")
     k = kernels()
-    if not where or _cached(k["_fields"]) or _cached(k["_legs"], k["_chain"]):
+    if not where or in_cache(k["_fields"]) or in_cache(k["_legs"], k["_chain"]):
         return None
     if _idle_cores() < 0.5:  # no core to spare: a second process would only add CPU
         return None
@@ -177,7 +177,9 @@ def _search_helper(code: str = SEARCH_HELPER) -> subprocess.Popen[bytes] | None:
         return None
 
 
-def _cached(*dispatchers: Any) -> bool:
+def in_cache(*dispatchers: Any) -> bool:
+    """Whether numba's disk cache holds an index for each of these dispatchers (any
+    package's kernels; False when it cannot tell)."""
     try:
         return all(os.path.exists(k._cache._cache_file._index_path) for k in dispatchers)
     except AttributeError:
