@@ -614,7 +614,7 @@ def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     return out
 
 
-@njit
+@njit(inline="always")
 def _pair_time(
     ax, ay, px, py, bx, by, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack
 ):
@@ -675,63 +675,30 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
             ny_ /= norm
             px, py = pts[i, 0], pts[i, 1]
             f0 = seg[i - 1] + seg[i]
-            s1, s2 = _pair_time(
-                ax,
-                ay,
-                px + h * nx_,
-                py + h * ny_,
-                bx,
-                by,
-                blocked,
-                csum,
-                ox,
-                oy,
-                cell,
-                kind,
-                prm,
-                uu,
-                vv,
-                speed,
-                stack,
-            )
-            r1, r2 = _pair_time(
-                ax,
-                ay,
-                px - h * nx_,
-                py - h * ny_,
-                bx,
-                by,
-                blocked,
-                csum,
-                ox,
-                oy,
-                cell,
-                kind,
-                prm,
-                uu,
-                vv,
-                speed,
-                stack,
-            )
-            fp = s1 + s2
-            fm = r1 + r2
             best = f0
             step = 0.0
             b1 = seg[i - 1]
             b2 = seg[i]
-            if fp < best:
-                best, step, b1, b2 = fp, h, s1, s2
-            if fm < best:
-                best, step, b1, b2 = fm, -h, r1, r2
-            curv = fp - 2.0 * f0 + fm
-            if curv > 0.0 and np.isfinite(curv):
-                a = 0.5 * h * (fm - fp) / curv
-                a = min(max(a, -2.0 * h), 2.0 * h)
+            fp = 0.0
+            fm = 0.0
+            # The candidates in turn: +h, -h, then the vertex of the parabola through the
+            # three times (when it curves up). One call site of the inlined ``_pair_time``.
+            for c in range(3):
+                if c == 0:
+                    off = h
+                elif c == 1:
+                    off = -h
+                else:
+                    curv = fp - 2.0 * f0 + fm
+                    if not (curv > 0.0 and np.isfinite(curv)):
+                        break
+                    off = 0.5 * h * (fm - fp) / curv
+                    off = min(max(off, -2.0 * h), 2.0 * h)
                 t1, t2 = _pair_time(
                     ax,
                     ay,
-                    px + a * nx_,
-                    py + a * ny_,
+                    px + off * nx_,
+                    py + off * ny_,
                     bx,
                     by,
                     blocked,
@@ -746,8 +713,12 @@ def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
                     speed,
                     stack,
                 )
+                if c == 0:
+                    fp = t1 + t2
+                elif c == 1:
+                    fm = t1 + t2
                 if t1 + t2 < best:
-                    best, step, b1, b2 = t1 + t2, a, t1, t2
+                    best, step, b1, b2 = t1 + t2, off, t1, t2
             if step != 0.0:
                 pts[i, 0] = px + step * nx_
                 pts[i, 1] = py + step * ny_
