@@ -213,6 +213,9 @@ def _progress_bar(show: bool) -> Any:
         return _NoBar()
     from tqdm import tqdm
 
+    # No monitor thread (it watches iterating bars; this one is set by hand): with one
+    # thread, the kernels' first compile can fork its helper process (`planning.warm_up`).
+    tqdm.monitor_interval = 0
     return tqdm(total=1.0, unit="job", bar_format="{l_bar}{bar}| {elapsed}")
 
 

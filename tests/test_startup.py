@@ -225,6 +225,91 @@ def test_the_legs_helper_compiles_the_very_signatures_a_job_calls() -> None:
     assert len(anyangle._legs.signatures) == len(anyangle._chain.signatures) == 1
 
 
+def test_the_pieces_passed_between_the_two_processes_have_the_types_a_job_calls(
+    tmp_path: Path,
+) -> None:
+    """With an empty cache the two compiling processes hand each other the pieces of the leg
+    kernels through the cache, compiled for `piece_types`. Those must be the types the leg
+    kernels call them with, or the receiver would compile its own copy (a second signature).
+    Here the legs compile alone, from scratch (about 6 s), as a job's first call does."""
+    code = (
+        "import json\n"
+        "from driftfleet.workers.planning import anyangle, warm_up\n"
+        "warm_up.compile_legs()\n"
+        "types = warm_up.piece_types()\n"
+        "names = warm_up.PIECES\n"
+        "print(json.dumps({n: [str(s) for s in getattr(anyangle, n).signatures]"
+        " + [str(types[n])] for n in names}))\n"
+    )
+    r = _python(code, NUMBA_CACHE_DIR=str(tmp_path / "cache"))
+    assert r.returncode == 0, r.stderr
+    seen = json.loads(r.stdout.strip().splitlines()[-1])
+    assert set(seen) == {"_clear", "_segment_time", "_polyline", "_start", "_refine"}
+    for name, (called, given) in seen.items():
+        assert called == given, name
+
+
+@pytest.mark.parametrize("helper", ["fork", "interpreter"])
+def test_two_processes_fill_an_empty_cache_that_a_solve_then_only_loads(
+    tmp_path: Path, helper: str
+) -> None:
+    """The two-process warm-up from an empty cache (the helper forced on, whatever the
+    load; forked, or a fresh interpreter as where a thread runs), then a fresh solve on that
+    cache: every kernel loads, none compiles. About 10 s each: a whole compile."""
+    cache = str(tmp_path / "cache")
+    code = (
+        "import json\n"
+        "from driftfleet.workers.planning import warm_up\n"
+        "from driftfleet.workers.pipeline import kernels\n"
+        "warm_up._idle_cores = lambda: 1.0\n"
+        + ("warm_up._fork = lambda extra: None\n" if helper == "interpreter" else "")
+        + "print(json.dumps(kernels.warm_up()))\n"
+    )
+    r = _python(code, NUMBA_CACHE_DIR=cache)
+    assert r.returncode == 0, r.stderr
+    assert set(json.loads(r.stdout.strip().splitlines()[-1]).values()) == {"compiled"}
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(small_scenario()))
+    code = (
+        "import json, numba, driftfleet\n"
+        "from driftfleet.workers.planning import anyangle\n"
+        f"driftfleet.solve(json.load(open({str(path)!r})))\n"
+        "ds = [getattr(anyangle, n) for n in dir(anyangle)]\n"
+        "ds = [d for d in ds if isinstance(d, numba.core.registry.CPUDispatcher)]\n"
+        "print(json.dumps({d.__name__: sum(d.stats.cache_misses.values()) for d in ds}))\n"
+    )
+    r = _python(code, NUMBA_CACHE_DIR=cache)
+    assert r.returncode == 0, r.stderr
+    misses = json.loads(r.stdout.strip().splitlines()[-1])
+    assert not any(misses.values()), misses
+
+
+def test_the_helper_is_forked_only_while_no_other_thread_runs() -> None:
+    import threading
+
+    done = threading.Event()
+    other = threading.Thread(target=done.wait)
+    other.start()
+    try:
+        assert warm_up._fork(None) is None  # a thread could hold a lock the child needs
+    finally:
+        done.set()
+        other.join()
+
+
+def test_each_process_waits_for_a_piece_only_while_the_other_runs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(warm_up, "in_cache", lambda *ks: False)
+    assert warm_up._await(warm_up.HERE, lambda: False) is False  # the other process ended
+    monkeypatch.setattr(warm_up, "AWAIT_S", 0.05)
+    assert warm_up._await(warm_up.HERE, lambda: True) is False  # it took too long
+    ticks = iter([False, False, True])
+    monkeypatch.setattr(warm_up, "in_cache", lambda *ks: next(ticks))
+    monkeypatch.setattr(warm_up, "AWAIT_S", 10.0)
+    assert warm_up._await(warm_up.HERE, lambda: True) is True
+
+
 def test_kernels_load_from_the_cache_without_numbas_whole_target_context() -> None:
     warm_up.warm_up()
     code = (
@@ -246,18 +331,18 @@ def test_kernels_load_from_the_cache_without_numbas_whole_target_context() -> No
     assert finite > 0
 
 
-def test_the_search_helper_starts_only_for_an_empty_cache_and_an_idle_core(
+def test_the_helper_starts_only_for_an_empty_cache_and_an_idle_core(
     monkeypatch: pytest.MonkeyPatch, tmp_path: Path
 ) -> None:
     warm_up.warm_up()
-    assert warm_up._search_helper() is None  # cached: nothing to compile
+    assert warm_up._start_helper(fork=False) is None  # cached: nothing to compile
     monkeypatch.setattr(warm_up, "in_cache", lambda *ks: False)
     monkeypatch.setattr(os, "cpu_count", lambda: 2)
     monkeypatch.setattr(warm_up, "IDLE_SAMPLE_S", 0.0)
     # The CPUs watched (idle, total jiffies before and after): the other core busy, then idle.
     samples = iter([(0.0, 0.0), (110.0, 200.0), (0.0, 0.0), (196.0, 200.0)])
     monkeypatch.setattr(warm_up, "_cpu_times", lambda: next(samples))
-    assert warm_up._search_helper() is None  # another process keeps the second core busy
+    assert warm_up._start_helper(fork=False) is None  # another process keeps the second core busy
     monkeypatch.setattr(jit.numba.config, "CACHE_DIR", str(tmp_path / "cache"))
     started: list[list[str]] = []
 
@@ -267,14 +352,18 @@ def test_the_search_helper_starts_only_for_an_empty_cache_and_an_idle_core(
             assert kwargs["env"]["NUMBA_CACHE_DIR"] == str(tmp_path / "cache")  # type: ignore[index]
 
     monkeypatch.setattr(warm_up.subprocess, "Popen", Started)
-    assert warm_up._search_helper() is not None  # both cores idle while it watched
-    assert "compile_searches()" in started[0][-1]
+    assert warm_up._start_helper(fork=False) is not None  # both cores idle while it watched
+    assert "helper_part()" in started[0][-1]
     # Without /proc/stat: the load average (which lags by a minute) decides.
     monkeypatch.setattr(warm_up, "_cpu_times", lambda: None)
     monkeypatch.setattr(os, "getloadavg", lambda: (1.5, 1.5, 1.5))
-    assert warm_up._search_helper() is None
+    assert warm_up._start_helper(fork=False) is None
     monkeypatch.setattr(os, "getloadavg", lambda: (0.2, 0.2, 0.2))
-    assert warm_up._search_helper() is not None
+    assert warm_up._start_helper(fork=False) is not None
+    from driftfleet.workers.assignment import rooted_flow
+
+    assert warm_up._start_helper(rooted_flow.warm, fork=False) is not None
+    assert "rooted_flow import warm as x; helper_part(x)" in started[-1][-1]
 
 
 def test_idle_cores_are_watched_on_this_machine() -> None:

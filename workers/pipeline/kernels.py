@@ -3,21 +3,16 @@ first job: the any-angle planner's (`planning.warm_up`) and the lower bound's cu
 separation (`assignment.rooted_flow`). Planning and assignment may not import each other,
 so this layer above both lists them.
 
-With an empty cache and an idle second core, the planner's searches compile in a helper
-process while this one compiles its legs (see `planning.warm_up`). The helper then also
-compiles the bound's kernel: the searches compile faster than the legs, so it costs no
-extra wait, and a first solve finds it in the cache when its bound runs.
+With an empty cache and an idle second core, the planner's kernels compile in two processes
+(see `planning.warm_up`). The helper process also compiles the bound's kernel, between the
+pieces the legs wait for and its searches, so it costs no extra wait, and a first solve
+finds it in the cache when its bound runs.
 """
 
 from __future__ import annotations
 
 from driftfleet.workers.assignment import rooted_flow
 from driftfleet.workers.planning import warm_up as planner
-
-HELPER = (
-    f"{planner.SEARCH_HELPER}; from driftfleet.workers.assignment.rooted_flow import warm; warm()"
-)
-"""The helper process's code: the planner's searches, then the bound's kernel."""
 
 
 def _flow_counts() -> tuple[int, int]:
@@ -37,7 +32,7 @@ def warm_up(parallel: bool = True, time: bool = False) -> dict[str, str]:
     whose kernels come first)."""
     flow_cached = planner.in_cache(rooted_flow.rooted_flow)
     hits, misses = _flow_counts()
-    report = planner.warm_up(parallel, helper=HELPER, time=time)
+    report = planner.warm_up(parallel, extra=rooted_flow.warm, time=time)
     rooted_flow.warm()
     after = _flow_counts()
     if after[1] > misses or (not flow_cached and after[0] > hits):

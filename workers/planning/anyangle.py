@@ -187,7 +187,7 @@ def _feasible(wx, wy, ux, uy, speed):
     return along > 0.0 or along * along < disc
 
 
-@njit
+@njit(cache=True)
 def _segment_time(px, py, qx, qy, kind, prm, uu, vv, speed, cell, nodes):
     """Time (s) to hold the straight course ``p -> q``; ``inf`` where it is infeasible.
     ``nodes``: 2 (Gauss-Legendre) or 1 (midpoint) for segments longer than MIDPOINT_CELLS.
@@ -253,7 +253,7 @@ def _box_blocked(ax, ay, bx, by, tol, csum, nx, ny):
     return count, x0, x1, y0, y1
 
 
-@njit
+@njit(cache=True)
 def _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
     """Whether the segment ``p -> q`` touches no blocked closed square of the raster.
 
@@ -502,7 +502,7 @@ def _fields(
         )
 
 
-@njit
+@njit(cache=True)
 def _start(
     px,
     py,
@@ -565,7 +565,7 @@ def _start(
     return best, first, join, direct
 
 
-@njit
+@njit(cache=True)
 def _polyline(px, py, qx, qy, first, parent_row, vix, viy, ox, oy, cell):
     """The leg's waypoints: start, the parent chain from ``first``, the target; every segment
     cut into equal parts of at most a ``REFINE_PIECES``-th of the leg (but at least
@@ -629,7 +629,7 @@ def _pair_time(
     )
 
 
-@njit
+@njit(cache=True)
 def _refine(pts, blocked, csum, ox, oy, cell, kind, prm, uu, vv, speed, stack):
     """Move the inner waypoints of ``pts`` (in place) across the path while that shortens
     the time, and return each segment's time.
