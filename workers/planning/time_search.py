@@ -184,10 +184,17 @@ def _current_t(kind, prm, uu, vv, ft, x, y, t):
         j0 = min(int(math.floor(fy)), ny - 2)
         tx = fx - i0
         ty = fy - j0
-        ax, ay = _bilinear(uu, vv, k0, i0, j0, tx, ty)
-        if w == 0.0:
-            return ax, ay
-        bx, by = _bilinear(uu, vv, k1, i0, j0, tx, ty)  # the frames share one grid
+        # Both frames (they share one grid) through one call site of the inlined
+        # ``_bilinear``: each site is a copy of its code to compile.
+        ax = ay = bx = by = 0.0
+        for m in range(2):
+            u, v = _bilinear(uu, vv, k0 if m == 0 else k1, i0, j0, tx, ty)
+            if m == 1:
+                bx, by = u, v
+            elif w == 0.0:
+                return u, v
+            else:
+                ax, ay = u, v
     return (1.0 - w) * ax + w * bx, (1.0 - w) * ay + w * by
 
 
@@ -202,33 +209,20 @@ def _bilinear(uu, vv, k, i0, j0, tx, ty):
     return u, v
 
 
-@njit(inline="always")
-def _piece_times(px, py, dx, dy, length, ux, uy, n, t0, kind, prm, uu, vv, ft, speed):
-    """The straight course timed in ``n`` equal pieces, each at its midpoint when the vehicle
-    is there (one fixed-point step); ``inf`` if a piece is infeasible."""
-    piece = length / n
-    t = t0
-    for i in range(n):
-        f = (i + 0.5) / n
-        mx = px + f * dx
-        my = py + f * dy
-        wx, wy = _current_t(kind, prm, uu, vv, ft, mx, my, t)
-        s = _vnet(wx, wy, ux, uy, speed)
-        if s <= 0.0:
-            return np.inf
-        h = piece / s
-        wx, wy = _current_t(kind, prm, uu, vv, ft, mx, my, t + 0.5 * h)
-        s = _vnet(wx, wy, ux, uy, speed)
-        if s <= 0.0:
-            return np.inf
-        t += piece / s
-    return t - t0
-
-
 @njit
-def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, most=MAX_PIECES):
-    """Time (s) to hold the straight course ``p -> q`` setting off at ``t0``; ``inf`` where
-    it is infeasible on some piece (module docstring)."""
+def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, most):
+    """Time (s) to hold the straight course ``p -> q`` setting off at ``t0``, in at most
+    ``most`` pieces in time; ``inf`` where it is infeasible on some piece (module docstring).
+
+    Unless ``most`` is 1, a first estimate of the time (the current at the midpoint at
+    ``t0``) sets the number of pieces ``n``. The course is then timed in ``n`` equal pieces,
+    each at its midpoint when the vehicle is there (one fixed-point step: the current at the
+    piece's start time gives the time to its midpoint, the current then the piece's time).
+    Every sample goes through one call of the inlined ``_current_t``: each call site is a
+    copy of its code to compile.
+
+    Callers pass ``most`` as an ``np.int64`` (`SEARCH_PIECES` or `MAX_PIECES`): numba would
+    compile one copy of this function per literal value and one for an omitted default."""
     dx = qx - px
     dy = qy - py
     length = math.sqrt(dx * dx + dy * dy)
@@ -237,17 +231,45 @@ def _segment_time_t(px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, 
     ux = dx / length
     uy = dy / length
     n = 1
-    if most != 1:
-        # A first estimate of the time, for the number of pieces in time.
-        wx, wy = _current_t(kind, prm, uu, vv, ft, px + 0.5 * dx, py + 0.5 * dy, t0)
+    piece = length
+    estimating = most != 1
+    i = 0
+    second = False  # the piece's second sample (at its midpoint time)
+    t = t0
+    h = 0.0
+    while True:
+        if estimating:
+            x = px + 0.5 * dx
+            y = py + 0.5 * dy
+            at = t0
+        else:
+            f = (i + 0.5) / n
+            x = px + f * dx
+            y = py + f * dy
+            at = t + 0.5 * h if second else t
+        wx, wy = _current_t(kind, prm, uu, vv, ft, x, y, at)
         s = _vnet(wx, wy, ux, uy, speed)
-        estimate = length / s if s > 0.0 else length / speed
-        if kind != _UNIFORM:
-            n = max(n, int(math.ceil(length / (PIECE_CELLS * cell))))
-        if t0 < ft[ft.shape[0] - 1] and dt > 0.0:
-            n = max(n, int(math.ceil(estimate / dt)))
-        n = min(n, most)
-    return _piece_times(px, py, dx, dy, length, ux, uy, n, t0, kind, prm, uu, vv, ft, speed)
+        if estimating:
+            estimate = length / s if s > 0.0 else length / speed
+            if kind != _UNIFORM:
+                n = max(n, int(math.ceil(length / (PIECE_CELLS * cell))))
+            if t0 < ft[ft.shape[0] - 1] and dt > 0.0:
+                n = max(n, int(math.ceil(estimate / dt)))
+            n = min(n, most)
+            piece = length / n
+            estimating = False
+            continue
+        if s <= 0.0:
+            return np.inf
+        if not second:
+            h = piece / s
+            second = True
+            continue
+        t += piece / s
+        second = False
+        i += 1
+        if i == n:
+            return t - t0
 
 
 @njit(cache=True)
@@ -348,9 +370,9 @@ def _search_t(
             if not _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
                 continue
             t = t0 + _segment_time_t(
-                px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, np.int64(SEARCH_PIECES)
             )
-            size = _offer(c, t, -1, arrive, parent, heap, hkey, pos, size)
+            size = _offer(c, t, np.int32(-1), arrive, parent, heap, hkey, pos, size)
     moves = mdx.shape[0]
     left = wanted
     while size > 0:
@@ -400,7 +422,20 @@ def _search_t(
                     and _clear(gx, gy, qx, qy, blocked, csum, ox, oy, cell, stack)
                 ):
                     cand = tg + _segment_time_t(
-                        gx, gy, qx, qy, tg, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                        gx,
+                        gy,
+                        qx,
+                        qy,
+                        tg,
+                        kind,
+                        prm,
+                        uu,
+                        vv,
+                        ft,
+                        dt,
+                        speed,
+                        cell,
+                        np.int64(SEARCH_PIECES),
                     )
                     size = _offer(nb, cand, g, arrive, parent, heap, hkey, pos, size)
                 if mdx[k] != 0 and mdy[k] != 0 and (blocked[uy, jx] or blocked[jy, ux]):
@@ -411,7 +446,20 @@ def _search_t(
             ):
                 continue
             cand = tu + _segment_time_t(
-                ucx, ucy, qx, qy, tu, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                ucx,
+                ucy,
+                qx,
+                qy,
+                tu,
+                kind,
+                prm,
+                uu,
+                vv,
+                ft,
+                dt,
+                speed,
+                cell,
+                np.int64(SEARCH_PIECES),
             )
             size = _offer(nb, cand, u, arrive, parent, heap, hkey, pos, size)
 
@@ -452,7 +500,7 @@ def _arrival_at(
     near = abs(qx - px) <= 2.0 * cell and abs(qy - py) <= 2.0 * cell
     if (anyangle or near) and _clear(px, py, qx, qy, blocked, csum, ox, oy, cell, stack):
         best = t0 + _segment_time_t(
-            px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+            px, py, qx, qy, t0, kind, prm, uu, vv, ft, dt, speed, cell, np.int64(SEARCH_PIECES)
         )
         last = -1
     cx = min(max(int(math.floor((qx - ox) / cell)), 0), nx - 1)
@@ -473,7 +521,20 @@ def _arrival_at(
                 if not _clear(sx, sy, qx, qy, blocked, csum, ox, oy, cell, stack):
                     continue
                 t = ts + _segment_time_t(
-                    sx, sy, qx, qy, ts, kind, prm, uu, vv, ft, dt, speed, cell, SEARCH_PIECES
+                    sx,
+                    sy,
+                    qx,
+                    qy,
+                    ts,
+                    kind,
+                    prm,
+                    uu,
+                    vv,
+                    ft,
+                    dt,
+                    speed,
+                    cell,
+                    np.int64(SEARCH_PIECES),
                 )
                 if t < best:
                     best = t
@@ -492,7 +553,9 @@ def _chain_from(pts, eta, i0, blocked, csum, ox, oy, cell, kind, prm, uu, vv, ft
         if not _clear(ax, ay, bx, by, blocked, csum, ox, oy, cell, stack):
             eta[pts.shape[0] - 1] = np.inf
             return np.inf
-        t += _segment_time_t(ax, ay, bx, by, t, kind, prm, uu, vv, ft, dt, speed, cell)
+        t += _segment_time_t(
+            ax, ay, bx, by, t, kind, prm, uu, vv, ft, dt, speed, cell, np.int64(MAX_PIECES)
+        )
         if t == np.inf:
             eta[pts.shape[0] - 1] = np.inf
             return np.inf
@@ -511,11 +574,13 @@ def _pair_t(
         and _clear(px, py, bx, by, blocked, csum, ox, oy, cell, stack)
     ):
         return np.inf, np.inf
-    at_p = t + _segment_time_t(ax, ay, px, py, t, kind, prm, uu, vv, ft, dt, speed, cell)
+    at_p = t + _segment_time_t(
+        ax, ay, px, py, t, kind, prm, uu, vv, ft, dt, speed, cell, np.int64(MAX_PIECES)
+    )
     if at_p == np.inf:
         return np.inf, np.inf
     return at_p, at_p + _segment_time_t(
-        px, py, bx, by, at_p, kind, prm, uu, vv, ft, dt, speed, cell
+        px, py, bx, by, at_p, kind, prm, uu, vv, ft, dt, speed, cell, np.int64(MAX_PIECES)
     )
 
 
@@ -864,7 +929,7 @@ def _lines_t(
     (one search per origin): at that departure its own time, at the others the same
     waypoints flown then (`_chain_from`); ``inf`` where unreachable or not holdable."""
     arrive, parent, heap, hkey, pos, closed, stack = _scratch(vix.shape[0])
-    need, wanted = _needed(points, index, vix.shape[0], ox, oy, cell)
+    need, wanted = _needed(points.copy(), index, vix.shape[0], ox, oy, cell)  # one signature
     lost = np.zeros(points.shape[0], dtype=np.bool_)
     for s in range(origins.shape[0]):
         px = origins[s, 0]
