@@ -3,7 +3,7 @@ cold / identical / moved-vehicle jobs and 1 vs 2 workers through the queue, and 
 assignment algorithms at n500 m100.
 
     python -m benchmarks.bench_scale [--section cells|targets|memory|queue|assignment ...]
-    python -m benchmarks.bench_scale --section fanout   # 1 vs 2 workers, 3 pairs (--fanout-pairs)
+    python -m benchmarks.bench_scale --section fanout   # 1 vs 2 workers in turn: 1, 2, 1, ..., 1
     python -m benchmarks.bench_scale --section large   # the full-size job, ~15 min
 
 Every solve runs in a child process under ``/usr/bin/time`` so that its peak RSS is measured
@@ -388,9 +388,12 @@ def section_assignment(ga: bool = True) -> str:
 
 
 def section_fanout(side: int = 1000, targets: int = 40, vehicles: int = 10, pairs: int = 3) -> str:
-    """1 worker against 2 on the same cold job, ``pairs`` times in turn (1, 2, 1, 2, ...):
-    the fan-out's speed-up run by run, not only its median (each session flushes the cache
-    and starts its own workers)."""
+    """1 worker against 2 on the same cold job, run by run, not only its median: 1, 2, 1,
+    2, ..., 1 workers in turn (each session flushes the cache and starts its own workers).
+    Each 2-worker run is compared with the mean of the 1-worker runs just before and just
+    after it, so that the machine's speed drifting over a run's minute (several per cent on
+    a shared host) cancels to first order; the ratio against the run before alone is shown
+    too."""
     from redis import Redis
 
     redis = Redis.from_url(REDIS_URL)
@@ -399,22 +402,29 @@ def section_fanout(side: int = 1000, targets: int = 40, vehicles: int = 10, pair
         "algorithm": "dtaa",
     }
     lines = [
-        f"| pair ({side * side:,} cells, any-angle, {targets} targets, {vehicles} vehicles) | "
-        "1 worker (s) | 2 workers (s) | speed-up | batches (by the other worker) |",
-        "|---|---:|---:|---:|---:|",
+        f"| run ({side * side:,} cells, any-angle, {targets} targets, {vehicles} vehicles) | "
+        "1 worker before (s) | 2 workers (s) | 1 worker after (s) | speed-up (against the "
+        "mean of before and after) | against before only | batches (by the other worker) |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
+
+    def run(count: int) -> tuple[float, dict[str, Any]]:
+        redis.flushdb()
+        [(wall, rt)], _, _ = worker_session(count, [request])
+        return wall, rt
+
     ratios = []
-    for pair in range(pairs):
-        walls, batches = {}, ""
-        for count in (1, 2):
-            redis.flushdb()
-            [(walls[count], rt)], _, _ = worker_session(count, [request])
-            if count == 2:
-                batches = f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)})"
-        ratios.append(walls[1] / walls[2])
+    one, _ = run(1)
+    for r in range(pairs):
+        two, rt = run(2)
+        after, _ = run(1)
+        ratios.append((one + after) / 2 / two)
+        batches = f"{rt['fanout'].get('chunks', 0)} ({rt['fanout'].get('remote', 0)})"
         lines.append(
-            f"| {pair + 1} | {walls[1]:.2f} | {walls[2]:.2f} | {ratios[-1]:.2f}x | {batches} |"
+            f"| {r + 1} | {one:.2f} | {two:.2f} | {after:.2f} | {ratios[-1]:.2f}x | "
+            f"{one / two:.2f}x | {batches} |"
         )
+        one = after
     redis.flushdb()
     lines.append("")
     lines.append(
@@ -458,7 +468,10 @@ def main(argv: list[str] | None = None) -> int:
         help="worker counts to run (repeatable; default 1 and 2)",
     )
     parser.add_argument(
-        "--fanout-pairs", type=int, default=3, help="1- and 2-worker runs of the fanout section"
+        "--fanout-pairs",
+        type=int,
+        default=3,
+        help="2-worker runs of the fanout section (each between two 1-worker runs)",
     )
     args = parser.parse_args(argv)
     SECTIONS["fanout"] = lambda: section_fanout(

@@ -160,7 +160,7 @@ def _solve_locally(
             bar.set_description(
                 "loading the planner"
                 if kernels.cached(in_time)
-                else f"compiling the planner (first run only, about {35 if in_time else 8} s)"
+                else f"compiling the planner (first run only, about {25 if in_time else 6} s)"
             )
             kernels.warm_up(time=in_time)
 
