@@ -283,14 +283,14 @@ def _start_helper(
     forked = _fork(extra) if fork else None
     if forked is not None:
         return forked
-    code = "from driftfleet.workers.planning.warm_up import helper_part; "
+    program = "from driftfleet.workers.planning.warm_up import helper_part; "
     if extra is None:
-        code += "helper_part()"
+        program += "helper_part()"
     else:
-        code += f"from {extra.__module__} import {extra.__qualname__} as x; helper_part(x)"
+        program += f"from {extra.__module__} import {extra.__qualname__} as x; helper_part(x)"
     try:
         return subprocess.Popen(
-            [sys.executable, "-c", code],
+            [sys.executable, "-c", program],
             env={**os.environ, "NUMBA_CACHE_DIR": where},
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
@@ -325,7 +325,7 @@ def warm_up(
         assignment's kernel, which this package may not import). Without a helper the
         caller compiles them itself.
     time : bool
-        The kernels of missions in time too (`TIME_KERNELS`; about 25 s to compile, here,
+        The kernels of missions in time too (`TIME_KERNELS`; about 15 s to compile, here,
         after the others), for a worker or an image that may get such a mission.
 
     Returns
