@@ -112,13 +112,12 @@ def _cli_warm_up() -> str:
     return r.stdout
 
 
-def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
-    out = _cli_warm_up()
-    for name in warm_up.KERNELS:
-        assert name in out
+def _fresh_solve(tmp_path: Path, **env: str) -> tuple[dict[str, int], dict[str, int], bool]:
+    """Solve the small scenario in a fresh process: every numba dispatcher of the planner's
+    cache misses (top-level or inner: none may compile on a warm cache), each kernel's
+    cache hits, and whether `warm_up.cached` says the cache is full."""
     path = tmp_path / "s.json"
     path.write_text(json.dumps(small_scenario()))
-    # Every numba dispatcher of the planner, top-level or inner: none may compile.
     code = (
         "import json, numba, driftfleet\n"
         "from driftfleet.workers.planning import anyangle, warm_up\n"
@@ -129,9 +128,17 @@ def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
         "hits = {n: sum(warm_up.kernels()[n].stats.cache_hits.values()) for n in warm_up.KERNELS}\n"
         "print(json.dumps([misses, hits, warm_up.cached()]))\n"
     )
-    r = _python(code)
+    r = _python(code, **env)
     assert r.returncode == 0, r.stderr
     misses, hits, cached = json.loads(r.stdout.strip().splitlines()[-1])
+    return misses, hits, cached
+
+
+def test_warm_up_then_a_fresh_solve_compiles_nothing(tmp_path: Path) -> None:
+    out = _cli_warm_up()
+    for name in warm_up.KERNELS:
+        assert name in out
+    misses, hits, cached = _fresh_solve(tmp_path)
     assert not any(misses.values()), misses
     assert all(hits.values()), hits  # each kernel the solve used came from the cache
     assert cached
@@ -268,20 +275,9 @@ def test_two_processes_fill_an_empty_cache_that_a_solve_then_only_loads(
     r = _python(code, NUMBA_CACHE_DIR=cache)
     assert r.returncode == 0, r.stderr
     assert set(json.loads(r.stdout.strip().splitlines()[-1]).values()) == {"compiled"}
-    path = tmp_path / "s.json"
-    path.write_text(json.dumps(small_scenario()))
-    code = (
-        "import json, numba, driftfleet\n"
-        "from driftfleet.workers.planning import anyangle\n"
-        f"driftfleet.solve(json.load(open({str(path)!r})))\n"
-        "ds = [getattr(anyangle, n) for n in dir(anyangle)]\n"
-        "ds = [d for d in ds if isinstance(d, numba.core.registry.CPUDispatcher)]\n"
-        "print(json.dumps({d.__name__: sum(d.stats.cache_misses.values()) for d in ds}))\n"
-    )
-    r = _python(code, NUMBA_CACHE_DIR=cache)
-    assert r.returncode == 0, r.stderr
-    misses = json.loads(r.stdout.strip().splitlines()[-1])
+    misses, _, cached = _fresh_solve(tmp_path, NUMBA_CACHE_DIR=cache)
     assert not any(misses.values()), misses
+    assert cached
 
 
 def test_the_helper_is_forked_only_while_no_other_thread_runs() -> None:
